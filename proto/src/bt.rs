@@ -1,0 +1,479 @@
+//! Behavior trees as data, and the engine that ticks them.
+//!
+//! The tree is a plain serializable value (`Node`), so knowledge can be sent,
+//! merged, printed (stringBT) and exported. Leaves name entries of a fixed
+//! registry (`Cond`, `Act`): a tree that names anything else cannot be built,
+//! which is what makes received knowledge data rather than code.
+//!
+//! The engine is reactive (every tick starts at the root, as in the original
+//! FluidBT-based simulator): a Running child of a Sequence or Selector is ticked
+//! again next tick through its ancestors, so no per-node memory is needed and
+//! rebuilding the live tree after a merge loses nothing.
+
+use crate::types::Colour;
+use serde::{Deserialize, Serialize};
+
+/// Result of ticking a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Status {
+    Running,
+    Success,
+    Failure,
+}
+
+/// Conditions of the registry: questions the blackboard (state manager) answers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Cond {
+    /// A collision sensor sees something within its range.
+    ObstacleNear,
+    /// A wait timer (after a query, a delivery or teaching) is running.
+    Waiting,
+    /// The robot carries a target.
+    Carrying,
+    /// The robot is inside the zone its carried target is destined for.
+    AtDestination,
+    /// A free target is in the target sensor, and the robot is looking for targets.
+    TargetSeen,
+    /// The target in the sensor has this colour.
+    TargetIs(Colour),
+    /// A target is seen whose condition sequence is not known (not in L_ks).
+    TargetUnknown,
+    /// A query is pending (this robot asked and no answer came yet).
+    Querying,
+    /// A heard query asks for knowledge this robot has, and this robot is free.
+    QueryHeard,
+    /// An answer addressed to this robot arrived.
+    AnswerReceived,
+    /// Responses to other robots were overheard this tick.
+    Overheard,
+    /// The eavesdrop buffer holds at least one message.
+    BufferNotEmpty,
+    /// QRA: an answer for the target at hand is held (not merged).
+    AnswerHeld,
+}
+
+/// Actions of the registry: routines of the action manager.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Act {
+    /// Stop for this tick (the robot is waiting).
+    Wait,
+    /// Steer along the repulsion vector rotated by 70-79 degrees.
+    Avoid,
+    /// Head for a random point, hold it 50-250 ticks.
+    RandomWalk,
+    /// Pick up the target in the sensor.
+    Pick,
+    /// Remember the zone the carried target goes to.
+    SetDestination(Colour),
+    /// Head for the destination zone.
+    MoveToDestination,
+    /// Put the carried target down here.
+    Place,
+    /// Broadcast a query for the unknown condition sequence.
+    Query,
+    /// Answer every pending query this robot can answer.
+    Respond,
+    /// Merge the answer addressed to this robot (query-response-update).
+    Update,
+    /// QRA: execute the held answer for the target at hand without merging it.
+    UseAnswer,
+    /// Record overheard responses into the buffer (eavesdrop).
+    Eavesdrop,
+    /// Algorithm 1: merge every unknown buffered item, clear the buffer.
+    EavesdropUpdate,
+    /// Algorithm 2: merge the buffered item for the faced condition sequence.
+    BufferUpdate,
+}
+
+/// Labels of the named sub-trees of the IKT-BT layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Label {
+    /// T_ikt = Parallel(T_Control, T_Mod)
+    Ikt,
+    /// T_Control = Selector(T_C, T_CK, T_PK, T_NK, T_F)
+    Control,
+    /// T_C: critical (collision avoidance, wait)
+    Critical,
+    /// T_CK: common knowledge (carry to the zone, place)
+    Common,
+    /// T_PK: prior knowledge
+    Prior,
+    /// T_NK: new knowledge, merged at run time, newest first
+    New,
+    /// T_F: fallback (random walk)
+    Fallback,
+    /// T_Mod: the modality sub-tree
+    Mod,
+    /// A knowledge item Sequence(s_q, T_ka*)
+    Item,
+}
+
+/// A behavior-tree node.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Node {
+    /// Ticks children left to right; the first that does not fail decides.
+    Selector(Vec<Node>),
+    /// Ticks children left to right; the first that does not succeed decides.
+    Sequence(Vec<Node>),
+    /// Ticks every child; Success when at least `threshold` succeed, Failure
+    /// when that can no longer happen, Running otherwise.
+    Parallel { threshold: u16, children: Vec<Node> },
+    /// Swaps Success and Failure; Running stays Running.
+    Inverter(Box<Node>),
+    /// A leaf asking the blackboard.
+    Condition(Cond),
+    /// A leaf running an action.
+    Action(Act),
+    /// A named sub-tree (a slot of the IKT-BT layout): ticks its one child.
+    Subtree { label: Label, child: Box<Node> },
+}
+
+/// What the engine needs from the agent: the registry's leaf semantics.
+pub trait Leaves {
+    fn condition(&mut self, c: Cond) -> bool;
+    fn action(&mut self, a: Act) -> Status;
+}
+
+impl Node {
+    /// Tick this node once.
+    pub fn tick<L: Leaves + ?Sized>(&self, leaves: &mut L) -> Status {
+        match self {
+            Node::Selector(children) => {
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Failure => continue,
+                        s => return s,
+                    }
+                }
+                Status::Failure
+            }
+            Node::Sequence(children) => {
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Success => continue,
+                        s => return s,
+                    }
+                }
+                Status::Success
+            }
+            Node::Parallel { threshold, children } => {
+                let (mut ok, mut failed) = (0usize, 0usize);
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Success => ok += 1,
+                        Status::Failure => failed += 1,
+                        Status::Running => {}
+                    }
+                }
+                let need = *threshold as usize;
+                if ok >= need {
+                    Status::Success
+                } else if children.len() - failed < need {
+                    Status::Failure
+                } else {
+                    Status::Running
+                }
+            }
+            Node::Inverter(child) => match child.tick(leaves) {
+                Status::Success => Status::Failure,
+                Status::Failure => Status::Success,
+                Status::Running => Status::Running,
+            },
+            Node::Condition(c) => {
+                if leaves.condition(*c) {
+                    Status::Success
+                } else {
+                    Status::Failure
+                }
+            }
+            Node::Action(a) => leaves.action(*a),
+            Node::Subtree { child, .. } => child.tick(leaves),
+        }
+    }
+
+    /// Number of nodes in the tree.
+    pub fn size(&self) -> usize {
+        1 + self.children().iter().map(|c| c.size()).sum::<usize>()
+    }
+
+    /// Depth of the tree (a leaf has depth 1).
+    pub fn depth(&self) -> usize {
+        1 + self.children().iter().map(|c| c.depth()).max().unwrap_or(0)
+    }
+
+    /// The children of this node, in order.
+    pub fn children(&self) -> &[Node] {
+        match self {
+            Node::Selector(c) | Node::Sequence(c) => c,
+            Node::Parallel { children, .. } => children,
+            Node::Inverter(c) | Node::Subtree { child: c, .. } => std::slice::from_ref(c),
+            Node::Condition(_) | Node::Action(_) => &[],
+        }
+    }
+
+    /// The first sub-tree with this label, depth first.
+    pub fn find(&self, label: Label) -> Option<&Node> {
+        if let Node::Subtree { label: l, .. } = self {
+            if *l == label {
+                return Some(self);
+            }
+        }
+        self.children().iter().find_map(|c| c.find(label))
+    }
+
+    /// The first sub-tree with this label, mutably.
+    pub fn find_mut(&mut self, label: Label) -> Option<&mut Node> {
+        if matches!(self, Node::Subtree { label: l, .. } if *l == label) {
+            return Some(self);
+        }
+        match self {
+            Node::Selector(c) | Node::Sequence(c) => c.iter_mut().find_map(|n| n.find_mut(label)),
+            Node::Parallel { children, .. } => children.iter_mut().find_map(|n| n.find_mut(label)),
+            Node::Inverter(c) | Node::Subtree { child: c, .. } => c.find_mut(label),
+            Node::Condition(_) | Node::Action(_) => None,
+        }
+    }
+
+    pub fn subtree(label: Label, child: Node) -> Node {
+        Node::Subtree { label, child: Box::new(child) }
+    }
+}
+
+impl Cond {
+    /// Every condition of the registry (colour-parameterised ones once per colour).
+    pub fn all() -> Vec<Cond> {
+        let mut v = vec![
+            Cond::ObstacleNear,
+            Cond::Waiting,
+            Cond::Carrying,
+            Cond::AtDestination,
+            Cond::TargetSeen,
+            Cond::TargetUnknown,
+            Cond::Querying,
+            Cond::QueryHeard,
+            Cond::AnswerReceived,
+            Cond::Overheard,
+            Cond::BufferNotEmpty,
+            Cond::AnswerHeld,
+        ];
+        v.extend(Colour::ALL.map(Cond::TargetIs));
+        v
+    }
+
+    /// The registry name, as written in stringBT and exports.
+    pub fn name(self) -> String {
+        match self {
+            Cond::ObstacleNear => "obstacle_near".into(),
+            Cond::Waiting => "waiting".into(),
+            Cond::Carrying => "carrying".into(),
+            Cond::AtDestination => "at_destination".into(),
+            Cond::TargetSeen => "target_seen".into(),
+            Cond::TargetIs(c) => format!("target_is_{c}"),
+            Cond::TargetUnknown => "target_unknown".into(),
+            Cond::Querying => "querying".into(),
+            Cond::QueryHeard => "query_heard".into(),
+            Cond::AnswerReceived => "answer_received".into(),
+            Cond::Overheard => "overheard".into(),
+            Cond::BufferNotEmpty => "buffer_not_empty".into(),
+            Cond::AnswerHeld => "answer_held".into(),
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Cond> {
+        if let Some(c) = s.strip_prefix("target_is_") {
+            return Colour::from_name(c).map(Cond::TargetIs);
+        }
+        Cond::all().into_iter().find(|c| c.name() == s)
+    }
+}
+
+impl Act {
+    /// Every action of the registry (colour-parameterised ones once per colour).
+    pub fn all() -> Vec<Act> {
+        let mut v = vec![
+            Act::Wait,
+            Act::Avoid,
+            Act::RandomWalk,
+            Act::Pick,
+            Act::MoveToDestination,
+            Act::Place,
+            Act::Query,
+            Act::Respond,
+            Act::Update,
+            Act::UseAnswer,
+            Act::Eavesdrop,
+            Act::EavesdropUpdate,
+            Act::BufferUpdate,
+        ];
+        v.extend(Colour::ALL.map(Act::SetDestination));
+        v
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            Act::Wait => "wait".into(),
+            Act::Avoid => "avoid".into(),
+            Act::RandomWalk => "random_walk".into(),
+            Act::Pick => "pick".into(),
+            Act::SetDestination(c) => format!("dest_{c}"),
+            Act::MoveToDestination => "move_to_dest".into(),
+            Act::Place => "place".into(),
+            Act::Query => "query".into(),
+            Act::Respond => "respond".into(),
+            Act::Update => "update".into(),
+            Act::UseAnswer => "use_answer".into(),
+            Act::Eavesdrop => "eavesdrop".into(),
+            Act::EavesdropUpdate => "eavesdrop_update".into(),
+            Act::BufferUpdate => "buffer_update".into(),
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Act> {
+        if let Some(c) = s.strip_prefix("dest_") {
+            return Colour::from_name(c).map(Act::SetDestination);
+        }
+        Act::all().into_iter().find(|a| a.name() == s)
+    }
+}
+
+impl Label {
+    pub const ALL: [Label; 9] = [
+        Label::Ikt,
+        Label::Control,
+        Label::Critical,
+        Label::Common,
+        Label::Prior,
+        Label::New,
+        Label::Fallback,
+        Label::Mod,
+        Label::Item,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Label::Ikt => "T_ikt",
+            Label::Control => "T_Control",
+            Label::Critical => "T_C",
+            Label::Common => "T_CK",
+            Label::Prior => "T_PK",
+            Label::New => "T_NK",
+            Label::Fallback => "T_F",
+            Label::Mod => "T_Mod",
+            Label::Item => "T_k",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Label> {
+        Label::ALL.into_iter().find(|l| l.name() == s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Leaves whose answers are scripted, recording the order of calls.
+    struct Script {
+        conds: Vec<(Cond, bool)>,
+        acts: Vec<(Act, Status)>,
+        log: Vec<String>,
+    }
+
+    impl Leaves for Script {
+        fn condition(&mut self, c: Cond) -> bool {
+            self.log.push(c.name());
+            self.conds.iter().find(|(k, _)| *k == c).map(|x| x.1).unwrap_or(false)
+        }
+        fn action(&mut self, a: Act) -> Status {
+            self.log.push(a.name());
+            self.acts.iter().find(|(k, _)| *k == a).map(|x| x.1).unwrap_or(Status::Success)
+        }
+    }
+
+    fn script(conds: &[(Cond, bool)], acts: &[(Act, Status)]) -> Script {
+        Script { conds: conds.to_vec(), acts: acts.to_vec(), log: vec![] }
+    }
+
+    use Node::{Action as A, Condition as C};
+
+    #[test]
+    fn selector_stops_at_first_non_failure() {
+        let t = Node::Selector(vec![C(Cond::Carrying), A(Act::Pick), A(Act::Place)]);
+        let mut s = script(&[], &[(Act::Pick, Status::Running)]);
+        assert_eq!(t.tick(&mut s), Status::Running);
+        assert_eq!(s.log, ["carrying", "pick"]);
+        let mut s = script(&[(Cond::Carrying, true)], &[]);
+        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(s.log, ["carrying"]);
+        let mut s = script(&[], &[(Act::Pick, Status::Failure), (Act::Place, Status::Failure)]);
+        assert_eq!(t.tick(&mut s), Status::Failure);
+        assert_eq!(Node::Selector(vec![]).tick(&mut s), Status::Failure);
+    }
+
+    #[test]
+    fn sequence_stops_at_first_non_success() {
+        let t = Node::Sequence(vec![C(Cond::Carrying), A(Act::Pick), A(Act::Place)]);
+        let mut s = script(&[], &[]);
+        assert_eq!(t.tick(&mut s), Status::Failure);
+        assert_eq!(s.log, ["carrying"]);
+        let mut s = script(&[(Cond::Carrying, true)], &[(Act::Pick, Status::Running)]);
+        assert_eq!(t.tick(&mut s), Status::Running);
+        assert_eq!(s.log, ["carrying", "pick"]);
+        let mut s = script(&[(Cond::Carrying, true)], &[]);
+        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(s.log, ["carrying", "pick", "place"]);
+        assert_eq!(Node::Sequence(vec![]).tick(&mut s), Status::Success);
+    }
+
+    #[test]
+    fn parallel_ticks_all_and_counts_successes() {
+        let kids = vec![A(Act::Pick), A(Act::Place), A(Act::Query)];
+        let t = |threshold| Node::Parallel { threshold, children: kids.clone() };
+        let acts = [(Act::Pick, Status::Success), (Act::Place, Status::Running), (Act::Query, Status::Failure)];
+        let mut s = script(&[], &acts);
+        assert_eq!(t(1).tick(&mut s), Status::Success);
+        assert_eq!(s.log, ["pick", "place", "query"], "every child is ticked");
+        assert_eq!(t(2).tick(&mut s), Status::Running);
+        assert_eq!(t(3).tick(&mut s), Status::Failure);
+    }
+
+    #[test]
+    fn inverter_swaps_and_keeps_running() {
+        let t = Node::Inverter(Box::new(A(Act::Pick)));
+        for (inner, outer) in [
+            (Status::Success, Status::Failure),
+            (Status::Failure, Status::Success),
+            (Status::Running, Status::Running),
+        ] {
+            let mut s = script(&[], &[(Act::Pick, inner)]);
+            assert_eq!(t.tick(&mut s), outer);
+        }
+    }
+
+    #[test]
+    fn subtree_is_transparent_and_findable() {
+        let mut t = Node::subtree(Label::Control, Node::Selector(vec![Node::subtree(Label::New, Node::Selector(vec![]))]));
+        let mut s = script(&[], &[]);
+        assert_eq!(t.tick(&mut s), Status::Failure);
+        assert!(t.find(Label::New).is_some());
+        assert!(t.find(Label::Prior).is_none());
+        if let Some(Node::Subtree { child, .. }) = t.find_mut(Label::New) {
+            **child = A(Act::Wait);
+        }
+        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(t.size(), 4);
+        assert_eq!(t.depth(), 4);
+    }
+
+    #[test]
+    fn registry_names_round_trip() {
+        for c in Cond::all() {
+            assert_eq!(Cond::from_name(&c.name()), Some(c));
+        }
+        for a in Act::all() {
+            assert_eq!(Act::from_name(&a.name()), Some(a));
+        }
+        assert_eq!(Cond::from_name("target_is_purple"), None);
+        assert_eq!(Act::from_name("rm_rf"), None);
+    }
+}

@@ -1,0 +1,109 @@
+//! The one place a zenoh `Config` is built. Every session of the project comes
+//! from here: multicast scouting off, endpoints explicit, loopback by default.
+
+use std::fmt;
+
+/// The loopback endpoint used when the caller names none.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// How a session takes part in the zenoh network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The hub of a run (the world-server by default): routes between the robots,
+    /// so every robot needs only one link and declarations arrive in order.
+    Router,
+    /// A robot, or a world behind an external zenohd: one link to a router.
+    Client,
+    /// A plain zenoh peer (gossip off), for tests and tools.
+    Peer,
+}
+
+/// Endpoints of one session. `listen` and `connect` are zenoh locators such as
+/// `tcp/127.0.0.1:7447`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Endpoints {
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+}
+
+#[derive(Debug)]
+pub struct ConfigError(pub String);
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "zenoh config: {}", self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn check_endpoint(e: &str) -> Result<(), ConfigError> {
+    let rest = e
+        .strip_prefix("tcp/")
+        .ok_or_else(|| ConfigError(format!("endpoint {e:?} must start with tcp/ (the only link built in)")))?;
+    if !rest.contains(':') {
+        return Err(ConfigError(format!("endpoint {e:?} needs host:port")));
+    }
+    Ok(())
+}
+
+/// Build the project's zenoh configuration.
+pub fn zenoh_config(role: Role, endpoints: &Endpoints) -> Result<zenoh::Config, ConfigError> {
+    for e in endpoints.listen.iter().chain(&endpoints.connect) {
+        check_endpoint(e)?;
+    }
+    let (mode, listen, connect) = match role {
+        Role::Router => {
+            let listen = if endpoints.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.listen.clone() };
+            ("router", listen, endpoints.connect.clone())
+        }
+        Role::Client => {
+            let connect = if endpoints.connect.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.connect.clone() };
+            ("client", vec![], connect)
+        }
+        Role::Peer => ("peer", endpoints.listen.clone(), endpoints.connect.clone()),
+    };
+    let mut c = zenoh::Config::default();
+    let json = |v: &[String]| serde_json::to_string(v).expect("strings serialize");
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| ConfigError(format!("{k}: {e}")));
+    set(&mut c, "mode", &format!("\"{mode}\""))?;
+    set(&mut c, "listen/endpoints", &json(&listen))?;
+    set(&mut c, "connect/endpoints", &json(&connect))?;
+    // Never scout out of the machine, never wait for scouting.
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    set(&mut c, "scouting/delay", "0")?;
+    // Routing goes through the hub; gossip would only add links and traffic.
+    set(&mut c, "scouting/gossip/enabled", "false")?;
+    // Keep retrying a connect for a while, so robots may start before the hub is up.
+    if role == Role::Client {
+        set(&mut c, "connect/timeout_ms", "10000")?;
+        set(&mut c, "connect/exit_on_failure", "true")?;
+    }
+    Ok(c)
+}
+
+/// A free TCP port on 127.0.0.1, for a hub that the caller starts next.
+pub fn free_loopback_endpoint() -> std::io::Result<String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
+    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_is_loopback_and_silent() {
+        let c = zenoh_config(Role::Router, &Endpoints::default()).unwrap();
+        let get = |c: &zenoh::Config, k: &str| c.get_json(k).unwrap();
+        assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:7447"]"#);
+        assert_eq!(get(&c, "scouting/multicast/enabled"), "false");
+        assert_eq!(get(&c, "scouting/gossip/enabled"), "false");
+        assert_eq!(get(&c, "scouting/delay"), "0");
+        assert_eq!(get(&c, "mode"), r#""router""#);
+        let c = zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] }).unwrap();
+        assert_eq!(get(&c, "mode"), r#""client""#);
+        assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/10.1.2.3:9000"]"#);
+        assert!(zenoh_config(Role::Peer, &Endpoints { listen: vec!["udp/1.2.3.4:5".into()], connect: vec![] }).is_err());
+    }
+}

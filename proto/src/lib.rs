@@ -1,0 +1,20 @@
+//! The IKT-BT wire: identifiers, key expressions, message types, the codec,
+//! behavior trees as data (AST, stringBT text, exports), the zenoh configuration
+//! builder and the transport interface shared by the world and the agents.
+//!
+//! Nothing here knows about physics or agent logic; `world-server` and
+//! `robot-agent` meet only through the types of this crate.
+
+pub mod bt;
+pub mod codec;
+pub mod config;
+pub mod export;
+pub mod keys;
+pub mod mem;
+pub mod msg;
+pub mod stringbt;
+pub mod transport;
+pub mod types;
+pub mod zenoh_transport;
+
+pub use types::{Colour, Modality, RobotId, RobotType};
