@@ -1,0 +1,574 @@
+//! The agent as a state machine: messages in, messages out. No I/O here, so
+//! the same code runs in its own process over zenoh, as a task beside others,
+//! or on the in-memory bus, and gives the same numbers.
+//!
+//! Per tick (DESIGN.md): wait for exactly the radio messages the sample says
+//! this robot hears, handle them in (sender, seq) order, tick T_ikt once,
+//! publish this tick's radio messages, then the action.
+
+use crate::blackboard::{Blackboard, Held, PendingQuery};
+use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge};
+use crate::trees::initial_tree;
+use ikt_proto::bt::{Act, Cond, Leaves, Status};
+use ikt_proto::codec::{decode, encode};
+use ikt_proto::keys::Key;
+use ikt_proto::msg::{Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample};
+use ikt_proto::{stringbt, Colour, Modality, RobotId};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::{Duration, Instant};
+
+/// Messages to publish, in order.
+pub type Outbox = Vec<(Key, Vec<u8>)>;
+
+/// The per-robot generator: ChaCha8 seeded from (seed, robot id).
+pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
+    let mut s = [0u8; 32];
+    s[..8].copy_from_slice(&seed.to_le_bytes());
+    s[8..10].copy_from_slice(&id.0.to_le_bytes());
+    s[16..24].copy_from_slice(b"ikt-robo");
+    ChaCha8Rng::from_seed(s)
+}
+
+pub struct Agent {
+    id: RobotId,
+    setup: Option<AgentSetup>,
+    kn: Option<Knowledge>,
+    buffer: Buffer,
+    bb: Blackboard,
+    rng: ChaCha8Rng,
+    report: Report,
+    pending: Option<(SensorSample, Instant)>,
+    inbox: Vec<Radio>,
+    outgoing: Vec<RadioBody>,
+    last_done: Option<u64>,
+    finished: bool,
+}
+
+impl Agent {
+    pub fn new(id: RobotId) -> Agent {
+        Agent {
+            id,
+            setup: None,
+            kn: None,
+            buffer: Buffer::default(),
+            bb: Blackboard::default(),
+            rng: robot_rng(0, id),
+            report: Report::default(),
+            pending: None,
+            inbox: Vec::new(),
+            outgoing: Vec::new(),
+            last_done: None,
+            finished: false,
+        }
+    }
+
+    pub fn id(&self) -> RobotId {
+        self.id
+    }
+
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
+
+    pub fn knowledge(&self) -> Option<&Knowledge> {
+        self.kn.as_ref()
+    }
+
+    pub fn buffer(&self) -> &Buffer {
+        &self.buffer
+    }
+
+    pub fn blackboard(&self) -> &Blackboard {
+        &self.bb
+    }
+
+    fn init(&mut self, setup: AgentSetup) {
+        let (text, prior) = initial_tree(setup.robot_type, setup.modality);
+        self.kn = Some(Knowledge::new(text, prior).expect("built-in trees parse"));
+        self.rng = robot_rng(setup.seed, self.id);
+        self.setup = Some(setup);
+    }
+
+    /// A sensor sample arrived on `world/sense/<id>`.
+    pub fn on_sense(&mut self, payload: &[u8], out: &mut Outbox) {
+        let mut sample: SensorSample = match decode(payload) {
+            Ok(s) => s,
+            Err(e) => {
+                self.report.decode_errors += 1;
+                tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
+                return;
+            }
+        };
+        if let Some(setup) = sample.setup.take() {
+            if self.setup.is_none() {
+                self.init(setup);
+            }
+        }
+        if self.setup.is_none() || self.last_done.is_some_and(|d| sample.tick <= d) {
+            return; // before the setup, or a tick already answered
+        }
+        if let Some((old, _)) = &self.pending {
+            if old.tick >= sample.tick {
+                return;
+            }
+            // The world moved on without us (its deadline passed): drop the old tick.
+            self.report.missing_radio += 1;
+        }
+        self.pending = Some((sample, Instant::now()));
+        self.try_process(out, false);
+    }
+
+    /// A radio message arrived on `radio/...`.
+    pub fn on_radio(&mut self, key: Key, payload: &[u8], out: &mut Outbox) {
+        let msg: Radio = match decode(payload) {
+            Ok(m) => m,
+            Err(_) => {
+                self.report.decode_errors += 1;
+                return;
+            }
+        };
+        let consistent = match (&msg.body, key) {
+            (RadioBody::Query { .. }, Key::Query(s)) | (RadioBody::Response { .. }, Key::Response(s)) => s == msg.sender,
+            _ => false,
+        };
+        if !consistent {
+            self.report.decode_errors += 1;
+            return;
+        }
+        if msg.sender == self.id || self.last_done.is_some_and(|d| msg.tick < d) {
+            return; // our own, or too old to matter
+        }
+        self.inbox.push(msg);
+        self.try_process(out, false);
+    }
+
+    /// Called periodically by the driver: after `radio_wait_ms`, go on without
+    /// the expected messages that did not come (counted as missing).
+    pub fn on_timer(&mut self, out: &mut Outbox) {
+        let wait = self.setup.as_ref().map_or(1000, |s| s.radio_wait_ms);
+        if let Some((_, since)) = &self.pending {
+            if since.elapsed() >= Duration::from_millis(wait) {
+                self.try_process(out, true);
+            }
+        }
+    }
+
+    fn in_range(&self, m: &Radio) -> bool {
+        let r = self.setup.as_ref().map_or(0.0, |s| s.comm_range);
+        let (dx, dy) = (m.x - self.bb.pose.x, m.y - self.bb.pose.y);
+        dx * dx + dy * dy <= r * r
+    }
+
+    fn try_process(&mut self, out: &mut Outbox, force: bool) {
+        let Some((sample, _)) = &self.pending else { return };
+        let Some(heard_tick) = sample.tick.checked_sub(1) else {
+            let (s, _) = self.pending.take().expect("pending");
+            return self.step(s, Vec::new(), out);
+        };
+        let mut missing = 0u64;
+        for e in &sample.expect {
+            let got = self
+                .inbox
+                .iter()
+                .filter(|m| m.tick == heard_tick && m.sender == e.sender && self.in_range(m))
+                .count();
+            missing += (e.count as usize).saturating_sub(got) as u64;
+        }
+        if missing > 0 && !force {
+            return;
+        }
+        self.report.missing_radio += missing;
+        let (sample, _) = self.pending.take().expect("pending");
+        let mut heard: Vec<Radio> = Vec::new();
+        let inbox = std::mem::take(&mut self.inbox);
+        for m in inbox {
+            if m.tick > heard_tick {
+                self.inbox.push(m);
+            } else if m.tick == heard_tick && sample.expect.iter().any(|e| e.sender == m.sender) && self.in_range(&m) {
+                heard.push(m);
+            }
+        }
+        heard.sort_by_key(|m| (m.sender, m.seq));
+        heard.dedup_by_key(|m| (m.sender, m.seq));
+        self.step(sample, heard, out);
+    }
+
+    fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
+        let setup = self.setup.clone().expect("setup before any tick");
+        let bb = &mut self.bb;
+        let was_carrying = bb.carrying.is_some();
+        bb.prev_pose = bb.pose;
+        bb.tick = s.tick;
+        bb.pose = s.pose;
+        bb.target = s.target;
+        bb.collision = s.collision;
+        bb.zone = s.zone;
+        bb.carrying = s.carrying;
+        if bb.carrying.is_none() {
+            bb.dest = None;
+        }
+        if bb.placed_last_tick && was_carrying && bb.carrying.is_none() {
+            // Delivered: wait, then do not look for targets for a while.
+            bb.wait_until = s.tick + setup.delivery_wait;
+            bb.no_look_until = bb.wait_until + setup.no_look;
+        }
+        bb.placed_last_tick = false;
+        if bb.query.as_ref().is_some_and(|q| s.tick >= q.until) {
+            // Unanswered: give up and leave this target alone for a while.
+            bb.query = None;
+            bb.no_look_until = bb.no_look_until.max(s.tick + setup.no_look);
+        }
+        if bb.held.as_ref().is_some_and(|h| h.until.is_some_and(|u| s.tick >= u)) {
+            bb.held = None;
+        }
+        self.buffer.expire(s.tick);
+
+        if !s.finish {
+            self.hear(heard, &setup);
+            self.tick_tree(&setup);
+        }
+
+        // Radio messages of this tick, then the action that counts them.
+        let bodies = std::mem::take(&mut self.outgoing);
+        let radio_sent = bodies.len() as u16;
+        for (seq, body) in bodies.into_iter().enumerate() {
+            let key = match &body {
+                RadioBody::Query { .. } => Key::Query(self.id),
+                RadioBody::Response { .. } => Key::Response(self.id),
+            };
+            let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, x: s.pose.x, y: s.pose.y, body };
+            let bytes = encode(&m);
+            self.report.sent += 1;
+            self.report.bytes_sent += bytes.len() as u64;
+            out.push((key, bytes));
+        }
+        let kn = self.kn.as_ref().expect("knowledge after setup");
+        self.report.known = kn.known_colours();
+        self.report.buffer_len = self.buffer.len() as u32;
+        self.report.buffer_bytes = self.buffer.bytes() as u32;
+        let bb = &self.bb;
+        let state = if bb.query.is_some() {
+            RobotState::Querying
+        } else if bb.responded || bb.tick < bb.teach_until {
+            RobotState::Responding
+        } else if bb.eavesdropped {
+            RobotState::Eavesdropping
+        } else if bb.carrying.is_some() {
+            RobotState::Carrying
+        } else if bb.waiting() {
+            RobotState::Waiting
+        } else if bb.avoiding {
+            RobotState::Avoiding
+        } else {
+            RobotState::RandomWalk
+        };
+        let action = Action {
+            tick: s.tick,
+            motion: bb.motion.unwrap_or(Motion::Stop),
+            pick: bb.pick,
+            place: bb.place,
+            radio_sent,
+            state,
+            report: self.report,
+            tree: s.finish.then(|| kn.text().to_string()),
+        };
+        out.push((Key::Act(self.id), encode(&action)));
+        self.last_done = Some(s.tick);
+        if s.finish {
+            self.finished = true;
+        }
+    }
+
+    /// Sort what was heard into the blackboard: queries, the answer to our
+    /// query (the lowest sender id wins), and responses to others.
+    fn hear(&mut self, heard: Vec<Radio>, setup: &AgentSetup) {
+        let bb = &mut self.bb;
+        bb.heard_queries.clear();
+        bb.answer = None;
+        bb.overheard.clear();
+        for m in heard {
+            self.report.heard += 1;
+            match m.body {
+                RadioBody::Query { s_q } => match knowledge::parse_s_q(&s_q) {
+                    Ok(q) => bb.heard_queries.push((m.sender, q)),
+                    Err(_) => self.report.rejected_knowledge += 1,
+                },
+                RadioBody::Response { querier, s_q, subtree } => {
+                    let item = match Item::from_wire(&s_q, &subtree) {
+                        Ok(i) => i,
+                        Err(e) => {
+                            self.report.rejected_knowledge += 1;
+                            tracing::debug!(robot = %self.id, from = %m.sender, "rejected knowledge: {e}");
+                            continue;
+                        }
+                    };
+                    let mine = querier == self.id && bb.query.as_ref().is_some_and(|q| q.s_q == item.s_q);
+                    if mine {
+                        bb.query = None;
+                        self.report.effective_queries += 1;
+                        if setup.modality == Modality::Qra {
+                            let until = (setup.qra_memory > 0).then(|| m.tick + 1 + setup.qra_memory);
+                            bb.held = Some(Held { item, until });
+                        } else {
+                            bb.answer = Some(item);
+                        }
+                    } else if querier != self.id {
+                        bb.overheard.push(item);
+                    }
+                }
+            }
+        }
+    }
+
+    fn tick_tree(&mut self, setup: &AgentSetup) {
+        self.bb.clear_outputs();
+        let kn = self.kn.as_mut().expect("knowledge");
+        let tree = kn.take_live();
+        let mut ctx = Ctx {
+            setup,
+            bb: &mut self.bb,
+            kn,
+            buffer: &mut self.buffer,
+            rng: &mut self.rng,
+            report: &mut self.report,
+            outgoing: &mut self.outgoing,
+        };
+        tree.tick(&mut ctx);
+        let kn = self.kn.as_mut().expect("knowledge");
+        kn.put_live(tree);
+        kn.refresh();
+        if !self.bb.avoiding {
+            self.bb.avoid_turn = None;
+        }
+    }
+}
+
+/// The registry's leaf semantics over one agent's parts.
+struct Ctx<'a> {
+    setup: &'a AgentSetup,
+    bb: &'a mut Blackboard,
+    kn: &'a mut Knowledge,
+    buffer: &'a mut Buffer,
+    rng: &'a mut ChaCha8Rng,
+    report: &'a mut Report,
+    outgoing: &'a mut Vec<RadioBody>,
+}
+
+impl Ctx<'_> {
+    fn head_to(&mut self, x: f64, y: f64) {
+        let p = self.bb.pose;
+        self.bb.motion = Some(Motion::Heading((y - p.y).atan2(x - p.x)));
+    }
+
+    fn free(&self) -> bool {
+        !self.bb.waiting()
+    }
+
+    fn held_covers(&self, c: Colour) -> bool {
+        self.bb.held.as_ref().is_some_and(|h| h.item.colour() == Some(c))
+    }
+
+    fn faced_unknown(&self) -> Option<Colour> {
+        let c = self.bb.faced()?;
+        (!self.kn.knows(&s_q_for(c)) && !self.held_covers(c)).then_some(c)
+    }
+}
+
+impl Leaves for Ctx<'_> {
+    fn condition(&mut self, c: Cond) -> bool {
+        let bb = &*self.bb;
+        match c {
+            Cond::ObstacleNear => bb.collision.iter().any(|g| g.is_finite()),
+            Cond::Waiting => bb.waiting(),
+            Cond::Carrying => bb.carrying.is_some(),
+            Cond::AtDestination => bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest,
+            Cond::TargetSeen => bb.faced().is_some(),
+            Cond::TargetIs(col) => bb.faced() == Some(col),
+            Cond::TargetUnknown => !bb.waiting() && self.faced_unknown().is_some(),
+            Cond::Querying => bb.query.is_some(),
+            Cond::QueryHeard => self.free() && bb.heard_queries.iter().any(|(_, q)| self.kn.knows(q)),
+            Cond::AnswerReceived => bb.answer.is_some(),
+            Cond::Overheard => !bb.overheard.is_empty(),
+            Cond::BufferNotEmpty => !self.buffer.is_empty(),
+            Cond::AnswerHeld => bb.held.is_some(),
+        }
+    }
+
+    fn action(&mut self, a: Act) -> Status {
+        let setup = self.setup;
+        match a {
+            Act::Wait => {
+                self.bb.motion = Some(Motion::Stop);
+                Status::Running
+            }
+            Act::Avoid => {
+                let p = self.bb.pose;
+                let range = setup.collision_range;
+                let (mut vx, mut vy) = (0.0f64, 0.0f64);
+                for (i, g) in self.bb.collision.iter().enumerate() {
+                    let g = *g as f64;
+                    if g.is_finite() {
+                        let a = p.heading + i as f64 * std::f64::consts::TAU / self.bb.collision.len() as f64;
+                        let w = (range - g.max(0.0)) / range;
+                        vx -= a.cos() * w;
+                        vy -= a.sin() * w;
+                    }
+                }
+                let turn = match self.bb.avoid_turn {
+                    Some(t) => t,
+                    None => {
+                        let [lo, hi] = setup.avoid_turn_deg;
+                        let t = self.rng.random_range(lo..=hi).to_radians();
+                        self.bb.avoid_turn = Some(t);
+                        t
+                    }
+                };
+                let heading = if vx == 0.0 && vy == 0.0 { p.heading } else { vy.atan2(vx) + turn };
+                self.bb.motion = Some(Motion::Heading(heading));
+                self.bb.avoiding = true;
+                Status::Running
+            }
+            Act::RandomWalk => {
+                let p = self.bb.pose;
+                let tick = self.bb.tick;
+                let renew = match self.bb.walk {
+                    None => true,
+                    Some((x, y, until)) => tick >= until || (x - p.x).hypot(y - p.y) < 10.0,
+                };
+                if renew {
+                    let [w, h] = setup.arena;
+                    let m = 20.0f64.min(w / 4.0).min(h / 4.0);
+                    let x = self.rng.random_range(m..=(w - m));
+                    let y = self.rng.random_range(m..=(h - m));
+                    let [lo, hi] = setup.walk_hold;
+                    let hold = self.rng.random_range(lo..=hi.max(lo));
+                    self.bb.walk = Some((x, y, tick + hold));
+                }
+                let (x, y, _) = self.bb.walk.expect("walk point");
+                self.head_to(x, y);
+                Status::Running
+            }
+            Act::Pick => match self.bb.target {
+                Some(t) if self.bb.looking() => {
+                    self.bb.pick = Some(t.id);
+                    Status::Success
+                }
+                _ => Status::Failure,
+            },
+            Act::SetDestination(c) => {
+                self.bb.dest = Some(c);
+                Status::Success
+            }
+            Act::MoveToDestination => match self.bb.dest.and_then(|d| setup.zones.iter().find(|z| z.colour == d)) {
+                Some(z) => {
+                    let (x, y) = (z.cx, z.cy);
+                    self.head_to(x, y);
+                    Status::Running
+                }
+                None => Status::Failure,
+            },
+            Act::Place => {
+                self.bb.place = true;
+                self.bb.placed_last_tick = true;
+                self.bb.motion = Some(Motion::Stop);
+                Status::Success
+            }
+            Act::Query => match self.faced_unknown() {
+                Some(c) => {
+                    let s_q = s_q_for(c);
+                    self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&s_q) });
+                    self.bb.query = Some(PendingQuery { s_q, until: self.bb.tick + setup.query_wait });
+                    self.bb.motion = Some(Motion::Stop);
+                    self.report.queries += 1;
+                    Status::Success
+                }
+                None => Status::Failure,
+            },
+            Act::Respond => {
+                if !self.free() {
+                    return Status::Failure;
+                }
+                let mut n = 0;
+                for (querier, q) in &self.bb.heard_queries {
+                    if let Some(t_ka) = self.kn.subtree_for(q) {
+                        self.outgoing.push(RadioBody::Response {
+                            querier: *querier,
+                            s_q: knowledge::s_q_text(q),
+                            subtree: stringbt::print(t_ka),
+                        });
+                        n += 1;
+                    }
+                }
+                if n == 0 {
+                    return Status::Failure;
+                }
+                self.report.responses += n;
+                let bb = &mut self.bb;
+                bb.responded = true;
+                bb.wait_until = bb.wait_until.max(bb.tick + setup.delivery_wait);
+                bb.teach_until = bb.wait_until;
+                bb.no_look_until = bb.no_look_until.max(bb.wait_until + setup.no_look);
+                bb.motion = Some(Motion::Stop);
+                Status::Success
+            }
+            Act::Update => match self.bb.answer.take() {
+                Some(item) => {
+                    if self.kn.merge(&item) {
+                        self.report.updates_query += 1;
+                    }
+                    Status::Success
+                }
+                None => Status::Failure,
+            },
+            Act::UseAnswer => {
+                let Some(h) = self.bb.held.clone() else { return Status::Failure };
+                let st = h.item.tree().tick(self);
+                if st == Status::Success && h.until.is_none() {
+                    self.bb.held = None;
+                }
+                st
+            }
+            Act::Eavesdrop => {
+                let items = std::mem::take(&mut self.bb.overheard);
+                for item in items {
+                    // Only what is news to this robot is worth remembering.
+                    if !self.kn.knows(&item.s_q) {
+                        self.buffer.add(item, self.bb.tick, setup.buffer_ttl);
+                        self.bb.eavesdropped = true;
+                    }
+                }
+                if self.bb.eavesdropped {
+                    Status::Success
+                } else {
+                    Status::Failure
+                }
+            }
+            Act::EavesdropUpdate => {
+                let (st, n) = knowledge::eavesdrop_update(self.kn, self.buffer);
+                self.report.updates_eavesdrop += n as u64;
+                st
+            }
+            Act::BufferUpdate => match self.faced_unknown() {
+                Some(c) => {
+                    let st = knowledge::buffer_update(self.kn, self.buffer, &s_q_for(c));
+                    if st == Status::Success {
+                        self.report.updates_buffer += 1;
+                    }
+                    st
+                }
+                None => Status::Failure,
+            },
+        }
+    }
+}
+
+impl std::fmt::Debug for Agent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Agent").field("id", &self.id).field("report", &self.report).finish()
+    }
+}

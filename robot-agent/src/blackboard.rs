@@ -1,0 +1,85 @@
+//! The state manager: what the robot knows of itself and its surroundings,
+//! fed by sensor samples and radio messages, read by the behavior tree.
+
+use crate::knowledge::{CondSeq, Item};
+use ikt_proto::msg::{Motion, Pose, SeenTarget, COLLISION_SENSORS};
+use ikt_proto::{Colour, RobotId};
+
+/// A query this robot launched and waits an answer for.
+#[derive(Clone, Debug)]
+pub struct PendingQuery {
+    pub s_q: CondSeq,
+    pub until: u64,
+}
+
+/// QRA: an answer held for the target at hand, not merged.
+#[derive(Clone, Debug)]
+pub struct Held {
+    pub item: Item,
+    /// Tick after which it is forgotten (the original's memory variant);
+    /// `None` = forgotten once used.
+    pub until: Option<u64>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Blackboard {
+    pub tick: u64,
+    pub pose: Pose,
+    /// Pose at the previous tick: where this robot was when the radio
+    /// messages it handles now were sent.
+    pub prev_pose: Pose,
+    pub target: Option<SeenTarget>,
+    pub collision: [f32; COLLISION_SENSORS],
+    pub zone: Option<Colour>,
+    pub carrying: Option<Colour>,
+    pub dest: Option<Colour>,
+    pub wait_until: u64,
+    pub no_look_until: u64,
+    pub teach_until: u64,
+    pub query: Option<PendingQuery>,
+    /// Queries heard this tick: (querier, s_q).
+    pub heard_queries: Vec<(RobotId, CondSeq)>,
+    /// The answer addressed to this robot, received this tick.
+    pub answer: Option<Item>,
+    pub held: Option<Held>,
+    /// Responses to others overheard this tick.
+    pub overheard: Vec<Item>,
+    pub walk: Option<(f64, f64, u64)>,
+    pub avoid_turn: Option<f64>,
+    pub placed_last_tick: bool,
+    // Outputs of this tick.
+    pub motion: Option<Motion>,
+    pub pick: Option<u32>,
+    pub place: bool,
+    pub responded: bool,
+    pub eavesdropped: bool,
+    pub avoiding: bool,
+}
+
+impl Blackboard {
+    pub fn waiting(&self) -> bool {
+        self.tick < self.wait_until || self.query.is_some()
+    }
+
+    pub fn looking(&self) -> bool {
+        self.carrying.is_none() && self.tick >= self.no_look_until
+    }
+
+    /// The s_q the robot faces: a free target of some colour in the sensor.
+    pub fn faced(&self) -> Option<Colour> {
+        if self.looking() {
+            self.target.map(|t| t.colour)
+        } else {
+            None
+        }
+    }
+
+    pub fn clear_outputs(&mut self) {
+        self.motion = None;
+        self.pick = None;
+        self.place = false;
+        self.responded = false;
+        self.eavesdropped = false;
+        self.avoiding = false;
+    }
+}

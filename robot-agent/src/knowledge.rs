@@ -1,0 +1,398 @@
+//! Knowledge as behavior trees (paper section 3): the T_ikt text and live tree,
+//! L_ks / L_ka, the merge into T_NK (newest first), the eavesdrop buffer with
+//! its per-message timer, and algorithms 1 and 2 of the paper.
+
+use ikt_proto::bt::{Cond, Label, Node, Status};
+use ikt_proto::stringbt::{self, ParseError};
+use ikt_proto::Colour;
+
+/// A condition sequence s_q: conditions that must all hold.
+pub type CondSeq = Vec<Cond>;
+
+/// One knowledge item: Sequence(s_q, T_ka*).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Item {
+    pub s_q: CondSeq,
+    pub t_ka: Node,
+}
+
+/// Why received knowledge was refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Rejected {
+    /// The text is not valid stringBT over this agent's registry.
+    Parse(ParseError),
+    /// s_q must be a Sequence of Conditions, at least one.
+    NotAConditionSequence,
+}
+
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Rejected::Parse(e) => write!(f, "{e}"),
+            Rejected::NotAConditionSequence => write!(f, "s_q is not a sequence of conditions"),
+        }
+    }
+}
+
+impl Item {
+    /// The item of the foraging task for one colour: a seen target of that colour
+    /// is picked up and destined for that colour's zone.
+    pub fn for_colour(c: Colour) -> Item {
+        use ikt_proto::bt::Act;
+        Item {
+            s_q: s_q_for(c),
+            t_ka: Node::Sequence(vec![Node::Action(Act::Pick), Node::Action(Act::SetDestination(c))]),
+        }
+    }
+
+    /// T_k = Sequence(s_q, T_ka*), labelled as an item.
+    pub fn tree(&self) -> Node {
+        let mut v: Vec<Node> = self.s_q.iter().map(|c| Node::Condition(*c)).collect();
+        v.push(self.t_ka.clone());
+        Node::subtree(Label::Item, Node::Sequence(v))
+    }
+
+    pub fn s_q_text(&self) -> String {
+        s_q_text(&self.s_q)
+    }
+
+    pub fn t_ka_text(&self) -> String {
+        stringbt::print(&self.t_ka)
+    }
+
+    /// The wire size of the item (s_q text + T_ka* text).
+    pub fn bytes(&self) -> usize {
+        self.s_q_text().len() + self.t_ka_text().len()
+    }
+
+    /// Parse received knowledge; anything outside the registry or the limits is refused.
+    pub fn from_wire(s_q: &str, t_ka: &str) -> Result<Item, Rejected> {
+        let s_q = parse_s_q(s_q)?;
+        let t_ka = stringbt::parse(t_ka).map_err(Rejected::Parse)?;
+        Ok(Item { s_q, t_ka })
+    }
+
+    /// The colour this item is about, if its s_q names one.
+    pub fn colour(&self) -> Option<Colour> {
+        colour_of(&self.s_q)
+    }
+}
+
+pub fn s_q_for(c: Colour) -> CondSeq {
+    vec![Cond::TargetSeen, Cond::TargetIs(c)]
+}
+
+pub fn colour_of(s_q: &[Cond]) -> Option<Colour> {
+    s_q.iter().find_map(|c| match c {
+        Cond::TargetIs(c) => Some(*c),
+        _ => None,
+    })
+}
+
+pub fn s_q_text(s_q: &[Cond]) -> String {
+    stringbt::print(&Node::Sequence(s_q.iter().map(|c| Node::Condition(*c)).collect()))
+}
+
+pub fn parse_s_q(text: &str) -> Result<CondSeq, Rejected> {
+    match stringbt::parse(text).map_err(Rejected::Parse)? {
+        Node::Sequence(v) if !v.is_empty() => v
+            .into_iter()
+            .map(|n| match n {
+                Node::Condition(c) => Ok(c),
+                _ => Err(Rejected::NotAConditionSequence),
+            })
+            .collect(),
+        _ => Err(Rejected::NotAConditionSequence),
+    }
+}
+
+/// Where new knowledge goes in the stringBT text: right after T_NK's selector opens.
+const NK_OPEN: &str = "<st:T_NK><sl>";
+
+/// A robot's knowledge: the T_ikt tree (as stringBT and as the live tree),
+/// L_ks and L_ka.
+#[derive(Clone, Debug)]
+pub struct Knowledge {
+    text: String,
+    live: Node,
+    pub l_ks: Vec<CondSeq>,
+    pub l_ka: Vec<Node>,
+    dirty: bool,
+}
+
+impl Knowledge {
+    /// Build from the initial T_ikt text and the prior items it holds.
+    pub fn new(text: String, prior: Vec<Item>) -> Result<Knowledge, ParseError> {
+        let live = stringbt::parse(&text)?;
+        assert!(text.contains(NK_OPEN), "T_ikt text must hold an empty-or-not T_NK selector");
+        let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
+        Ok(Knowledge { text, live, l_ks, l_ka, dirty: false })
+    }
+
+    pub fn knows(&self, s_q: &[Cond]) -> bool {
+        self.l_ks.iter().any(|k| k == s_q)
+    }
+
+    /// T_ka* for a known s_q.
+    pub fn subtree_for(&self, s_q: &[Cond]) -> Option<&Node> {
+        self.l_ks.iter().position(|k| k == s_q).map(|i| &self.l_ka[i])
+    }
+
+    /// Update (definition 4): merge Sequence(s_q, T_ka*) at the front of T_NK
+    /// and add it to L_ks / L_ka. Returns false (and changes nothing) when s_q
+    /// is already known. The live tree is rebuilt on the next `refresh`.
+    pub fn merge(&mut self, item: &Item) -> bool {
+        if self.knows(&item.s_q) {
+            return false;
+        }
+        let at = self.text.find(NK_OPEN).expect("T_NK present") + NK_OPEN.len();
+        self.text.insert_str(at, &stringbt::print(&item.tree()));
+        self.l_ks.push(item.s_q.clone());
+        self.l_ka.push(item.t_ka.clone());
+        self.dirty = true;
+        true
+    }
+
+    /// Recompile the live tree from the stringBT text if knowledge changed.
+    pub fn refresh(&mut self) {
+        if self.dirty {
+            // The text only ever grows by printed items, so it stays valid.
+            self.live = stringbt::parse(&self.text).expect("merged stringBT stays valid");
+            self.dirty = false;
+        }
+    }
+
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    pub fn live(&self) -> &Node {
+        &self.live
+    }
+
+    /// Take the live tree out to tick it while leaves mutate the rest.
+    pub fn take_live(&mut self) -> Node {
+        std::mem::replace(&mut self.live, Node::Sequence(Vec::new()))
+    }
+
+    pub fn put_live(&mut self, n: Node) {
+        self.live = n;
+    }
+
+    /// Colours known (the knowledge level is their number).
+    pub fn known_colours(&self) -> ikt_proto::types::ColourSet {
+        let mut s = ikt_proto::types::ColourSet::default();
+        for k in &self.l_ks {
+            if let Some(c) = colour_of(k) {
+                s.insert(c);
+            }
+        }
+        s
+    }
+
+    /// The items of T_NK in tree order (newest first).
+    pub fn new_knowledge(&self) -> Vec<&Node> {
+        match self.live.find(Label::New) {
+            Some(Node::Subtree { child, .. }) => child.children().iter().collect(),
+            _ => vec![],
+        }
+    }
+}
+
+/// m_eve = <s_q, T_ka*, t_m>: one eavesdropped message in L_buffer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Buffered {
+    pub item: Item,
+    pub added: u64,
+    pub ttl: u64,
+}
+
+/// L_buffer: eavesdropped messages, each discarded `ttl` ticks after it was added.
+#[derive(Clone, Debug, Default)]
+pub struct Buffer {
+    pub items: Vec<Buffered>,
+}
+
+impl Buffer {
+    /// Record a message. A message for an s_q already buffered replaces it
+    /// (its timer restarts), so the buffer holds at most one per s_q.
+    pub fn add(&mut self, item: Item, now: u64, ttl: u64) {
+        self.items.retain(|b| b.item.s_q != item.s_q);
+        self.items.push(Buffered { item, added: now, ttl });
+    }
+
+    /// Message discard (definition 3): at tick `added + ttl` a message is gone.
+    pub fn expire(&mut self, now: u64) {
+        self.items.retain(|b| now < b.added.saturating_add(b.ttl));
+    }
+
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.items.iter().map(|b| b.item.bytes()).sum()
+    }
+
+    pub fn contains(&self, s_q: &[Cond]) -> bool {
+        self.items.iter().any(|b| b.item.s_q == s_q)
+    }
+
+    pub fn clear(&mut self) {
+        self.items.clear();
+    }
+}
+
+/// Algorithm 1 (query-response/eavesdrop-update): merge every unknown item of
+/// the buffer, clear it. Returns the status and how many items were merged.
+pub fn eavesdrop_update(k: &mut Knowledge, buffer: &mut Buffer) -> (Status, usize) {
+    if buffer.is_empty() {
+        return (Status::Failure, 0);
+    }
+    let mut merged = 0;
+    for m in &buffer.items {
+        if !k.knows(&m.item.s_q) && k.merge(&m.item) {
+            merged += 1;
+        }
+    }
+    buffer.clear();
+    (Status::Success, merged)
+}
+
+/// Algorithm 2 (eavesdrop-buffer-update): when faced with an unknown s_q, merge
+/// its buffered item if there is one. Success means knowledge was updated.
+pub fn buffer_update(k: &mut Knowledge, buffer: &Buffer, s_q: &[Cond]) -> Status {
+    if s_q.is_empty() || k.knows(s_q) {
+        return Status::Failure;
+    }
+    match buffer.items.iter().find(|m| m.item.s_q == s_q) {
+        Some(m) => {
+            k.merge(&m.item);
+            Status::Success
+        }
+        None => Status::Failure,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trees::initial_tree;
+    use ikt_proto::{Modality, RobotType};
+
+    fn ignorant() -> Knowledge {
+        let (t, p) = initial_tree(RobotType::Ignorant, Modality::Eu);
+        Knowledge::new(t, p).unwrap()
+    }
+
+    #[test]
+    fn merge_puts_newest_first_and_ignores_duplicates() {
+        let mut k = ignorant();
+        assert!(k.new_knowledge().is_empty());
+        assert!(k.merge(&Item::for_colour(Colour::Red)));
+        assert!(k.merge(&Item::for_colour(Colour::Blue)));
+        assert!(!k.merge(&Item::for_colour(Colour::Red)), "duplicate ignored");
+        k.refresh();
+        let nk = k.new_knowledge();
+        assert_eq!(nk.len(), 2);
+        assert_eq!(*nk[0], Item::for_colour(Colour::Blue).tree(), "newest first");
+        assert_eq!(*nk[1], Item::for_colour(Colour::Red).tree());
+        assert_eq!(k.l_ks, vec![s_q_for(Colour::Red), s_q_for(Colour::Blue)]);
+        assert_eq!(k.known_colours().len(), 2);
+        // The text and the live tree agree.
+        assert_eq!(stringbt::parse(k.text()).unwrap(), *k.live());
+    }
+
+    #[test]
+    fn buffer_expires_exactly_t_m_after_insertion() {
+        let mut b = Buffer::default();
+        b.add(Item::for_colour(Colour::Green), 100, 50);
+        b.expire(149);
+        assert_eq!(b.len(), 1, "still there at t_m - 1");
+        b.expire(150);
+        assert!(b.is_empty(), "gone at exactly t_m");
+    }
+
+    #[test]
+    fn eu_merges_every_unknown_buffered_item_and_clears() {
+        let mut k = ignorant();
+        k.merge(&Item::for_colour(Colour::Red));
+        let mut b = Buffer::default();
+        for c in [Colour::Red, Colour::Green, Colour::Yellow] {
+            b.add(Item::for_colour(c), 0, 10);
+        }
+        assert_eq!(eavesdrop_update(&mut k, &mut b), (Status::Success, 2));
+        assert!(b.is_empty());
+        assert_eq!(k.known_colours().len(), 3);
+        assert_eq!(eavesdrop_update(&mut k, &mut b), (Status::Failure, 0), "empty buffer fails");
+    }
+
+    #[test]
+    fn ebu_merges_only_the_faced_item() {
+        let mut k = ignorant();
+        let mut b = Buffer::default();
+        b.add(Item::for_colour(Colour::Green), 0, 10);
+        b.add(Item::for_colour(Colour::Yellow), 0, 10);
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Blue)), Status::Failure);
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)), Status::Success);
+        assert_eq!(k.l_ks, vec![s_q_for(Colour::Yellow)]);
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)), Status::Failure, "known now");
+    }
+
+    #[test]
+    fn received_knowledge_outside_the_registry_is_rejected() {
+        let i = Item::for_colour(Colour::Red);
+        assert_eq!(Item::from_wire(&i.s_q_text(), &i.t_ka_text()), Ok(i));
+        assert!(matches!(Item::from_wire("<sq><c>(target_seen)<e>", "<a>(exec_shell)"), Err(Rejected::Parse(_))));
+        assert_eq!(Item::from_wire("<a>(pick)", "<a>(pick)"), Err(Rejected::NotAConditionSequence));
+        assert_eq!(Item::from_wire("<sq><e>", "<a>(pick)"), Err(Rejected::NotAConditionSequence));
+    }
+
+    /// Proposition 2's proof: u queries, v answers; w1 (EU) and w2 (EBU)
+    /// overhear. Counts: u 1 query 1 update; w1 0 queries 1 update; w2 0 and
+    /// 0 at once, then 1 update when it faces s_q before t_m; never with t_m -> 0.
+    #[test]
+    fn proposition_2_four_agents() {
+        let s_q = s_q_for(Colour::Red);
+        let mut v = ignorant();
+        v.merge(&Item::for_colour(Colour::Red));
+        let (mut u, mut w1, mut w2) = (ignorant(), ignorant(), ignorant());
+        let mut queries = [0u32; 3];
+        let mut updates = [0u32; 3];
+        // u faces s_q, unknown: queries.
+        assert!(!u.knows(&s_q));
+        queries[0] += 1;
+        // v knows it and answers with T_ka*.
+        let answer = Item { s_q: s_q.clone(), t_ka: v.subtree_for(&s_q).unwrap().clone() };
+        // u: query-response-update.
+        updates[0] += u.merge(&answer) as u32;
+        // w1: eavesdrop into its buffer, then algorithm 1 at once.
+        let mut b1 = Buffer::default();
+        b1.add(answer.clone(), 10, 5000);
+        updates[1] += eavesdrop_update(&mut w1, &mut b1).1 as u32;
+        // w2: eavesdrop into its buffer, nothing merged yet.
+        let mut b2 = Buffer::default();
+        b2.add(answer.clone(), 10, 5000);
+        assert_eq!((queries[2], updates[2]), (0, 0));
+        // Later, before t_m, w2 faces s_q: algorithm 2 instead of a query.
+        b2.expire(4000);
+        if buffer_update(&mut w2, &b2, &s_q) == Status::Success {
+            updates[2] += 1;
+        } else {
+            queries[2] += 1;
+        }
+        assert_eq!(queries, [1, 0, 0]);
+        assert_eq!(updates, [1, 1, 1]);
+        assert!(updates[2] <= updates[1]);
+        // With t_m -> 0 w2 never updates.
+        let mut w3 = ignorant();
+        let mut b3 = Buffer::default();
+        b3.add(answer, 10, 1);
+        b3.expire(11);
+        assert_eq!(buffer_update(&mut w3, &b3, &s_q), Status::Failure);
+    }
+}

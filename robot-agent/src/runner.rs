@@ -1,0 +1,151 @@
+//! Drives an `Agent` over any `Transport`: subscriptions feed it, its outbox
+//! is published from inside the callback (no runtime, no extra hop).
+
+use crate::agent::{Agent, Outbox};
+use ikt_proto::keys::{Key, Pattern, Presence};
+use ikt_proto::transport::{Subscription, Token, Transport, TransportError};
+use ikt_proto::RobotId;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// How an agent's run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// The world sent the final sample and got the final report.
+    Finished,
+    /// The world's presence token went away before the end.
+    WorldLost,
+    /// Neither happened within the caller's time limit.
+    TimedOut,
+}
+
+struct Shared {
+    agent: Mutex<Agent>,
+    done: Mutex<Option<Outcome>>,
+    cv: Condvar,
+    stop: AtomicBool,
+}
+
+impl Shared {
+    fn finish(&self, o: Outcome) {
+        let mut d = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        if d.is_none() {
+            *d = Some(o);
+        }
+        self.cv.notify_all();
+    }
+}
+
+/// A running agent. Dropping it withdraws its presence and subscriptions.
+pub struct AgentHandle {
+    shared: Arc<Shared>,
+    timer: Option<std::thread::JoinHandle<()>>,
+    _subs: Vec<Subscription>,
+    _token: Token,
+}
+
+fn publish(t: &dyn Transport, out: &mut Outbox) {
+    for (k, p) in out.drain(..) {
+        t.publish(k, p);
+    }
+}
+
+/// Start an agent: subscribe to its sensor key and the run's radio, watch the
+/// world's presence, then declare its own presence (so that a world which sees
+/// the token also sees the subscriptions, declared earlier on the same link).
+/// `timer` starts a thread that lets the agent give up on missing radio messages.
+pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<AgentHandle, TransportError> {
+    let shared = Arc::new(Shared {
+        agent: Mutex::new(Agent::new(id)),
+        done: Mutex::new(None),
+        cv: Condvar::new(),
+        stop: AtomicBool::new(false),
+    });
+    let mut subs = Vec::new();
+    {
+        let (sh, t) = (shared.clone(), transport.clone());
+        subs.push(transport.subscribe(
+            Pattern::Exact(Key::Sense(id)),
+            Box::new(move |_, payload| {
+                let mut out = Outbox::new();
+                let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
+                a.on_sense(payload, &mut out);
+                publish(&*t, &mut out);
+                if a.finished() {
+                    drop(a);
+                    sh.finish(Outcome::Finished);
+                }
+            }),
+        )?);
+    }
+    {
+        let (sh, t) = (shared.clone(), transport.clone());
+        subs.push(transport.subscribe(
+            Pattern::AllRadio,
+            Box::new(move |key, payload| {
+                let mut out = Outbox::new();
+                let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
+                a.on_radio(key, payload, &mut out);
+                publish(&*t, &mut out);
+            }),
+        )?);
+    }
+    {
+        let sh = shared.clone();
+        subs.push(transport.watch_presence(Box::new(move |who, alive| {
+            if who == Presence::World && !alive {
+                sh.finish(Outcome::WorldLost);
+            }
+        }))?);
+    }
+    let token = transport.declare_presence(Presence::Robot(id))?;
+    let timer = timer.then(|| {
+        let (sh, t) = (shared.clone(), transport.clone());
+        std::thread::spawn(move || {
+            while !sh.stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(50));
+                let mut out = Outbox::new();
+                sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_timer(&mut out);
+                publish(&*t, &mut out);
+            }
+        })
+    });
+    Ok(AgentHandle { shared, timer, _subs: subs, _token: token })
+}
+
+impl AgentHandle {
+    /// Block until the run ends for this agent, or `limit` passes.
+    pub fn wait(&self, limit: Duration) -> Outcome {
+        let deadline = Instant::now() + limit;
+        let mut d = self.shared.done.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(o) = *d {
+                return o;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Outcome::TimedOut;
+            }
+            d = self.shared.cv.wait_timeout(d, deadline - now).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
+
+    pub fn outcome(&self) -> Option<Outcome> {
+        *self.shared.done.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Inspect the agent (tests, final reports).
+    pub fn with<R>(&self, f: impl FnOnce(&Agent) -> R) -> R {
+        f(&self.shared.agent.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
+impl Drop for AgentHandle {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.timer.take() {
+            let _ = t.join();
+        }
+    }
+}
