@@ -1,0 +1,150 @@
+//! Metrics of a trial: a time-series row every 100 ticks and the summary,
+//! aggregated from the world's own counts and the agents' reports.
+
+use ikt_proto::msg::{Report, RobotState};
+use serde::{Deserialize, Serialize};
+
+/// One row of `timeseries.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct Row {
+    pub tick: u64,
+    pub red: u32,
+    pub green: u32,
+    pub yellow: u32,
+    pub blue: u32,
+    pub total: u32,
+    pub queries: u64,
+    pub responses: u64,
+    pub effective_queries: u64,
+    pub updates_query: u64,
+    pub updates_eavesdrop: u64,
+    pub updates_buffer: u64,
+    pub updates_total: u64,
+    pub level0: u32,
+    pub level1: u32,
+    pub level2: u32,
+    pub level3: u32,
+    pub level4: u32,
+    pub random_walk: u32,
+    pub querying: u32,
+    pub responding: u32,
+    pub eavesdropping: u32,
+    pub carrying: u32,
+    pub waiting: u32,
+    pub avoiding: u32,
+    pub buffer_messages: u64,
+    pub buffer_bytes: u64,
+    pub radio_sent: u64,
+    pub radio_heard: u64,
+    pub radio_bytes: u64,
+    pub decode_errors: u64,
+    pub dead: u32,
+}
+
+/// Sums of the agents' cumulative reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Totals {
+    pub queries: u64,
+    pub responses: u64,
+    pub effective_queries: u64,
+    pub updates_query: u64,
+    pub updates_eavesdrop: u64,
+    pub updates_buffer: u64,
+    pub rejected_knowledge: u64,
+    pub decode_errors: u64,
+    pub missing_radio: u64,
+    pub heard: u64,
+    pub sent: u64,
+    pub bytes_sent: u64,
+    pub buffer_len: u64,
+    pub buffer_bytes: u64,
+    pub levels: [u32; 5],
+}
+
+impl Totals {
+    pub fn add(&mut self, r: &Report) {
+        self.queries += r.queries;
+        self.responses += r.responses;
+        self.effective_queries += r.effective_queries;
+        self.updates_query += r.updates_query;
+        self.updates_eavesdrop += r.updates_eavesdrop;
+        self.updates_buffer += r.updates_buffer;
+        self.rejected_knowledge += r.rejected_knowledge;
+        self.decode_errors += r.decode_errors;
+        self.missing_radio += r.missing_radio;
+        self.heard += r.heard;
+        self.sent += r.sent;
+        self.bytes_sent += r.bytes_sent;
+        self.buffer_len += r.buffer_len as u64;
+        self.buffer_bytes += r.buffer_bytes as u64;
+        self.levels[r.known.len().min(4)] += 1;
+    }
+
+    pub fn updates(&self) -> u64 {
+        self.updates_query + self.updates_eavesdrop + self.updates_buffer
+    }
+}
+
+pub fn state_counts(states: impl Iterator<Item = RobotState>) -> [u32; 7] {
+    let mut c = [0u32; 7];
+    for s in states {
+        let i = RobotState::ALL.iter().position(|x| *x == s).unwrap_or(0);
+        c[i] += 1;
+    }
+    c
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Collected {
+    pub red: u32,
+    pub green: u32,
+    pub yellow: u32,
+    pub blue: u32,
+    pub total: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Updates {
+    pub query: u64,
+    pub eavesdrop: u64,
+    pub buffer: u64,
+    pub total: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RadioStats {
+    pub sent: u64,
+    pub heard: u64,
+    pub bytes: u64,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub name: String,
+    pub modality: String,
+    pub seed: u64,
+    pub robots: usize,
+    pub targets: u32,
+    pub ticks_run: u64,
+    pub completed_tick: Option<u64>,
+    pub collected: Collected,
+    pub queries: u64,
+    pub responses: u64,
+    pub effective_queries: u64,
+    pub eq_percent: f64,
+    pub updates: Updates,
+    pub knowledge_levels: [u32; 5],
+    pub radio: RadioStats,
+    pub decode_errors: u64,
+    pub rejected_knowledge: u64,
+    pub missing_radio: u64,
+    pub deadline_misses: u64,
+    pub foreign_messages: u64,
+    pub dead_robots: Vec<u16>,
+    pub wall_seconds: f64,
+    pub ticks_per_second: f64,
+}
+
+/// Summary fields that depend on the machine, not on the scenario and seed.
+pub const WALL_CLOCK_FIELDS: [&str; 2] = ["wall_seconds", "ticks_per_second"];

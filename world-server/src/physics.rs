@@ -1,0 +1,443 @@
+//! Bodies and senses: omnidirectional robots with a heading and a turn rate,
+//! 8 collision sensors, the target sensor, the zone sensor, pick / carry /
+//! place, walls and rectangular obstacles. Deterministic: robots are applied
+//! in id order, and every draw comes from the world's seeded generator.
+
+use crate::grid::Grid;
+use crate::scenario::{Obstacle, Scenario};
+use ikt_proto::msg::{Motion, SeenTarget, Zone, COLLISION_SENSORS};
+use ikt_proto::Colour;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::{PI, TAU};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robot {
+    pub x: f64,
+    pub y: f64,
+    pub heading: f64,
+    pub carrying: Option<u32>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TargetState {
+    Free,
+    Carried(u16),
+    Delivered,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    pub x: f64,
+    pub y: f64,
+    pub colour: Colour,
+    pub state: TargetState,
+}
+
+#[derive(Clone, Debug)]
+pub struct Params {
+    pub width: f64,
+    pub height: f64,
+    pub radius: f64,
+    pub target_sensor: f64,
+    pub collision_sensor: f64,
+    pub speed: f64,
+    pub turn_rate: f64,
+    pub align: f64,
+}
+
+impl Params {
+    pub fn from(s: &Scenario) -> Params {
+        Params {
+            width: s.arena.width,
+            height: s.arena.height,
+            radius: s.body.radius,
+            target_sensor: s.body.target_sensor,
+            collision_sensor: s.body.collision_sensor,
+            speed: s.body.speed,
+            turn_rate: s.body.turn_rate_deg.to_radians(),
+            align: s.body.align_deg.to_radians(),
+        }
+    }
+}
+
+/// What one robot senses at the start of a tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Senses {
+    pub target: Option<SeenTarget>,
+    pub collision: [f32; COLLISION_SENSORS],
+    pub zone: Option<Colour>,
+}
+
+pub struct Physics {
+    pub p: Params,
+    pub robots: Vec<Robot>,
+    pub targets: Vec<Target>,
+    pub zones: Vec<Zone>,
+    pub obstacles: Vec<Obstacle>,
+    robot_grid: Grid,
+    target_grid: Grid,
+    pub delivered: [u32; 4],
+}
+
+/// Angle in (-pi, pi].
+pub fn wrap(a: f64) -> f64 {
+    let mut a = a % TAU;
+    if a <= -PI {
+        a += TAU;
+    } else if a > PI {
+        a -= TAU;
+    }
+    a
+}
+
+impl Physics {
+    pub fn new(p: Params, zones: Vec<Zone>, obstacles: Vec<Obstacle>, robots: Vec<Robot>, targets: Vec<Target>) -> Physics {
+        let cell = (2.0 * p.radius + p.collision_sensor).max(p.target_sensor).max(8.0);
+        let mut ph = Physics {
+            robot_grid: Grid::new(p.width, p.height, cell),
+            target_grid: Grid::new(p.width, p.height, cell),
+            p,
+            robots,
+            targets,
+            zones,
+            obstacles,
+            delivered: [0; 4],
+        };
+        for (i, t) in ph.targets.iter().enumerate() {
+            if t.state == TargetState::Free {
+                ph.target_grid.insert(i as u32, t.x, t.y);
+            }
+        }
+        ph.rebuild_robot_grid();
+        ph
+    }
+
+    /// Spawn robots and targets uniformly in the central square of the scenario.
+    pub fn spawn(s: &Scenario, rng: &mut ChaCha8Rng) -> Physics {
+        let p = Params::from(s);
+        let half = s.arena.spawn_side / 2.0;
+        let (cx, cy) = (p.width / 2.0, p.height / 2.0);
+        let (x0, x1) = (cx - half + p.radius, cx + half - p.radius);
+        let (y0, y1) = (cy - half + p.radius, cy + half - p.radius);
+        let n = s.robots.total();
+        let mut grid = Grid::new(p.width, p.height, 2.0 * p.radius + 1.0);
+        let mut robots: Vec<Robot> = Vec::with_capacity(n);
+        let obstacles = s.arena.obstacles.clone();
+        while robots.len() < n {
+            let x = rng.random_range(x0..=x1);
+            let y = rng.random_range(y0..=y1);
+            let heading = rng.random_range(-PI..PI);
+            let mut free = obstacles.iter().all(|o| rect_gap(o, x, y) > p.radius);
+            grid.for_each_near(x, y, 2.0 * p.radius + 1.0, |j| {
+                let r: &Robot = &robots[j as usize];
+                if (r.x - x).hypot(r.y - y) < 2.0 * p.radius + 1.0 {
+                    free = false;
+                }
+            });
+            if free {
+                grid.insert(robots.len() as u32, x, y);
+                robots.push(Robot { x, y, heading, carrying: None });
+            }
+        }
+        let mut targets = Vec::new();
+        for c in Colour::ALL {
+            for _ in 0..s.targets.get(c) {
+                let x = rng.random_range((cx - half)..=(cx + half));
+                let y = rng.random_range((cy - half)..=(cy + half));
+                targets.push(Target { x, y, colour: c, state: TargetState::Free });
+            }
+        }
+        Physics::new(p, s.zones(), obstacles, robots, targets)
+    }
+
+    fn rebuild_robot_grid(&mut self) {
+        self.robot_grid.clear();
+        for (i, r) in self.robots.iter().enumerate() {
+            self.robot_grid.insert(i as u32, r.x, r.y);
+        }
+    }
+
+    pub fn zone_at(&self, x: f64, y: f64) -> Option<Colour> {
+        self.zones.iter().find(|z| z.contains(x, y)).map(|z| z.colour)
+    }
+
+    /// The senses of robot `i`.
+    pub fn sense(&self, i: usize) -> Senses {
+        let r = &self.robots[i];
+        let p = &self.p;
+        let mut collision = [f32::INFINITY; COLLISION_SENSORS];
+        let sector_width = TAU / COLLISION_SENSORS as f64;
+        let mut see = |gap: f64, angle: f64| {
+            if gap <= p.collision_sensor {
+                let rel = (angle - r.heading).rem_euclid(TAU);
+                let s = ((rel / sector_width).round() as usize) % COLLISION_SENSORS;
+                let g = gap.max(0.0) as f32;
+                if g < collision[s] {
+                    collision[s] = g;
+                }
+            }
+        };
+        let reach = 2.0 * p.radius + p.collision_sensor;
+        self.robot_grid.for_each_near(r.x, r.y, reach, |j| {
+            if j as usize != i {
+                let o = &self.robots[j as usize];
+                let (dx, dy) = (o.x - r.x, o.y - r.y);
+                let d = dx.hypot(dy);
+                see(d - 2.0 * p.radius, dy.atan2(dx));
+            }
+        });
+        see(r.x - p.radius, PI);
+        see(p.width - r.x - p.radius, 0.0);
+        see(r.y - p.radius, -PI / 2.0);
+        see(p.height - r.y - p.radius, PI / 2.0);
+        for o in &self.obstacles {
+            let (nx, ny) = (r.x.clamp(o.x, o.x + o.w), r.y.clamp(o.y, o.y + o.h));
+            let (dx, dy) = (nx - r.x, ny - r.y);
+            see(dx.hypot(dy) - p.radius, dy.atan2(dx));
+        }
+        let mut target: Option<(f64, u32)> = None;
+        if r.carrying.is_none() {
+            self.target_grid.for_each_near(r.x, r.y, p.target_sensor, |t| {
+                let tg = &self.targets[t as usize];
+                let d = (tg.x - r.x).hypot(tg.y - r.y);
+                // Nearest; ties go to the lower target id, whatever the grid order.
+                if d <= p.target_sensor && target.is_none_or(|(bd, bt)| d < bd || (d == bd && t < bt)) {
+                    target = Some((d, t));
+                }
+            });
+        }
+        Senses {
+            target: target.map(|(_, t)| {
+                let tg = &self.targets[t as usize];
+                SeenTarget { id: t, colour: tg.colour, x: tg.x, y: tg.y }
+            }),
+            collision,
+            zone: self.zone_at(r.x, r.y),
+        }
+    }
+
+    /// Robot `i` tries to pick target `t`: it must be free and in its target sensor.
+    pub fn pick(&mut self, i: usize, t: u32) -> bool {
+        let Some(tg) = self.targets.get(t as usize) else { return false };
+        let r = &self.robots[i];
+        if r.carrying.is_some() || tg.state != TargetState::Free || (tg.x - r.x).hypot(tg.y - r.y) > self.p.target_sensor {
+            return false;
+        }
+        let (x, y) = (tg.x, tg.y);
+        self.target_grid.remove(t, x, y);
+        self.targets[t as usize].state = TargetState::Carried(i as u16);
+        self.robots[i].carrying = Some(t);
+        true
+    }
+
+    /// Robot `i` puts its target down: delivered in the zone of its colour,
+    /// otherwise free again where the robot stands. Returns the colour delivered.
+    pub fn place(&mut self, i: usize) -> Option<Colour> {
+        let t = self.robots[i].carrying.take()?;
+        let (x, y) = (self.robots[i].x, self.robots[i].y);
+        let colour = self.targets[t as usize].colour;
+        let tg = &mut self.targets[t as usize];
+        tg.x = x;
+        tg.y = y;
+        if self.zones.iter().any(|z| z.colour == colour && z.contains(x, y)) {
+            tg.state = TargetState::Delivered;
+            self.delivered[colour.index()] += 1;
+            Some(colour)
+        } else {
+            tg.state = TargetState::Free;
+            self.target_grid.insert(t, x, y);
+            None
+        }
+    }
+
+    fn blocked(&self, i: usize, x: f64, y: f64) -> bool {
+        let rad = self.p.radius;
+        if x < rad || y < rad || x > self.p.width - rad || y > self.p.height - rad {
+            return true;
+        }
+        if self.obstacles.iter().any(|o| rect_gap(o, x, y) < rad) {
+            return true;
+        }
+        let mut hit = false;
+        self.robot_grid.for_each_near(x, y, 2.0 * rad + self.p.speed, |j| {
+            if j as usize != i {
+                let o = &self.robots[j as usize];
+                if (o.x - x).hypot(o.y - y) < 2.0 * rad {
+                    hit = true;
+                }
+            }
+        });
+        hit
+    }
+
+    /// Turn toward the wanted heading and move when aligned, unless the move
+    /// would overlap a wall, an obstacle or another robot.
+    pub fn drive(&mut self, i: usize, m: Motion) {
+        let Motion::Heading(want) = m else { return };
+        if !want.is_finite() {
+            return;
+        }
+        let p = &self.p;
+        let r = &self.robots[i];
+        let err = wrap(want - r.heading);
+        let turn = err.clamp(-p.turn_rate, p.turn_rate);
+        let heading = wrap(r.heading + turn);
+        let (ox, oy) = (r.x, r.y);
+        self.robots[i].heading = heading;
+        if (err - turn).abs() < p.align {
+            let (nx, ny) = (ox + p.speed * heading.cos(), oy + p.speed * heading.sin());
+            if !self.blocked(i, nx, ny) {
+                self.robot_grid.remove(i as u32, ox, oy);
+                self.robot_grid.insert(i as u32, nx, ny);
+                self.robots[i].x = nx;
+                self.robots[i].y = ny;
+                if let Some(t) = self.robots[i].carrying {
+                    self.targets[t as usize].x = nx;
+                    self.targets[t as usize].y = ny;
+                }
+            }
+        }
+    }
+
+    /// A dead robot's target goes back to the floor.
+    pub fn drop_carried(&mut self, i: usize) {
+        if let Some(t) = self.robots[i].carrying.take() {
+            let tg = &mut self.targets[t as usize];
+            tg.state = TargetState::Free;
+            self.target_grid.insert(t, tg.x, tg.y);
+        }
+    }
+
+    pub fn carried_colour(&self, i: usize) -> Option<Colour> {
+        self.robots[i].carrying.map(|t| self.targets[t as usize].colour)
+    }
+
+    pub fn free_targets(&self) -> impl Iterator<Item = &Target> {
+        self.targets.iter().filter(|t| t.state == TargetState::Free)
+    }
+}
+
+/// Distance from a point to a rectangle (0 inside).
+pub fn rect_gap(o: &Obstacle, x: f64, y: f64) -> f64 {
+    let (nx, ny) = (x.clamp(o.x, o.x + o.w), y.clamp(o.y, o.y + o.h));
+    (nx - x).hypot(ny - y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> Params {
+        Params::from(&Scenario::default())
+    }
+
+    fn world(robots: Vec<(f64, f64, f64)>, targets: Vec<(f64, f64, Colour)>, obstacles: Vec<Obstacle>) -> Physics {
+        let s = Scenario::default();
+        Physics::new(
+            params(),
+            s.zones(),
+            obstacles,
+            robots.into_iter().map(|(x, y, heading)| Robot { x, y, heading, carrying: None }).collect(),
+            targets.into_iter().map(|(x, y, colour)| Target { x, y, colour, state: TargetState::Free }).collect(),
+        )
+    }
+
+    #[test]
+    fn collision_sensor_is_exact_at_its_range() {
+        // Gap between bodies = distance - 22; range 25.
+        let w = world(vec![(1000.0, 1000.0, 0.0), (1047.0, 1000.0, 0.0)], vec![], vec![]);
+        assert_eq!(w.sense(0).collision[0], 25.0, "at exactly the range: seen ahead");
+        assert_eq!(w.sense(1).collision[4], 25.0, "and from the other side, behind");
+        let w = world(vec![(1000.0, 1000.0, 0.0), (1047.001, 1000.0, 0.0)], vec![], vec![]);
+        assert!(w.sense(0).collision.iter().all(|g| g.is_infinite()), "just beyond: nothing");
+        // Sector follows the heading: robot facing +y sees +x on its right (sector 6).
+        let w = world(vec![(1000.0, 1000.0, PI / 2.0), (1030.0, 1000.0, 0.0)], vec![], vec![]);
+        assert_eq!(w.sense(0).collision[6], 8.0);
+    }
+
+    #[test]
+    fn target_sensor_is_exact_at_its_range_and_picks_nearest() {
+        let w = world(vec![(500.0, 500.0, 0.0)], vec![(520.0, 500.0, Colour::Red), (500.0, 520.0001, Colour::Blue)], vec![]);
+        let t = w.sense(0).target.unwrap();
+        assert_eq!((t.id, t.colour), (0, Colour::Red));
+        let w = world(vec![(500.0, 500.0, 0.0)], vec![(520.0001, 500.0, Colour::Red)], vec![]);
+        assert_eq!(w.sense(0).target, None);
+        let w = world(vec![(500.0, 500.0, 0.0)], vec![(515.0, 500.0, Colour::Red), (490.0, 500.0, Colour::Blue)], vec![]);
+        assert_eq!(w.sense(0).target.unwrap().colour, Colour::Blue, "nearest wins");
+    }
+
+    #[test]
+    fn zone_sensor_is_exact_at_the_square() {
+        let s = Scenario::default();
+        let red = s.zones()[0];
+        let w = world(vec![(red.cx + red.half, red.cy, 0.0), (red.cx + red.half + 0.001, red.cy, 0.0)], vec![], vec![]);
+        assert_eq!(w.sense(0).zone, Some(Colour::Red));
+        assert_eq!(w.sense(1).zone, None);
+    }
+
+    #[test]
+    fn lower_id_wins_a_contested_pick() {
+        let mut w = world(vec![(500.0, 500.0, 0.0), (530.0, 500.0, 0.0)], vec![(515.0, 500.0, Colour::Green)], vec![]);
+        assert!(w.pick(0, 0));
+        assert!(!w.pick(1, 0));
+        assert_eq!(w.carried_colour(0), Some(Colour::Green));
+        assert_eq!(w.sense(1).target, None, "a carried target is not free");
+    }
+
+    #[test]
+    fn walls_obstacles_and_robots_hold() {
+        // Driving into the left wall: never closer than the body radius.
+        let mut w = world(vec![(30.0, 500.0, PI)], vec![], vec![]);
+        for _ in 0..100 {
+            w.drive(0, Motion::Heading(PI));
+        }
+        assert!(w.robots[0].x >= 11.0 && w.robots[0].x < 14.0, "{}", w.robots[0].x);
+        // Into an obstacle.
+        let o = Obstacle { x: 600.0, y: 400.0, w: 50.0, h: 200.0 };
+        let mut w = world(vec![(500.0, 500.0, 0.0)], vec![], vec![o.clone()]);
+        for _ in 0..200 {
+            w.drive(0, Motion::Heading(0.0));
+        }
+        assert!(rect_gap(&o, w.robots[0].x, w.robots[0].y) >= 11.0);
+        assert!(w.robots[0].x > 585.0, "it got there");
+        // Two robots driven head-on never overlap.
+        let mut w = world(vec![(500.0, 500.0, 0.0), (560.0, 500.0, PI)], vec![], vec![]);
+        for _ in 0..100 {
+            w.drive(0, Motion::Heading(0.0));
+            w.drive(1, Motion::Heading(PI));
+            let (a, b) = (&w.robots[0], &w.robots[1]);
+            assert!((a.x - b.x).hypot(a.y - b.y) >= 22.0);
+        }
+    }
+
+    #[test]
+    fn turning_is_rate_limited_and_moves_only_when_aligned() {
+        let mut w = world(vec![(500.0, 500.0, 0.0)], vec![], vec![]);
+        w.drive(0, Motion::Heading(PI / 2.0));
+        assert!((w.robots[0].heading - 4f64.to_radians()).abs() < 1e-12);
+        assert_eq!((w.robots[0].x, w.robots[0].y), (500.0, 500.0), "not aligned: no move");
+        for _ in 0..22 {
+            w.drive(0, Motion::Heading(PI / 2.0));
+        }
+        assert!(w.robots[0].y > 500.0, "aligned: moves");
+    }
+
+    #[test]
+    fn a_carried_target_counts_in_its_zone_only() {
+        let s = Scenario::default();
+        let red = s.zones()[0];
+        let mut w = world(vec![(red.cx, red.cy - red.half - 30.0, PI / 2.0)], vec![(red.cx, red.cy - red.half - 20.0, Colour::Red)], vec![]);
+        assert!(w.pick(0, 0));
+        // Outside the zone: placing drops it.
+        assert_eq!(w.place(0), None);
+        assert!(w.pick(0, 0));
+        for _ in 0..40 {
+            w.drive(0, Motion::Heading(PI / 2.0));
+        }
+        assert_eq!(w.sense(0).zone, Some(Colour::Red));
+        assert_eq!(w.place(0), Some(Colour::Red));
+        assert_eq!(w.delivered, [1, 0, 0, 0]);
+        assert_eq!(w.targets[0].state, TargetState::Delivered);
+    }
+}

@@ -1,0 +1,126 @@
+//! The radio model: a message sent in tick k is heard in tick k+1 by every
+//! live robot within `range` of the sender's position at tick k, except where
+//! the seeded loss draw drops it. Loss is drawn once per (sender, hearer) and
+//! tick, in (sender, hearer) id order, so a run is a function of its seed.
+
+use crate::grid::Grid;
+use ikt_proto::msg::Expect;
+use ikt_proto::RobotId;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+pub struct RadioModel {
+    pub range: f64,
+    pub loss: f64,
+    rng: ChaCha8Rng,
+    grid: Grid,
+    scratch: Vec<u32>,
+}
+
+impl RadioModel {
+    pub fn new(range: f64, loss: f64, width: f64, height: f64, rng: ChaCha8Rng) -> RadioModel {
+        let cell = range.max(width.max(height) / 128.0);
+        RadioModel { range, loss, rng, grid: Grid::new(width, height, cell), scratch: Vec::new() }
+    }
+
+    /// Per receiver, the senders (ascending) and message counts it hears.
+    /// `pos[i]` is robot i's position at the send tick; `sent[i]` its message count.
+    pub fn hear(&mut self, pos: &[(f64, f64)], alive: &[bool], sent: &[u16], out: &mut [Vec<Expect>]) {
+        for e in out.iter_mut() {
+            e.clear();
+        }
+        if sent.iter().all(|n| *n == 0) {
+            return;
+        }
+        self.grid.clear();
+        for (i, (x, y)) in pos.iter().enumerate() {
+            if alive[i] {
+                self.grid.insert(i as u32, *x, *y);
+            }
+        }
+        let r2 = self.range * self.range;
+        for (s, &n) in sent.iter().enumerate() {
+            if n == 0 || !alive[s] {
+                continue;
+            }
+            let (sx, sy) = pos[s];
+            self.scratch.clear();
+            let scratch = &mut self.scratch;
+            self.grid.for_each_near(sx, sy, self.range, |j| {
+                let (x, y) = pos[j as usize];
+                let (dx, dy) = (x - sx, y - sy);
+                if j as usize != s && dx * dx + dy * dy <= r2 {
+                    scratch.push(j);
+                }
+            });
+            self.scratch.sort_unstable();
+            for &j in &self.scratch {
+                let lost = if self.loss <= 0.0 {
+                    false
+                } else if self.loss >= 1.0 {
+                    true
+                } else {
+                    self.rng.random::<f64>() < self.loss
+                };
+                if !lost {
+                    out[j as usize].push(Expect { sender: RobotId(s as u16), count: n });
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use proptest::prelude::*;
+
+    fn model(range: f64, loss: f64) -> RadioModel {
+        RadioModel::new(range, loss, 2667.0, 2667.0, ChaCha8Rng::seed_from_u64(7))
+    }
+
+    fn hears(out: &[Vec<Expect>], r: usize, s: u16) -> bool {
+        out[r].iter().any(|e| e.sender == RobotId(s))
+    }
+
+    #[test]
+    fn exact_at_the_range() {
+        let pos = [(100.0, 100.0), (300.0, 100.0), (300.0001, 100.0)];
+        let mut out = vec![vec![]; 3];
+        model(200.0, 0.0).hear(&pos, &[true; 3], &[1, 0, 0], &mut out);
+        assert!(hears(&out, 1, 0), "at exactly the range");
+        assert!(!hears(&out, 2, 0), "just beyond");
+        assert!(out[0].is_empty(), "a sender does not hear itself");
+    }
+
+    #[test]
+    fn loss_zero_and_one_are_exact_and_dead_robots_neither_send_nor_hear() {
+        let pos: Vec<(f64, f64)> = (0..20).map(|i| (1000.0 + i as f64 * 5.0, 1000.0)).collect();
+        let sent: Vec<u16> = (0..20).map(|i| (i % 3 == 0) as u16).collect();
+        let mut out = vec![vec![]; 20];
+        model(500.0, 0.0).hear(&pos, &[true; 20], &sent, &mut out);
+        assert!(out.iter().enumerate().all(|(r, e)| e.len() == 7 - (r % 3 == 0) as usize));
+        model(500.0, 1.0).hear(&pos, &[true; 20], &sent, &mut out);
+        assert!(out.iter().all(|e| e.is_empty()));
+        let mut alive = [true; 20];
+        alive[0] = false;
+        alive[5] = false;
+        model(500.0, 0.0).hear(&pos, &alive, &sent, &mut out);
+        assert!(out[5].is_empty() && !hears(&out, 1, 0));
+    }
+
+    proptest! {
+        #[test]
+        fn hearing_is_symmetric_for_equal_ranges(pts in proptest::collection::vec((0.0..2667.0f64, 0.0..2667.0f64), 2..40), range in 1.0..1500.0f64) {
+            let n = pts.len();
+            let mut out = vec![vec![]; n];
+            model(range, 0.0).hear(&pts, &vec![true; n], &vec![1; n], &mut out);
+            for i in 0..n {
+                for j in 0..n {
+                    prop_assert_eq!(hears(&out, i, j as u16), hears(&out, j, i as u16));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,408 @@
+//! Scenarios: every parameter of a trial, with the defaults of DESIGN.md
+//! (the original simulator's, divided by 3), read from TOML, overridden with
+//! `--set key=value`, and validated with errors that name the key.
+
+use ikt_proto::msg::Zone;
+use ikt_proto::{Colour, Modality};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// A label for reports.
+    pub name: String,
+    pub seed: u64,
+    /// Ticks to run at most (the paper: 100 000).
+    pub ticks: u64,
+    /// End the trial when every target is collected.
+    pub stop_when_collected: bool,
+    pub modality: Modality,
+    /// Communication range (paper units).
+    pub comm_range: f64,
+    /// Probability that a sender's messages of one tick do not reach one hearer.
+    pub loss: f64,
+    /// t_m: ticks an eavesdropped message stays in the EBU buffer.
+    pub buffer_ttl: u64,
+    /// Publish telemetry every this many ticks (0 = never).
+    pub telemetry_every: u64,
+    pub robots: Robots,
+    pub targets: Targets,
+    pub arena: Arena,
+    pub body: Body,
+    pub timing: Timing,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Robots {
+    pub ignorant: u16,
+    pub multi: u16,
+    pub red: u16,
+    pub green: u16,
+    pub yellow: u16,
+    pub blue: u16,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Targets {
+    pub red: u32,
+    pub green: u32,
+    pub yellow: u32,
+    pub blue: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    pub x: f64,
+    pub y: f64,
+    pub w: f64,
+    pub h: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Arena {
+    pub width: f64,
+    pub height: f64,
+    /// Robots and targets spawn uniformly in the central square of this side.
+    pub spawn_side: f64,
+    pub zone_side: f64,
+    /// Zone centres lie this far from the arena centre along both axes.
+    pub zone_offset: f64,
+    pub obstacles: Vec<Obstacle>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Body {
+    pub radius: f64,
+    pub target_sensor: f64,
+    pub collision_sensor: f64,
+    pub speed: f64,
+    pub turn_rate_deg: f64,
+    /// Move only when the heading error is under this.
+    pub align_deg: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Timing {
+    /// A querier waits this long for an answer.
+    pub query_wait: u64,
+    /// After a delivery or teaching a robot waits this long...
+    pub delivery_wait: u64,
+    /// ...and then does not look for targets for this long (also after an unanswered query).
+    pub no_look: u64,
+    /// QRA: keep a received answer this many ticks (0 = forget once used).
+    pub qra_memory: u64,
+    pub walk_hold_min: u64,
+    pub walk_hold_max: u64,
+    pub avoid_turn_min_deg: f64,
+    pub avoid_turn_max_deg: f64,
+    /// A robot silent this long in a tick does nothing that tick (faults only).
+    pub deadline_ms: u64,
+    /// An agent waits this long for expected radio messages before going on.
+    pub radio_wait_ms: u64,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "unnamed".into(),
+            seed: 1,
+            ticks: 100_000,
+            stop_when_collected: true,
+            modality: Modality::Eu,
+            comm_range: 200.0,
+            loss: 0.0,
+            buffer_ttl: 5000,
+            telemetry_every: 0,
+            robots: Robots::default(),
+            targets: Targets::default(),
+            arena: Arena::default(),
+            body: Body::default(),
+            timing: Timing::default(),
+        }
+    }
+}
+
+impl Default for Robots {
+    fn default() -> Self {
+        Robots { ignorant: 39, multi: 1, red: 0, green: 0, yellow: 0, blue: 0 }
+    }
+}
+
+impl Default for Targets {
+    fn default() -> Self {
+        Targets { red: 25, green: 25, yellow: 25, blue: 25 }
+    }
+}
+
+impl Default for Arena {
+    fn default() -> Self {
+        Arena { width: 2667.0, height: 2667.0, spawn_side: 1333.0, zone_side: 333.0, zone_offset: 933.0, obstacles: vec![] }
+    }
+}
+
+impl Default for Body {
+    fn default() -> Self {
+        Body { radius: 11.0, target_sensor: 20.0, collision_sensor: 25.0, speed: 2.0, turn_rate_deg: 4.0, align_deg: 5.0 }
+    }
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            query_wait: 500,
+            delivery_wait: 500,
+            no_look: 500,
+            qra_memory: 0,
+            walk_hold_min: 50,
+            walk_hold_max: 250,
+            avoid_turn_min_deg: 70.0,
+            avoid_turn_max_deg: 79.0,
+            deadline_ms: 10_000,
+            radio_wait_ms: 2_000,
+        }
+    }
+}
+
+/// A scenario error that names the key (dotted path) and the reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioError {
+    pub key: String,
+    pub reason: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "scenario: {}", self.reason)
+        } else {
+            write!(f, "scenario key `{}`: {}", self.key, self.reason)
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+fn err(key: &str, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError { key: key.into(), reason: reason.into() }
+}
+
+impl Robots {
+    pub fn total(&self) -> usize {
+        [self.ignorant, self.multi, self.red, self.green, self.yellow, self.blue].iter().map(|n| *n as usize).sum()
+    }
+}
+
+impl Targets {
+    pub fn get(&self, c: Colour) -> u32 {
+        match c {
+            Colour::Red => self.red,
+            Colour::Green => self.green,
+            Colour::Yellow => self.yellow,
+            Colour::Blue => self.blue,
+        }
+    }
+    pub fn total(&self) -> u32 {
+        Colour::ALL.iter().map(|c| self.get(*c)).sum()
+    }
+}
+
+impl Scenario {
+    /// Parse TOML text, apply `key=value` overrides, validate.
+    pub fn from_toml(text: &str, sets: &[String]) -> Result<Scenario, ScenarioError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(e))?;
+        for s in sets {
+            apply_set(&mut table, s)?;
+        }
+        let sc: Scenario = Scenario::deserialize(toml::Value::Table(table)).map_err(toml_error)?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("scenario serializes")
+    }
+
+    /// The four collection zones.
+    pub fn zones(&self) -> Vec<Zone> {
+        let (cx, cy) = (self.arena.width / 2.0, self.arena.height / 2.0);
+        let d = self.arena.zone_offset;
+        let half = self.arena.zone_side / 2.0;
+        [(Colour::Red, d, d), (Colour::Green, -d, d), (Colour::Yellow, -d, -d), (Colour::Blue, d, -d)]
+            .into_iter()
+            .map(|(colour, dx, dy)| Zone { colour, cx: cx + dx, cy: cy + dy, half })
+            .collect()
+    }
+
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let pos = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(k, format!("must be a positive number, got {v}")))
+            }
+        };
+        pos("comm_range", self.comm_range)?;
+        pos("arena.width", self.arena.width)?;
+        pos("arena.height", self.arena.height)?;
+        pos("arena.spawn_side", self.arena.spawn_side)?;
+        pos("arena.zone_side", self.arena.zone_side)?;
+        pos("body.radius", self.body.radius)?;
+        pos("body.target_sensor", self.body.target_sensor)?;
+        pos("body.collision_sensor", self.body.collision_sensor)?;
+        pos("body.speed", self.body.speed)?;
+        pos("body.turn_rate_deg", self.body.turn_rate_deg)?;
+        pos("body.align_deg", self.body.align_deg)?;
+        if !(0.0..=1.0).contains(&self.loss) {
+            return Err(err("loss", format!("must be a probability in [0, 1], got {}", self.loss)));
+        }
+        if self.ticks == 0 {
+            return Err(err("ticks", "must be at least 1"));
+        }
+        if !self.arena.zone_offset.is_finite() || self.arena.zone_offset < 0.0 {
+            return Err(err("arena.zone_offset", "must be a non-negative number"));
+        }
+        let n = self.robots.total();
+        if n == 0 {
+            return Err(err("robots", "a scenario needs at least one robot"));
+        }
+        if n > u16::MAX as usize {
+            return Err(err("robots", format!("{n} robots, at most {}", u16::MAX)));
+        }
+        if self.arena.spawn_side > self.arena.width || self.arena.spawn_side > self.arena.height {
+            return Err(err("arena.spawn_side", "the spawn square must fit in the arena"));
+        }
+        // Robots spawn without overlapping: they must fit with room to spare.
+        let cell = 2.0 * self.body.radius + 2.0;
+        let capacity = ((self.arena.spawn_side / cell).floor().powi(2) / 2.0) as usize;
+        if n > capacity {
+            return Err(err("robots", format!("{n} robots do not fit in a spawn square of side {} (at most {capacity})", self.arena.spawn_side)));
+        }
+        let t = self.targets.total() as usize;
+        let tcap = (self.arena.spawn_side / 2.0).powi(2) as usize;
+        if t > tcap {
+            return Err(err("targets", format!("{t} targets do not fit in the spawn square (at most {tcap})")));
+        }
+        for z in self.zones() {
+            if z.cx - z.half < 0.0 || z.cy - z.half < 0.0 || z.cx + z.half > self.arena.width || z.cy + z.half > self.arena.height {
+                return Err(err("arena.zone_offset", format!("the {} zone lies outside the arena", z.colour)));
+            }
+        }
+        for (i, o) in self.arena.obstacles.iter().enumerate() {
+            let k = format!("arena.obstacles[{i}]");
+            if !(o.w > 0.0 && o.h > 0.0 && o.x.is_finite() && o.y.is_finite() && o.w.is_finite() && o.h.is_finite()) {
+                return Err(err(&k, "needs finite x, y and positive w, h"));
+            }
+            if o.x < 0.0 || o.y < 0.0 || o.x + o.w > self.arena.width || o.y + o.h > self.arena.height {
+                return Err(err(&k, "lies outside the arena"));
+            }
+        }
+        let tm = &self.timing;
+        if tm.walk_hold_min > tm.walk_hold_max {
+            return Err(err("timing.walk_hold_min", "must not exceed timing.walk_hold_max"));
+        }
+        if !(tm.avoid_turn_min_deg.is_finite() && tm.avoid_turn_max_deg.is_finite()) || tm.avoid_turn_min_deg > tm.avoid_turn_max_deg {
+            return Err(err("timing.avoid_turn_min_deg", "must be finite and not exceed timing.avoid_turn_max_deg"));
+        }
+        if tm.deadline_ms == 0 {
+            return Err(err("timing.deadline_ms", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+fn toml_error(e: toml::de::Error) -> ScenarioError {
+    // toml names the field in its message ("unknown field `x`", "invalid type ... for key `y`").
+    let msg = e.message().to_string();
+    let key = msg
+        .split('`')
+        .nth(1)
+        .filter(|_| msg.contains("field") || msg.contains("key"))
+        .unwrap_or("")
+        .to_string();
+    let span = e.span().map(|s| format!(" (at byte {})", s.start)).unwrap_or_default();
+    ScenarioError { key, reason: format!("{}{span}", msg.trim()) }
+}
+
+/// Apply one `dotted.key=value` override to the TOML table.
+fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ScenarioError> {
+    let (key, raw) = set
+        .split_once('=')
+        .ok_or_else(|| err(set, "an override is written key=value"))?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+        return Err(err(key, "bad key"));
+    }
+    // A TOML value if it parses as one, else a bare string.
+    let value: toml::Value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("v"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for (i, p) in parts.iter().enumerate() {
+        if i + 1 == parts.len() {
+            cur.insert((*p).to_string(), value);
+            return Ok(());
+        }
+        let entry = cur.entry((*p).to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| err(&parts[..=i].join("."), "is not a table"))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let s = Scenario::from_toml("", &[]).unwrap();
+        assert_eq!(s.robots.total(), 40);
+        assert_eq!(s.targets.total(), 100);
+        assert_eq!(s.comm_range, 200.0);
+        let z = s.zones();
+        assert_eq!((z[0].colour, z[0].cx, z[0].cy), (Colour::Red, 2266.5, 2266.5));
+        assert_eq!((z[2].colour, z[2].cx, z[2].cy), (Colour::Yellow, 400.5, 400.5));
+        // round trip through TOML
+        assert_eq!(Scenario::from_toml(&s.to_toml(), &[]).unwrap(), s);
+    }
+
+    fn key_of(text: &str, sets: &[&str]) -> ScenarioError {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml(text, &sets).unwrap_err()
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        assert_eq!(key_of("comm_rnage = 3", &[]).key, "comm_rnage");
+        assert_eq!(key_of("comm_range = \"far\"", &[]).key, "comm_range", "{}", key_of("comm_range = \"far\"", &[]));
+        assert_eq!(key_of("comm_range = -1", &[]).key, "comm_range");
+        assert_eq!(key_of("comm_range = 0", &[]).key, "comm_range");
+        assert_eq!(key_of("loss = 1.5", &[]).key, "loss");
+        assert_eq!(key_of("[robots]\nignorant = 60000", &[]).key, "robots");
+        assert_eq!(key_of("[arena]\nzone_offset = 2000", &[]).key, "arena.zone_offset");
+        assert_eq!(key_of("modality = \"XYZ\"", &[]).key, "");
+        assert!(key_of("modality = \"XYZ\"", &[]).reason.contains("XYZ"));
+        assert!(key_of("this is not toml", &[]).reason.contains("byte"));
+        assert_eq!(key_of("", &["robots.ignorant=x"]).key, "ignorant");
+        assert_eq!(key_of("", &["robots.purple=3"]).key, "purple");
+        assert_eq!(key_of("", &["comm_range"]).key, "comm_range");
+        assert_eq!(key_of("", &["comm_range.x=3"]).key, "comm_range");
+        assert_eq!(key_of("[[arena.obstacles]]\nx=-5\ny=0\nw=10\nh=10", &[]).key, "arena.obstacles[0]");
+    }
+
+    #[test]
+    fn overrides_apply() {
+        let s = Scenario::from_toml("", &["robots.ignorant=9".into(), "comm_range=500".into(), "modality=QRA".into()]).unwrap();
+        assert_eq!(s.robots.ignorant, 9);
+        assert_eq!(s.comm_range, 500.0);
+        assert_eq!(s.modality, Modality::Qra);
+    }
+}

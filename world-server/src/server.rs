@@ -1,0 +1,418 @@
+//! The tick barrier over any `Transport`.
+//!
+//! Handshake: wait until every robot's presence token is seen (a robot
+//! declares it after its subscriptions, so they are known too), then tick 0.
+//! Each tick: publish one sample per live robot; when every live robot's
+//! action for the tick is in (or the deadline passed) apply them in id order
+//! and start the next tick. A robot whose token goes is recorded dead and the
+//! world goes on without it. At the end a final sample asks every robot for
+//! its last report and its tree.
+
+use crate::metrics::{Row, Summary};
+use crate::scenario::Scenario;
+use crate::world::World;
+use ikt_proto::codec::{decode, encode};
+use ikt_proto::keys::{Key, Pattern, Presence};
+use ikt_proto::msg::Action;
+use ikt_proto::transport::{Subscription, Token, Transport, TransportError};
+use ikt_proto::RobotId;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// Live counters for progress bars, readable from any thread.
+#[derive(Default)]
+pub struct Progress {
+    pub tick: AtomicU64,
+    pub collected: AtomicU32,
+    pub targets: AtomicU32,
+    pub levels: [AtomicU32; 5],
+    pub dead: AtomicU32,
+    pub started: AtomicBool,
+    pub done: AtomicBool,
+}
+
+/// Everything a finished trial produced.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub scenario: Scenario,
+    pub summary: Summary,
+    pub rows: Vec<Row>,
+    pub trees: Vec<Option<String>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunError {
+    /// Some robots never showed up.
+    Handshake { missing: Vec<u16> },
+    Transport(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Handshake { missing } => {
+                write!(f, "{} robot(s) never appeared: {:?}", missing.len(), &missing[..missing.len().min(10)])
+            }
+            RunError::Transport(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+impl From<TransportError> for RunError {
+    fn from(e: TransportError) -> Self {
+        RunError::Transport(e.to_string())
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct ServerOptions {
+    pub run: String,
+    /// How long to wait for every robot before giving up.
+    pub handshake_timeout: Duration,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Handshake,
+    Running,
+    Finishing,
+    Done,
+}
+
+/// The barrier as a state machine; the driver feeds it events.
+pub struct Barrier {
+    world: World,
+    opts: ServerOptions,
+    phase: Phase,
+    present: Vec<bool>,
+    actions: Vec<Option<Action>>,
+    pending: usize,
+    created: Instant,
+    tick_started: Instant,
+    run_started: Option<Instant>,
+    wall: f64,
+    progress: Arc<Progress>,
+    result: Option<Result<RunResult, RunError>>,
+    transport_foreign: u64,
+}
+
+type Out = Vec<(Key, Vec<u8>)>;
+
+impl Barrier {
+    pub fn new(scenario: Scenario, opts: ServerOptions, progress: Arc<Progress>) -> Barrier {
+        let world = World::new(scenario);
+        let n = world.robots();
+        progress.targets.store(world.scenario.targets.total(), Ordering::Relaxed);
+        Barrier {
+            world,
+            opts,
+            phase: Phase::Handshake,
+            present: vec![false; n],
+            actions: vec![None; n],
+            pending: 0,
+            created: Instant::now(),
+            tick_started: Instant::now(),
+            run_started: None,
+            wall: 0.0,
+            progress,
+            result: None,
+            transport_foreign: 0,
+        }
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    pub fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Out) {
+        let Presence::Robot(RobotId(i)) = who else { return };
+        let i = i as usize;
+        if i >= self.present.len() {
+            return;
+        }
+        match (self.phase, alive) {
+            (Phase::Handshake, true) => {
+                self.present[i] = true;
+                if self.present.iter().all(|p| *p) {
+                    self.phase = Phase::Running;
+                    self.run_started = Some(Instant::now());
+                    self.progress.started.store(true, Ordering::Relaxed);
+                    self.start_tick(out, false);
+                }
+            }
+            (Phase::Handshake, false) => self.present[i] = false,
+            (Phase::Running | Phase::Finishing, false) => {
+                if self.world.slots[i].alive {
+                    tracing::warn!(robot = i, tick = self.world.tick, "robot died");
+                    self.world.kill(i);
+                    self.progress.dead.fetch_add(1, Ordering::Relaxed);
+                    if self.actions[i].is_none() {
+                        self.pending -= 1;
+                    }
+                    self.maybe_advance(out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    pub fn on_act(&mut self, id: RobotId, payload: &[u8], out: &mut Out) {
+        let a: Action = match decode(payload) {
+            Ok(a) => a,
+            Err(e) => {
+                self.world.decode_errors += 1;
+                tracing::warn!(robot = %id, "bad action: {e}");
+                return;
+            }
+        };
+        let i = id.0 as usize;
+        if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() || !self.world.slots[i].alive {
+            return;
+        }
+        if a.tick != self.world.tick || self.actions[i].is_some() {
+            if a.tick > self.world.tick {
+                self.world.decode_errors += 1;
+            }
+            return; // late, duplicate, or from the future
+        }
+        self.actions[i] = Some(a);
+        self.pending -= 1;
+        self.maybe_advance(out);
+    }
+
+    /// Deadlines (faults only): a robot silent past the deadline does nothing this tick.
+    pub fn on_timer(&mut self, out: &mut Out) {
+        let deadline = Duration::from_millis(self.world.scenario.timing.deadline_ms);
+        match self.phase {
+            Phase::Handshake if self.created.elapsed() > self.opts.handshake_timeout => {
+                let missing = (0..self.present.len()).filter(|i| !self.present[*i]).map(|i| i as u16).collect();
+                self.phase = Phase::Done;
+                self.result = Some(Err(RunError::Handshake { missing }));
+                self.progress.done.store(true, Ordering::Relaxed);
+            }
+            Phase::Running | Phase::Finishing if self.tick_started.elapsed() > deadline => {
+                tracing::warn!(tick = self.world.tick, silent = self.pending, "tick deadline passed");
+                self.pending = 0;
+                self.maybe_advance(out);
+            }
+            _ => {}
+        }
+    }
+
+    pub fn set_foreign(&mut self, n: u64) {
+        self.transport_foreign = n;
+    }
+
+    fn start_tick(&mut self, out: &mut Out, finish: bool) {
+        self.tick_started = Instant::now();
+        self.pending = 0;
+        for i in 0..self.actions.len() {
+            self.actions[i] = None;
+            if self.world.slots[i].alive {
+                self.pending += 1;
+                out.push((Key::Sense(RobotId(i as u16)), encode(&self.world.sample(i, finish))));
+            }
+        }
+        let every = self.world.scenario.telemetry_every;
+        if every > 0 && (finish || self.world.tick % every == 0) {
+            let t = self.world.telemetry(&self.opts.run, finish);
+            out.push((Key::Telemetry, serde_json::to_vec(&t).expect("telemetry serializes")));
+        }
+        if self.pending == 0 {
+            self.maybe_advance(out);
+        }
+    }
+
+    fn maybe_advance(&mut self, out: &mut Out) {
+        if self.pending > 0 {
+            return;
+        }
+        match self.phase {
+            Phase::Running => {
+                self.world.apply(&self.actions);
+                let p = &self.progress;
+                p.tick.store(self.world.tick, Ordering::Relaxed);
+                p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);
+                if self.world.tick % 50 == 0 {
+                    let t = self.world.totals();
+                    for (l, v) in p.levels.iter().zip(t.levels) {
+                        l.store(v, Ordering::Relaxed);
+                    }
+                }
+                if self.world.done() {
+                    self.wall = self.run_started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+                    self.phase = Phase::Finishing;
+                    self.start_tick(out, true);
+                } else {
+                    self.start_tick(out, false);
+                }
+            }
+            Phase::Finishing => {
+                for (i, a) in self.actions.iter_mut().enumerate() {
+                    if let Some(a) = a.take() {
+                        self.world.slots[i].report = a.report;
+                        self.world.slots[i].tree = a.tree;
+                    }
+                }
+                self.world.foreign_messages = self.transport_foreign;
+                self.world.finish_rows();
+                let summary = self.world.summary(self.wall);
+                self.result = Some(Ok(RunResult {
+                    scenario: self.world.scenario.clone(),
+                    summary,
+                    rows: self.world.rows.clone(),
+                    trees: self.world.slots.iter().map(|s| s.tree.clone()).collect(),
+                }));
+                self.phase = Phase::Done;
+                let t = self.world.totals();
+                for (l, v) in self.progress.levels.iter().zip(t.levels) {
+                    l.store(v, Ordering::Relaxed);
+                }
+                self.progress.done.store(true, Ordering::Relaxed);
+            }
+            _ => {}
+        }
+    }
+
+    pub fn take_result(&mut self) -> Option<Result<RunResult, RunError>> {
+        self.result.take()
+    }
+}
+
+struct Shared {
+    barrier: Mutex<Barrier>,
+    cv: Condvar,
+    stop: AtomicBool,
+}
+
+/// A running world-server on a transport.
+pub struct WorldHandle {
+    shared: Arc<Shared>,
+    transport: Arc<dyn Transport>,
+    timer: Option<std::thread::JoinHandle<()>>,
+    _subs: Vec<Subscription>,
+    _token: Token,
+    pub progress: Arc<Progress>,
+}
+
+fn flush(t: &dyn Transport, out: &mut Out) {
+    for (k, p) in out.drain(..) {
+        t.publish(k, p);
+    }
+}
+
+/// Start the world on a transport. `timer` runs the deadline thread (needed
+/// on real networks; the in-memory bus has no faults to time out).
+pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOptions, timer: bool) -> Result<WorldHandle, RunError> {
+    let progress = Arc::new(Progress::default());
+    let n = scenario.robots.total();
+    let shared = Arc::new(Shared {
+        barrier: Mutex::new(Barrier::new(scenario, opts, progress.clone())),
+        cv: Condvar::new(),
+        stop: AtomicBool::new(false),
+    });
+    let notify = |sh: &Shared, b: &Barrier| {
+        if b.done() {
+            sh.cv.notify_all();
+        }
+    };
+    let mut subs = Vec::with_capacity(n + 1);
+    // One subscriber per robot key: zenoh routes exact keys without
+    // re-matching a wildcard for every message.
+    for i in 0..n {
+        let (sh, t) = (shared.clone(), transport.clone());
+        subs.push(transport.subscribe(
+            Pattern::Exact(Key::Act(RobotId(i as u16))),
+            Box::new(move |_, payload| {
+                let mut out = Out::new();
+                let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
+                b.on_act(RobotId(i as u16), payload, &mut out);
+                flush(&*t, &mut out);
+                notify(&sh, &b);
+            }),
+        )?);
+    }
+    {
+        let (sh, t) = (shared.clone(), transport.clone());
+        subs.push(transport.watch_presence(Box::new(move |who, alive| {
+            let mut out = Out::new();
+            let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
+            b.on_presence(who, alive, &mut out);
+            flush(&*t, &mut out);
+            notify(&sh, &b);
+        }))?);
+    }
+    let token = transport.declare_presence(Presence::World)?;
+    let timer = timer.then(|| {
+        let (sh, t) = (shared.clone(), transport.clone());
+        std::thread::spawn(move || {
+            while !sh.stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(20));
+                let mut out = Out::new();
+                let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
+                b.set_foreign(t.foreign_messages());
+                b.on_timer(&mut out);
+                flush(&*t, &mut out);
+                notify(&sh, &b);
+            }
+        })
+    });
+    Ok(WorldHandle { shared, transport, timer, _subs: subs, _token: token, progress })
+}
+
+impl WorldHandle {
+    pub fn is_done(&self) -> bool {
+        self.lock().done()
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Barrier> {
+        self.shared.barrier.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Block until the run is over (or `limit` passes: `None`).
+    pub fn wait(&self, limit: Duration) -> Option<Result<RunResult, RunError>> {
+        let deadline = Instant::now() + limit;
+        let mut b = self.lock();
+        loop {
+            if b.done() {
+                b.set_foreign(self.transport.foreign_messages());
+                return b.take_result();
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            b = self.shared.cv.wait_timeout(b, (deadline - now).min(Duration::from_millis(100))).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
+
+    /// The result if the run is over (for the single-threaded in-memory driver).
+    pub fn try_result(&self) -> Option<Result<RunResult, RunError>> {
+        let mut b = self.lock();
+        if b.done() {
+            b.take_result()
+        } else {
+            None
+        }
+    }
+
+    pub fn with<R>(&self, f: impl FnOnce(&World) -> R) -> R {
+        f(self.lock().world())
+    }
+}
+
+impl Drop for WorldHandle {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.timer.take() {
+            let _ = t.join();
+        }
+    }
+}

@@ -1,0 +1,347 @@
+//! The world: physics, radio and metrics advanced one tick at a time from
+//! the robots' actions. Pure: no I/O, no clock.
+
+use crate::metrics::{state_counts, Collected, RadioStats, Row, Summary, Totals, Updates};
+use crate::physics::Physics;
+use crate::radio::RadioModel;
+use crate::scenario::Scenario;
+use ikt_proto::msg::{Action, AgentSetup, Expect, Motion, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry};
+use ikt_proto::types::ColourSet;
+use ikt_proto::{Colour, RobotType};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// Time-series rows are recorded every this many ticks.
+pub const ROW_EVERY: u64 = 100;
+
+#[derive(Clone, Debug)]
+pub struct Slot {
+    pub robot_type: RobotType,
+    pub alive: bool,
+    pub state: RobotState,
+    pub report: Report,
+    pub tree: Option<String>,
+}
+
+pub struct World {
+    pub scenario: Scenario,
+    pub phys: Physics,
+    radio: RadioModel,
+    pub tick: u64,
+    pub slots: Vec<Slot>,
+    expect: Vec<Vec<Expect>>,
+    pos: Vec<(f64, f64)>,
+    alive: Vec<bool>,
+    sent: Vec<u16>,
+    pub rows: Vec<Row>,
+    pub completed_tick: Option<u64>,
+    pub deadline_misses: u64,
+    pub dead_robots: Vec<u16>,
+    pub foreign_messages: u64,
+    pub decode_errors: u64,
+}
+
+/// Robot types by id: ignorant first, then multi, red, green, yellow, blue.
+pub fn robot_types(s: &Scenario) -> Vec<RobotType> {
+    let r = &s.robots;
+    let mut v = Vec::with_capacity(r.total());
+    for (t, n) in [
+        (RobotType::Ignorant, r.ignorant),
+        (RobotType::Multi, r.multi),
+        (RobotType::Red, r.red),
+        (RobotType::Green, r.green),
+        (RobotType::Yellow, r.yellow),
+        (RobotType::Blue, r.blue),
+    ] {
+        v.extend(std::iter::repeat_n(t, n as usize));
+    }
+    v
+}
+
+impl World {
+    pub fn new(scenario: Scenario) -> World {
+        let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        let phys = Physics::spawn(&scenario, &mut rng);
+        let mut radio_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        radio_rng.set_stream(1);
+        let radio = RadioModel::new(scenario.comm_range, scenario.loss, scenario.arena.width, scenario.arena.height, radio_rng);
+        let slots: Vec<Slot> = robot_types(&scenario)
+            .into_iter()
+            .map(|t| Slot {
+                robot_type: t,
+                alive: true,
+                state: RobotState::RandomWalk,
+                report: Report { known: t.prior_knowledge(), ..Report::default() },
+                tree: None,
+            })
+            .collect();
+        let n = slots.len();
+        let mut w = World {
+            scenario,
+            phys,
+            radio,
+            tick: 0,
+            slots,
+            expect: vec![Vec::new(); n],
+            pos: vec![(0.0, 0.0); n],
+            alive: vec![true; n],
+            sent: vec![0; n],
+            rows: Vec::new(),
+            completed_tick: None,
+            deadline_misses: 0,
+            dead_robots: Vec::new(),
+            foreign_messages: 0,
+            decode_errors: 0,
+        };
+        w.record_row();
+        w
+    }
+
+    pub fn robots(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn setup_for(&self, i: usize) -> AgentSetup {
+        let s = &self.scenario;
+        AgentSetup {
+            robot_type: self.slots[i].robot_type,
+            modality: s.modality,
+            seed: s.seed,
+            robots: self.slots.len() as u16,
+            arena: [s.arena.width, s.arena.height],
+            zones: s.zones(),
+            comm_range: s.comm_range,
+            collision_range: s.body.collision_sensor,
+            query_wait: s.timing.query_wait,
+            delivery_wait: s.timing.delivery_wait,
+            no_look: s.timing.no_look,
+            buffer_ttl: s.buffer_ttl,
+            qra_memory: s.timing.qra_memory,
+            walk_hold: [s.timing.walk_hold_min, s.timing.walk_hold_max],
+            avoid_turn_deg: [s.timing.avoid_turn_min_deg, s.timing.avoid_turn_max_deg],
+            radio_wait_ms: s.timing.radio_wait_ms,
+        }
+    }
+
+    /// The sensor sample of robot `i` for the current tick.
+    pub fn sample(&self, i: usize, finish: bool) -> SensorSample {
+        let r = &self.phys.robots[i];
+        let senses = self.phys.sense(i);
+        SensorSample {
+            tick: self.tick,
+            pose: ikt_proto::msg::Pose { x: r.x, y: r.y, heading: r.heading },
+            target: senses.target,
+            collision: senses.collision,
+            zone: senses.zone,
+            carrying: self.phys.carried_colour(i),
+            expect: self.expect[i].clone(),
+            setup: (self.tick == 0).then(|| self.setup_for(i)),
+            finish,
+        }
+    }
+
+    pub fn kill(&mut self, i: usize) {
+        if self.slots[i].alive {
+            self.slots[i].alive = false;
+            self.dead_robots.push(i as u16);
+            self.phys.drop_carried(i);
+        }
+    }
+
+    /// Apply the actions of the current tick (None: the robot did nothing)
+    /// and advance to the next tick.
+    pub fn apply(&mut self, actions: &[Option<Action>]) {
+        let n = self.slots.len();
+        for i in 0..n {
+            let r = &self.phys.robots[i];
+            self.pos[i] = (r.x, r.y);
+            self.alive[i] = self.slots[i].alive;
+            self.sent[i] = 0;
+            if let Some(a) = &actions[i] {
+                self.sent[i] = a.radio_sent;
+                self.slots[i].report = a.report;
+                self.slots[i].state = a.state;
+            } else if self.slots[i].alive {
+                self.deadline_misses += 1;
+            }
+        }
+        // Heard in the next tick, from where everyone was in this one.
+        self.radio.hear(&self.pos, &self.alive, &self.sent, &mut self.expect);
+        for (i, a) in actions.iter().enumerate() {
+            if let (Some(a), true) = (a, self.slots[i].alive) {
+                if let Some(t) = a.pick {
+                    self.phys.pick(i, t);
+                }
+            }
+        }
+        for (i, a) in actions.iter().enumerate() {
+            if let (Some(a), true) = (a, self.slots[i].alive) {
+                if a.place {
+                    self.phys.place(i);
+                }
+            }
+        }
+        for (i, a) in actions.iter().enumerate() {
+            if let (Some(a), true) = (a, self.slots[i].alive) {
+                if a.motion != Motion::Stop {
+                    self.phys.drive(i, a.motion);
+                }
+            }
+        }
+        self.tick += 1;
+        if self.completed_tick.is_none() && self.all_collected() {
+            self.completed_tick = Some(self.tick);
+        }
+        if self.tick % ROW_EVERY == 0 {
+            self.record_row();
+        }
+    }
+
+    pub fn collected(&self) -> [u32; 4] {
+        self.phys.delivered
+    }
+
+    pub fn all_collected(&self) -> bool {
+        self.collected().iter().sum::<u32>() == self.scenario.targets.total()
+    }
+
+    pub fn done(&self) -> bool {
+        self.tick >= self.scenario.ticks || (self.scenario.stop_when_collected && self.all_collected())
+    }
+
+    pub fn totals(&self) -> Totals {
+        let mut t = Totals::default();
+        for s in &self.slots {
+            t.add(&s.report);
+        }
+        t
+    }
+
+    fn row(&self) -> Row {
+        let t = self.totals();
+        let c = self.collected();
+        let st = state_counts(self.slots.iter().map(|s| s.state));
+        Row {
+            tick: self.tick,
+            red: c[0],
+            green: c[1],
+            yellow: c[2],
+            blue: c[3],
+            total: c.iter().sum(),
+            queries: t.queries,
+            responses: t.responses,
+            effective_queries: t.effective_queries,
+            updates_query: t.updates_query,
+            updates_eavesdrop: t.updates_eavesdrop,
+            updates_buffer: t.updates_buffer,
+            updates_total: t.updates(),
+            level0: t.levels[0],
+            level1: t.levels[1],
+            level2: t.levels[2],
+            level3: t.levels[3],
+            level4: t.levels[4],
+            random_walk: st[0],
+            querying: st[1],
+            responding: st[2],
+            eavesdropping: st[3],
+            carrying: st[4],
+            waiting: st[5],
+            avoiding: st[6],
+            buffer_messages: t.buffer_len,
+            buffer_bytes: t.buffer_bytes,
+            radio_sent: t.sent,
+            radio_heard: t.heard,
+            radio_bytes: t.bytes_sent,
+            decode_errors: t.decode_errors + self.decode_errors,
+            dead: self.dead_robots.len() as u32,
+        }
+    }
+
+    fn record_row(&mut self) {
+        let r = self.row();
+        self.rows.push(r);
+    }
+
+    /// The last row, recorded at the end of the run if the tick is not a multiple of 100.
+    pub fn finish_rows(&mut self) {
+        let r = self.row();
+        match self.rows.last_mut() {
+            Some(last) if last.tick == r.tick => *last = r,
+            _ => self.rows.push(r),
+        }
+    }
+
+    pub fn summary(&self, wall_seconds: f64) -> Summary {
+        let t = self.totals();
+        let c = self.collected();
+        let mut dead = self.dead_robots.clone();
+        dead.sort_unstable();
+        Summary {
+            name: self.scenario.name.clone(),
+            modality: self.scenario.modality.name().into(),
+            seed: self.scenario.seed,
+            robots: self.slots.len(),
+            targets: self.scenario.targets.total(),
+            ticks_run: self.tick,
+            completed_tick: self.completed_tick,
+            collected: Collected { red: c[0], green: c[1], yellow: c[2], blue: c[3], total: c.iter().sum() },
+            queries: t.queries,
+            responses: t.responses,
+            effective_queries: t.effective_queries,
+            eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
+            updates: Updates { query: t.updates_query, eavesdrop: t.updates_eavesdrop, buffer: t.updates_buffer, total: t.updates() },
+            knowledge_levels: t.levels,
+            radio: RadioStats { sent: t.sent, heard: t.heard, bytes: t.bytes_sent },
+            decode_errors: t.decode_errors + self.decode_errors,
+            rejected_knowledge: t.rejected_knowledge,
+            missing_radio: t.missing_radio,
+            deadline_misses: self.deadline_misses,
+            foreign_messages: self.foreign_messages,
+            dead_robots: dead,
+            wall_seconds,
+            ticks_per_second: if wall_seconds > 0.0 { self.tick as f64 / wall_seconds } else { 0.0 },
+        }
+    }
+
+    pub fn telemetry(&self, run: &str, finished: bool) -> Telemetry {
+        let t = self.totals();
+        Telemetry {
+            run: run.to_string(),
+            tick: self.tick,
+            arena: [self.scenario.arena.width, self.scenario.arena.height],
+            comm_range: self.scenario.comm_range,
+            zones: self.phys.zones.clone(),
+            robots: self
+                .phys
+                .robots
+                .iter()
+                .zip(&self.slots)
+                .enumerate()
+                .map(|(i, (r, s))| RobotView {
+                    id: i as u16,
+                    x: r.x,
+                    y: r.y,
+                    heading: r.heading,
+                    state: s.state,
+                    carrying: self.phys.carried_colour(i),
+                    known: s.report.known.iter().collect(),
+                    alive: s.alive,
+                })
+                .collect(),
+            targets: self.phys.free_targets().map(|t| TargetView { x: t.x, y: t.y, colour: t.colour }).collect(),
+            collected: self.collected(),
+            queries: t.queries,
+            responses: t.responses,
+            updates: [t.updates_query, t.updates_eavesdrop, t.updates_buffer],
+            finished,
+        }
+    }
+
+    pub fn known_of(&self, i: usize) -> ColourSet {
+        self.slots[i].report.known
+    }
+
+    pub fn colour_count(&self, c: Colour) -> u32 {
+        self.collected()[c.index()]
+    }
+}
