@@ -6,7 +6,7 @@
 //! this robot hears, handle them in (sender, seq) order, tick T_ikt once,
 //! publish this tick's radio messages, then the action.
 
-use crate::blackboard::{Blackboard, Held, PendingQuery};
+use crate::blackboard::{AvoidEpisode, Blackboard, Held, PendingQuery};
 use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge};
 use crate::trees::initial_tree;
 use ikt_proto::bt::{Act, Cond, Leaves, Status};
@@ -17,6 +17,25 @@ use ikt_proto::{stringbt, Colour, Modality, RobotId};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
+
+/// An avoidance episode ends after this many ticks of movement...
+const AVOID_STEPS: u32 = 15;
+/// ...or after this many ticks in all.
+const AVOID_MAX_TICKS: u64 = 120;
+
+/// Collision sensors within 90 degrees of the heading (sensor 0 is ahead).
+const FRONT_SENSORS: [usize; 5] = [6, 7, 0, 1, 2];
+
+/// Angle in (-pi, pi].
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let a = a.rem_euclid(t);
+    if a > std::f64::consts::PI {
+        a - t
+    } else {
+        a
+    }
+}
 
 /// Messages to publish, in order.
 pub type Outbox = Vec<(Key, Vec<u8>)>;
@@ -343,7 +362,7 @@ impl Agent {
         kn.put_live(tree);
         kn.refresh();
         if !self.bb.avoiding {
-            self.bb.avoid_turn = None;
+            self.bb.avoid = None;
         }
     }
 }
@@ -360,6 +379,24 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
+    /// The sum of vectors away from what the collision sensors see, as a heading.
+    fn repulsion(&self) -> Option<f64> {
+        let p = self.bb.pose;
+        let range = self.setup.collision_range;
+        let n = self.bb.collision.len() as f64;
+        let (mut vx, mut vy) = (0.0f64, 0.0f64);
+        for (i, g) in self.bb.collision.iter().enumerate() {
+            let g = *g as f64;
+            if g.is_finite() {
+                let a = p.heading + i as f64 * std::f64::consts::TAU / n;
+                let w = (range - g.max(0.0)).max(0.0) / range + 1e-3;
+                vx -= a.cos() * w;
+                vy -= a.sin() * w;
+            }
+        }
+        (vx != 0.0 || vy != 0.0).then(|| vy.atan2(vx))
+    }
+
     fn head_to(&mut self, x: f64, y: f64) {
         let p = self.bb.pose;
         self.bb.motion = Some(Motion::Heading((y - p.y).atan2(x - p.x)));
@@ -383,7 +420,9 @@ impl Leaves for Ctx<'_> {
     fn condition(&mut self, c: Cond) -> bool {
         let bb = &*self.bb;
         match c {
-            Cond::ObstacleNear => bb.collision.iter().any(|g| g.is_finite()),
+            // Only what lies ahead (within 90 degrees of the heading) is in the way;
+            // reacting to what is behind kept robots in avoidance along walls.
+            Cond::ObstacleNear => bb.avoid.is_some() || FRONT_SENSORS.iter().any(|i| bb.collision[*i].is_finite()),
             Cond::Waiting => bb.waiting(),
             Cond::Carrying => bb.carrying.is_some(),
             Cond::AtDestination => bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest,
@@ -407,30 +446,37 @@ impl Leaves for Ctx<'_> {
                 Status::Running
             }
             Act::Avoid => {
+                // An avoidance episode keeps one heading until the robot has
+                // moved clear; re-deciding every tick livelocked robots at the
+                // edge of the front sensors.
                 let p = self.bb.pose;
-                let range = setup.collision_range;
-                let (mut vx, mut vy) = (0.0f64, 0.0f64);
-                for (i, g) in self.bb.collision.iter().enumerate() {
-                    let g = *g as f64;
-                    if g.is_finite() {
-                        let a = p.heading + i as f64 * std::f64::consts::TAU / self.bb.collision.len() as f64;
-                        let w = (range - g.max(0.0)) / range;
-                        vx -= a.cos() * w;
-                        vy -= a.sin() * w;
+                let tick = self.bb.tick;
+                let moved = p.x != self.bb.prev_pose.x || p.y != self.bb.prev_pose.y;
+                let repulsion = self.repulsion();
+                let ep = match self.bb.avoid.take() {
+                    Some(mut ep) => {
+                        if moved {
+                            ep.moved += 1;
+                        } else if wrap(ep.heading - p.heading).abs() < 10f64.to_radians() {
+                            // Blocked while aligned (a corner, where every rotated
+                            // direction hits a wall): follow the plain repulsion.
+                            if let Some(r) = repulsion {
+                                ep.heading = r;
+                            }
+                        }
+                        ep
                     }
-                }
-                let turn = match self.bb.avoid_turn {
-                    Some(t) => t,
                     None => {
                         let [lo, hi] = setup.avoid_turn_deg;
-                        let t = self.rng.random_range(lo..=hi).to_radians();
-                        self.bb.avoid_turn = Some(t);
-                        t
+                        let turn = self.rng.random_range(lo..=hi).to_radians();
+                        AvoidEpisode { heading: repulsion.map_or(p.heading, |r| r + turn), moved: 0, started: tick }
                     }
                 };
-                let heading = if vx == 0.0 && vy == 0.0 { p.heading } else { vy.atan2(vx) + turn };
-                self.bb.motion = Some(Motion::Heading(heading));
+                self.bb.motion = Some(Motion::Heading(ep.heading));
                 self.bb.avoiding = true;
+                if ep.moved < AVOID_STEPS && tick - ep.started < AVOID_MAX_TICKS {
+                    self.bb.avoid = Some(ep);
+                }
                 Status::Running
             }
             Act::RandomWalk => {
@@ -442,7 +488,8 @@ impl Leaves for Ctx<'_> {
                 };
                 if renew {
                     let [w, h] = setup.arena;
-                    let m = 20.0f64.min(w / 4.0).min(h / 4.0);
+                    // Keep walk points clear of the walls' sensor range.
+                    let m = (3.0 * setup.collision_range).min(w / 4.0).min(h / 4.0);
                     let x = self.rng.random_range(m..=(w - m));
                     let y = self.rng.random_range(m..=(h - m));
                     let [lo, hi] = setup.walk_hold;

@@ -21,6 +21,14 @@ pub struct Held {
     pub until: Option<u64>,
 }
 
+/// Collision avoidance in progress: one heading, held until clear.
+#[derive(Clone, Copy, Debug)]
+pub struct AvoidEpisode {
+    pub heading: f64,
+    pub moved: u32,
+    pub started: u64,
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct Blackboard {
     pub tick: u64,
@@ -45,7 +53,7 @@ pub struct Blackboard {
     /// Responses to others overheard this tick.
     pub overheard: Vec<Item>,
     pub walk: Option<(f64, f64, u64)>,
-    pub avoid_turn: Option<f64>,
+    pub avoid: Option<AvoidEpisode>,
     pub placed_last_tick: bool,
     // Outputs of this tick.
     pub motion: Option<Motion>,

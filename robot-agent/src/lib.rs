@@ -9,3 +9,4 @@ pub mod runner;
 pub mod trees;
 
 pub use agent::Agent;
+pub mod cli;

@@ -10,3 +10,4 @@ pub mod results;
 pub mod scenario;
 pub mod server;
 pub mod world;
+pub mod cli;

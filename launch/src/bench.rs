@@ -1,0 +1,239 @@
+//! `ikt bench`: in one run on this machine, (a) the full simulator with one
+//! process per robot over zenoh, (b) a bare zenoh lockstep round trip with
+//! the same number of processes and the same configuration (the world puts
+//! one ~100-byte sample per robot and waits for every reply), their ratio,
+//! and the single-process layouts.
+
+use crate::procs::{self, Group, Proc};
+use crate::runcmd::{self, Layout, RunArgs, TransportKind};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
+use ikt_proto::transport::Transport;
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::RobotId;
+use indicatif::ProgressBar;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Robots (processes) in both measurements
+    #[arg(long, default_value_t = 40)]
+    pub robots: u16,
+    /// Ticks per measurement
+    #[arg(long, default_value_t = 5000)]
+    pub ticks: u64,
+    /// Also write the figures as JSON here
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Skip the single-process layouts
+    #[arg(long)]
+    pub only_processes: bool,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct EchoArgs {
+    #[arg(long)]
+    pub run: String,
+    #[arg(long)]
+    pub id: u16,
+    #[arg(long)]
+    pub connect: String,
+}
+
+/// A robot of the bare lockstep: answers every sample with a copy of it.
+pub fn echo(a: &EchoArgs) -> i32 {
+    let run = || -> Result<(), String> {
+        let keys = Keys::new(RunName::new(&a.run)?);
+        let t = Arc::new(
+            ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect: vec![a.connect.clone()] })
+                .map_err(|e| e.to_string())?,
+        );
+        let id = RobotId(a.id);
+        let done = Arc::new((Mutex::new(false), Condvar::new()));
+        let t2 = t.clone();
+        let _s = t
+            .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| t2.publish(Key::Act(id), p.to_vec())))
+            .map_err(|e| e.to_string())?;
+        let d2 = done.clone();
+        let _w = t
+            .watch_presence(Box::new(move |who, alive| {
+                if who == Presence::World && !alive {
+                    *d2.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
+                    d2.1.notify_all();
+                }
+            }))
+            .map_err(|e| e.to_string())?;
+        let _tok = t.declare_presence(Presence::Robot(id)).map_err(|e| e.to_string())?;
+        let mut g = done.0.lock().unwrap_or_else(|e| e.into_inner());
+        let end = Instant::now() + Duration::from_secs(3600);
+        while !*g && Instant::now() < end {
+            g = done.1.wait_timeout(g, Duration::from_secs(1)).unwrap_or_else(|e| e.into_inner()).0;
+        }
+        Ok(())
+    };
+    match run() {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("echo {}: {e}", a.id);
+            2
+        }
+    }
+}
+
+/// The bare lockstep world: ticks/s over `ticks` ticks with `n` echo processes.
+pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<f64, String> {
+    let run = format!("bare-{}", std::process::id());
+    let keys = Keys::new(RunName::new(&run)?);
+    let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
+    let t = Arc::new(
+        ZenohTransport::open(keys, Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] }).map_err(|e| e.to_string())?,
+    );
+    let present = Arc::new(AtomicUsize::new(0));
+    let p2 = present.clone();
+    let _w = t
+        .watch_presence(Box::new(move |who, alive| {
+            if matches!(who, Presence::Robot(_)) && alive {
+                p2.fetch_add(1, Ordering::SeqCst);
+            }
+        }))
+        .map_err(|e| e.to_string())?;
+    let _tok = t.declare_presence(Presence::World).map_err(|e| e.to_string())?;
+    let replies = Arc::new(AtomicUsize::new(0));
+    let tick = Arc::new(AtomicU64::new(0));
+    let end = Arc::new((Mutex::new(None::<Instant>), Condvar::new()));
+    let sample = vec![0x5au8; 100];
+    let mut subs = Vec::new();
+    for i in 0..n {
+        let (t2, r2, k2, e2, s2) = (t.clone(), replies.clone(), tick.clone(), end.clone(), sample.clone());
+        subs.push(
+            t.subscribe(
+                Pattern::Exact(Key::Act(RobotId(i))),
+                Box::new(move |_, _| {
+                    if r2.fetch_add(1, Ordering::SeqCst) + 1 == n as usize {
+                        r2.store(0, Ordering::SeqCst);
+                        let k = k2.fetch_add(1, Ordering::SeqCst) + 1;
+                        if k >= ticks {
+                            *e2.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+                            e2.1.notify_all();
+                        } else {
+                            for j in 0..n {
+                                t2.publish(Key::Sense(RobotId(j)), s2.clone());
+                            }
+                        }
+                    }
+                }),
+            )
+            .map_err(|e| e.to_string())?,
+        );
+    }
+    let mut group = Group::default();
+    for i in 0..n {
+        let mut c = procs::command(exe);
+        c.args(["echo", "--run", &run, "--id", &i.to_string(), "--connect", &ep]);
+        group.procs.push(Proc::spawn(format!("echo {i}"), c, false).map_err(|e| e.to_string())?);
+    }
+    let wait_until = Instant::now() + Duration::from_secs(120);
+    while present.load(Ordering::SeqCst) < n as usize {
+        if Instant::now() > wait_until {
+            return Err("echo robots did not appear".into());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let start = Instant::now();
+    for j in 0..n {
+        t.publish(Key::Sense(RobotId(j)), sample.clone());
+    }
+    let mut g = end.0.lock().unwrap_or_else(|e| e.into_inner());
+    while g.is_none() {
+        let (ng, to) = end.1.wait_timeout(g, Duration::from_secs(600)).unwrap_or_else(|e| e.into_inner());
+        g = ng;
+        if to.timed_out() {
+            return Err("bare lockstep stalled".into());
+        }
+    }
+    let secs = (g.expect("set") - start).as_secs_f64();
+    drop(g);
+    drop(subs);
+    drop(_tok);
+    group.wait_all(Duration::from_secs(5));
+    t.close();
+    Ok(ticks as f64 / secs)
+}
+
+fn bench_scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String> {
+    let text = format!(
+        "name = \"bench\"\nseed = 7\nticks = {ticks}\nstop_when_collected = false\nmodality = \"EU\"\n[robots]\nignorant = {}\nmulti = 1\n",
+        robots.saturating_sub(1)
+    );
+    let p = dir.join("bench.toml");
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    std::fs::write(&p, text).map_err(|e| e.to_string())?;
+    Ok(p)
+}
+
+pub fn main(a: &BenchArgs, exe: &Path) -> i32 {
+    match bench(a, exe) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("ikt bench: {e}");
+            2
+        }
+    }
+}
+
+fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // The same zenoh runtime as the child processes get (before any session opens).
+        std::env::set_var("ZENOH_RUNTIME", procs::ZENOH_RUNTIME);
+    }
+    let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
+    let scen = bench_scenario(&dir, a.robots, a.ticks)?;
+    let args = |layout, transport| RunArgs {
+        scenario: scen.clone(),
+        seed: None,
+        sets: vec![],
+        out: Some(dir.join("out")),
+        layout,
+        transport,
+        listen: None,
+        connect: None,
+        robots_from: None,
+        robots_to: None,
+        run: Some(format!("bench-{}", std::process::id())),
+        quiet: true,
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!("ikt bench: {} robots, {} ticks per measurement, {cores} cores", a.robots, a.ticks);
+    let sim = runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
+    let sim_tps = sim.ticks_per_second;
+    println!("(a) simulator, {} robot processes over zenoh      {:>9.0} ticks/s", a.robots, sim_tps);
+    let bare = bare_lockstep(exe, a.robots, a.ticks)?;
+    println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
+    println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
+    let mut tasks_tps = None;
+    let mut mem_tps = None;
+    if !a.only_processes {
+        let sc = runcmd::load_scenario(&scen, None, &[])?;
+        let r = runcmd::run_in_process(sc.clone(), &format!("bench-t-{}", std::process::id()), TransportKind::Zenoh, &ProgressBar::hidden())?;
+        println!("(c) simulator, tasks over zenoh, one process      {:>9.0} ticks/s", r.summary.ticks_per_second);
+        tasks_tps = Some(r.summary.ticks_per_second);
+        let mut sc_long = sc.clone();
+        sc_long.ticks = a.ticks.max(20_000);
+        let r = runcmd::run_in_process(sc_long, "bench-m", TransportKind::Mem, &ProgressBar::hidden())?;
+        println!("(d) simulator, in-memory bus, one thread          {:>9.0} ticks/s", r.summary.ticks_per_second);
+        mem_tps = Some(r.summary.ticks_per_second);
+    }
+    if let Some(p) = &a.json {
+        let j = serde_json::json!({
+            "robots": a.robots, "ticks": a.ticks, "cores": cores,
+            "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
+            "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps,
+        });
+        std::fs::write(p, serde_json::to_vec_pretty(&j).expect("json")).map_err(|e| e.to_string())?;
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}

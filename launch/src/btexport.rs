@@ -1,0 +1,68 @@
+//! `ikt bt export`: a robot type's initial tree, or any stringBT tree, as
+//! stringBT, BehaviorTree.CPP v4 XML or Graphviz DOT.
+
+use ikt_agent::trees::initial_tree;
+use ikt_proto::bt::{Label, Node};
+use ikt_proto::{export, stringbt, Modality, RobotType};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Stringbt,
+    /// stringBT, one node per line
+    Pretty,
+    Btcpp,
+    Dot,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExportArgs {
+    /// Robot type whose initial tree to print
+    #[arg(long, value_parser = parse_type, default_value = "ignorant")]
+    pub robot_type: RobotType,
+    #[arg(long, value_parser = parse_modality, default_value = "EU")]
+    pub modality: Modality,
+    #[arg(long, value_enum, default_value = "stringbt")]
+    pub format: Format,
+    /// Only T_Control (the paper's control tree) instead of all of T_ikt
+    #[arg(long)]
+    pub control_only: bool,
+    /// Export this stringBT text instead (a robot's tree from trees.json, say);
+    /// `@FILE` reads it from a file
+    #[arg(long)]
+    pub tree: Option<String>,
+}
+
+fn parse_type(s: &str) -> Result<RobotType, String> {
+    s.parse()
+}
+
+fn parse_modality(s: &str) -> Result<Modality, String> {
+    s.parse()
+}
+
+pub fn export(a: &ExportArgs) -> Result<String, String> {
+    let (text, name) = match &a.tree {
+        Some(t) => {
+            let t = match t.strip_prefix('@') {
+                Some(path) => std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?,
+                None => t.clone(),
+            };
+            (t, "tree".to_string())
+        }
+        None => (initial_tree(a.robot_type, a.modality).0, format!("{}_{}", a.robot_type, a.modality)),
+    };
+    let mut tree = stringbt::parse(text.trim()).map_err(|e| e.to_string())?;
+    if a.control_only {
+        tree = tree.find(Label::Control).cloned().ok_or("the tree has no T_Control")?;
+    }
+    Ok(render(&tree, a.format, &name))
+}
+
+pub fn render(tree: &Node, f: Format, name: &str) -> String {
+    match f {
+        Format::Stringbt => stringbt::print(tree) + "\n",
+        Format::Pretty => stringbt::pretty(tree),
+        Format::Btcpp => export::to_btcpp(tree, name),
+        Format::Dot => export::to_dot(tree, name),
+    }
+}

@@ -1,0 +1,80 @@
+//! Whole runs inside this process: the world and every agent as tasks, on
+//! their own zenoh sessions (`Layout::Tasks`) or on the in-memory bus
+//! (`Transport::Mem`, the fast path for sweeps). Same code as the processes.
+
+use ikt_agent::runner::{self, AgentHandle};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::keys::{Keys, RunName};
+use ikt_proto::mem::{MemBus, MemTransport};
+use ikt_proto::transport::Transport;
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::RobotId;
+use ikt_world::scenario::Scenario;
+use ikt_world::server::{self, Progress, RunResult, ServerOptions};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Run a trial on the in-memory bus, single-threaded. `on_start` gets the
+/// world's progress counters (for a progress bar on another thread).
+pub fn run_mem(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
+    let bus = MemBus::new();
+    let n = scenario.robots.total();
+    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(3600) };
+    let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+    let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
+    on_start(world.progress.clone());
+    let agents: Vec<AgentHandle> = (0..n)
+        .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    loop {
+        let delivered = bus.pump();
+        if let Some(r) = world.try_result() {
+            drop(agents);
+            return r.map_err(|e| e.to_string());
+        }
+        if delivered == 0 {
+            return Err("the in-memory run stalled (no messages in flight and the world is not done)".into());
+        }
+    }
+}
+
+/// Run a trial with the world and every agent in this process, each on its
+/// own zenoh session over TCP on loopback.
+pub fn run_tasks(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
+    let keys = Keys::new(RunName::new(run)?);
+    let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
+    let n = scenario.robots.total();
+    let tw = Arc::new(
+        ZenohTransport::open(keys.clone(), Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] })
+            .map_err(|e| e.to_string())?,
+    );
+    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120) };
+    let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
+    on_start(world.progress.clone());
+    let mut sessions = Vec::with_capacity(n);
+    let mut agents = Vec::with_capacity(n);
+    for i in 0..n {
+        let t = Arc::new(
+            ZenohTransport::open(keys.clone(), Role::Client, &Endpoints { listen: vec![], connect: vec![ep.clone()] })
+                .map_err(|e| e.to_string())?,
+        );
+        agents.push(runner::start(t.clone(), RobotId(i as u16), true).map_err(|e| e.to_string())?);
+        sessions.push(t);
+    }
+    let r = loop {
+        if let Some(r) = world.wait(Duration::from_secs(1)) {
+            break r;
+        }
+    };
+    for a in &agents {
+        a.wait(Duration::from_secs(5));
+    }
+    drop(agents);
+    for s in &sessions {
+        s.close();
+    }
+    drop(world);
+    tw.close();
+    r.map_err(|e| e.to_string())
+}

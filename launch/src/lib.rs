@@ -1,0 +1,8 @@
+//! The `ikt` launcher: runs (processes, tasks, in-memory), sweeps, benchmarks
+//! and tree exports, composed from the world and agent libraries.
+
+pub mod bench;
+pub mod btexport;
+pub mod inproc;
+pub mod procs;
+pub mod runcmd;

@@ -1,0 +1,148 @@
+//! Child processes: spawned so they die with the launcher (PR_SET_PDEATHSIG),
+//! killed and reaped when the launcher is done or interrupted. No orphans.
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
+use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+/// Catch SIGINT and SIGTERM so the launcher can end its children first.
+pub fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// The zenoh runtime that measured fastest here: all of zenoh's work on one
+/// thread per process (DESIGN.md). Used unless the user set ZENOH_RUNTIME.
+pub const ZENOH_RUNTIME: &str =
+    "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
+
+pub fn command(exe: &std::path::Path) -> Command {
+    let mut c = Command::new(exe);
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        c.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
+    }
+    // SAFETY: prctl is async-signal-safe; it makes the child die with us.
+    unsafe {
+        c.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    c
+}
+
+/// A supervised child.
+pub struct Proc {
+    pub label: String,
+    pub child: Child,
+    pub status: Option<ExitStatus>,
+}
+
+impl Proc {
+    pub fn spawn(label: String, mut cmd: Command, stdout: bool) -> std::io::Result<Proc> {
+        cmd.stdin(Stdio::null());
+        if stdout {
+            cmd.stdout(Stdio::piped());
+        } else {
+            cmd.stdout(Stdio::null());
+        }
+        let child = cmd.spawn()?;
+        Ok(Proc { label, child, status: None })
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Has it exited? (Reaps it if so.)
+    pub fn poll(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                self.status = Some(s);
+            }
+        }
+        self.status
+    }
+
+    pub fn kill(&mut self) {
+        if self.poll().is_none() {
+            let _ = self.child.kill();
+            self.status = self.child.wait().ok();
+        }
+    }
+
+    pub fn take_stdout(&mut self) -> Option<ChildStdout> {
+        self.child.stdout.take()
+    }
+}
+
+/// A group of children that are all killed and reaped on drop.
+#[derive(Default)]
+pub struct Group {
+    pub procs: Vec<Proc>,
+}
+
+impl Group {
+    pub fn kill_all(&mut self) {
+        for p in &mut self.procs {
+            p.kill();
+        }
+    }
+
+    /// Wait until every child exited or `limit` passed; then kill the rest.
+    pub fn wait_all(&mut self, limit: Duration) {
+        let end = Instant::now() + limit;
+        while Instant::now() < end && self.procs.iter_mut().any(|p| p.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.kill_all();
+    }
+}
+
+impl Drop for Group {
+    fn drop(&mut self) {
+        self.kill_all();
+    }
+}
+
+/// Read lines from a child's stdout until one equals `want` (or EOF / timeout).
+/// Returns the reader for the rest of the stream.
+pub fn wait_for_line(out: ChildStdout, want: &str, limit: Duration) -> Result<BufReader<ChildStdout>, String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let wanted = want.to_string();
+    std::thread::spawn(move || {
+        let want = wanted;
+        let mut r = BufReader::new(out);
+        let mut line = String::new();
+        loop {
+            line.clear();
+            match r.read_line(&mut line) {
+                Ok(0) | Err(_) => {
+                    let _ = tx.send(Err("the world-server exited before it was ready".to_string()));
+                    return;
+                }
+                Ok(_) if line.trim() == want => {
+                    let _ = tx.send(Ok(r));
+                    return;
+                }
+                Ok(_) => {}
+            }
+        }
+    });
+    rx.recv_timeout(limit).map_err(|_| format!("no {want:?} from the world-server within {limit:?}"))?
+}

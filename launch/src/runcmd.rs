@@ -1,0 +1,318 @@
+//! `ikt run`: one trial, by default the world-server and one process per
+//! robot over zenoh on loopback; or as tasks in this process; or on the
+//! in-memory bus. Also the multi-host role that starts only robots I..=J.
+
+use crate::inproc;
+use crate::procs::{self, Group, Proc};
+use ikt_world::metrics::Summary;
+use ikt_world::scenario::Scenario;
+use ikt_world::server::{Progress, RunResult};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// The world-server and one OS process per robot
+    Processes,
+    /// The world and every robot as tasks in this process
+    Tasks,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TransportKind {
+    /// zenoh over TCP
+    Zenoh,
+    /// The in-memory bus (tasks layout only; the fast path for sweeps)
+    Mem,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Scenario file (TOML)
+    pub scenario: PathBuf,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scenario overrides, key=value with dotted keys (e.g. robots.ignorant=39)
+    #[arg(long = "set")]
+    pub sets: Vec<String>,
+    /// Result folder (default: runs/<name>-seed<seed>)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "processes")]
+    pub layout: Layout,
+    #[arg(long, value_enum, default_value = "zenoh")]
+    pub transport: TransportKind,
+    /// Endpoint the world-server listens on (default: a free port on 127.0.0.1)
+    #[arg(long)]
+    pub listen: Option<String>,
+    /// Multi-host: connect robots to this endpoint (a world-server or zenohd)
+    /// and start only robots --robots-from..=--robots-to here, no world.
+    #[arg(long)]
+    pub connect: Option<String>,
+    #[arg(long)]
+    pub robots_from: Option<u16>,
+    #[arg(long)]
+    pub robots_to: Option<u16>,
+    /// Run name (key prefix); must match across hosts
+    #[arg(long)]
+    pub run: Option<String>,
+    /// No progress bar, no table
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut sets = sets.to_vec();
+    if let Some(s) = seed {
+        sets.push(format!("seed={s}"));
+    }
+    Scenario::from_toml(&text, &sets).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn bar(total: u64, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks {per_sec} {msg}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb
+}
+
+fn progress_msg(collected: u32, targets: u32, dead: u32, levels: [u32; 5]) -> String {
+    let dead = if dead > 0 { format!(" · {dead} dead") } else { String::new() };
+    format!("· collected {collected}/{targets} · knowledge levels {levels:?}{dead}")
+}
+
+fn watch(p: &Progress, pb: &ProgressBar) {
+    pb.set_position(p.tick.load(Ordering::Relaxed));
+    let l = std::array::from_fn(|i| p.levels[i].load(Ordering::Relaxed));
+    pb.set_message(progress_msg(
+        p.collected.load(Ordering::Relaxed),
+        p.targets.load(Ordering::Relaxed),
+        p.dead.load(Ordering::Relaxed),
+        l,
+    ));
+}
+
+/// Returns the process exit code.
+pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
+    let scenario = load_scenario(&args.scenario, args.seed, &args.sets)?;
+    let run_name = args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), scenario.seed));
+    if let Some(connect) = &args.connect {
+        return robots_only(args, exe, &scenario, &run_name, connect);
+    }
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", scenario.name, scenario.seed)));
+    let label = match (args.layout, args.transport) {
+        (Layout::Processes, TransportKind::Mem) => return Err("--transport mem needs --layout tasks (processes cannot share memory)".into()),
+        (Layout::Processes, _) => "processes over zenoh",
+        (Layout::Tasks, TransportKind::Zenoh) => "tasks over zenoh",
+        (Layout::Tasks, TransportKind::Mem) => "tasks on the in-memory bus",
+    };
+    let pb = bar(scenario.ticks, args.quiet);
+    let started = Instant::now();
+    let summary = match args.layout {
+        Layout::Processes => run_processes(&RunArgs { run: Some(run_name.clone()), out: Some(out.clone()), ..args.clone() }, exe, &pb)?,
+        Layout::Tasks => {
+            let r = run_in_process(scenario.clone(), &run_name, args.transport, &pb)?;
+            ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
+            r.summary
+        }
+    };
+    pb.finish_and_clear();
+    if !args.quiet {
+        print_summary(&summary, label, &out, started.elapsed().as_secs_f64());
+    }
+    Ok(0)
+}
+
+/// A trial in this process with a progress bar fed from the world's counters.
+pub fn run_in_process(scenario: Scenario, run: &str, t: TransportKind, pb: &ProgressBar) -> Result<RunResult, String> {
+    let (tx, rx) = std::sync::mpsc::channel::<Arc<Progress>>();
+    let pb2 = pb.clone();
+    let drawer = std::thread::spawn(move || {
+        if let Ok(p) = rx.recv() {
+            while !p.done.load(Ordering::Relaxed) {
+                watch(&p, &pb2);
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            watch(&p, &pb2);
+        }
+    });
+    let on_start = move |p: Arc<Progress>| {
+        let _ = tx.send(p);
+    };
+    let r = match t {
+        TransportKind::Mem => inproc::run_mem(scenario, run, on_start),
+        TransportKind::Zenoh => inproc::run_tasks(scenario, run, on_start),
+    };
+    let _ = drawer.join();
+    r
+}
+
+fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str) -> std::process::Command {
+    let mut c = procs::command(exe);
+    c.args(["agent", "--run", run, "--id", &id.to_string(), "--connect", connect]);
+    c
+}
+
+pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Summary, String> {
+    let sc = &load_scenario(&args.scenario, args.seed, &args.sets)?;
+    let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
+    let out = &args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
+    procs::install_signal_handlers();
+    let ep = match &args.listen {
+        Some(l) => l.clone(),
+        None => ikt_proto::config::free_loopback_endpoint().map_err(|e| e.to_string())?,
+    };
+    // The result folder is the world's to write; remove a stale summary so
+    // that an old run cannot pass for this one.
+    let _ = std::fs::remove_file(out.join("summary.json"));
+    let mut group = Group::default();
+    let mut wc = procs::command(exe);
+    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &ep, "--progress"]).arg("--out").arg(out);
+    for s in &args.sets {
+        wc.args(["--set", s]);
+    }
+    if let Some(s) = args.seed {
+        wc.args(["--seed", &s.to_string()]);
+    }
+    let mut world = Proc::spawn("world-server".into(), wc, true).map_err(|e| format!("spawn world-server: {e}"))?;
+    let stdout = world.take_stdout().expect("piped");
+    group.procs.push(world);
+    let reader = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
+    let n = sc.robots.total() as u16;
+    for i in 0..n {
+        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep), false).map_err(|e| format!("spawn robot {i}: {e}"))?;
+        group.procs.push(p);
+    }
+    // Progress lines from the world.
+    let progress = Arc::new(Progress::default());
+    let p2 = progress.clone();
+    let lines = std::thread::spawn(move || {
+        for line in reader.lines().map_while(Result::ok) {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            if f.first() == Some(&"PROGRESS") && f.len() == 6 {
+                let num = |s: &str| s.parse::<u64>().unwrap_or(0);
+                p2.tick.store(num(f[1]), Ordering::Relaxed);
+                p2.collected.store(num(f[2]) as u32, Ordering::Relaxed);
+                p2.targets.store(num(f[3]) as u32, Ordering::Relaxed);
+                p2.dead.store(num(f[4]) as u32, Ordering::Relaxed);
+                for (l, v) in p2.levels.iter().zip(f[5].split(',')) {
+                    l.store(num(v) as u32, Ordering::Relaxed);
+                }
+            }
+        }
+    });
+    let mut reported = vec![false; group.procs.len()];
+    let status = loop {
+        if procs::interrupted() {
+            group.kill_all();
+            return Err("interrupted: every child process was ended".into());
+        }
+        if let Some(s) = group.procs[0].poll() {
+            break s;
+        }
+        for (i, p) in group.procs.iter_mut().enumerate().skip(1) {
+            if let Some(s) = p.poll() {
+                if !reported[i] && !s.success() {
+                    reported[i] = true;
+                    pb.println(format!("warning: {} (pid {}) exited: {s}; the world goes on without it", p.label, p.pid()));
+                }
+            }
+        }
+        watch(&progress, pb);
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Robots end by themselves after the final sample; give them a moment.
+    group.wait_all(Duration::from_secs(10));
+    let _ = lines.join();
+    if !status.success() {
+        return Err(format!("the world-server failed ({status}); see its messages above"));
+    }
+    let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| format!("{}: {e}", out.display()))?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
+}
+
+fn robots_only(args: &RunArgs, exe: &Path, sc: &Scenario, run: &str, connect: &str) -> Result<i32, String> {
+    procs::install_signal_handlers();
+    let n = sc.robots.total() as u16;
+    let from = args.robots_from.unwrap_or(0);
+    let to = args.robots_to.unwrap_or(n.saturating_sub(1));
+    if from > to || to >= n {
+        return Err(format!("--robots-from {from} --robots-to {to}: the scenario has robots 0..={}", n - 1));
+    }
+    if args.run.is_none() {
+        return Err("--connect needs --run NAME, the same run name as the world-server's".into());
+    }
+    let mut group = Group::default();
+    for i in from..=to {
+        group.procs.push(Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, connect), false).map_err(|e| e.to_string())?);
+    }
+    if !args.quiet {
+        eprintln!("started robots {from}..={to} of run {run:?} against {connect}");
+    }
+    let mut failed = 0;
+    loop {
+        if procs::interrupted() {
+            group.kill_all();
+            return Err("interrupted: every child process was ended".into());
+        }
+        if group.procs.iter_mut().all(|p| p.poll().is_some()) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for p in &mut group.procs {
+        if let Some(s) = p.poll() {
+            if !s.success() {
+                failed += 1;
+                eprintln!("{} exited: {s}", p.label);
+            }
+        }
+    }
+    if !args.quiet {
+        eprintln!("robots {from}..={to}: {} finished, {failed} failed", (to - from + 1) as usize - failed);
+    }
+    Ok(if failed == 0 { 0 } else { 1 })
+}
+
+pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
+    let done = match s.completed_tick {
+        Some(t) => format!("(all collected at tick {t})"),
+        None => "(not all collected)".into(),
+    };
+    let dead = if s.dead_robots.is_empty() { "none".to_string() } else { format!("{:?}", s.dead_robots) };
+    let c = &s.collected;
+    let l = s.knowledge_levels;
+    println!("IKT-BT run {:?} · {} · seed {} · {} robots · {layout}", s.name, s.modality, s.seed, s.robots);
+    println!("  ticks run         {} {done}", s.ticks_run);
+    println!(
+        "  collected         {}/{} (red {}, green {}, yellow {}, blue {})",
+        c.total, s.targets, c.red, c.green, c.yellow, c.blue
+    );
+    println!(
+        "  queries           {} · responses {} · effective {} (EQ {:.1} %)",
+        s.queries, s.responses, s.effective_queries, s.eq_percent
+    );
+    println!(
+        "  updates           query {} · eavesdrop {} · buffer {} · total {}",
+        s.updates.query, s.updates.eavesdrop, s.updates.buffer, s.updates.total
+    );
+    println!("  knowledge levels  0:{} 1:{} 2:{} 3:{} 4:{}", l[0], l[1], l[2], l[3], l[4]);
+    println!("  radio             sent {} · heard {} · {} bytes", s.radio.sent, s.radio.heard, s.radio.bytes);
+    println!(
+        "  faults            dead robots {dead} · missed deadlines {} · missing radio {} · decode errors {} · rejected knowledge {}",
+        s.deadline_misses, s.missing_radio, s.decode_errors, s.rejected_knowledge
+    );
+    println!("  speed             {:.0} ticks/s ({:.2} s of ticks, {wall:.2} s in all)", s.ticks_per_second, s.wall_seconds);
+    println!("  results           {}/", out.display());
+}

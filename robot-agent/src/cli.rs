@@ -1,0 +1,58 @@
+//! The robot process: argument parsing and main, shared by the `robot-agent`
+//! binary and `ikt agent`.
+
+use crate::runner::{self, Outcome};
+use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::keys::{Keys, RunName};
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::RobotId;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// One IKT-BT robot. Its type, modality and parameters come from the world
+/// with tick 0, so only the run, the id and where the hub is are needed.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AgentArgs {
+    /// Run name (key prefix ikt/<run>/)
+    #[arg(long)]
+    pub run: String,
+    /// Robot id, 0-based (one process, one robot)
+    #[arg(long)]
+    pub id: u16,
+    /// Endpoint(s) of the world-server or of a zenoh router
+    #[arg(long, default_value = ikt_proto::config::DEFAULT_ENDPOINT)]
+    pub connect: Vec<String>,
+    /// Give up after this many seconds without the run ending
+    #[arg(long, default_value_t = 86_400)]
+    pub max_seconds: u64,
+}
+
+/// Exit codes: 0 run finished, 2 error, 3 the world went away, 4 timed out.
+pub fn main(args: &AgentArgs) -> i32 {
+    match run(args) {
+        Ok(Outcome::Finished) => 0,
+        Ok(Outcome::WorldLost) => {
+            eprintln!("robot {}: the world-server went away", args.id);
+            3
+        }
+        Ok(Outcome::TimedOut) => {
+            eprintln!("robot {}: no end of run within {} s", args.id, args.max_seconds);
+            4
+        }
+        Err(e) => {
+            eprintln!("robot {}: {e}", args.id);
+            2
+        }
+    }
+}
+
+fn run(args: &AgentArgs) -> Result<Outcome, String> {
+    let keys = Keys::new(RunName::new(&args.run)?);
+    let endpoints = Endpoints { listen: vec![], connect: args.connect.clone() };
+    let t = Arc::new(ZenohTransport::open(keys, Role::Client, &endpoints).map_err(|e| e.to_string())?);
+    let h = runner::start(t.clone(), RobotId(args.id), true).map_err(|e| e.to_string())?;
+    let o = h.wait(Duration::from_secs(args.max_seconds));
+    drop(h);
+    t.close();
+    Ok(o)
+}

@@ -1,0 +1,96 @@
+//! The world-server process: argument parsing and main, shared by the
+//! `world-server` binary and `ikt world`.
+
+use crate::scenario::Scenario;
+use crate::server::{self, ServerOptions};
+use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::keys::{Keys, RunName};
+use ikt_proto::zenoh_transport::ZenohTransport;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct WorldArgs {
+    /// Scenario file (TOML)
+    pub scenario: PathBuf,
+    /// Run name (key prefix ikt/<run>/)
+    #[arg(long, default_value = "run")]
+    pub run: String,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scenario overrides, key=value with dotted keys
+    #[arg(long = "set")]
+    pub sets: Vec<String>,
+    /// Listen here as the run's router (default tcp/127.0.0.1:7447)
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Connect to a zenoh router (zenohd) instead of being the router
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Result folder
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Seconds to wait for every robot to appear
+    #[arg(long, default_value_t = 120)]
+    pub handshake_seconds: u64,
+    /// Print machine-readable progress lines on stdout
+    #[arg(long)]
+    pub progress: bool,
+}
+
+/// Exit codes: 0 done, 2 bad input or transport error, 3 robots never appeared.
+pub fn main(args: &WorldArgs) -> i32 {
+    match run(args) {
+        Ok(()) => 0,
+        Err((code, e)) => {
+            eprintln!("world-server: {e}");
+            code
+        }
+    }
+}
+
+fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
+    let bad = |e: String| (2, e);
+    let text = std::fs::read_to_string(&args.scenario).map_err(|e| bad(format!("{}: {e}", args.scenario.display())))?;
+    let mut sets = args.sets.clone();
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    let scenario = Scenario::from_toml(&text, &sets).map_err(|e| bad(e.to_string()))?;
+    let keys = Keys::new(RunName::new(&args.run).map_err(bad)?);
+    let (role, endpoints) = if args.connect.is_empty() {
+        (Role::Router, Endpoints { listen: args.listen.clone(), connect: vec![] })
+    } else {
+        (Role::Client, Endpoints { listen: vec![], connect: args.connect.clone() })
+    };
+    let t = Arc::new(ZenohTransport::open(keys, role, &endpoints).map_err(|e| bad(e.to_string()))?);
+    let opts = ServerOptions { run: args.run.clone(), handshake_timeout: Duration::from_secs(args.handshake_seconds) };
+    let h = server::start(t.clone(), scenario, opts, true).map_err(|e| bad(e.to_string()))?;
+    // The launcher waits for this line before it starts robots.
+    println!("READY");
+    let p = h.progress.clone();
+    let res = loop {
+        if let Some(r) = h.wait(Duration::from_millis(250)) {
+            break r;
+        }
+        if args.progress {
+            let l: Vec<String> = p.levels.iter().map(|v| v.load(Ordering::Relaxed).to_string()).collect();
+            println!(
+                "PROGRESS {} {} {} {} {}",
+                p.tick.load(Ordering::Relaxed),
+                p.collected.load(Ordering::Relaxed),
+                p.targets.load(Ordering::Relaxed),
+                p.dead.load(Ordering::Relaxed),
+                l.join(",")
+            );
+        }
+    };
+    drop(h);
+    t.close();
+    let res = res.map_err(|e| (3, e.to_string()))?;
+    crate::results::write_trial(&args.out, &res).map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    println!("DONE");
+    Ok(())
+}
