@@ -53,6 +53,7 @@ pub fn echo(a: &EchoArgs) -> i32 {
         );
         let id = RobotId(a.id);
         let done = Arc::new((Mutex::new(false), Condvar::new()));
+        t.prepare(&[Key::Act(id)]).map_err(|e| e.to_string())?;
         let t2 = t.clone();
         let _s = t
             .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| t2.publish(Key::Act(id), p.to_vec())))
@@ -101,6 +102,7 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<f64, String> {
         }))
         .map_err(|e| e.to_string())?;
     let _tok = t.declare_presence(Presence::World).map_err(|e| e.to_string())?;
+    t.prepare(&(0..n).map(|i| Key::Sense(RobotId(i))).collect::<Vec<_>>()).map_err(|e| e.to_string())?;
     let replies = Arc::new(AtomicUsize::new(0));
     let tick = Arc::new(AtomicU64::new(0));
     let end = Arc::new((Mutex::new(None::<Instant>), Condvar::new()));

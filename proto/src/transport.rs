@@ -32,6 +32,11 @@ pub trait Transport: Send + Sync {
     /// Publish one message. Failures are logged and counted, never fatal:
     /// a lost message is the fault the barrier's deadline exists for.
     fn publish(&self, key: Key, payload: Vec<u8>);
+    /// Declare publishers for these keys now, outside any callback (zenoh
+    /// must not declare from inside its own callbacks on a one-thread runtime).
+    fn prepare(&self, _keys: &[Key]) -> Result<(), TransportError> {
+        Ok(())
+    }
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError>;
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError>;
     /// Watch every presence token of the run, including those already there.

@@ -53,6 +53,21 @@ impl ZenohTransport {
 }
 
 impl Transport for ZenohTransport {
+    fn prepare(&self, keys: &[Key]) -> Result<(), TransportError> {
+        let mut pubs = self.publishers.lock().unwrap_or_else(|e| e.into_inner());
+        for k in keys {
+            if !pubs.contains_key(k) {
+                let p = self
+                    .session
+                    .declare_publisher(self.keys.key(*k))
+                    .wait()
+                    .map_err(|e| TransportError(format!("declare publisher {k:?}: {e}")))?;
+                pubs.insert(*k, p);
+            }
+        }
+        Ok(())
+    }
+
     fn publish(&self, key: Key, payload: Vec<u8>) {
         let mut pubs = self.publishers.lock().unwrap_or_else(|e| e.into_inner());
         if !pubs.contains_key(&key) {

@@ -62,6 +62,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
     });
+    transport.prepare(&[Key::Act(id), Key::Query(id), Key::Response(id)])?;
     let mut subs = Vec::new();
     {
         let (sh, t) = (shared.clone(), transport.clone());
@@ -71,9 +72,12 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
                 let mut out = Outbox::new();
                 let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
                 a.on_sense(payload, &mut out);
+                let finished = a.finished();
+                // Publish without the lock: zenoh delivers our own radio
+                // messages to our own subscriber from inside `put`.
+                drop(a);
                 publish(&*t, &mut out);
-                if a.finished() {
-                    drop(a);
+                if finished {
                     sh.finish(Outcome::Finished);
                 }
             }),
@@ -85,8 +89,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
             Pattern::AllRadio,
             Box::new(move |key, payload| {
                 let mut out = Outbox::new();
-                let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
-                a.on_radio(key, payload, &mut out);
+                sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_radio(key, payload, &mut out);
                 publish(&*t, &mut out);
             }),
         )?);
@@ -94,7 +97,8 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
     {
         let sh = shared.clone();
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
-            if who == Presence::World && !alive {
+            let finished = sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished();
+            if who == Presence::World && !alive && !finished {
                 sh.finish(Outcome::WorldLost);
             }
         }))?);

@@ -318,11 +318,18 @@ pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOpti
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
     });
-    let notify = |sh: &Shared, b: &Barrier| {
-        if b.done() {
+    // Every callback handles its event under the lock and publishes after
+    // releasing it, so a transport that delivers from inside `put` cannot deadlock.
+    let notify = |sh: &Shared, b: std::sync::MutexGuard<'_, Barrier>| {
+        let done = b.done();
+        drop(b);
+        if done {
             sh.cv.notify_all();
         }
     };
+    let mut keys: Vec<Key> = (0..n).map(|i| Key::Sense(RobotId(i as u16))).collect();
+    keys.push(Key::Telemetry);
+    transport.prepare(&keys)?;
     let mut subs = Vec::with_capacity(n + 1);
     // One subscriber per robot key: zenoh routes exact keys without
     // re-matching a wildcard for every message.
@@ -334,8 +341,8 @@ pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOpti
                 let mut out = Out::new();
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
                 b.on_act(RobotId(i as u16), payload, &mut out);
+                notify(&sh, b);
                 flush(&*t, &mut out);
-                notify(&sh, &b);
             }),
         )?);
     }
@@ -345,8 +352,8 @@ pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOpti
             let mut out = Out::new();
             let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
             b.on_presence(who, alive, &mut out);
+            notify(&sh, b);
             flush(&*t, &mut out);
-            notify(&sh, &b);
         }))?);
     }
     let token = transport.declare_presence(Presence::World)?;
@@ -359,8 +366,8 @@ pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOpti
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
                 b.set_foreign(t.foreign_messages());
                 b.on_timer(&mut out);
+                notify(&sh, b);
                 flush(&*t, &mut out);
-                notify(&sh, &b);
             }
         })
     });
