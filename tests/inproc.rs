@@ -1,1 +1,422 @@
+//! Integration tests with in-process zenoh sessions: a scripted world (this
+//! test) and real agents, each agent on its own client session, the test's
+//! session the router on its own 127.0.0.1 port; and the real world-server
+//! with a scripted fake agent.
 
+use ikt_agent::runner::{self, AgentHandle};
+use ikt_proto::codec::{decode, encode};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
+use ikt_proto::msg::*;
+use ikt_proto::transport::{Subscription, Transport};
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::{Colour, Modality, RobotId, RobotType};
+use ikt_world::scenario::Scenario;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const LIMIT: Duration = Duration::from_secs(20);
+
+fn run_name(tag: &str) -> String {
+    format!("t-{tag}-{}", std::process::id())
+}
+
+fn open(keys: &Keys, role: Role, ep: &str) -> Arc<ZenohTransport> {
+    let e = match role {
+        Role::Router => Endpoints { listen: vec![ep.into()], connect: vec![] },
+        _ => Endpoints { listen: vec![], connect: vec![ep.into()] },
+    };
+    Arc::new(ZenohTransport::open(keys.clone(), role, &e).expect("open zenoh session"))
+}
+
+/// What the scripted world says to one robot in one tick.
+#[derive(Clone, Copy)]
+struct Say {
+    x: f64,
+    y: f64,
+    target: Option<Colour>,
+}
+
+fn at(x: f64, y: f64) -> Say {
+    Say { x, y, target: None }
+}
+
+fn seeing(x: f64, y: f64, c: Colour) -> Say {
+    Say { x, y, target: Some(c) }
+}
+
+/// A scripted world: real agents, hand-placed robots, the project's radio rule.
+struct Script {
+    t: Arc<ZenohTransport>,
+    others: Vec<Arc<ZenohTransport>>,
+    agents: Vec<AgentHandle>,
+    acts: mpsc::Receiver<(usize, Action)>,
+    _subs: Vec<Subscription>,
+    types: Vec<RobotType>,
+    modality: Modality,
+    tick: u64,
+    last: Vec<(Say, u16)>,
+    pub range: f64,
+    pub buffer_ttl: u64,
+}
+
+impl Script {
+    fn new(tag: &str, modality: Modality, types: &[RobotType]) -> Script {
+        let keys = Keys::new(RunName::new(&run_name(tag)).unwrap());
+        let ep = free_loopback_endpoint().unwrap();
+        let t = open(&keys, Role::Router, &ep);
+        let n = types.len();
+        t.prepare(&(0..n).map(|i| Key::Sense(RobotId(i as u16))).collect::<Vec<_>>()).unwrap();
+        let (tx, acts) = mpsc::channel();
+        let mut subs = Vec::new();
+        for i in 0..n {
+            let tx = tx.clone();
+            subs.push(
+                t.subscribe(Pattern::Exact(Key::Act(RobotId(i as u16))), Box::new(move |_, p| {
+                    let _ = tx.send((i, decode::<Action>(p).expect("agents send valid actions")));
+                }))
+                .unwrap(),
+            );
+        }
+        let present = Arc::new(AtomicUsize::new(0));
+        let p2 = present.clone();
+        subs.push(
+            t.watch_presence(Box::new(move |w, alive| {
+                if matches!(w, Presence::Robot(_)) && alive {
+                    p2.fetch_add(1, Ordering::SeqCst);
+                }
+            }))
+            .unwrap(),
+        );
+        let mut others = Vec::new();
+        let mut agents = Vec::new();
+        for i in 0..n {
+            let a = open(&keys, Role::Client, &ep);
+            agents.push(runner::start(a.clone(), RobotId(i as u16), true).unwrap());
+            others.push(a);
+        }
+        let end = Instant::now() + LIMIT;
+        while present.load(Ordering::SeqCst) < n {
+            assert!(Instant::now() < end, "agents never appeared");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Script {
+            t,
+            others,
+            agents,
+            acts,
+            _subs: subs,
+            types: types.to_vec(),
+            modality,
+            tick: 0,
+            last: vec![],
+            range: 200.0,
+            buffer_ttl: 5000,
+        }
+    }
+
+    fn setup(&self, i: usize) -> AgentSetup {
+        let s = Scenario::default();
+        AgentSetup {
+            robot_type: self.types[i],
+            modality: self.modality,
+            seed: 1,
+            robots: self.types.len() as u16,
+            arena: [2667.0, 2667.0],
+            zones: s.zones(),
+            comm_range: self.range,
+            collision_range: 25.0,
+            query_wait: 50,
+            delivery_wait: 20,
+            no_look: 20,
+            buffer_ttl: self.buffer_ttl,
+            qra_memory: 0,
+            walk_hold: [50, 250],
+            avoid_turn_deg: [70.0, 79.0],
+            radio_wait_ms: 5000,
+        }
+    }
+
+    /// One tick: publish every robot's sample (expectations from the last
+    /// tick's positions and message counts), collect every action.
+    fn step(&mut self, say: &[Say]) -> Vec<Action> {
+        let n = self.types.len();
+        for (i, s) in say.iter().enumerate() {
+            let mut expect = vec![];
+            for (j, (o, sent)) in self.last.iter().enumerate() {
+                if j != i && *sent > 0 {
+                    let me = self.last[i].0;
+                    if (o.x - me.x).hypot(o.y - me.y) <= self.range {
+                        expect.push(Expect { sender: RobotId(j as u16), count: *sent });
+                    }
+                }
+            }
+            let sample = SensorSample {
+                tick: self.tick,
+                pose: Pose { x: s.x, y: s.y, heading: 0.0 },
+                target: s.target.map(|colour| SeenTarget { id: 100 + i as u32, colour, x: s.x + 5.0, y: s.y }),
+                collision: [f32::INFINITY; COLLISION_SENSORS],
+                zone: None,
+                carrying: None,
+                expect,
+                setup: (self.tick == 0).then(|| self.setup(i)),
+                finish: false,
+            };
+            self.t.publish(Key::Sense(RobotId(i as u16)), encode(&sample));
+        }
+        let mut got: Vec<Option<Action>> = vec![None; n];
+        let end = Instant::now() + LIMIT;
+        while got.iter().any(|g| g.is_none()) {
+            let (i, a) = self.acts.recv_timeout(end.saturating_duration_since(Instant::now())).expect("every agent answers in time");
+            assert_eq!(a.tick, self.tick, "robot {i} answered the tick it was sent");
+            got[i] = Some(a);
+        }
+        let acts: Vec<Action> = got.into_iter().map(|a| a.expect("all in")).collect();
+        self.last = say.iter().zip(&acts).map(|(s, a)| (*s, a.radio_sent)).collect();
+        self.tick += 1;
+        acts
+    }
+
+    fn report(&self, i: usize) -> Report {
+        self.agents[i].with(|a| *a.report())
+    }
+
+    fn buffered(&self, i: usize) -> usize {
+        self.agents[i].with(|a| a.buffer().len())
+    }
+
+    /// Publish a radio message as robot `from` (a forged or foreign robot).
+    fn inject(&self, from: u16, body: RadioBody, x: f64, y: f64) -> u16 {
+        let key = match body {
+            RadioBody::Query { .. } => Key::Query(RobotId(from)),
+            RadioBody::Response { .. } => Key::Response(RobotId(from)),
+        };
+        let m = Radio { tick: self.tick - 1, sender: RobotId(from), seq: 0, x, y, body };
+        self.t.publish(key, encode(&m));
+        1
+    }
+}
+
+impl Drop for Script {
+    fn drop(&mut self) {
+        self.agents.clear();
+        for o in &self.others {
+            o.close();
+        }
+        self.t.close();
+    }
+}
+
+use RobotType::{Ignorant, Multi};
+
+#[test]
+fn a_knower_in_range_answers_and_one_out_of_range_does_not() {
+    // 0 ignorant meets a red target; 1 knows, 150 away; 2 knows, 350 away.
+    let mut w = Script::new("qr", Modality::Qru, &[Ignorant, Multi, Multi]);
+    let a = w.step(&[seeing(1000.0, 1000.0, Colour::Red), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
+    assert_eq!(a[0].radio_sent, 1, "the ignorant robot queries");
+    assert_eq!(w.report(0).queries, 1);
+    let a = w.step(&[at(1000.0, 1000.0), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
+    assert_eq!(a[1].radio_sent, 1, "the knower in range answers");
+    assert_eq!(a[2].radio_sent, 0, "the knower out of range heard nothing");
+    assert_eq!(w.report(2).heard, 0);
+    w.step(&[at(1000.0, 1000.0), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
+    let r = w.report(0);
+    assert_eq!((r.effective_queries, r.updates_query), (1, 1), "answered and merged");
+    assert!(r.known.contains(Colour::Red));
+}
+
+#[test]
+fn eavesdroppers_in_range_learn_under_eu_and_buffer_under_ebu() {
+    for m in [Modality::Eu, Modality::Ebu] {
+        // 0 asks, 1 answers; 2 is near 1 (hears the answer); 3 is far from everyone.
+        let mut w = Script::new(&format!("e{m}"), m, &[Ignorant, Multi, Ignorant, Ignorant]);
+        let pos = [(1000.0, 1000.0), (1100.0, 1000.0), (1250.0, 1000.0), (2000.0, 2000.0)];
+        let say = |t: Option<Colour>| -> Vec<Say> {
+            pos.iter().enumerate().map(|(i, p)| Say { x: p.0, y: p.1, target: if i == 0 { t } else { None } }).collect()
+        };
+        w.step(&say(Some(Colour::Green)));
+        w.step(&say(None));
+        w.step(&say(None));
+        let (near, far) = (w.report(2), w.report(3));
+        assert_eq!(near.heard, 1, "{m}: the eavesdropper heard the response (and not the query, 250 away)");
+        assert_eq!(far.heard, 0, "{m}: the far robot heard nothing");
+        assert!(far.known.is_empty() && w.buffered(3) == 0);
+        match m {
+            Modality::Eu => {
+                assert_eq!(near.updates_eavesdrop, 1);
+                assert!(near.known.contains(Colour::Green), "EU learns at once");
+                assert_eq!(w.buffered(2), 0, "EU clears its buffer");
+            }
+            _ => {
+                assert_eq!(near.updates_eavesdrop + near.updates_buffer, 0, "EBU does not learn yet");
+                assert_eq!(w.buffered(2), 1, "EBU buffers");
+                // Facing green later: merged from the buffer, no query.
+                let mut s = say(None);
+                s[2].target = Some(Colour::Green);
+                let a = w.step(&s);
+                assert_eq!(a[2].radio_sent, 0, "no query");
+                let r = w.report(2);
+                assert_eq!((r.updates_buffer, r.queries), (1, 0));
+                assert!(r.known.contains(Colour::Green));
+            }
+        }
+    }
+}
+
+#[test]
+fn an_ebu_item_is_gone_exactly_t_m_after_it_arrived() {
+    let mut w = Script::new("ttl", Modality::Ebu, &[Ignorant, Multi, Ignorant]);
+    w.buffer_ttl = 30;
+    let say = |t: Option<Colour>| vec![Say { x: 1000.0, y: 1000.0, target: t }, at(1100.0, 1000.0), at(1200.0, 1000.0)];
+    w.step(&say(Some(Colour::Blue))); // tick 0: query
+    w.step(&say(None)); // tick 1: answer sent
+    w.step(&say(None)); // tick 2: heard and buffered by robot 2
+    assert_eq!(w.buffered(2), 1);
+    for _ in 3..32 {
+        w.step(&say(None));
+    }
+    assert_eq!(w.buffered(2), 1, "still there at tick 31 (added at 2, t_m 30)");
+    w.step(&say(None)); // tick 32
+    assert_eq!(w.buffered(2), 0, "gone at tick 32 = 2 + 30");
+}
+
+#[test]
+fn qra_queries_again_for_a_colour_met_before_and_qru_does_not() {
+    for m in [Modality::Qra, Modality::Qru] {
+        let mut w = Script::new(&format!("again{m}"), m, &[Ignorant, Multi]);
+        let meet = |w: &mut Script| {
+            w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)]);
+            w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)]);
+            // Answer heard; the robot picks the target with what it got (QRA
+            // at once, QRU the tick after the merge rebuilt its tree).
+            let a = w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)]);
+            let picked = a[0].pick.is_some() || w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)])[0].pick.is_some();
+            assert!(picked, "{m}: the answer is used");
+            assert_eq!(w.report(0).queries, 1, "{m}: one query for one target");
+            // Walk away from it for a while (the no-look window of 20 ticks).
+            for _ in 0..25 {
+                w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
+            }
+        };
+        meet(&mut w);
+        meet_second(&mut w, m);
+    }
+}
+
+fn meet_second(w: &mut Script, m: Modality) {
+    let a = w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)]);
+    match m {
+        Modality::Qra => {
+            assert_eq!(a[0].radio_sent, 1, "QRA asks again");
+            assert_eq!(w.report(0).queries, 2);
+            assert!(w.report(0).known.is_empty(), "QRA never keeps knowledge");
+        }
+        _ => {
+            assert_eq!(a[0].radio_sent, 0, "QRU remembers");
+            assert!(a[0].pick.is_some());
+            assert_eq!(w.report(0).queries, 1);
+        }
+    }
+}
+
+#[test]
+fn a_response_naming_an_unknown_action_is_rejected_and_counted() {
+    let mut w = Script::new("reject", Modality::Eu, &[Ignorant, Ignorant]);
+    w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
+    // Robot 1 "sends" a forged response in tick 0; robot 0 expects it in tick 1.
+    w.last[1].1 = w.inject(
+        1,
+        RadioBody::Response {
+            querier: RobotId(9),
+            s_q: "<sq><c>(target_seen)<c>(target_is_red)<e>".into(),
+            subtree: "<sq><a>(pick)<a>(format_disk)<e>".into(),
+        },
+        1100.0,
+        1000.0,
+    );
+    w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
+    let r = w.report(0);
+    assert_eq!(r.rejected_knowledge, 1);
+    assert!(r.known.is_empty(), "nothing merged");
+    assert_eq!(r.updates_eavesdrop, 0);
+}
+
+#[test]
+fn malformed_radio_payloads_are_counted_and_dropped() {
+    let mut w = Script::new("garbage", Modality::Eu, &[Ignorant, Ignorant]);
+    w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
+    w.t.publish(Key::Query(RobotId(1)), b"not a message".to_vec());
+    w.t.publish(Key::Response(RobotId(7)), vec![b'I', b'K', 99, 0, 0]);
+    w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
+    assert_eq!(w.report(0).decode_errors, 2);
+}
+
+/// The real world-server with two real agents and one scripted robot that
+/// answers for a while, then falls silent (stalled until the deadline),
+/// then closes its session (recorded dead); the others go on.
+#[test]
+fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
+    let name = run_name("dead");
+    let keys = Keys::new(RunName::new(&name).unwrap());
+    let ep = free_loopback_endpoint().unwrap();
+    let mut sc = Scenario::from_toml("", &[]).unwrap();
+    sc.robots.ignorant = 2;
+    sc.robots.multi = 1;
+    sc.ticks = 300;
+    sc.timing.deadline_ms = 300;
+    let tw = open(&keys, Role::Router, &ep);
+    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT };
+    let world = ikt_world::server::start(tw.clone(), sc, opts, true).unwrap();
+    let a0 = open(&keys, Role::Client, &ep);
+    let a1 = open(&keys, Role::Client, &ep);
+    let h0 = runner::start(a0.clone(), RobotId(0), true).unwrap();
+    let h1 = runner::start(a1.clone(), RobotId(1), true).unwrap();
+    // The scripted robot 2: answers ticks below 50, then nothing.
+    let fake = open(&keys, Role::Client, &ep);
+    fake.prepare(&[Key::Act(RobotId(2))]).unwrap();
+    let f2 = fake.clone();
+    let sub = fake
+        .subscribe(Pattern::Exact(Key::Sense(RobotId(2))), Box::new(move |_, p| {
+            let s: SensorSample = decode(p).unwrap();
+            if s.tick < 50 {
+                let a = Action {
+                    tick: s.tick,
+                    motion: Motion::Stop,
+                    pick: None,
+                    place: false,
+                    radio_sent: 0,
+                    state: RobotState::Waiting,
+                    report: Report::default(),
+                    tree: None,
+                };
+                f2.publish(Key::Act(RobotId(2)), encode(&a));
+            }
+        }))
+        .unwrap();
+    let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
+    // Silent from tick 50: the world waits one deadline per tick.
+    let end = Instant::now() + LIMIT;
+    while world.progress.tick.load(Ordering::Relaxed) < 53 {
+        assert!(Instant::now() < end, "the world went on past the silent robot's deadline");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let misses = world.with(|w| w.deadline_misses);
+    assert!(misses >= 3, "deadline misses recorded: {misses}");
+    // Its session closes: recorded dead at once, the others finish the run.
+    drop(sub);
+    drop(tok);
+    fake.close();
+    let r = world.wait(LIMIT).expect("the run finished").unwrap();
+    assert_eq!(r.summary.dead_robots, vec![2]);
+    assert_eq!(r.summary.ticks_run, 300);
+    assert_eq!(r.rows.last().unwrap().tick, 300);
+    assert!(r.trees[0].is_some() && r.trees[1].is_some() && r.trees[2].is_none());
+    drop((h0, h1));
+    a0.close();
+    a1.close();
+    drop(world);
+    tw.close();
+}

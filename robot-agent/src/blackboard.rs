@@ -75,7 +75,8 @@ impl Blackboard {
 
     /// The s_q the robot faces: a free target of some colour in the sensor.
     pub fn faced(&self) -> Option<Colour> {
-        if self.looking() {
+        // A target being picked up this tick is no longer faced.
+        if self.looking() && self.pick.is_none() {
             self.target.map(|t| t.colour)
         } else {
             None
