@@ -1,1 +1,307 @@
+//! End-to-end tests with the real `ikt` binary: whole runs as processes,
+//! determinism across layouts, a robot killed mid-run, bad input, exports.
 
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const IKT: &str = env!("CARGO_BIN_EXE_ikt");
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn scenario(name: &str) -> PathBuf {
+    root().join("scenarios").join(name)
+}
+
+/// Kills its children when dropped, so a failing test leaves no process behind.
+struct Kids(Vec<Child>);
+
+impl Drop for Kids {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn ikt(args: &[&str]) -> std::process::Output {
+    Command::new(IKT).args(args).stdin(Stdio::null()).output().expect("run ikt")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = ikt(args);
+    assert!(
+        out.status.success(),
+        "ikt {args:?} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json")).expect("valid JSON")
+}
+
+/// summary.json without the machine-dependent fields.
+fn comparable(dir: &Path) -> serde_json::Value {
+    let mut s = summary(dir);
+    for k in ikt_world::metrics::WALL_CLOCK_FIELDS {
+        s.as_object_mut().unwrap().remove(k);
+    }
+    s
+}
+
+fn check_complete(dir: &Path, ticks: u64) {
+    let s = summary(dir);
+    for k in [
+        "seed",
+        "ticks_run",
+        "completed_tick",
+        "collected",
+        "queries",
+        "responses",
+        "effective_queries",
+        "eq_percent",
+        "updates",
+        "knowledge_levels",
+        "radio",
+        "decode_errors",
+        "rejected_knowledge",
+        "dead_robots",
+        "wall_seconds",
+        "ticks_per_second",
+    ] {
+        assert!(s.get(k).is_some(), "summary.json lacks {k}");
+    }
+    let run = s["ticks_run"].as_u64().unwrap();
+    assert!(run <= ticks && run > 0);
+    let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let rows = ts.lines().count() - 1;
+    let expected = run / 100 + 1 + u64::from(!run.is_multiple_of(100));
+    assert_eq!(rows as u64, expected, "a row at tick 0, every 100 ticks, and at the end");
+    assert!(dir.join("scenario.toml").exists() && dir.join("trees.json").exists());
+    let trees: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("trees.json")).unwrap()).unwrap();
+    for (_, t) in trees.as_object().unwrap() {
+        ikt_proto::stringbt::parse(t.as_str().unwrap()).expect("final trees are valid stringBT");
+    }
+}
+
+#[test]
+fn every_modality_runs_end_to_end_as_processes() {
+    let tmp = tempfile::tempdir().unwrap();
+    for m in ["QRA", "QRU", "EU", "EBU"] {
+        let out = tmp.path().join(m);
+        let text = ok(&[
+            "run",
+            scenario("smoke.toml").to_str().unwrap(),
+            "--set",
+            &format!("modality={m}"),
+            "--set",
+            "ticks=2500",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(text.contains("collected"), "a summary table is printed:\n{text}");
+        check_complete(&out, 2500);
+        let s = summary(&out);
+        assert_eq!(s["modality"], m);
+        assert!(s["queries"].as_u64().unwrap() > 0, "{m}: robots queried");
+        assert_eq!(s["dead_robots"].as_array().unwrap().len(), 0);
+    }
+}
+
+#[test]
+fn same_seed_same_numbers_as_processes_tasks_and_in_memory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("smoke.toml");
+    let mut dirs = vec![];
+    for (name, layout) in [
+        ("p", ["--layout", "processes", "--transport", "zenoh"]),
+        ("t", ["--layout", "tasks", "--transport", "zenoh"]),
+        ("m", ["--layout", "tasks", "--transport", "mem"]),
+    ] {
+        let d = tmp.path().join(name);
+        let mut a = vec![
+            "run",
+            sc.to_str().unwrap(),
+            "--seed",
+            "11",
+            "--set",
+            "modality=EBU",
+            "--set",
+            "ticks=4000",
+            "--quiet",
+            "--out",
+            d.to_str().unwrap(),
+        ];
+        a.extend(layout);
+        ok(&a);
+        dirs.push(d);
+    }
+    let base = comparable(&dirs[0]);
+    assert!(base["queries"].as_u64().unwrap() > 0);
+    for d in &dirs[1..] {
+        assert_eq!(comparable(d), base, "summary differs for {}", d.display());
+        for f in ["timeseries.csv", "trees.json", "scenario.toml"] {
+            assert_eq!(
+                std::fs::read(dirs[0].join(f)).unwrap(),
+                std::fs::read(d.join(f)).unwrap(),
+                "{f} differs for {}",
+                d.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("kill");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let run = format!("kill-{}", std::process::id());
+    let mut kids = Kids(vec![]);
+    let mut world = Command::new(IKT)
+        .args([
+            "world",
+            scenario("smoke.toml").to_str().unwrap(),
+            "--run",
+            &run,
+            "--listen",
+            &ep,
+            "--progress",
+            "--set",
+            "ticks=3000",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(world.stdout.take().unwrap()).lines();
+    kids.0.push(world);
+    assert_eq!(lines.next().unwrap().unwrap(), "READY");
+    for i in 0..10 {
+        kids.0.push(
+            Command::new(IKT).args(["agent", "--run", &run, "--id", &i.to_string(), "--connect", &ep]).spawn().unwrap(),
+        );
+    }
+    // Kill robot 3 once the run is under way.
+    let end = Instant::now() + Duration::from_secs(60);
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        let tick: u64 = line.split_whitespace().nth(1).and_then(|t| t.parse().ok()).unwrap_or(0);
+        if tick > 300 {
+            break;
+        }
+        assert!(Instant::now() < end, "the run never got going");
+    }
+    let robot3 = kids.0[4].id() as i32;
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(robot3, libc::SIGKILL) }, 0);
+    let end = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(s) = kids.0[0].try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "the world did not finish");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success());
+    check_complete(&out, 3000);
+    let s = summary(&out);
+    assert_eq!(s["dead_robots"], serde_json::json!([3]));
+    assert_eq!(s["ticks_run"], 3000, "the run went on to its end");
+    let trees: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("trees.json")).unwrap()).unwrap();
+    assert!(trees.get("3").is_none() && trees.get("2").is_some(), "every live robot reported its tree");
+}
+
+#[test]
+fn forty_robot_processes_complete_under_every_modality_and_knowledge_spreads() {
+    let tmp = tempfile::tempdir().unwrap();
+    for m in ["QRA", "QRU", "EU", "EBU"] {
+        let out = tmp.path().join(m);
+        ok(&[
+            "run",
+            scenario("paper.toml").to_str().unwrap(),
+            "--set",
+            &format!("modality={m}"),
+            "--set",
+            "ticks=15000",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        check_complete(&out, 15000);
+        let s = summary(&out);
+        assert_eq!(s["robots"], 40);
+        assert_eq!(s["dead_robots"].as_array().unwrap().len(), 0, "{m}: no robot died");
+        let level0 = s["knowledge_levels"][0].as_u64().unwrap();
+        match m {
+            "QRA" => assert_eq!(level0, 39, "QRA keeps nothing"),
+            _ => assert!(level0 < 39, "{m}: knowledge spread ({level0} robots still know nothing)"),
+        }
+        if m == "EU" {
+            assert!(s["updates"]["eavesdrop"].as_u64().unwrap() > 0);
+        }
+        if m == "EBU" {
+            assert!(s["updates"]["buffer"].as_u64().unwrap() > 0);
+        }
+    }
+}
+
+#[test]
+fn bad_scenarios_name_the_key_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = [
+        ("comm_rnage = 200\n", "comm_rnage"),
+        ("comm_range = \"far\"\n", "comm_range"),
+        ("comm_range = -5\n", "comm_range"),
+        ("[robots]\nignorant = 60000\n", "robots"),
+        ("ticks = [\n", "byte"),
+    ];
+    for (i, (text, key)) in bad.iter().enumerate() {
+        let f = tmp.path().join(format!("bad{i}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let out = tmp.path().join(format!("out{i}"));
+        for layout in ["processes", "tasks"] {
+            let o = ikt(&["run", f.to_str().unwrap(), "--layout", layout, "--out", out.to_str().unwrap()]);
+            assert!(!o.status.success());
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains(key), "error for {text:?} names {key}: {err}");
+            assert!(!out.exists(), "no result files for a bad scenario");
+        }
+    }
+    let o = ikt(&[
+        "run",
+        scenario("smoke.toml").to_str().unwrap(),
+        "--set",
+        "robots.purple=3",
+        "--out",
+        tmp.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("purple"));
+}
+
+#[test]
+fn bt_export_prints_every_format() {
+    for t in ["ignorant", "multi", "red", "green", "yellow", "blue"] {
+        let s = ok(&["bt", "export", "--robot-type", t, "--format", "stringbt"]);
+        ikt_proto::stringbt::parse(s.trim()).unwrap();
+        let x = ok(&["bt", "export", "--robot-type", t, "--format", "btcpp"]);
+        assert!(x.contains("<root BTCPP_format=\"4\""));
+        let d = ok(&["bt", "export", "--robot-type", t, "--format", "dot", "--control-only"]);
+        assert!(d.starts_with("digraph"));
+    }
+    let multi = ok(&["bt", "export", "--robot-type", "multi", "--format", "pretty", "--control-only"]);
+    assert_eq!(multi.matches("<st:T_k>").count(), 4, "a Multi-target robot knows four colours");
+    let e = ikt(&["bt", "export", "--tree", "<sq><a>(rm_rf)<e>"]);
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("byte 8"));
+}

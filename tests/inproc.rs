@@ -74,9 +74,12 @@ impl Script {
         for i in 0..n {
             let tx = tx.clone();
             subs.push(
-                t.subscribe(Pattern::Exact(Key::Act(RobotId(i as u16))), Box::new(move |_, p| {
-                    let _ = tx.send((i, decode::<Action>(p).expect("agents send valid actions")));
-                }))
+                t.subscribe(
+                    Pattern::Exact(Key::Act(RobotId(i as u16))),
+                    Box::new(move |_, p| {
+                        let _ = tx.send((i, decode::<Action>(p).expect("agents send valid actions")));
+                    }),
+                )
                 .unwrap(),
             );
         }
@@ -169,7 +172,10 @@ impl Script {
         let mut got: Vec<Option<Action>> = vec![None; n];
         let end = Instant::now() + LIMIT;
         while got.iter().any(|g| g.is_none()) {
-            let (i, a) = self.acts.recv_timeout(end.saturating_duration_since(Instant::now())).expect("every agent answers in time");
+            let (i, a) = self
+                .acts
+                .recv_timeout(end.saturating_duration_since(Instant::now()))
+                .expect("every agent answers in time");
             assert_eq!(a.tick, self.tick, "robot {i} answered the tick it was sent");
             got[i] = Some(a);
         }
@@ -293,7 +299,8 @@ fn qra_queries_again_for_a_colour_met_before_and_qru_does_not() {
             // Answer heard; the robot picks the target with what it got (QRA
             // at once, QRU the tick after the merge rebuilt its tree).
             let a = w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)]);
-            let picked = a[0].pick.is_some() || w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)])[0].pick.is_some();
+            let picked = a[0].pick.is_some()
+                || w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)])[0].pick.is_some();
             assert!(picked, "{m}: the answer is used");
             assert_eq!(w.report(0).queries, 1, "{m}: one query for one target");
             // Walk away from it for a while (the no-look window of 20 ticks).
@@ -379,22 +386,25 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
     fake.prepare(&[Key::Act(RobotId(2))]).unwrap();
     let f2 = fake.clone();
     let sub = fake
-        .subscribe(Pattern::Exact(Key::Sense(RobotId(2))), Box::new(move |_, p| {
-            let s: SensorSample = decode(p).unwrap();
-            if s.tick < 50 {
-                let a = Action {
-                    tick: s.tick,
-                    motion: Motion::Stop,
-                    pick: None,
-                    place: false,
-                    radio_sent: 0,
-                    state: RobotState::Waiting,
-                    report: Report::default(),
-                    tree: None,
-                };
-                f2.publish(Key::Act(RobotId(2)), encode(&a));
-            }
-        }))
+        .subscribe(
+            Pattern::Exact(Key::Sense(RobotId(2))),
+            Box::new(move |_, p| {
+                let s: SensorSample = decode(p).unwrap();
+                if s.tick < 50 {
+                    let a = Action {
+                        tick: s.tick,
+                        motion: Motion::Stop,
+                        pick: None,
+                        place: false,
+                        radio_sent: 0,
+                        state: RobotState::Waiting,
+                        report: Report::default(),
+                        tree: None,
+                    };
+                    f2.publish(Key::Act(RobotId(2)), encode(&a));
+                }
+            }),
+        )
         .unwrap();
     let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
     // Silent from tick 50: the world waits one deadline per tick.

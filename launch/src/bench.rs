@@ -90,7 +90,8 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<f64, String> {
     let keys = Keys::new(RunName::new(&run)?);
     let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let t = Arc::new(
-        ZenohTransport::open(keys, Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] }).map_err(|e| e.to_string())?,
+        ZenohTransport::open(keys, Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] })
+            .map_err(|e| e.to_string())?,
     );
     let present = Arc::new(AtomicUsize::new(0));
     let p2 = present.clone();
@@ -219,7 +220,12 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let mut mem_tps = None;
     if !a.only_processes {
         let sc = runcmd::load_scenario(&scen, None, &[])?;
-        let r = runcmd::run_in_process(sc.clone(), &format!("bench-t-{}", std::process::id()), TransportKind::Zenoh, &ProgressBar::hidden())?;
+        let r = runcmd::run_in_process(
+            sc.clone(),
+            &format!("bench-t-{}", std::process::id()),
+            TransportKind::Zenoh,
+            &ProgressBar::hidden(),
+        )?;
         println!("(c) simulator, tasks over zenoh, one process      {:>9.0} ticks/s", r.summary.ticks_per_second);
         tasks_tps = Some(r.summary.ticks_per_second);
         let mut sc_long = sc.clone();

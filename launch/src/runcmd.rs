@@ -80,9 +80,11 @@ fn bar(total: u64, quiet: bool) -> ProgressBar {
     }
     let pb = ProgressBar::new(total);
     pb.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks {per_sec} {msg}")
-            .expect("template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks {per_sec} {msg}",
+        )
+        .expect("template")
+        .progress_chars("=> "),
     );
     pb
 }
@@ -110,9 +112,12 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     if let Some(connect) = &args.connect {
         return robots_only(args, exe, &scenario, &run_name, connect);
     }
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", scenario.name, scenario.seed)));
+    let out =
+        args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", scenario.name, scenario.seed)));
     let label = match (args.layout, args.transport) {
-        (Layout::Processes, TransportKind::Mem) => return Err("--transport mem needs --layout tasks (processes cannot share memory)".into()),
+        (Layout::Processes, TransportKind::Mem) => {
+            return Err("--transport mem needs --layout tasks (processes cannot share memory)".into())
+        }
         (Layout::Processes, _) => "processes over zenoh",
         (Layout::Tasks, TransportKind::Zenoh) => "tasks over zenoh",
         (Layout::Tasks, TransportKind::Mem) => "tasks on the in-memory bus",
@@ -120,7 +125,9 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     let pb = bar(scenario.ticks, args.quiet);
     let started = Instant::now();
     let summary = match args.layout {
-        Layout::Processes => run_processes(&RunArgs { run: Some(run_name.clone()), out: Some(out.clone()), ..args.clone() }, exe, &pb)?,
+        Layout::Processes => {
+            run_processes(&RunArgs { run: Some(run_name.clone()), out: Some(out.clone()), ..args.clone() }, exe, &pb)?
+        }
         Layout::Tasks => {
             let r = run_in_process(scenario.clone(), &run_name, args.transport, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -191,7 +198,8 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Sum
     let reader = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
     let n = sc.robots.total() as u16;
     for i in 0..n {
-        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep), false).map_err(|e| format!("spawn robot {i}: {e}"))?;
+        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep), false)
+            .map_err(|e| format!("spawn robot {i}: {e}"))?;
         group.procs.push(p);
     }
     // Progress lines from the world.
@@ -225,7 +233,11 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Sum
             if let Some(s) = p.poll() {
                 if !reported[i] && !s.success() {
                     reported[i] = true;
-                    pb.println(format!("warning: {} (pid {}) exited: {s}; the world goes on without it", p.label, p.pid()));
+                    pb.println(format!(
+                        "warning: {} (pid {}) exited: {s}; the world goes on without it",
+                        p.label,
+                        p.pid()
+                    ));
                 }
             }
         }
@@ -255,7 +267,9 @@ fn robots_only(args: &RunArgs, exe: &Path, sc: &Scenario, run: &str, connect: &s
     }
     let mut group = Group::default();
     for i in from..=to {
-        group.procs.push(Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, connect), false).map_err(|e| e.to_string())?);
+        group.procs.push(
+            Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, connect), false).map_err(|e| e.to_string())?,
+        );
     }
     if !args.quiet {
         eprintln!("started robots {from}..={to} of run {run:?} against {connect}");
@@ -313,6 +327,9 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
         "  faults            dead robots {dead} · missed deadlines {} · missing radio {} · decode errors {} · rejected knowledge {}",
         s.deadline_misses, s.missing_radio, s.decode_errors, s.rejected_knowledge
     );
-    println!("  speed             {:.0} ticks/s ({:.2} s of ticks, {wall:.2} s in all)", s.ticks_per_second, s.wall_seconds);
+    println!(
+        "  speed             {:.0} ticks/s ({:.2} s of ticks, {wall:.2} s in all)",
+        s.ticks_per_second, s.wall_seconds
+    );
     println!("  results           {}/", out.display());
 }

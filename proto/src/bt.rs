@@ -440,11 +440,9 @@ mod tests {
     #[test]
     fn inverter_swaps_and_keeps_running() {
         let t = Node::Inverter(Box::new(A(Act::Pick)));
-        for (inner, outer) in [
-            (Status::Success, Status::Failure),
-            (Status::Failure, Status::Success),
-            (Status::Running, Status::Running),
-        ] {
+        for (inner, outer) in
+            [(Status::Success, Status::Failure), (Status::Failure, Status::Success), (Status::Running, Status::Running)]
+        {
             let mut s = script(&[], &[(Act::Pick, inner)]);
             assert_eq!(t.tick(&mut s), outer);
         }
@@ -452,7 +450,8 @@ mod tests {
 
     #[test]
     fn subtree_is_transparent_and_findable() {
-        let mut t = Node::subtree(Label::Control, Node::Selector(vec![Node::subtree(Label::New, Node::Selector(vec![]))]));
+        let mut t =
+            Node::subtree(Label::Control, Node::Selector(vec![Node::subtree(Label::New, Node::Selector(vec![]))]));
         let mut s = script(&[], &[]);
         assert_eq!(t.tick(&mut s), Status::Failure);
         assert!(t.find(Label::New).is_some());

@@ -230,7 +230,8 @@ mod tests {
 
     #[test]
     fn header_errors_name_what_is_wrong() {
-        let m = Radio { tick: 1, sender: RobotId(2), seq: 0, x: 0.0, y: 0.0, body: RadioBody::Query { s_q: "x".into() } };
+        let m =
+            Radio { tick: 1, sender: RobotId(2), seq: 0, x: 0.0, y: 0.0, body: RadioBody::Query { s_q: "x".into() } };
         let mut b = encode(&m);
         assert_eq!(decode::<Radio>(&b[..2]), Err(DecodeError::TooShort { len: 2 }));
         b[2] = 9;

@@ -54,18 +54,24 @@ pub fn zenoh_config(role: Role, endpoints: &Endpoints) -> Result<zenoh::Config, 
     }
     let (mode, listen, connect) = match role {
         Role::Router => {
-            let listen = if endpoints.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.listen.clone() };
+            let listen =
+                if endpoints.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.listen.clone() };
             ("router", listen, endpoints.connect.clone())
         }
         Role::Client => {
-            let connect = if endpoints.connect.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.connect.clone() };
+            let connect = if endpoints.connect.is_empty() {
+                vec![DEFAULT_ENDPOINT.to_string()]
+            } else {
+                endpoints.connect.clone()
+            };
             ("client", vec![], connect)
         }
         Role::Peer => ("peer", endpoints.listen.clone(), endpoints.connect.clone()),
     };
     let mut c = zenoh::Config::default();
     let json = |v: &[String]| serde_json::to_string(v).expect("strings serialize");
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| ConfigError(format!("{k}: {e}")));
+    let set =
+        |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| ConfigError(format!("{k}: {e}")));
     set(&mut c, "mode", &format!("\"{mode}\""))?;
     set(&mut c, "listen/endpoints", &json(&listen))?;
     set(&mut c, "connect/endpoints", &json(&connect))?;
@@ -101,7 +107,8 @@ mod tests {
         assert_eq!(get(&c, "scouting/gossip/enabled"), "false");
         assert_eq!(get(&c, "scouting/delay"), "0");
         assert_eq!(get(&c, "mode"), r#""router""#);
-        let c = zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] }).unwrap();
+        let c = zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] })
+            .unwrap();
         assert_eq!(get(&c, "mode"), r#""client""#);
         assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/10.1.2.3:9000"]"#);
         assert!(zenoh_config(Role::Peer, &Endpoints { listen: vec!["udp/1.2.3.4:5".into()], connect: vec![] }).is_err());

@@ -196,14 +196,16 @@ mod tests {
         let t = MemTransport::new(&bus);
         let got = Arc::new(Mutex::new(Vec::new()));
         let g2 = got.clone();
-        let _s = t
-            .subscribe(Pattern::AllRadio, Box::new(move |k, p| g2.lock().unwrap().push((k, p.to_vec()))))
-            .unwrap();
+        let _s =
+            t.subscribe(Pattern::AllRadio, Box::new(move |k, p| g2.lock().unwrap().push((k, p.to_vec())))).unwrap();
         let n = Arc::new(AtomicUsize::new(0));
         let n2 = n.clone();
-        let s2 = t.subscribe(Pattern::Exact(Key::Sense(RobotId(1))), Box::new(move |_, _| {
-            n2.fetch_add(1, Ordering::SeqCst);
-        }));
+        let s2 = t.subscribe(
+            Pattern::Exact(Key::Sense(RobotId(1))),
+            Box::new(move |_, _| {
+                n2.fetch_add(1, Ordering::SeqCst);
+            }),
+        );
         t.publish(Key::Query(RobotId(2)), vec![1]);
         t.publish(Key::Sense(RobotId(1)), vec![2]);
         t.publish(Key::Sense(RobotId(3)), vec![3]);
@@ -228,6 +230,9 @@ mod tests {
         let _w = t.watch_presence(Box::new(move |p, a| s2.lock().unwrap().push((p, a)))).unwrap();
         drop(tok);
         bus.pump();
-        assert_eq!(*seen.lock().unwrap(), vec![(Presence::Robot(RobotId(3)), true), (Presence::Robot(RobotId(3)), false)]);
+        assert_eq!(
+            *seen.lock().unwrap(),
+            vec![(Presence::Robot(RobotId(3)), true), (Presence::Robot(RobotId(3)), false)]
+        );
     }
 }

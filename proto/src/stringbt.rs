@@ -28,7 +28,9 @@ pub const MAX_NODES: usize = 4096;
 /// Why a stringBT text was rejected.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Reason {
-    TooLarge { bytes: usize },
+    TooLarge {
+        bytes: usize,
+    },
     TooDeep,
     TooManyNodes,
     UnexpectedEnd,
@@ -39,7 +41,10 @@ pub enum Reason {
     UnknownAction(String),
     BadThreshold,
     /// Inverter and sub-tree take exactly one child.
-    Arity { expected: usize, found: usize },
+    Arity {
+        expected: usize,
+        found: usize,
+    },
     TrailingInput,
 }
 
@@ -59,7 +64,9 @@ impl fmt::Display for ParseError {
             Reason::TooManyNodes => write!(f, "more than {MAX_NODES} nodes"),
             Reason::UnexpectedEnd => write!(f, "unexpected end of text"),
             Reason::Expected(what) => write!(f, "expected {what}"),
-            Reason::UnknownTag => write!(f, "unknown tag (expected <sl>, <sq>, <pl:N>, <iv>, <st:LABEL>, <c>, <a> or <e>)"),
+            Reason::UnknownTag => {
+                write!(f, "unknown tag (expected <sl>, <sq>, <pl:N>, <iv>, <st:LABEL>, <c>, <a> or <e>)")
+            }
             Reason::UnknownLabel(l) => write!(f, "unknown sub-tree label {l:?}"),
             Reason::UnknownCondition(c) => write!(f, "condition {c:?} is not in the registry"),
             Reason::UnknownAction(a) => write!(f, "action {a:?} is not in the registry"),
@@ -202,7 +209,11 @@ impl Parser<'_> {
             self.pos += 1;
         }
         if start == self.pos {
-            return Err(if self.pos >= self.b.len() { self.err(Reason::UnexpectedEnd) } else { self.err(Reason::Expected(what)) });
+            return Err(if self.pos >= self.b.len() {
+                self.err(Reason::UnexpectedEnd)
+            } else {
+                self.err(Reason::Expected(what))
+            });
         }
         // Only ASCII was consumed, so this cannot fail.
         let w = std::str::from_utf8(&self.b[start..self.pos]).unwrap_or_default();
@@ -223,7 +234,8 @@ impl Parser<'_> {
         let tag_at = self.pos;
         let open = if self.eat("<c>(") {
             let (at, w) = self.word("a condition name")?;
-            let c = Cond::from_name(w).ok_or(ParseError { offset: at, reason: Reason::UnknownCondition(w.to_string()) })?;
+            let c =
+                Cond::from_name(w).ok_or(ParseError { offset: at, reason: Reason::UnknownCondition(w.to_string()) })?;
             self.expect(")")?;
             return Ok(Node::Condition(c));
         } else if self.eat("<a>(") {
@@ -244,7 +256,8 @@ impl Parser<'_> {
             Open::Parallel(n)
         } else if self.eat("<st:") {
             let (at, w) = self.word("a sub-tree label")?;
-            let l = Label::from_name(w).ok_or(ParseError { offset: at, reason: Reason::UnknownLabel(w.to_string()) })?;
+            let l =
+                Label::from_name(w).ok_or(ParseError { offset: at, reason: Reason::UnknownLabel(w.to_string()) })?;
             self.expect(">")?;
             Open::Subtree(l)
         } else {
@@ -263,7 +276,10 @@ impl Parser<'_> {
         }
         let one = |children: Vec<Node>, p: &Parser| -> Result<Box<Node>, ParseError> {
             if children.len() != 1 {
-                return Err(ParseError { offset: tag_at, reason: Reason::Arity { expected: 1, found: children.len() } });
+                return Err(ParseError {
+                    offset: tag_at,
+                    reason: Reason::Arity { expected: 1, found: children.len() },
+                });
             }
             let _ = p;
             Ok(Box::new(children.into_iter().next().expect("one child")))
@@ -349,8 +365,7 @@ mod tests {
                 (any::<u16>(), proptest::collection::vec(inner.clone(), 0..6))
                     .prop_map(|(threshold, children)| Node::Parallel { threshold, children }),
                 inner.clone().prop_map(|c| Node::Inverter(Box::new(c))),
-                (proptest::sample::select(Label::ALL.to_vec()), inner)
-                    .prop_map(|(label, c)| Node::subtree(label, c)),
+                (proptest::sample::select(Label::ALL.to_vec()), inner).prop_map(|(label, c)| Node::subtree(label, c)),
             ]
         })
     }

@@ -131,14 +131,8 @@ pub enum RobotType {
 }
 
 impl RobotType {
-    pub const ALL: [RobotType; 6] = [
-        RobotType::Ignorant,
-        RobotType::Multi,
-        RobotType::Red,
-        RobotType::Green,
-        RobotType::Yellow,
-        RobotType::Blue,
-    ];
+    pub const ALL: [RobotType; 6] =
+        [RobotType::Ignorant, RobotType::Multi, RobotType::Red, RobotType::Green, RobotType::Yellow, RobotType::Blue];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -170,9 +164,7 @@ impl FromStr for RobotType {
         RobotType::ALL
             .into_iter()
             .find(|t| t.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| {
-                format!("unknown robot type {s:?} (expected ignorant, multi, red, green, yellow or blue)")
-            })
+            .ok_or_else(|| format!("unknown robot type {s:?} (expected ignorant, multi, red, green, yellow or blue)"))
     }
 }
 

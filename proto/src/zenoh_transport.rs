@@ -5,7 +5,7 @@ use crate::keys::{Key, Keys, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, RwLock};
 use zenoh::pubsub::Publisher;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
@@ -13,7 +13,7 @@ use zenoh::{Session, Wait};
 pub struct ZenohTransport {
     session: Session,
     keys: Arc<Keys>,
-    publishers: Mutex<HashMap<Key, Publisher<'static>>>,
+    publishers: RwLock<HashMap<Key, Publisher<'static>>>,
     foreign: Arc<AtomicU64>,
     publish_errors: AtomicU64,
 }
@@ -32,7 +32,7 @@ impl ZenohTransport {
         Ok(ZenohTransport {
             session,
             keys: Arc::new(keys),
-            publishers: Mutex::new(HashMap::new()),
+            publishers: RwLock::new(HashMap::new()),
             foreign: Arc::new(AtomicU64::new(0)),
             publish_errors: AtomicU64::new(0),
         })
@@ -47,45 +47,46 @@ impl ZenohTransport {
     }
 
     pub fn close(&self) {
-        self.publishers.lock().unwrap_or_else(|e| e.into_inner()).clear();
+        self.publishers.write().unwrap_or_else(|e| e.into_inner()).clear();
         let _ = self.session.close().wait();
     }
 }
 
 impl Transport for ZenohTransport {
     fn prepare(&self, keys: &[Key]) -> Result<(), TransportError> {
-        let mut pubs = self.publishers.lock().unwrap_or_else(|e| e.into_inner());
+        let mut pubs = self.publishers.write().unwrap_or_else(|e| e.into_inner());
         for k in keys {
-            if !pubs.contains_key(k) {
+            if let std::collections::hash_map::Entry::Vacant(v) = pubs.entry(*k) {
                 let p = self
                     .session
                     .declare_publisher(self.keys.key(*k))
                     .wait()
                     .map_err(|e| TransportError(format!("declare publisher {k:?}: {e}")))?;
-                pubs.insert(*k, p);
+                v.insert(p);
             }
         }
         Ok(())
     }
 
     fn publish(&self, key: Key, payload: Vec<u8>) {
-        let mut pubs = self.publishers.lock().unwrap_or_else(|e| e.into_inner());
-        if !pubs.contains_key(&key) {
-            match self.session.declare_publisher(self.keys.key(key)).wait() {
-                Ok(p) => {
-                    pubs.insert(key, p);
-                }
-                Err(e) => {
+        // A read lock while putting: zenoh may deliver to this session's own
+        // subscribers from inside `put`, and their callbacks may publish too.
+        {
+            let pubs = self.publishers.read().unwrap_or_else(|e| e.into_inner());
+            if let Some(p) = pubs.get(&key) {
+                if let Err(e) = p.put(payload).wait() {
                     self.publish_errors.fetch_add(1, Ordering::Relaxed);
-                    tracing::warn!("declare publisher {key:?}: {e}");
-                    return;
+                    tracing::warn!("put {key:?}: {e}");
                 }
+                return;
             }
         }
-        if let Err(e) = pubs[&key].put(payload).wait() {
+        if let Err(e) = self.prepare(&[key]) {
             self.publish_errors.fetch_add(1, Ordering::Relaxed);
-            tracing::warn!("put {key:?}: {e}");
+            tracing::warn!("{e}");
+            return;
         }
+        self.publish(key, payload);
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {

@@ -152,7 +152,9 @@ impl Agent {
             }
         };
         let consistent = match (&msg.body, key) {
-            (RadioBody::Query { .. }, Key::Query(s)) | (RadioBody::Response { .. }, Key::Response(s)) => s == msg.sender,
+            (RadioBody::Query { .. }, Key::Query(s)) | (RadioBody::Response { .. }, Key::Response(s)) => {
+                s == msg.sender
+            }
             _ => false,
         };
         if !consistent {
@@ -191,11 +193,8 @@ impl Agent {
         };
         let mut missing = 0u64;
         for e in &sample.expect {
-            let got = self
-                .inbox
-                .iter()
-                .filter(|m| m.tick == heard_tick && m.sender == e.sender && self.in_range(m))
-                .count();
+            let got =
+                self.inbox.iter().filter(|m| m.tick == heard_tick && m.sender == e.sender && self.in_range(m)).count();
             missing += (e.count as usize).saturating_sub(got) as u64;
         }
         if missing > 0 && !force {

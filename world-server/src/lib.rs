@@ -2,6 +2,7 @@
 //! barrier, metrics and result files. `world::World` is pure; `server`
 //! drives it over any transport; the binary is a thin main.
 
+pub mod cli;
 pub mod grid;
 pub mod metrics;
 pub mod physics;
@@ -10,4 +11,3 @@ pub mod results;
 pub mod scenario;
 pub mod server;
 pub mod world;
-pub mod cli;

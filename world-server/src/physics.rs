@@ -92,7 +92,13 @@ pub fn wrap(a: f64) -> f64 {
 }
 
 impl Physics {
-    pub fn new(p: Params, zones: Vec<Zone>, obstacles: Vec<Obstacle>, robots: Vec<Robot>, targets: Vec<Target>) -> Physics {
+    pub fn new(
+        p: Params,
+        zones: Vec<Zone>,
+        obstacles: Vec<Obstacle>,
+        robots: Vec<Robot>,
+        targets: Vec<Target>,
+    ) -> Physics {
         let cell = (2.0 * p.radius + p.collision_sensor).max(p.target_sensor).max(8.0);
         let mut ph = Physics {
             robot_grid: Grid::new(p.width, p.height, cell),
@@ -221,7 +227,10 @@ impl Physics {
     pub fn pick(&mut self, i: usize, t: u32) -> bool {
         let Some(tg) = self.targets.get(t as usize) else { return false };
         let r = &self.robots[i];
-        if r.carrying.is_some() || tg.state != TargetState::Free || (tg.x - r.x).hypot(tg.y - r.y) > self.p.target_sensor {
+        if r.carrying.is_some()
+            || tg.state != TargetState::Free
+            || (tg.x - r.x).hypot(tg.y - r.y) > self.p.target_sensor
+        {
             return false;
         }
         let (x, y) = (tg.x, tg.y);
@@ -358,12 +367,17 @@ mod tests {
 
     #[test]
     fn target_sensor_is_exact_at_its_range_and_picks_nearest() {
-        let w = world(vec![(500.0, 500.0, 0.0)], vec![(520.0, 500.0, Colour::Red), (500.0, 520.0001, Colour::Blue)], vec![]);
+        let w = world(
+            vec![(500.0, 500.0, 0.0)],
+            vec![(520.0, 500.0, Colour::Red), (500.0, 520.0001, Colour::Blue)],
+            vec![],
+        );
         let t = w.sense(0).target.unwrap();
         assert_eq!((t.id, t.colour), (0, Colour::Red));
         let w = world(vec![(500.0, 500.0, 0.0)], vec![(520.0001, 500.0, Colour::Red)], vec![]);
         assert_eq!(w.sense(0).target, None);
-        let w = world(vec![(500.0, 500.0, 0.0)], vec![(515.0, 500.0, Colour::Red), (490.0, 500.0, Colour::Blue)], vec![]);
+        let w =
+            world(vec![(500.0, 500.0, 0.0)], vec![(515.0, 500.0, Colour::Red), (490.0, 500.0, Colour::Blue)], vec![]);
         assert_eq!(w.sense(0).target.unwrap().colour, Colour::Blue, "nearest wins");
     }
 
@@ -427,7 +441,11 @@ mod tests {
     fn a_carried_target_counts_in_its_zone_only() {
         let s = Scenario::default();
         let red = s.zones()[0];
-        let mut w = world(vec![(red.cx, red.cy - red.half - 30.0, PI / 2.0)], vec![(red.cx, red.cy - red.half - 20.0, Colour::Red)], vec![]);
+        let mut w = world(
+            vec![(red.cx, red.cy - red.half - 30.0, PI / 2.0)],
+            vec![(red.cx, red.cy - red.half - 20.0, Colour::Red)],
+            vec![],
+        );
         assert!(w.pick(0, 0));
         // Outside the zone: placing drops it.
         assert_eq!(w.place(0), None);

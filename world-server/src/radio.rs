@@ -73,8 +73,8 @@ impl RadioModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
     use proptest::prelude::*;
+    use rand::SeedableRng;
 
     fn model(range: f64, loss: f64) -> RadioModel {
         RadioModel::new(range, loss, 2667.0, 2667.0, ChaCha8Rng::seed_from_u64(7))

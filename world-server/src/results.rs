@@ -30,7 +30,8 @@ pub fn write_trial(dir: &Path, r: &RunResult) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     write_atomic(&dir.join("scenario.toml"), r.scenario.to_toml().as_bytes())?;
     write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(r))?;
-    let trees: BTreeMap<usize, &str> = r.trees.iter().enumerate().filter_map(|(i, t)| t.as_deref().map(|t| (i, t))).collect();
+    let trees: BTreeMap<usize, &str> =
+        r.trees.iter().enumerate().filter_map(|(i, t)| t.as_deref().map(|t| (i, t))).collect();
     write_atomic(&dir.join("trees.json"), &serde_json::to_vec_pretty(&trees).expect("json"))?;
     write_atomic(&dir.join("summary.json"), &serde_json::to_vec_pretty(&r.summary).expect("json"))?;
     Ok(())

@@ -143,13 +143,27 @@ impl Default for Targets {
 
 impl Default for Arena {
     fn default() -> Self {
-        Arena { width: 2667.0, height: 2667.0, spawn_side: 1333.0, zone_side: 333.0, zone_offset: 933.0, obstacles: vec![] }
+        Arena {
+            width: 2667.0,
+            height: 2667.0,
+            spawn_side: 1333.0,
+            zone_side: 333.0,
+            zone_offset: 933.0,
+            obstacles: vec![],
+        }
     }
 }
 
 impl Default for Body {
     fn default() -> Self {
-        Body { radius: 11.0, target_sensor: 20.0, collision_sensor: 25.0, speed: 2.0, turn_rate_deg: 4.0, align_deg: 5.0 }
+        Body {
+            radius: 11.0,
+            target_sensor: 20.0,
+            collision_sensor: 25.0,
+            speed: 2.0,
+            turn_rate_deg: 4.0,
+            align_deg: 5.0,
+        }
     }
 }
 
@@ -216,11 +230,13 @@ impl Targets {
 impl Scenario {
     /// Parse TOML text, apply `key=value` overrides, validate.
     pub fn from_toml(text: &str, sets: &[String]) -> Result<Scenario, ScenarioError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(e))?;
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(e, text))?;
         for s in sets {
             apply_set(&mut table, s)?;
         }
-        let sc: Scenario = Scenario::deserialize(toml::Value::Table(table)).map_err(toml_error)?;
+        // Deserialize from text so that errors carry a position, hence a key.
+        let merged = toml::to_string(&table).map_err(|e| err("", e.to_string()))?;
+        let sc: Scenario = toml::from_str(&merged).map_err(|e| toml_error(e, &merged))?;
         sc.validate()?;
         Ok(sc)
     }
@@ -282,7 +298,13 @@ impl Scenario {
         let cell = 2.0 * self.body.radius + 2.0;
         let capacity = ((self.arena.spawn_side / cell).floor().powi(2) / 2.0) as usize;
         if n > capacity {
-            return Err(err("robots", format!("{n} robots do not fit in a spawn square of side {} (at most {capacity})", self.arena.spawn_side)));
+            return Err(err(
+                "robots",
+                format!(
+                    "{n} robots do not fit in a spawn square of side {} (at most {capacity})",
+                    self.arena.spawn_side
+                ),
+            ));
         }
         let t = self.targets.total() as usize;
         let tcap = (self.arena.spawn_side / 2.0).powi(2) as usize;
@@ -290,7 +312,11 @@ impl Scenario {
             return Err(err("targets", format!("{t} targets do not fit in the spawn square (at most {tcap})")));
         }
         for z in self.zones() {
-            if z.cx - z.half < 0.0 || z.cy - z.half < 0.0 || z.cx + z.half > self.arena.width || z.cy + z.half > self.arena.height {
+            if z.cx - z.half < 0.0
+                || z.cy - z.half < 0.0
+                || z.cx + z.half > self.arena.width
+                || z.cy + z.half > self.arena.height
+            {
                 return Err(err("arena.zone_offset", format!("the {} zone lies outside the arena", z.colour)));
             }
         }
@@ -307,7 +333,9 @@ impl Scenario {
         if tm.walk_hold_min > tm.walk_hold_max {
             return Err(err("timing.walk_hold_min", "must not exceed timing.walk_hold_max"));
         }
-        if !(tm.avoid_turn_min_deg.is_finite() && tm.avoid_turn_max_deg.is_finite()) || tm.avoid_turn_min_deg > tm.avoid_turn_max_deg {
+        if !(tm.avoid_turn_min_deg.is_finite() && tm.avoid_turn_max_deg.is_finite())
+            || tm.avoid_turn_min_deg > tm.avoid_turn_max_deg
+        {
             return Err(err("timing.avoid_turn_min_deg", "must be finite and not exceed timing.avoid_turn_max_deg"));
         }
         if tm.deadline_ms == 0 {
@@ -317,24 +345,42 @@ impl Scenario {
     }
 }
 
-fn toml_error(e: toml::de::Error) -> ScenarioError {
-    // toml names the field in its message ("unknown field `x`", "invalid type ... for key `y`").
-    let msg = e.message().to_string();
-    let key = msg
-        .split('`')
-        .nth(1)
-        .filter(|_| msg.contains("field") || msg.contains("key"))
-        .unwrap_or("")
-        .to_string();
-    let span = e.span().map(|s| format!(" (at byte {})", s.start)).unwrap_or_default();
-    ScenarioError { key, reason: format!("{}{span}", msg.trim()) }
+fn toml_error(e: toml::de::Error, text: &str) -> ScenarioError {
+    let msg = e.message().trim().to_string();
+    // "unknown field `x`" names the key itself; otherwise take it from the position.
+    let named = msg.split('`').nth(1).filter(|_| msg.starts_with("unknown field")).map(str::to_string);
+    let at = e.span().map(|s| s.start);
+    let key = named.or_else(|| at.and_then(|a| key_at(text, a))).unwrap_or_default();
+    let pos = at.map(|a| format!(" (at byte {a})")).unwrap_or_default();
+    ScenarioError { key, reason: format!("{msg}{pos}") }
+}
+
+/// The dotted key of the `key = value` line holding byte `at`, if any.
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let mut table = String::new();
+    let mut start = 0;
+    for line in text.split_inclusive('\n') {
+        let end = start + line.len();
+        let l = line.trim();
+        if l.starts_with('[') {
+            table = l.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+        }
+        if at >= start && at < end.max(start + 1) {
+            if l.starts_with('[') {
+                return Some(table);
+            }
+            let (k, _) = l.split_once('=')?;
+            let k = k.trim().trim_matches('"');
+            return Some(if table.is_empty() { k.to_string() } else { format!("{table}.{k}") });
+        }
+        start = end;
+    }
+    None
 }
 
 /// Apply one `dotted.key=value` override to the TOML table.
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ScenarioError> {
-    let (key, raw) = set
-        .split_once('=')
-        .ok_or_else(|| err(set, "an override is written key=value"))?;
+    let (key, raw) = set.split_once('=').ok_or_else(|| err(set, "an override is written key=value"))?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
         return Err(err(key, "bad key"));
@@ -388,10 +434,11 @@ mod tests {
         assert_eq!(key_of("loss = 1.5", &[]).key, "loss");
         assert_eq!(key_of("[robots]\nignorant = 60000", &[]).key, "robots");
         assert_eq!(key_of("[arena]\nzone_offset = 2000", &[]).key, "arena.zone_offset");
-        assert_eq!(key_of("modality = \"XYZ\"", &[]).key, "");
+        assert_eq!(key_of("modality = \"XYZ\"", &[]).key, "modality");
         assert!(key_of("modality = \"XYZ\"", &[]).reason.contains("XYZ"));
         assert!(key_of("this is not toml", &[]).reason.contains("byte"));
-        assert_eq!(key_of("", &["robots.ignorant=x"]).key, "ignorant");
+        assert_eq!(key_of("[body]\nspeed = \"fast\"", &[]).key, "body.speed");
+        assert_eq!(key_of("", &["robots.ignorant=x"]).key, "robots.ignorant");
         assert_eq!(key_of("", &["robots.purple=3"]).key, "purple");
         assert_eq!(key_of("", &["comm_range"]).key, "comm_range");
         assert_eq!(key_of("", &["comm_range.x=3"]).key, "comm_range");
@@ -400,7 +447,8 @@ mod tests {
 
     #[test]
     fn overrides_apply() {
-        let s = Scenario::from_toml("", &["robots.ignorant=9".into(), "comm_range=500".into(), "modality=QRA".into()]).unwrap();
+        let s = Scenario::from_toml("", &["robots.ignorant=9".into(), "comm_range=500".into(), "modality=QRA".into()])
+            .unwrap();
         assert_eq!(s.robots.ignorant, 9);
         assert_eq!(s.comm_range, 500.0);
         assert_eq!(s.modality, Modality::Qra);

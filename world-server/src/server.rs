@@ -44,7 +44,9 @@ pub struct RunResult {
 #[derive(Clone, Debug, PartialEq)]
 pub enum RunError {
     /// Some robots never showed up.
-    Handshake { missing: Vec<u16> },
+    Handshake {
+        missing: Vec<u16>,
+    },
     Transport(String),
 }
 
@@ -148,16 +150,14 @@ impl Barrier {
                 }
             }
             (Phase::Handshake, false) => self.present[i] = false,
-            (Phase::Running | Phase::Finishing, false) => {
-                if self.world.slots[i].alive {
-                    tracing::warn!(robot = i, tick = self.world.tick, "robot died");
-                    self.world.kill(i);
-                    self.progress.dead.fetch_add(1, Ordering::Relaxed);
-                    if self.actions[i].is_none() {
-                        self.pending -= 1;
-                    }
-                    self.maybe_advance(out);
+            (Phase::Running | Phase::Finishing, false) if self.world.slots[i].alive => {
+                tracing::warn!(robot = i, tick = self.world.tick, "robot died");
+                self.world.kill(i);
+                self.progress.dead.fetch_add(1, Ordering::Relaxed);
+                if self.actions[i].is_none() {
+                    self.pending -= 1;
                 }
+                self.maybe_advance(out);
             }
             _ => {}
         }
@@ -173,7 +173,10 @@ impl Barrier {
             }
         };
         let i = id.0 as usize;
-        if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() || !self.world.slots[i].alive {
+        if !matches!(self.phase, Phase::Running | Phase::Finishing)
+            || i >= self.actions.len()
+            || !self.world.slots[i].alive
+        {
             return;
         }
         if a.tick != self.world.tick || self.actions[i].is_some() {
@@ -221,7 +224,7 @@ impl Barrier {
             }
         }
         let every = self.world.scenario.telemetry_every;
-        if every > 0 && (finish || self.world.tick % every == 0) {
+        if every > 0 && (finish || self.world.tick.is_multiple_of(every)) {
             let t = self.world.telemetry(&self.opts.run, finish);
             out.push((Key::Telemetry, serde_json::to_vec(&t).expect("telemetry serializes")));
         }
@@ -240,7 +243,7 @@ impl Barrier {
                 let p = &self.progress;
                 p.tick.store(self.world.tick, Ordering::Relaxed);
                 p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);
-                if self.world.tick % 50 == 0 {
+                if self.world.tick.is_multiple_of(50) {
                     let t = self.world.totals();
                     for (l, v) in p.levels.iter().zip(t.levels) {
                         l.store(v, Ordering::Relaxed);
@@ -310,7 +313,12 @@ fn flush(t: &dyn Transport, out: &mut Out) {
 
 /// Start the world on a transport. `timer` runs the deadline thread (needed
 /// on real networks; the in-memory bus has no faults to time out).
-pub fn start(transport: Arc<dyn Transport>, scenario: Scenario, opts: ServerOptions, timer: bool) -> Result<WorldHandle, RunError> {
+pub fn start(
+    transport: Arc<dyn Transport>,
+    scenario: Scenario,
+    opts: ServerOptions,
+    timer: bool,
+) -> Result<WorldHandle, RunError> {
     let progress = Arc::new(Progress::default());
     let n = scenario.robots.total();
     let shared = Arc::new(Shared {
@@ -396,7 +404,12 @@ impl WorldHandle {
             if now >= deadline {
                 return None;
             }
-            b = self.shared.cv.wait_timeout(b, (deadline - now).min(Duration::from_millis(100))).unwrap_or_else(|e| e.into_inner()).0;
+            b = self
+                .shared
+                .cv
+                .wait_timeout(b, (deadline - now).min(Duration::from_millis(100)))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
         }
     }
 

@@ -5,7 +5,9 @@ use crate::metrics::{state_counts, Collected, RadioStats, Row, Summary, Totals, 
 use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::Scenario;
-use ikt_proto::msg::{Action, AgentSetup, Expect, Motion, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry};
+use ikt_proto::msg::{
+    Action, AgentSetup, Expect, Motion, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry,
+};
 use ikt_proto::types::ColourSet;
 use ikt_proto::{Colour, RobotType};
 use rand::SeedableRng;
@@ -64,7 +66,8 @@ impl World {
         let phys = Physics::spawn(&scenario, &mut rng);
         let mut radio_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
         radio_rng.set_stream(1);
-        let radio = RadioModel::new(scenario.comm_range, scenario.loss, scenario.arena.width, scenario.arena.height, radio_rng);
+        let radio =
+            RadioModel::new(scenario.comm_range, scenario.loss, scenario.arena.width, scenario.arena.height, radio_rng);
         let slots: Vec<Slot> = robot_types(&scenario)
             .into_iter()
             .map(|t| Slot {
@@ -151,13 +154,12 @@ impl World {
     /// Apply the actions of the current tick (None: the robot did nothing)
     /// and advance to the next tick.
     pub fn apply(&mut self, actions: &[Option<Action>]) {
-        let n = self.slots.len();
-        for i in 0..n {
+        for (i, action) in actions.iter().enumerate() {
             let r = &self.phys.robots[i];
             self.pos[i] = (r.x, r.y);
             self.alive[i] = self.slots[i].alive;
             self.sent[i] = 0;
-            if let Some(a) = &actions[i] {
+            if let Some(a) = action {
                 self.sent[i] = a.radio_sent;
                 self.slots[i].report = a.report;
                 self.slots[i].state = a.state;
@@ -192,7 +194,7 @@ impl World {
         if self.completed_tick.is_none() && self.all_collected() {
             self.completed_tick = Some(self.tick);
         }
-        if self.tick % ROW_EVERY == 0 {
+        if self.tick.is_multiple_of(ROW_EVERY) {
             self.record_row();
         }
     }
@@ -289,7 +291,12 @@ impl World {
             responses: t.responses,
             effective_queries: t.effective_queries,
             eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
-            updates: Updates { query: t.updates_query, eavesdrop: t.updates_eavesdrop, buffer: t.updates_buffer, total: t.updates() },
+            updates: Updates {
+                query: t.updates_query,
+                eavesdrop: t.updates_eavesdrop,
+                buffer: t.updates_buffer,
+                total: t.updates(),
+            },
             knowledge_levels: t.levels,
             radio: RadioStats { sent: t.sent, heard: t.heard, bytes: t.bytes_sent },
             decode_errors: t.decode_errors + self.decode_errors,
