@@ -21,6 +21,8 @@ enum Cmd {
     },
     /// Measure the simulator against a bare zenoh lockstep, in one run
     Bench(bench::BenchArgs),
+    /// A bare zenoh router (a stand-in for zenohd), for routed multi-host set-ups
+    Router(RouterArgs),
     /// The world-server role (what `world-server` runs)
     #[command(hide = true)]
     World(ikt_world::cli::WorldArgs),
@@ -30,6 +32,13 @@ enum Cmd {
     /// A bare lockstep echo robot, for `ikt bench`
     #[command(hide = true)]
     Echo(bench::EchoArgs),
+}
+
+#[derive(clap::Args)]
+struct RouterArgs {
+    /// Endpoint(s) to listen on
+    #[arg(long, required = true)]
+    listen: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -61,9 +70,37 @@ fn main() {
             }
         },
         Cmd::Bench(a) => bench::main(&a, &exe),
+        Cmd::Router(a) => router(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),
         Cmd::Agent(a) => ikt_agent::cli::main(&a),
         Cmd::Echo(a) => bench::echo(&a),
     };
     std::process::exit(code);
+}
+
+/// Route between the sessions that connect, until SIGINT/SIGTERM.
+fn router(a: &RouterArgs) -> i32 {
+    use zenoh::Wait;
+    let e = ikt_proto::config::Endpoints { listen: a.listen.clone(), connect: vec![] };
+    let cfg = match ikt_proto::config::zenoh_config(ikt_proto::config::Role::Router, &e) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("ikt router: {e}");
+            return 2;
+        }
+    };
+    let s = match zenoh::open(cfg).wait() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("ikt router: {e}");
+            return 2;
+        }
+    };
+    ikt_launch::procs::install_signal_handlers();
+    println!("READY");
+    while !ikt_launch::procs::interrupted() {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let _ = s.close().wait();
+    0
 }

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Several machines, simulated with Linux network namespaces joined by veth
+# pairs (TCP between the namespaces' own addresses):
+#   1. direct: the world-server in ns "w", robots 0-4 in ns "a", 5-9 in ns "b";
+#   2. routed: a zenoh router (`ikt router`, standing in for zenohd) in ns "w",
+#      the world-server and robots 0-4 in ns "a", robots 5-9 in ns "b".
+# Each run must give the same numbers as the same scenario and seed in one
+# process on the in-memory bus. Needs root and `ip netns`; skips otherwise.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+IKT=${IKT:-target/release/ikt}
+SCEN=scenarios/smoke.toml
+SETS=(--set ticks=3000 --set modality=EBU)
+TAG=ikt$$
+W=$TAG-w A=$TAG-a B=$TAG-b
+PIDS=()
+
+cleanup() {
+  for p in "${PIDS[@]}"; do kill -9 "$p" 2>/dev/null || true; done
+  for n in $W $A $B; do ip netns del "$n" 2>/dev/null || true; done
+  rm -rf "$OUT"
+}
+OUT=$(mktemp -d)
+trap cleanup EXIT
+
+if ! ip netns add "$W" 2>/dev/null; then
+  echo "multihost: SKIPPED (cannot create network namespaces here: need root and iproute2)"
+  exit 0
+fi
+ip netns add "$A"; ip netns add "$B"
+for n in $W $A $B; do ip -n "$n" link set lo up; done
+# w <-> a on 10.203.1.0/24, w <-> b on 10.203.2.0/24; a <-> b via w's forwarding.
+ip link add "$TAG-wa" netns "$W" type veth peer name "$TAG-aw" netns "$A"
+ip link add "$TAG-wb" netns "$W" type veth peer name "$TAG-bw" netns "$B"
+ip -n "$W" addr add 10.203.1.1/24 dev "$TAG-wa"; ip -n "$A" addr add 10.203.1.2/24 dev "$TAG-aw"
+ip -n "$W" addr add 10.203.2.1/24 dev "$TAG-wb"; ip -n "$B" addr add 10.203.2.2/24 dev "$TAG-bw"
+for l in "$W $TAG-wa" "$W $TAG-wb" "$A $TAG-aw" "$B $TAG-bw"; do set -- $l; ip -n "$1" link set "$2" up; done
+ip -n "$A" route add 10.203.2.0/24 via 10.203.1.1
+ip -n "$B" route add 10.203.1.0/24 via 10.203.2.1
+ip netns exec "$W" sysctl -qw net.ipv4.ip_forward=1
+
+"$IKT" run $SCEN "${SETS[@]}" --layout tasks --transport mem --quiet --out "$OUT/mem"
+
+wait_all() { # pids: robots end by themselves after the final sample
+  local end=$((SECONDS + 20))
+  for p in "$@"; do
+    while kill -0 "$p" 2>/dev/null; do
+      [ $SECONDS -lt $end ] || { echo "multihost: robot launcher $p did not end"; exit 1; }
+      sleep 0.1
+    done
+    wait "$p" || { echo "multihost: robot launcher $p failed"; exit 1; }
+  done
+}
+
+wait_ready() { # fifo
+  local line
+  if ! read -r -t 30 line <"$1" || [ "$line" != READY ]; then echo "multihost: no READY"; exit 1; fi
+}
+
+compare() { # dir
+  for f in timeseries.csv trees.json; do cmp -s "$OUT/mem/$f" "$1/$f" || { echo "multihost: $f differs in $1"; exit 1; }; done
+  strip() { grep -v -E '"(wall_seconds|ticks_per_second)"' "$1"; }
+  diff <(strip "$OUT/mem/summary.json") <(strip "$1/summary.json") >/dev/null || { echo "multihost: summary differs in $1"; exit 1; }
+}
+
+# 1. direct
+mkfifo "$OUT/w.fifo"
+ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run mh1 --listen tcp/10.203.1.1:7447 --listen tcp/10.203.2.1:7447 \
+  --out "$OUT/direct" >"$OUT/w.fifo" &
+WPID=$!; PIDS+=($WPID)
+exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
+ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run mh1 --connect tcp/10.203.1.1:7447 --robots-from 0 --robots-to 4 --quiet & R1=$!; PIDS+=($R1)
+ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run mh1 --connect tcp/10.203.2.1:7447 --robots-from 5 --robots-to 9 --quiet & R2=$!; PIDS+=($R2)
+cat <&3 >/dev/null & PIDS+=($!)
+wait $WPID
+wait_all $R1 $R2
+exec 3<&-
+compare "$OUT/direct"
+echo "multihost: direct (world in ns w, robots in ns a and b) matches the in-memory run"
+
+# 2. through a router
+rm -f "$OUT/r.fifo"; mkfifo "$OUT/r.fifo"
+ip netns exec "$W" "$IKT" router --listen tcp/10.203.1.1:7448 --listen tcp/10.203.2.1:7448 >"$OUT/r.fifo" &
+RPID=$!; PIDS+=($RPID)
+exec 4<"$OUT/r.fifo"; wait_ready /dev/fd/4
+rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
+ip netns exec "$A" "$IKT" world $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.1.1:7448 --out "$OUT/routed" >"$OUT/w.fifo" &
+WPID=$!; PIDS+=($WPID)
+exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
+ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.1.1:7448 --robots-from 0 --robots-to 4 --quiet & R1=$!; PIDS+=($R1)
+ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.2.1:7448 --robots-from 5 --robots-to 9 --quiet & R2=$!; PIDS+=($R2)
+cat <&3 >/dev/null & PIDS+=($!)
+wait $WPID
+wait_all $R1 $R2
+compare "$OUT/routed"
+echo "multihost: routed (router in ns w, world and robots 0-4 in ns a, robots 5-9 in ns b) matches the in-memory run"
+kill -TERM $RPID; wait $RPID 2>/dev/null || true
+echo "multihost: 2 passed, 0 failed"
