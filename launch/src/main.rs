@@ -1,7 +1,7 @@
 //! `ikt`: run IKT-BT scenarios, sweeps and benchmarks; export trees.
 
 use clap::{Parser, Subcommand};
-use ikt_launch::{bench, btexport, runcmd};
+use ikt_launch::{bench, btexport, runcmd, sweep};
 
 #[derive(Parser)]
 #[command(version, about = "IKT-BT swarm: multi-robot knowledge transfer through behavior trees and eavesdropping")]
@@ -14,6 +14,8 @@ struct Cli {
 enum Cmd {
     /// Run one trial of a scenario
     Run(runcmd::RunArgs),
+    /// Run a study (a grid of parameters times trials): CSV, plots, report
+    Sweep(sweep::SweepArgs),
     /// Behavior-tree tools
     Bt {
         #[command(subcommand)]
@@ -69,6 +71,7 @@ fn main() {
                 2
             }
         },
+        Cmd::Sweep(a) => sweep::main(&a, &exe),
         Cmd::Bench(a) => bench::main(&a, &exe),
         Cmd::Router(a) => router(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),

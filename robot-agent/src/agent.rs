@@ -217,7 +217,8 @@ impl Agent {
     }
 
     fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
-        let setup = self.setup.clone().expect("setup before any tick");
+        // Taken out for the tick (and put back below) instead of cloned.
+        let setup = self.setup.take().expect("setup before any tick");
         let bb = &mut self.bb;
         let was_carrying = bb.carrying.is_some();
         bb.prev_pose = bb.pose;
@@ -300,6 +301,7 @@ impl Agent {
         if s.finish {
             self.finished = true;
         }
+        self.setup = Some(setup);
     }
 
     /// Sort what was heard into the blackboard: queries, the answer to our

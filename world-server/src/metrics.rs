@@ -126,8 +126,13 @@ pub struct Summary {
     pub seed: u64,
     pub robots: usize,
     pub targets: u32,
+    /// The scenario's tick cap.
+    pub ticks_limit: u64,
     pub ticks_run: u64,
     pub completed_tick: Option<u64>,
+    /// Targets collected, averaged over the ticks up to the cap (a finished
+    /// trial counts all its targets to the end): higher means faster.
+    pub collected_over_time: f64,
     pub collected: Collected,
     pub queries: u64,
     pub responses: u64,

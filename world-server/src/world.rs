@@ -273,6 +273,24 @@ impl World {
         }
     }
 
+    /// Mean of the collected count over [0, ticks cap], from the rows (every
+    /// 100 ticks) and the count at the end carried to the cap.
+    pub fn collected_over_time(&self) -> f64 {
+        let cap = self.scenario.ticks.max(1) as f64;
+        let mut area = 0.0;
+        let mut prev: Option<(u64, u32)> = None;
+        for r in &self.rows {
+            if let Some((t, c)) = prev {
+                area += c as f64 * (r.tick - t) as f64;
+            }
+            prev = Some((r.tick, r.total));
+        }
+        if let Some((t, c)) = prev {
+            area += c as f64 * (self.scenario.ticks.saturating_sub(t)) as f64;
+        }
+        area / cap
+    }
+
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let t = self.totals();
         let c = self.collected();
@@ -284,8 +302,10 @@ impl World {
             seed: self.scenario.seed,
             robots: self.slots.len(),
             targets: self.scenario.targets.total(),
+            ticks_limit: self.scenario.ticks,
             ticks_run: self.tick,
             completed_tick: self.completed_tick,
+            collected_over_time: self.collected_over_time(),
             collected: Collected { red: c[0], green: c[1], yellow: c[2], blue: c[3], total: c.iter().sum() },
             queries: t.queries,
             responses: t.responses,

@@ -1,0 +1,328 @@
+//! PNG plots of a study (plotters), each with the CSV of what it shows.
+
+use crate::stats::Estimate;
+use crate::sweep::{metric, StudyResult, METRICS};
+use plotters::prelude::*;
+use serde::Deserialize;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlotKind {
+    /// A row field over ticks, one line (with its 95% CI band) per grid point.
+    Timeseries,
+    /// A metric against a grid key, one line per value of `series`, with CI bars.
+    Lines,
+    /// Metrics stacked in bars per value of `x`, bars side by side per `series`.
+    Stacked,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    pub kind: PlotKind,
+    pub file: String,
+    #[serde(default)]
+    pub title: String,
+    /// Grid key on the x axis (lines, stacked).
+    #[serde(default)]
+    pub x: Option<String>,
+    /// Grid key whose values are the lines or the bars of a group.
+    #[serde(default)]
+    pub series: Option<String>,
+    /// Metrics (see `sweep::METRICS`); for timeseries one of collected, updates, queries.
+    #[serde(default)]
+    pub y: Vec<String>,
+    #[serde(default)]
+    pub ylabel: String,
+    #[serde(default)]
+    pub xlabel: String,
+}
+
+const COLOURS: [RGBColor; 8] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn colour(i: usize) -> RGBColor {
+    COLOURS[i % COLOURS.len()]
+}
+
+type E = String;
+
+fn err<T: std::fmt::Display>(e: T) -> E {
+    e.to_string()
+}
+
+pub fn draw_all(r: &StudyResult) -> Result<(), String> {
+    for spec in &r.study.plot {
+        let path = r.dir.join(&spec.file);
+        match spec.kind {
+            PlotKind::Timeseries => timeseries(r, spec, &path),
+            PlotKind::Lines => lines(r, spec, &path),
+            PlotKind::Stacked => stacked(r, spec, &path),
+        }
+        .map_err(|e| format!("plot {}: {e}", spec.file))?;
+    }
+    Ok(())
+}
+
+fn pretty(m: &str) -> String {
+    match m {
+        "collection_ticks" => "ticks to collect every target".into(),
+        "collected_over_time" => "targets collected, mean over the run".into(),
+        "eq_percent" => "effective queries (%)".into(),
+        "updates_query" => "updates: query (Q)".into(),
+        "updates_eavesdrop" => "updates: eavesdrop (EU)".into(),
+        "updates_buffer" => "updates: buffer (EBU)".into(),
+        "updates_total" => "updates, total".into(),
+        m if m.starts_with("level") => format!("robots at knowledge level {}", &m[5..]),
+        m => m.replace('_', " "),
+    }
+}
+
+fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(), E> {
+    let field = spec.y.first().map(String::as_str).unwrap_or("collected");
+    let f: fn(&ikt_world::metrics::Row) -> f64 = match field {
+        "updates" => |row| row.updates_total as f64,
+        "queries" => |row| row.queries as f64,
+        _ => |row| row.total as f64,
+    };
+    let series: Vec<(String, Vec<(u64, Estimate)>)> =
+        (0..r.points.len()).map(|p| (r.points[p].label(), r.series(p, f))).collect();
+    let xmax = series.iter().flat_map(|(_, s)| s.last().map(|x| x.0)).max().unwrap_or(1).max(1) as f64;
+    let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max) * 1.05;
+    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&spec.title, ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..xmax, 0f64..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(if spec.xlabel.is_empty() { "tick" } else { &spec.xlabel })
+        .y_desc(if spec.ylabel.is_empty() { "targets collected" } else { &spec.ylabel })
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (i, (name, s)) in series.iter().enumerate() {
+        let c = colour(i);
+        let mut band: Vec<(f64, f64)> = s.iter().map(|(t, e)| (*t as f64, e.hi())).collect();
+        band.extend(s.iter().rev().map(|(t, e)| (*t as f64, e.lo().max(0.0))));
+        chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18)))).map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(s.iter().map(|(t, e)| (*t as f64, e.mean)), c.stroke_width(2)))
+            .map_err(err)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// Values of a grid key, in grid order.
+fn values(r: &StudyResult, key: &str) -> Vec<String> {
+    let mut v: Vec<String> = vec![];
+    for p in &r.points {
+        if let Some(x) = p.get(key) {
+            if !v.iter().any(|y| y == x) {
+                v.push(x.to_string());
+            }
+        }
+    }
+    v
+}
+
+fn lookup(r: &StudyResult, x: (&str, &str), s: Option<(&str, &str)>) -> Option<usize> {
+    let mut want = vec![x];
+    want.extend(s);
+    r.find(&want)
+}
+
+fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(), E> {
+    let xk = spec.x.as_deref().ok_or("lines need x")?;
+    let m = spec.y.first().map(String::as_str).ok_or("lines need y")?;
+    let xs = values(r, xk);
+    let ss = spec.series.as_deref().map(|k| values(r, k)).unwrap_or_else(|| vec![String::new()]);
+    let mut ymax = 1.0f64;
+    let mut data = vec![];
+    for s in &ss {
+        let pts: Vec<(usize, Estimate)> = xs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, x)| {
+                let sk = spec.series.as_deref().map(|k| (k, s.as_str()));
+                lookup(r, (xk, x), sk).map(|p| (i, r.estimate(p, m)))
+            })
+            .collect();
+        ymax = pts.iter().map(|(_, e)| e.hi()).fold(ymax, f64::max);
+        data.push((s.clone(), pts));
+    }
+    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let n = xs.len() as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&spec.title, ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * 1.08)
+        .map_err(err)?;
+    let fmt = |v: &f64| -> String {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 {
+            xs.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .x_labels(xs.len() * 2 + 1)
+        .x_label_formatter(&fmt)
+        .x_desc(if spec.xlabel.is_empty() { xk } else { &spec.xlabel })
+        .y_desc(if spec.ylabel.is_empty() { pretty(m) } else { spec.ylabel.clone() })
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (i, (name, pts)) in data.iter().enumerate() {
+        let c = colour(i);
+        let shift = (i as f64 - (data.len() as f64 - 1.0) / 2.0) * 0.03;
+        chart
+            .draw_series(LineSeries::new(pts.iter().map(|(x, e)| (*x as f64 + shift, e.mean)), c.stroke_width(2)))
+            .map_err(err)?
+            .label(if name.is_empty() { pretty(m) } else { name.clone() })
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+        chart
+            .draw_series(pts.iter().map(|(x, e)| ErrorBar::new_vertical(*x as f64 + shift, e.lo(), e.mean, e.hi(), c.filled(), 8)))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(), E> {
+    let xk = spec.x.as_deref().ok_or("stacked needs x")?;
+    let xs = values(r, xk);
+    let ss = spec.series.as_deref().map(|k| values(r, k)).unwrap_or_else(|| vec![String::new()]);
+    let groups = ss.len() as f64;
+    let width = 0.8 / groups;
+    let mut bars = vec![];
+    let mut ymax = 1.0f64;
+    for (xi, x) in xs.iter().enumerate() {
+        for (si, s) in ss.iter().enumerate() {
+            let sk = spec.series.as_deref().map(|k| (k, s.as_str()));
+            let Some(p) = lookup(r, (xk, x), sk) else { continue };
+            let parts: Vec<f64> = spec.y.iter().map(|m| r.estimate(p, m).mean).collect();
+            ymax = ymax.max(parts.iter().sum());
+            let x0 = xi as f64 - 0.4 + si as f64 * width;
+            bars.push((x0, s.clone(), parts));
+        }
+    }
+    let root = BitMapBackend::new(path, (1100, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let n = xs.len() as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&spec.title, ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * 1.15)
+        .map_err(err)?;
+    let fmt = |v: &f64| -> String {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 {
+            xs.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(xs.len() * 2 + 1)
+        .x_label_formatter(&fmt)
+        .x_desc(if spec.xlabel.is_empty() { xk } else { &spec.xlabel })
+        .y_desc(if spec.ylabel.is_empty() { "mean over trials" } else { &spec.ylabel })
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (ci, m) in spec.y.iter().enumerate() {
+        let c = colour(ci + 1);
+        let rects: Vec<Rectangle<(f64, f64)>> = bars
+            .iter()
+            .map(|(x0, _, parts)| {
+                let base: f64 = parts[..ci].iter().sum();
+                Rectangle::new([(x0 + 0.01, base), (x0 + width - 0.01, base + parts[ci])], c.filled())
+            })
+            .collect();
+        chart
+            .draw_series(rects)
+            .map_err(err)?
+            .label(pretty(m))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
+    }
+    if spec.series.is_some() {
+        // Name each bar's series above it.
+        chart
+            .draw_series(bars.iter().map(|(x0, s, parts)| {
+                Text::new(s.clone(), (x0 + width * 0.15, parts.iter().sum::<f64>() + ymax * 0.02), ("sans-serif", 14))
+            }))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// The numbers behind a lines/stacked plot: one row per point, mean and CI of each y.
+pub fn write_plot_csv(r: &StudyResult, spec: &PlotSpec) -> Result<(), String> {
+    let file = r.dir.join(spec.file.replace(".png", ".csv"));
+    let mut w = csv::Writer::from_path(file).map_err(|e| e.to_string())?;
+    let keys: Vec<String> = r.study.grid.keys().cloned().collect();
+    let ys: Vec<&str> = spec.y.iter().map(String::as_str).filter(|m| METRICS.contains(m)).collect();
+    let mut head = keys.clone();
+    for m in &ys {
+        head.push(format!("{m}_mean"));
+        head.push(format!("{m}_ci95"));
+    }
+    w.write_record(&head).map_err(|e| e.to_string())?;
+    for (pi, p) in r.points.iter().enumerate() {
+        let mut rec: Vec<String> = p.0.iter().map(|(_, v)| v.clone()).collect();
+        for m in &ys {
+            let e = r.estimate(pi, m);
+            rec.push(format!("{:.4}", e.mean));
+            rec.push(format!("{:.4}", e.ci));
+        }
+        w.write_record(&rec).map_err(|e| e.to_string())?;
+    }
+    let _ = metric;
+    w.flush().map_err(|e| e.to_string())
+}
