@@ -164,7 +164,7 @@ impl Script {
                 zone: None,
                 carrying: None,
                 expect,
-                setup: (self.tick == 0).then(|| self.setup(i)),
+                setup: (self.tick == 0).then(|| Box::new(self.setup(i))),
                 finish: false,
             };
             self.t.publish(Key::Sense(RobotId(i as u16)), encode(&sample));
@@ -398,7 +398,7 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
                         place: false,
                         radio_sent: 0,
                         state: RobotState::Waiting,
-                        report: Report::default(),
+                        report: None,
                         tree: None,
                     };
                     f2.publish(Key::Act(RobotId(2)), encode(&a));

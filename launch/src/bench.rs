@@ -210,9 +210,16 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("ikt bench: {} robots, {} ticks per measurement, {cores} cores", a.robots, a.ticks);
-    let sim = runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
+    let (sim, st) = runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
     let sim_tps = sim.ticks_per_second;
     println!("(a) simulator, {} robot processes over zenoh      {:>9.0} ticks/s", a.robots, sim_tps);
+    let cpu_per_robot_tick_us = st.cpu_seconds_all / (a.robots as f64 + 1.0) / sim.ticks_run as f64 * 1e6;
+    println!(
+        "    per robot process: max RSS {:.1} MB, mean {:.1} MB; CPU {:.1} µs per process per tick",
+        st.max_rss_kib as f64 / 1024.0,
+        st.mean_rss_kib as f64 / 1024.0,
+        cpu_per_robot_tick_us
+    );
     let bare = bare_lockstep(exe, a.robots, a.ticks)?;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
@@ -239,6 +246,8 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "robots": a.robots, "ticks": a.ticks, "cores": cores,
             "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
             "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps,
+            "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
+            "cpu_us_per_process_tick": cpu_per_robot_tick_us,
         });
         std::fs::write(p, serde_json::to_vec_pretty(&j).expect("json")).map_err(|e| e.to_string())?;
     }

@@ -2,11 +2,11 @@
 //! and tree exports, composed from the world and agent libraries.
 
 pub mod bench;
-pub mod plots;
-pub mod report;
-pub mod stats;
-pub mod sweep;
 pub mod btexport;
 pub mod inproc;
+pub mod plots;
 pub mod procs;
+pub mod report;
 pub mod runcmd;
+pub mod stats;
+pub mod sweep;

@@ -209,7 +209,10 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
             .label(if name.is_empty() { pretty(m) } else { name.clone() })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
         chart
-            .draw_series(pts.iter().map(|(x, e)| ErrorBar::new_vertical(*x as f64 + shift, e.lo(), e.mean, e.hi(), c.filled(), 8)))
+            .draw_series(
+                pts.iter()
+                    .map(|(x, e)| ErrorBar::new_vertical(*x as f64 + shift, e.lo(), e.mean, e.hi(), c.filled(), 8)),
+            )
             .map_err(err)?;
     }
     chart

@@ -198,7 +198,10 @@ pub fn claim(r: &StudyResult, c: Claim) -> (String, Verdict) {
             by_modality(r, SPEED_METRIC, &["EU", "EBU"], &mut s, |g| more(g("EU"), g("EBU")))
         }
         Claim::EqLowestForQra => {
-            let _ = writeln!(s, "### EQ% is lowest for QRA\nEffective queries (queries that got at least one response), in %:");
+            let _ = writeln!(
+                s,
+                "### EQ% is lowest for QRA\nEffective queries (queries that got at least one response), in %:"
+            );
             by_modality(r, "eq_percent", &["QRA", "QRU", "EU", "EBU"], &mut s, |g| {
                 Verdict::all(&["QRU", "EU", "EBU"].map(|m| less(g("QRA"), g(m))))
             })
@@ -219,7 +222,9 @@ pub fn claim(r: &StudyResult, c: Claim) -> (String, Verdict) {
             let _ = writeln!(t, "\n| context | EU (eavesdrop) | EBU (buffer) | verdict |\n|---|---|---|---|");
             let mut vs = vec![];
             for c in contexts(r, "modality") {
-                let (Some(eu), Some(ebu)) = (at(r, &c, "modality", "EU"), at(r, &c, "modality", "EBU")) else { continue };
+                let (Some(eu), Some(ebu)) = (at(r, &c, "modality", "EU"), at(r, &c, "modality", "EBU")) else {
+                    continue;
+                };
                 let (a, b) = (r.estimate(eu, "updates_eavesdrop"), r.estimate(ebu, "updates_buffer"));
                 let v = at_most(b, a);
                 vs.push(v);
@@ -250,7 +255,8 @@ pub fn claim(r: &StudyResult, c: Claim) -> (String, Verdict) {
             Verdict::all(&vs)
         }
         Claim::LongerTmMovesUpdatesToBuffer => {
-            let _ = writeln!(s, "### Longer t_m moves updates from queries to the buffer\nShortest against longest t_m:\n");
+            let _ =
+                writeln!(s, "### Longer t_m moves updates from queries to the buffer\nShortest against longest t_m:\n");
             let b = trend(r, "buffer_ttl", "updates_buffer", &mut s);
             let q = trend(r, "buffer_ttl", "updates_query", &mut s);
             let mut vs: Vec<Verdict> = b.iter().map(|(_, _, _, lo, hi)| less(*lo, *hi)).collect();

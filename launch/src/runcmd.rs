@@ -124,9 +124,16 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     };
     let pb = bar(scenario.ticks, args.quiet);
     let started = Instant::now();
+    let mut stats = None;
     let summary = match args.layout {
         Layout::Processes => {
-            run_processes(&RunArgs { run: Some(run_name.clone()), out: Some(out.clone()), ..args.clone() }, exe, &pb)?
+            let (s, st) = run_processes(
+                &RunArgs { run: Some(run_name.clone()), out: Some(out.clone()), ..args.clone() },
+                exe,
+                &pb,
+            )?;
+            stats = Some(st);
+            s
         }
         Layout::Tasks => {
             let r = run_in_process(scenario.clone(), &run_name, args.transport, &pb)?;
@@ -137,6 +144,15 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     pb.finish_and_clear();
     if !args.quiet {
         print_summary(&summary, label, &out, started.elapsed().as_secs_f64());
+        if let Some(st) = stats {
+            println!(
+                "  robot processes   {} · resident memory max {:.1} MB, mean {:.1} MB · CPU {:.2} s in all children",
+                st.robots,
+                st.max_rss_kib as f64 / 1024.0,
+                st.mean_rss_kib as f64 / 1024.0,
+                st.cpu_seconds_all
+            );
+        }
     }
     Ok(0)
 }
@@ -171,7 +187,35 @@ fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str) -> std::process::Com
     c
 }
 
-pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Summary, String> {
+/// Resources of the robot processes of a run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ProcStats {
+    pub robots: usize,
+    /// Largest resident set of any robot process (sampled every 0.5 s), KiB.
+    pub max_rss_kib: u64,
+    /// Mean of the robots' largest resident sets, KiB.
+    pub mean_rss_kib: u64,
+    /// CPU time (user + system) of all children, the world-server included, s.
+    pub cpu_seconds_all: f64,
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok())
+}
+
+fn children_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the struct we pass.
+    unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_CHILDREN, &mut u);
+        let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 / 1e6;
+        t(u.ru_utime) + t(u.ru_stime)
+    }
+}
+
+pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Summary, ProcStats), String> {
+    let cpu_before = children_cpu_seconds();
     let sc = &load_scenario(&args.scenario, args.seed, &args.sets)?;
     let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
     let out = &args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
@@ -221,7 +265,15 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Sum
         }
     });
     let mut reported = vec![false; group.procs.len()];
+    let mut max_rss = vec![0u64; group.procs.len()];
+    let mut polls = 0u64;
     let status = loop {
+        if polls.is_multiple_of(10) {
+            for (i, p) in group.procs.iter().enumerate().skip(1) {
+                max_rss[i] = max_rss[i].max(rss_kib(p.pid()).unwrap_or(0));
+            }
+        }
+        polls += 1;
         if procs::interrupted() {
             group.kill_all();
             return Err("interrupted: every child process was ended".into());
@@ -251,7 +303,14 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<Sum
         return Err(format!("the world-server failed ({status}); see its messages above"));
     }
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| format!("{}: {e}", out.display()))?;
-    serde_json::from_str(&text).map_err(|e| e.to_string())
+    let robots = max_rss.len() - 1;
+    let stats = ProcStats {
+        robots,
+        max_rss_kib: max_rss.iter().copied().max().unwrap_or(0),
+        mean_rss_kib: max_rss[1..].iter().sum::<u64>() / robots.max(1) as u64,
+        cpu_seconds_all: children_cpu_seconds() - cpu_before,
+    };
+    Ok((serde_json::from_str(&text).map_err(|e| e.to_string())?, stats))
 }
 
 fn robots_only(args: &RunArgs, exe: &Path, sc: &Scenario, run: &str, connect: &str) -> Result<i32, String> {

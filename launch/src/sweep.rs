@@ -329,10 +329,14 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
             let mut sets = fixed.clone();
             sets.extend(p.sets());
             sets.push(format!("seed={seed}"));
-            let scenario = Scenario::from_toml(base_text, &sets).map_err(|e| format!("{} {}: {e}", study.name, p.label()))?;
+            let scenario =
+                Scenario::from_toml(base_text, &sets).map_err(|e| format!("{} {}: {e}", study.name, p.label()))?;
             match read_trial(&tdir) {
                 // Resumable: a finished trial of the same scenario is not run again.
-                Some((s, rows)) if s.seed == seed && std::fs::read_to_string(tdir.join("scenario.toml")).ok() == Some(scenario.to_toml()) => {
+                Some((s, rows))
+                    if s.seed == seed
+                        && std::fs::read_to_string(tdir.join("scenario.toml")).ok() == Some(scenario.to_toml()) =>
+                {
                     done.push(Trial { point: pi, seed, summary: s, rows })
                 }
                 _ => jobs.push(Job { point: pi, seed, dir: tdir, scenario }),
@@ -342,8 +346,10 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     let total = jobs.len();
     let pb = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(total as u64) };
     pb.set_style(
-        ProgressStyle::with_template("{spinner} {msg} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} trials, about {eta} left")
-            .expect("template"),
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} trials, about {eta} left",
+        )
+        .expect("template"),
     );
     pb.set_message(format!("{} ({} already done)", study.name, done.len()));
     let queue = Arc::new(Mutex::new(jobs));
@@ -440,7 +446,10 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
     w.flush().map_err(|e| e.to_string())?;
     let mut w = csv::Writer::from_path(r.dir.join("timeseries.csv")).map_err(|e| e.to_string())?;
     let mut head = keys.clone();
-    head.extend(["tick", "collected_mean", "collected_ci95", "updates_mean", "updates_ci95", "queries_mean", "queries_ci95"].map(String::from));
+    head.extend(
+        ["tick", "collected_mean", "collected_ci95", "updates_mean", "updates_ci95", "queries_mean", "queries_ci95"]
+            .map(String::from),
+    );
     w.write_record(&head).map_err(|e| e.to_string())?;
     for (pi, p) in r.points.iter().enumerate() {
         let c = r.series(pi, |row| row.total as f64);

@@ -120,7 +120,7 @@ mod tests {
                 zone,
                 carrying,
                 expect: ex.into_iter().map(|(sender, count)| Expect { sender, count }).collect(),
-                setup,
+                setup: setup.map(Box::new),
                 finish,
             })
     }
@@ -143,7 +143,7 @@ mod tests {
                 place,
                 radio_sent,
                 state,
-                report: Report {
+                report: Some(Report {
                     queries: c[0],
                     responses: c[1],
                     effective_queries: c[2],
@@ -159,7 +159,7 @@ mod tests {
                     buffer_len: bl,
                     buffer_bytes: bb,
                     known: ColourSet(k),
-                },
+                }),
                 tree,
             })
     }

@@ -82,7 +82,8 @@ pub struct SensorSample {
     pub carrying: Option<Colour>,
     /// Radio messages of tick-1 this robot is in range of, by sender.
     pub expect: Vec<Expect>,
-    pub setup: Option<AgentSetup>,
+    /// Boxed: sent once, and the sample is moved around every tick.
+    pub setup: Option<Box<AgentSetup>>,
     /// The run is over: answer with the final report and the tree, then exit.
     pub finish: bool,
 }
@@ -161,7 +162,9 @@ pub struct Action {
     /// How many radio messages this robot sent in this tick.
     pub radio_sent: u16,
     pub state: RobotState,
-    pub report: Report,
+    /// The cumulative counters, sent only when they changed since the last
+    /// action (and always with the final one); the world keeps the last.
+    pub report: Option<Report>,
     /// The control tree in stringBT, sent with the answer to the final sample.
     pub tree: Option<String>,
 }

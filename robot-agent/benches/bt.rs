@@ -90,7 +90,7 @@ fn sample(tick: u64) -> SensorSample {
         zone: None,
         carrying: None,
         expect: vec![],
-        setup: (tick == 0).then(setup),
+        setup: (tick == 0).then(|| Box::new(setup())),
         finish: false,
     }
 }

@@ -57,7 +57,10 @@ pub struct Agent {
     bb: Blackboard,
     rng: ChaCha8Rng,
     report: Report,
-    pending: Option<(SensorSample, Instant)>,
+    /// The report sent last, to send it again only when it changed.
+    sent_report: Option<Report>,
+    /// The sample waiting for its radio messages, and since when (set by the timer).
+    pending: Option<(SensorSample, Option<Instant>)>,
     inbox: Vec<Radio>,
     outgoing: Vec<RadioBody>,
     last_done: Option<u64>,
@@ -74,6 +77,7 @@ impl Agent {
             bb: Blackboard::default(),
             rng: robot_rng(0, id),
             report: Report::default(),
+            sent_report: None,
             pending: None,
             inbox: Vec::new(),
             outgoing: Vec::new(),
@@ -125,7 +129,7 @@ impl Agent {
         };
         if let Some(setup) = sample.setup.take() {
             if self.setup.is_none() {
-                self.init(setup);
+                self.init(*setup);
             }
         }
         if self.setup.is_none() || self.last_done.is_some_and(|d| sample.tick <= d) {
@@ -138,7 +142,7 @@ impl Agent {
             // The world moved on without us (its deadline passed): drop the old tick.
             self.report.missing_radio += 1;
         }
-        self.pending = Some((sample, Instant::now()));
+        self.pending = Some((sample, None));
         self.try_process(out, false);
     }
 
@@ -172,9 +176,13 @@ impl Agent {
     /// the expected messages that did not come (counted as missing).
     pub fn on_timer(&mut self, out: &mut Outbox) {
         let wait = self.setup.as_ref().map_or(1000, |s| s.radio_wait_ms);
-        if let Some((_, since)) = &self.pending {
-            if since.elapsed() >= Duration::from_millis(wait) {
-                self.try_process(out, true);
+        // The clock is read here, not per message: the timer thread is the
+        // only one that needs it.
+        if let Some((_, since)) = &mut self.pending {
+            match since {
+                None => *since = Some(Instant::now()),
+                Some(t) if t.elapsed() >= Duration::from_millis(wait) => self.try_process(out, true),
+                Some(_) => {}
             }
         }
     }
@@ -293,9 +301,10 @@ impl Agent {
             place: bb.place,
             radio_sent,
             state,
-            report: self.report,
+            report: (s.finish || self.sent_report != Some(self.report)).then_some(self.report),
             tree: s.finish.then(|| kn.text().to_string()),
         };
+        self.sent_report = Some(self.report);
         out.push((Key::Act(self.id), encode(&action)));
         self.last_done = Some(s.tick);
         if s.finish {

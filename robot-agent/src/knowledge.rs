@@ -205,6 +205,8 @@ pub struct Buffered {
     pub item: Item,
     pub added: u64,
     pub ttl: u64,
+    /// Size of the item as stringBT, computed once.
+    pub bytes: usize,
 }
 
 /// L_buffer: eavesdropped messages, each discarded `ttl` ticks after it was added.
@@ -218,7 +220,8 @@ impl Buffer {
     /// (its timer restarts), so the buffer holds at most one per s_q.
     pub fn add(&mut self, item: Item, now: u64, ttl: u64) {
         self.items.retain(|b| b.item.s_q != item.s_q);
-        self.items.push(Buffered { item, added: now, ttl });
+        let bytes = item.bytes();
+        self.items.push(Buffered { item, added: now, ttl, bytes });
     }
 
     /// Message discard (definition 3): at tick `added + ttl` a message is gone.
@@ -235,7 +238,7 @@ impl Buffer {
     }
 
     pub fn bytes(&self) -> usize {
-        self.items.iter().map(|b| b.item.bytes()).sum()
+        self.items.iter().map(|b| b.bytes).sum()
     }
 
     pub fn contains(&self, s_q: &[Cond]) -> bool {

@@ -4,7 +4,7 @@
 
 use divan::{black_box, Bencher};
 use ikt_proto::codec::encode;
-use ikt_proto::msg::{Action, Motion, Report, RobotState};
+use ikt_proto::msg::{Action, Motion, RobotState};
 use ikt_world::scenario::Scenario;
 use ikt_world::world::World;
 
@@ -43,7 +43,7 @@ fn tick(b: Bencher, robots: u16) {
                 place: false,
                 radio_sent: u16::from(i % 50 == 0),
                 state: RobotState::RandomWalk,
-                report: Report::default(),
+                report: None,
                 tree: None,
             })
         })

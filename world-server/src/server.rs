@@ -260,7 +260,9 @@ impl Barrier {
             Phase::Finishing => {
                 for (i, a) in self.actions.iter_mut().enumerate() {
                     if let Some(a) = a.take() {
-                        self.world.slots[i].report = a.report;
+                        if let Some(r) = a.report {
+                            self.world.slots[i].report = r;
+                        }
                         self.world.slots[i].tree = a.tree;
                     }
                 }

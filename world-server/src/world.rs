@@ -138,7 +138,7 @@ impl World {
             zone: senses.zone,
             carrying: self.phys.carried_colour(i),
             expect: self.expect[i].clone(),
-            setup: (self.tick == 0).then(|| self.setup_for(i)),
+            setup: (self.tick == 0).then(|| Box::new(self.setup_for(i))),
             finish,
         }
     }
@@ -161,7 +161,9 @@ impl World {
             self.sent[i] = 0;
             if let Some(a) = action {
                 self.sent[i] = a.radio_sent;
-                self.slots[i].report = a.report;
+                if let Some(r) = a.report {
+                    self.slots[i].report = r;
+                }
                 self.slots[i].state = a.state;
             } else if self.slots[i].alive {
                 self.deadline_misses += 1;
