@@ -52,6 +52,9 @@ fn run(args: &AgentArgs) -> Result<Outcome, String> {
     let t = Arc::new(ZenohTransport::open(keys, Role::Client, &endpoints).map_err(|e| e.to_string())?);
     let h = runner::start(t.clone(), RobotId(args.id), true).map_err(|e| e.to_string())?;
     let o = h.wait(Duration::from_secs(args.max_seconds));
+    if o == Outcome::Finished {
+        h.linger(Duration::from_secs(5));
+    }
     drop(h);
     t.close();
     Ok(o)

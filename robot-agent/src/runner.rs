@@ -25,6 +25,7 @@ struct Shared {
     done: Mutex<Option<Outcome>>,
     cv: Condvar,
     stop: AtomicBool,
+    world_gone: AtomicBool,
 }
 
 impl Shared {
@@ -61,6 +62,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         done: Mutex::new(None),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
+        world_gone: AtomicBool::new(false),
     });
     transport.prepare(&[Key::Act(id), Key::Query(id), Key::Response(id)])?;
     let mut subs = Vec::new();
@@ -97,9 +99,11 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
     {
         let sh = shared.clone();
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
-            let finished = sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished();
-            if who == Presence::World && !alive && !finished {
-                sh.finish(Outcome::WorldLost);
+            if who == Presence::World && !alive {
+                sh.world_gone.store(true, Ordering::Relaxed);
+                if !sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished() {
+                    sh.finish(Outcome::WorldLost);
+                }
             }
         }))?);
     }
@@ -132,6 +136,15 @@ impl AgentHandle {
                 return Outcome::TimedOut;
             }
             d = self.shared.cv.wait_timeout(d, deadline - now).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
+
+    /// After `Finished`: wait (bounded) until the world has gone, so that the
+    /// final action is delivered before this session closes.
+    pub fn linger(&self, limit: Duration) {
+        let end = Instant::now() + limit;
+        while !self.shared.world_gone.load(Ordering::Relaxed) && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(10));
         }
     }
 

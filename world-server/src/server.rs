@@ -150,7 +150,15 @@ impl Barrier {
                 }
             }
             (Phase::Handshake, false) => self.present[i] = false,
-            (Phase::Running | Phase::Finishing, false) if self.world.slots[i].alive => {
+            // After the final sample robots leave by themselves: not a death.
+            (Phase::Finishing, false) => {
+                if self.world.slots[i].alive && self.actions[i].is_none() {
+                    self.actions[i] = None;
+                    self.pending = self.pending.saturating_sub(1);
+                    self.maybe_advance(out);
+                }
+            }
+            (Phase::Running, false) if self.world.slots[i].alive => {
                 tracing::warn!(robot = i, tick = self.world.tick, "robot died");
                 self.world.kill(i);
                 self.progress.dead.fetch_add(1, Ordering::Relaxed);
