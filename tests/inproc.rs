@@ -430,3 +430,48 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
     drop(world);
     tw.close();
 }
+
+/// The real world and a real agent on the in-memory bus: a red robot that
+/// meets a red target carries it to the red zone and places it there.
+#[test]
+fn a_robot_carries_a_target_to_its_zone() {
+    let text = "name = \"carry\"\nticks = 20000\n[robots]\nignorant = 0\nmulti = 0\nred = 1\n[targets]\nred = 1\ngreen = 0\nyellow = 0\nblue = 0\n[arena]\nwidth = 600.0\nheight = 600.0\nspawn_side = 60.0\nzone_side = 100.0\nzone_offset = 200.0\n";
+    let sc = Scenario::from_toml(text, &[]).unwrap();
+    let r = ikt_launch::inproc::run_mem(sc, "carry", |_| {}).unwrap();
+    assert_eq!(r.summary.collected.red, 1, "delivered: {:?}", r.summary);
+    assert!(r.summary.completed_tick.unwrap() < 20000);
+    assert_eq!(r.summary.queries, 0, "a red robot knows red");
+}
+
+/// Many robots in a small arena for a long time: bodies never overlap.
+#[test]
+fn crowded_robots_never_overlap() {
+    use ikt_world::world::World;
+    let text = "ticks = 3000\n[robots]\nignorant = 30\nmulti = 0\n[arena]\nwidth = 400.0\nheight = 400.0\nspawn_side = 300.0\nzone_side = 60.0\nzone_offset = 150.0\n";
+    let sc = Scenario::from_toml(text, &[]).unwrap();
+    let mut w = World::new(sc);
+    let n = w.robots();
+    for k in 0..3000u64 {
+        let acts: Vec<Option<Action>> = (0..n)
+            .map(|i| {
+                Some(Action {
+                    tick: k,
+                    motion: Motion::Heading((i as f64 * 1.3 + k as f64 * 0.01) % 6.283),
+                    pick: None,
+                    place: false,
+                    radio_sent: 0,
+                    state: RobotState::RandomWalk,
+                    report: None,
+                    tree: None,
+                })
+            })
+            .collect();
+        w.apply(&acts);
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (&w.phys.robots[i], &w.phys.robots[j]);
+                assert!((a.x - b.x).hypot(a.y - b.y) >= 22.0 - 1e-9, "robots {i} and {j} overlap at tick {k}");
+            }
+        }
+    }
+}

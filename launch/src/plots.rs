@@ -96,7 +96,12 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
     let series: Vec<(String, Vec<(u64, Estimate)>)> =
         (0..r.points.len()).map(|p| (r.points[p].label(), r.series(p, f))).collect();
     let xmax = series.iter().flat_map(|(_, s)| s.last().map(|x| x.0)).max().unwrap_or(1).max(1) as f64;
-    let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max) * 1.05;
+    // The band is clipped to what can be collected at most.
+    let cap = match field {
+        "updates" | "queries" => f64::INFINITY,
+        _ => r.trials.iter().map(|t| t.summary.targets as f64).fold(1.0f64, f64::max),
+    };
+    let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max).min(cap) * 1.05;
     let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)
@@ -115,7 +120,7 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
         .map_err(err)?;
     for (i, (name, s)) in series.iter().enumerate() {
         let c = colour(i);
-        let mut band: Vec<(f64, f64)> = s.iter().map(|(t, e)| (*t as f64, e.hi())).collect();
+        let mut band: Vec<(f64, f64)> = s.iter().map(|(t, e)| (*t as f64, e.hi().min(cap))).collect();
         band.extend(s.iter().rev().map(|(t, e)| (*t as f64, e.lo().max(0.0))));
         chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18)))).map_err(err)?;
         chart
@@ -251,7 +256,8 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * 1.15)
+        // Headroom above the bars for the legend.
+        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * (1.15 + 0.08 * spec.y.len() as f64))
         .map_err(err)?;
     let fmt = |v: &f64| -> String {
         let i = v.round();

@@ -251,7 +251,7 @@ pub fn claim(r: &StudyResult, c: Claim) -> (String, Verdict) {
                     }
                 })
                 .collect();
-            let _ = writeln!(s, "\nVerdict rule: positive slope and R² ≥ 0.9 holds; slope ≤ 0 or R² < 0.7 does not.");
+            let _ = writeln!(s, "\nVerdict rule: positive slope and R² ≥ 0.9 holds; slope ≤ 0 or R² < 0.7 does not. Updates cannot exceed (robots without prior knowledge) × 4 colours, so a modality that saturates that ceiling bends the line.");
             Verdict::all(&vs)
         }
         Claim::LongerTmMovesUpdatesToBuffer => {
@@ -289,10 +289,12 @@ pub fn study_report(r: &StudyResult) -> String {
     let trials = r.trials.len();
     let _ = writeln!(
         s,
-        "{} grid points, {trials} trials ({} failed), {:.0} s of wall time on this machine.\n",
+        "{} grid points, {trials} trials ({} failed; {} run now in {:.0} s, {} reused from an earlier invocation).\n",
         r.points.len(),
         r.failures.len(),
-        r.wall
+        trials - r.reused,
+        r.wall,
+        r.reused
     );
     for f in &r.failures {
         let _ = writeln!(s, "- failed: {f}");
@@ -315,7 +317,12 @@ pub fn combined(rs: &[StudyResult], wall: f64, command: &str) -> String {
     let _ = writeln!(s, "# Reproduction of the IKT-BT paper's four studies\n");
     let trials: usize = rs.iter().map(|r| r.trials.len()).sum();
     let failed: usize = rs.iter().map(|r| r.failures.len()).sum();
-    let _ = writeln!(s, "Command: `{command}`\n\n{trials} trials ({failed} failed), {wall:.0} s of wall time.\n");
+    let reused: usize = rs.iter().map(|r| r.reused).sum();
+    let _ = writeln!(
+        s,
+        "Command: `{command}`\n\n{trials} trials ({failed} failed); {} run by this invocation in {wall:.0} s, {reused} reused from an earlier one (finished trials are never rerun).\n",
+        trials - reused
+    );
     let _ = writeln!(s, "| study | claim | verdict |\n|---|---|---|");
     let mut body = String::new();
     for r in rs {

@@ -154,6 +154,8 @@ pub struct StudyResult {
     pub failures: Vec<String>,
     pub dir: PathBuf,
     pub wall: f64,
+    /// Trials found finished from an earlier invocation (not run again).
+    pub reused: usize,
 }
 
 /// The metrics every trial yields, by name (used by plots and claims).
@@ -344,6 +346,7 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
         }
     }
     let total = jobs.len();
+    let reused = done.len();
     let pb = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(total as u64) };
     pb.set_style(
         ProgressStyle::with_template(
@@ -389,7 +392,15 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     let mut trials: Vec<Trial> = std::mem::take(&mut *results.lock().unwrap_or_else(|e| e.into_inner()));
     trials.sort_by_key(|t| (t.point, t.seed));
     let failures = std::mem::take(&mut *failures.lock().unwrap_or_else(|e| e.into_inner()));
-    Ok(StudyResult { study, points, trials, failures, dir: dir.to_path_buf(), wall: started.elapsed().as_secs_f64() })
+    Ok(StudyResult {
+        study,
+        points,
+        trials,
+        failures,
+        dir: dir.to_path_buf(),
+        wall: started.elapsed().as_secs_f64(),
+        reused,
+    })
 }
 
 fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
