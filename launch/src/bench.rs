@@ -84,8 +84,10 @@ pub fn echo(a: &EchoArgs) -> i32 {
     }
 }
 
-/// The bare lockstep world: ticks/s over `ticks` ticks with `n` echo processes.
-pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<f64, String> {
+/// The bare lockstep world: ticks/s over `ticks` ticks with `n` echo
+/// processes, and the echo processes' CPU time per process per tick (µs).
+pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), String> {
+    let cpu_before = runcmd::children_cpu_seconds();
     let run = format!("bare-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run)?);
     let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
@@ -163,7 +165,8 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<f64, String> {
     drop(_tok);
     group.wait_all(Duration::from_secs(5));
     t.close();
-    Ok(ticks as f64 / secs)
+    let cpu = (runcmd::children_cpu_seconds() - cpu_before) / n as f64 / ticks as f64 * 1e6;
+    Ok((ticks as f64 / secs, cpu))
 }
 
 fn bench_scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String> {
@@ -220,8 +223,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         st.mean_rss_kib as f64 / 1024.0,
         cpu_per_robot_tick_us
     );
-    let bare = bare_lockstep(exe, a.robots, a.ticks)?;
+    let (bare, bare_cpu) = bare_lockstep(exe, a.robots, a.ticks)?;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
+    println!("    per echo process: CPU {bare_cpu:.1} µs per process per tick");
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
     let mut tasks_tps = None;
     let mut mem_tps = None;
@@ -248,6 +252,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
             "cpu_us_per_process_tick": cpu_per_robot_tick_us,
+            "bare_cpu_us_per_process_tick": bare_cpu,
         });
         std::fs::write(p, serde_json::to_vec_pretty(&j).expect("json")).map_err(|e| e.to_string())?;
     }

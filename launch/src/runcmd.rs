@@ -204,7 +204,7 @@ fn rss_kib(pid: u32) -> Option<u64> {
     s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok())
 }
 
-fn children_cpu_seconds() -> f64 {
+pub fn children_cpu_seconds() -> f64 {
     // SAFETY: getrusage writes into the struct we pass.
     unsafe {
         let mut u: libc::rusage = std::mem::zeroed();
