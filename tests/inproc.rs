@@ -456,7 +456,7 @@ fn crowded_robots_never_overlap() {
             .map(|i| {
                 Some(Action {
                     tick: k,
-                    motion: Motion::Heading((i as f64 * 1.3 + k as f64 * 0.01) % 6.283),
+                    motion: Motion::Heading((i as f64 * 1.3 + k as f64 * 0.01) % std::f64::consts::TAU),
                     pick: None,
                     place: false,
                     radio_sent: 0,

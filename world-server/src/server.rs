@@ -151,12 +151,9 @@ impl Barrier {
             }
             (Phase::Handshake, false) => self.present[i] = false,
             // After the final sample robots leave by themselves: not a death.
-            (Phase::Finishing, false) => {
-                if self.world.slots[i].alive && self.actions[i].is_none() {
-                    self.actions[i] = None;
-                    self.pending = self.pending.saturating_sub(1);
-                    self.maybe_advance(out);
-                }
+            (Phase::Finishing, false) if self.world.slots[i].alive && self.actions[i].is_none() => {
+                self.pending = self.pending.saturating_sub(1);
+                self.maybe_advance(out);
             }
             (Phase::Running, false) if self.world.slots[i].alive => {
                 tracing::warn!(robot = i, tick = self.world.tick, "robot died");
