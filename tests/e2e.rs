@@ -305,3 +305,33 @@ fn bt_export_prints_every_format() {
     let e = ikt(&["bt", "export", "--tree", "<sq><a>(rm_rf)<e>"]);
     assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("byte 8"));
 }
+
+#[test]
+fn a_recorded_run_renders_a_snapshot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rec");
+    ok(&[
+        "run",
+        scenario("smoke.toml").to_str().unwrap(),
+        "--set",
+        "ticks=600",
+        "--record",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let frames = std::fs::read_to_string(out.join("telemetry.jsonl")).unwrap();
+    let lines: Vec<&str> = frames.lines().collect();
+    assert_eq!(lines.len(), 61, "a frame every 10 ticks and the final one");
+    let last: serde_json::Value = serde_json::from_str(lines[60]).unwrap();
+    assert_eq!(last["finished"], true);
+    assert_eq!(last["robots"].as_array().unwrap().len(), 10);
+    let png = tmp.path().join("f.png");
+    let text =
+        ok(&["snapshot", out.to_str().unwrap(), "--tick", "300", "--out", png.to_str().unwrap(), "--range-of", "9"]);
+    assert!(text.contains("tick 300"));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let e = ikt(&["snapshot", tmp.path().to_str().unwrap()]);
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("--record"));
+}

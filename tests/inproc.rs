@@ -375,7 +375,7 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
     sc.ticks = 300;
     sc.timing.deadline_ms = 300;
     let tw = open(&keys, Role::Router, &ep);
-    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT };
+    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
     let world = ikt_world::server::start(tw.clone(), sc, opts, true).unwrap();
     let a0 = open(&keys, Role::Client, &ep);
     let a1 = open(&keys, Role::Client, &ep);

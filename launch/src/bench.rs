@@ -210,6 +210,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         robots_to: None,
         run: Some(format!("bench-{}", std::process::id())),
         quiet: true,
+        record: false,
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("ikt bench: {} robots, {} ticks per measurement, {cores} cores", a.robots, a.ticks);

@@ -17,9 +17,19 @@ use std::time::Duration;
 /// Run a trial on the in-memory bus, single-threaded. `on_start` gets the
 /// world's progress counters (for a progress bar on another thread).
 pub fn run_mem(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
+    run_mem_recorded(scenario, run, None, on_start)
+}
+
+/// `run_mem`, recording the telemetry stream into `record` if given.
+pub fn run_mem_recorded(
+    scenario: Scenario,
+    run: &str,
+    record: Option<std::path::PathBuf>,
+    on_start: impl FnOnce(Arc<Progress>),
+) -> Result<RunResult, String> {
     let bus = MemBus::new();
     let n = scenario.robots.total();
-    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(3600) };
+    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(3600), record };
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
@@ -41,7 +51,12 @@ pub fn run_mem(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress
 
 /// Run a trial with the world and every agent in this process, each on its
 /// own zenoh session over TCP on loopback.
-pub fn run_tasks(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
+pub fn run_tasks(
+    scenario: Scenario,
+    run: &str,
+    record: Option<std::path::PathBuf>,
+    on_start: impl FnOnce(Arc<Progress>),
+) -> Result<RunResult, String> {
     let keys = Keys::new(RunName::new(run)?);
     let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let n = scenario.robots.total();
@@ -49,7 +64,7 @@ pub fn run_tasks(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progre
         ZenohTransport::open(keys.clone(), Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] })
             .map_err(|e| e.to_string())?,
     );
-    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120) };
+    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     let mut sessions = Vec::with_capacity(n);

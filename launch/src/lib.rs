@@ -8,5 +8,6 @@ pub mod plots;
 pub mod procs;
 pub mod report;
 pub mod runcmd;
+pub mod snapshot;
 pub mod stats;
 pub mod sweep;

@@ -1,7 +1,7 @@
 //! `ikt`: run IKT-BT scenarios, sweeps and benchmarks; export trees.
 
 use clap::{Parser, Subcommand};
-use ikt_launch::{bench, btexport, runcmd, sweep};
+use ikt_launch::{bench, btexport, runcmd, snapshot, sweep};
 
 #[derive(Parser)]
 #[command(version, about = "IKT-BT swarm: multi-robot knowledge transfer through behavior trees and eavesdropping")]
@@ -16,6 +16,8 @@ enum Cmd {
     Run(runcmd::RunArgs),
     /// Run a study (a grid of parameters times trials): CSV, plots, report
     Sweep(sweep::SweepArgs),
+    /// Render one frame of a recorded run (ikt run --record) to PNG
+    Snapshot(snapshot::SnapshotArgs),
     /// Behavior-tree tools
     Bt {
         #[command(subcommand)]
@@ -72,6 +74,7 @@ fn main() {
             }
         },
         Cmd::Sweep(a) => sweep::main(&a, &exe),
+        Cmd::Snapshot(a) => snapshot::main(&a),
         Cmd::Bench(a) => bench::main(&a, &exe),
         Cmd::Router(a) => router(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),

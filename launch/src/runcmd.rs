@@ -63,6 +63,9 @@ pub struct RunArgs {
     /// No progress bar, no table
     #[arg(long)]
     pub quiet: bool,
+    /// Record the telemetry stream into the result folder (telemetry.jsonl)
+    #[arg(long)]
+    pub record: bool,
 }
 
 pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
@@ -136,7 +139,8 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
             s
         }
         Layout::Tasks => {
-            let r = run_in_process(scenario.clone(), &run_name, args.transport, &pb)?;
+            let record = args.record.then(|| out.join("telemetry.jsonl"));
+            let r = run_in_process_recorded(scenario.clone(), &run_name, args.transport, record, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
             r.summary
         }
@@ -159,6 +163,16 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
 
 /// A trial in this process with a progress bar fed from the world's counters.
 pub fn run_in_process(scenario: Scenario, run: &str, t: TransportKind, pb: &ProgressBar) -> Result<RunResult, String> {
+    run_in_process_recorded(scenario, run, t, None, pb)
+}
+
+pub fn run_in_process_recorded(
+    scenario: Scenario,
+    run: &str,
+    t: TransportKind,
+    record: Option<PathBuf>,
+    pb: &ProgressBar,
+) -> Result<RunResult, String> {
     let (tx, rx) = std::sync::mpsc::channel::<Arc<Progress>>();
     let pb2 = pb.clone();
     let drawer = std::thread::spawn(move || {
@@ -174,8 +188,8 @@ pub fn run_in_process(scenario: Scenario, run: &str, t: TransportKind, pb: &Prog
         let _ = tx.send(p);
     };
     let r = match t {
-        TransportKind::Mem => inproc::run_mem(scenario, run, on_start),
-        TransportKind::Zenoh => inproc::run_tasks(scenario, run, on_start),
+        TransportKind::Mem => inproc::run_mem_recorded(scenario, run, record, on_start),
+        TransportKind::Zenoh => inproc::run_tasks(scenario, run, record, on_start),
     };
     let _ = drawer.join();
     r
@@ -232,6 +246,9 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &ep, "--progress"]).arg("--out").arg(out);
     for s in &args.sets {
         wc.args(["--set", s]);
+    }
+    if args.record {
+        wc.arg("--record");
     }
     if let Some(s) = args.seed {
         wc.args(["--seed", &s.to_string()]);

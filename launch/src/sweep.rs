@@ -427,6 +427,7 @@ fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summar
                 robots_to: None,
                 run: Some(run.to_string()),
                 quiet: true,
+                record: false,
             };
             runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
             read_trial(&job.dir).ok_or_else(|| "no results".into())

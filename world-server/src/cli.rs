@@ -38,6 +38,9 @@ pub struct WorldArgs {
     /// Print machine-readable progress lines on stdout
     #[arg(long)]
     pub progress: bool,
+    /// Record the telemetry stream into <out>/telemetry.jsonl (for replay and snapshots)
+    #[arg(long)]
+    pub record: bool,
 }
 
 /// Exit codes: 0 done, 2 bad input or transport error, 3 robots never appeared.
@@ -66,7 +69,11 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         (Role::Client, Endpoints { listen: vec![], connect: args.connect.clone() })
     };
     let t = Arc::new(ZenohTransport::open(keys, role, &endpoints).map_err(|e| bad(e.to_string()))?);
-    let opts = ServerOptions { run: args.run.clone(), handshake_timeout: Duration::from_secs(args.handshake_seconds) };
+    let opts = ServerOptions {
+        run: args.run.clone(),
+        handshake_timeout: Duration::from_secs(args.handshake_seconds),
+        record: args.record.then(|| args.out.join("telemetry.jsonl")),
+    };
     let h = server::start(t.clone(), scenario, opts, true).map_err(|e| bad(e.to_string()))?;
     // The launcher waits for this line before it starts robots.
     println!("READY");

@@ -74,6 +74,55 @@ pub struct ServerOptions {
     pub run: String,
     /// How long to wait for every robot before giving up.
     pub handshake_timeout: Duration,
+    /// Record the telemetry stream (JSON lines) into this file.
+    pub record: Option<std::path::PathBuf>,
+}
+
+/// A recording of the telemetry stream: one JSON object per line, every
+/// `telemetry_every` ticks (10 when telemetry is otherwise off). Bounded: past
+/// `RECORD_CAP` bytes the stride doubles, so a long run thins out instead of
+/// growing without end; the last frame is always kept.
+pub const RECORD_CAP: u64 = 64 * 1024 * 1024;
+
+struct Recorder {
+    path: std::path::PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    bytes: u64,
+    frames: u64,
+    stride: u64,
+}
+
+impl Recorder {
+    fn open(path: &std::path::Path) -> std::io::Result<Recorder> {
+        if let Some(d) = path.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        let tmp = path.with_extension("jsonl.tmp");
+        let f = std::fs::File::create(&tmp)?;
+        Ok(Recorder { path: path.to_path_buf(), out: std::io::BufWriter::new(f), bytes: 0, frames: 0, stride: 1 })
+    }
+
+    fn frame(&mut self, json: &[u8], last: bool) {
+        use std::io::Write;
+        self.frames += 1;
+        if !last && self.frames % self.stride != 0 {
+            return;
+        }
+        if self.out.write_all(json).and_then(|_| self.out.write_all(b"\n")).is_ok() {
+            self.bytes += json.len() as u64 + 1;
+            if self.bytes > RECORD_CAP * self.stride {
+                self.stride *= 2;
+            }
+        }
+    }
+
+    fn close(mut self) {
+        use std::io::Write;
+        let tmp = self.path.with_extension("jsonl.tmp");
+        if self.out.flush().is_ok() {
+            let _ = std::fs::rename(tmp, &self.path);
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -99,6 +148,7 @@ pub struct Barrier {
     progress: Arc<Progress>,
     result: Option<Result<RunResult, RunError>>,
     transport_foreign: u64,
+    recorder: Option<Recorder>,
 }
 
 type Out = Vec<(Key, Vec<u8>)>;
@@ -108,6 +158,13 @@ impl Barrier {
         let world = World::new(scenario);
         let n = world.robots();
         progress.targets.store(world.scenario.targets.total(), Ordering::Relaxed);
+        let recorder = opts.record.as_deref().and_then(|p| match Recorder::open(p) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                tracing::warn!("cannot record telemetry to {}: {e}", p.display());
+                None
+            }
+        });
         Barrier {
             world,
             opts,
@@ -122,6 +179,7 @@ impl Barrier {
             progress,
             result: None,
             transport_foreign: 0,
+            recorder,
         }
     }
 
@@ -229,9 +287,18 @@ impl Barrier {
             }
         }
         let every = self.world.scenario.telemetry_every;
-        if every > 0 && (finish || self.world.tick.is_multiple_of(every)) {
+        let rec_every = if every > 0 { every } else { 10 };
+        let publish = every > 0 && (finish || self.world.tick.is_multiple_of(every));
+        let record = self.recorder.is_some() && (finish || self.world.tick.is_multiple_of(rec_every));
+        if publish || record {
             let t = self.world.telemetry(&self.opts.run, finish);
-            out.push((Key::Telemetry, serde_json::to_vec(&t).expect("telemetry serializes")));
+            let json = serde_json::to_vec(&t).expect("telemetry serializes");
+            if let (true, Some(r)) = (record, self.recorder.as_mut()) {
+                r.frame(&json, finish);
+            }
+            if publish {
+                out.push((Key::Telemetry, json));
+            }
         }
         if self.pending == 0 {
             self.maybe_advance(out);
@@ -281,6 +348,9 @@ impl Barrier {
                     trees: self.world.slots.iter().map(|s| s.tree.clone()).collect(),
                 }));
                 self.phase = Phase::Done;
+                if let Some(r) = self.recorder.take() {
+                    r.close();
+                }
                 let t = self.world.totals();
                 for (l, v) in self.progress.levels.iter().zip(t.levels) {
                     l.store(v, Ordering::Relaxed);

@@ -13,6 +13,11 @@ use ikt_proto::{Colour, RobotType};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+/// Telemetry positions are for eyes: two decimals keep the JSON small.
+fn round(v: f64, scale: f64) -> f64 {
+    (v * scale).round() / scale
+}
+
 /// Time-series rows are recorded every this many ticks.
 pub const ROW_EVERY: u64 = 100;
 
@@ -348,16 +353,20 @@ impl World {
                 .enumerate()
                 .map(|(i, (r, s))| RobotView {
                     id: i as u16,
-                    x: r.x,
-                    y: r.y,
-                    heading: r.heading,
+                    x: round(r.x, 100.0),
+                    y: round(r.y, 100.0),
+                    heading: round(r.heading, 1000.0),
                     state: s.state,
                     carrying: self.phys.carried_colour(i),
                     known: s.report.known.iter().collect(),
                     alive: s.alive,
                 })
                 .collect(),
-            targets: self.phys.free_targets().map(|t| TargetView { x: t.x, y: t.y, colour: t.colour }).collect(),
+            targets: self
+                .phys
+                .free_targets()
+                .map(|t| TargetView { x: round(t.x, 100.0), y: round(t.y, 100.0), colour: t.colour })
+                .collect(),
             collected: self.collected(),
             queries: t.queries,
             responses: t.responses,
