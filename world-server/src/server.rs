@@ -105,7 +105,7 @@ impl Recorder {
     fn frame(&mut self, json: &[u8], last: bool) {
         use std::io::Write;
         self.frames += 1;
-        if !last && self.frames % self.stride != 0 {
+        if !last && !self.frames.is_multiple_of(self.stride) {
             return;
         }
         if self.out.write_all(json).and_then(|_| self.out.write_all(b"\n")).is_ok() {
