@@ -179,7 +179,7 @@ impl Default for Timing {
             avoid_turn_min_deg: 70.0,
             avoid_turn_max_deg: 79.0,
             deadline_ms: 10_000,
-            radio_wait_ms: 2_000,
+            radio_wait_ms: 5_000,
         }
     }
 }
