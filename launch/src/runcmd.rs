@@ -84,9 +84,12 @@ fn bar(total: u64, quiet: bool) -> ProgressBar {
     let pb = ProgressBar::new(total);
     pb.set_style(
         ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks {per_sec} {msg}",
+            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks · {tps} {msg}",
         )
         .expect("template")
+        .with_key("tps", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = write!(w, "{:.0} ticks/s", s.per_sec());
+        })
         .progress_chars("=> "),
     );
     pb
