@@ -211,6 +211,8 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         run: Some(format!("bench-{}", std::process::id())),
         quiet: true,
         record: false,
+        view: false,
+        view_port: 0,
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("ikt bench: {} robots, {} ticks per measurement, {cores} cores", a.robots, a.ticks);

@@ -11,3 +11,4 @@ pub mod runcmd;
 pub mod snapshot;
 pub mod stats;
 pub mod sweep;
+pub mod view;

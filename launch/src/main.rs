@@ -1,7 +1,7 @@
 //! `ikt`: run IKT-BT scenarios, sweeps and benchmarks; export trees.
 
 use clap::{Parser, Subcommand};
-use ikt_launch::{bench, btexport, runcmd, snapshot, sweep};
+use ikt_launch::{bench, btexport, runcmd, snapshot, sweep, view};
 
 #[derive(Parser)]
 #[command(version, about = "IKT-BT swarm: multi-robot knowledge transfer through behavior trees and eavesdropping")]
@@ -16,6 +16,8 @@ enum Cmd {
     Run(runcmd::RunArgs),
     /// Run a study (a grid of parameters times trials): CSV, plots, report
     Sweep(sweep::SweepArgs),
+    /// Watch a run live in a browser, or replay a recording
+    View(view::ViewArgs),
     /// Render one frame of a recorded run (ikt run --record) to PNG
     Snapshot(snapshot::SnapshotArgs),
     /// Behavior-tree tools
@@ -75,6 +77,7 @@ fn main() {
         },
         Cmd::Sweep(a) => sweep::main(&a, &exe),
         Cmd::Snapshot(a) => snapshot::main(&a),
+        Cmd::View(a) => view::main(&a),
         Cmd::Bench(a) => bench::main(&a, &exe),
         Cmd::Router(a) => router(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),

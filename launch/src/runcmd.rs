@@ -66,6 +66,12 @@ pub struct RunArgs {
     /// Record the telemetry stream into the result folder (telemetry.jsonl)
     #[arg(long)]
     pub record: bool,
+    /// Watch the run in a browser (processes layout; telemetry every 10 ticks unless set)
+    #[arg(long)]
+    pub view: bool,
+    /// Port of the viewer on 127.0.0.1 (0: any free port)
+    #[arg(long, default_value_t = 8000)]
+    pub view_port: u16,
 }
 
 pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
@@ -128,6 +134,9 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
         (Layout::Tasks, TransportKind::Zenoh) => "tasks over zenoh",
         (Layout::Tasks, TransportKind::Mem) => "tasks on the in-memory bus",
     };
+    if args.view && args.layout != Layout::Processes {
+        return Err("--view watches a run over zenoh: use it with --layout processes".into());
+    }
     let pb = bar(scenario.ticks, args.quiet);
     let started = Instant::now();
     let mut stats = None;
@@ -253,6 +262,9 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     if args.record {
         wc.arg("--record");
     }
+    if args.view && sc.telemetry_every == 0 {
+        wc.args(["--set", "telemetry_every=10"]);
+    }
     if let Some(s) = args.seed {
         wc.args(["--seed", &s.to_string()]);
     }
@@ -260,6 +272,13 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let stdout = world.take_stdout().expect("piped");
     group.procs.push(world);
     let reader = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
+    let viewer = if args.view {
+        let v = crate::view::start(Some(run), Some(&ep), None, args.view_port)?;
+        pb.println(format!("viewer at {}", v.url));
+        Some(v)
+    } else {
+        None
+    };
     let n = sc.robots.total() as u16;
     for i in 0..n {
         let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep), false)
@@ -318,6 +337,15 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     };
     // Robots end by themselves after the final sample; give them a moment.
     group.wait_all(Duration::from_secs(10));
+    if let Some(v) = viewer {
+        use std::io::IsTerminal;
+        if std::io::stdin().is_terminal() {
+            pb.println(format!("the run is over; the viewer stays at {} until Ctrl-C", v.url));
+            while !procs::interrupted() {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
     let _ = lines.join();
     if !status.success() {
         return Err(format!("the world-server failed ({status}); see its messages above"));

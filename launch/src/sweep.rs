@@ -428,6 +428,8 @@ fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summar
                 run: Some(run.to_string()),
                 quiet: true,
                 record: false,
+                view: false,
+                view_port: 0,
             };
             runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
             read_trial(&job.dir).ok_or_else(|| "no results".into())

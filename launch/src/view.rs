@@ -1,0 +1,265 @@
+//! `ikt view`: a web viewer on 127.0.0.1. It subscribes over zenoh to a run's
+//! `world/telemetry` (or plays back a recording) and streams every frame to
+//! the page over a WebSocket. Every file the page needs is inside this binary.
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::response::{Html, IntoResponse};
+use axum::routing::get;
+use axum::Router;
+use futures_util::{SinkExt, StreamExt};
+use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::keys::{Key, Keys, Pattern, RunName};
+use ikt_proto::transport::{Subscription, Transport};
+use ikt_proto::zenoh_transport::ZenohTransport;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::broadcast;
+
+const PAGE: &str = include_str!("view/index.html");
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// Run name to watch live
+    #[arg(long)]
+    pub run: Option<String>,
+    /// Endpoint of the run's hub (world-server or router)
+    #[arg(long)]
+    pub connect: Option<String>,
+    /// Play back a recorded run (a folder with telemetry.jsonl) instead
+    #[arg(long)]
+    pub replay: Option<PathBuf>,
+    #[arg(long, default_value_t = 8000)]
+    pub port: u16,
+}
+
+/// Replay controls sent by the page.
+#[derive(Default)]
+struct Replay {
+    frames: Vec<(u64, Arc<str>)>,
+    pos: usize,
+    playing: bool,
+    speed: f64,
+}
+
+struct Hub {
+    tx: broadcast::Sender<Arc<str>>,
+    last: Mutex<Option<Arc<str>>>,
+    produced: AtomicU64,
+    live: bool,
+    replay: Mutex<Replay>,
+}
+
+impl Hub {
+    fn push(&self, frame: Arc<str>) {
+        self.produced.fetch_add(1, Ordering::Relaxed);
+        *self.last.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());
+        let _ = self.tx.send(frame);
+    }
+
+    fn hello(&self) -> String {
+        let r = self.replay.lock().unwrap_or_else(|e| e.into_inner());
+        let (first, last) = (r.frames.first().map_or(0, |f| f.0), r.frames.last().map_or(0, |f| f.0));
+        serde_json::json!({
+            "type": "hello", "mode": if self.live { "live" } else { "replay" },
+            "frames": r.frames.len(), "first": first, "last": last,
+        })
+        .to_string()
+    }
+}
+
+/// A running viewer. Dropping it stops the server.
+pub struct Viewer {
+    rt: Option<tokio::runtime::Runtime>,
+    _sub: Option<Subscription>,
+    _transport: Option<Arc<ZenohTransport>>,
+    pub url: String,
+}
+
+impl Drop for Viewer {
+    fn drop(&mut self) {
+        if let Some(rt) = self.rt.take() {
+            rt.shutdown_timeout(Duration::from_millis(200));
+        }
+        if let Some(t) = &self._transport {
+            t.close();
+        }
+    }
+}
+
+fn load_recording(dir: &std::path::Path) -> Result<Vec<(u64, Arc<str>)>, String> {
+    let file = if dir.is_dir() { dir.join("telemetry.jsonl") } else { dir.to_path_buf() };
+    let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let mut v = vec![];
+    for line in text.lines() {
+        // Frames that do not parse are still sent: the page shows the error.
+        let tick = serde_json::from_str::<serde_json::Value>(line).ok().and_then(|j| j["tick"].as_u64()).unwrap_or(0);
+        v.push((tick, Arc::from(line)));
+    }
+    Ok(v)
+}
+
+/// Start a viewer: live from `run`@`connect`, or replaying `replay`.
+pub fn start(
+    run: Option<&str>,
+    connect: Option<&str>,
+    replay: Option<&std::path::Path>,
+    port: u16,
+) -> Result<Viewer, String> {
+    let (tx, _) = broadcast::channel(256);
+    // A replay waits for a page: each new page starts it from the beginning.
+    let mut rp = Replay { speed: 1.0, playing: false, ..Replay::default() };
+    if let Some(dir) = replay {
+        rp.frames = load_recording(dir)?;
+    }
+    let hub = Arc::new(Hub {
+        tx,
+        last: Mutex::new(None),
+        produced: AtomicU64::new(0),
+        live: replay.is_none(),
+        replay: Mutex::new(rp),
+    });
+    let mut sub = None;
+    let mut transport = None;
+    if replay.is_none() {
+        let run = run.ok_or("--run is needed to watch a live run (or --replay DIR)")?;
+        let ep = connect.unwrap_or(ikt_proto::config::DEFAULT_ENDPOINT);
+        let keys = Keys::new(RunName::new(run)?);
+        let t = Arc::new(
+            ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect: vec![ep.to_string()] })
+                .map_err(|e| e.to_string())?,
+        );
+        let h = hub.clone();
+        sub = Some(
+            t.subscribe(
+                Pattern::Exact(Key::Telemetry),
+                Box::new(move |_, p| h.push(Arc::from(String::from_utf8_lossy(p).as_ref()))),
+            )
+            .map_err(|e| e.to_string())?,
+        );
+        transport = Some(t);
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    let listener = rt
+        .block_on(tokio::net::TcpListener::bind(("127.0.0.1", port)))
+        .map_err(|e| format!("cannot listen on 127.0.0.1:{port}: {e}"))?;
+    let url = format!("http://{}/", listener.local_addr().map_err(|e| e.to_string())?);
+    let app = Router::new()
+        .route("/", get(|| async { Html(PAGE) }))
+        .route("/ws", get(ws_handler))
+        .route("/stats", get(stats))
+        .with_state(hub.clone());
+    rt.spawn(async move {
+        let _ = axum::serve(listener, app).await;
+    });
+    if replay.is_some() {
+        let h = hub.clone();
+        rt.spawn(async move { replay_loop(h).await });
+    }
+    Ok(Viewer { rt: Some(rt), _sub: sub, _transport: transport, url })
+}
+
+async fn replay_loop(hub: Arc<Hub>) {
+    loop {
+        let (frame, speed) = {
+            let mut r = hub.replay.lock().unwrap_or_else(|e| e.into_inner());
+            if r.playing && r.pos < r.frames.len() {
+                let f = r.frames[r.pos].1.clone();
+                r.pos += 1;
+                (Some(f), r.speed)
+            } else {
+                (None, r.speed)
+            }
+        };
+        if let Some(f) = frame {
+            hub.push(f);
+        }
+        // 30 frames per second at speed 1.
+        tokio::time::sleep(Duration::from_secs_f64(1.0 / (30.0 * speed.clamp(0.05, 100.0)))).await;
+    }
+}
+
+async fn stats(State(hub): State<Arc<Hub>>) -> impl IntoResponse {
+    let body = serde_json::json!({ "produced": hub.produced.load(Ordering::Relaxed) }).to_string();
+    ([(axum::http::header::CONTENT_TYPE, "application/json")], body)
+}
+
+async fn ws_handler(ws: WebSocketUpgrade, State(hub): State<Arc<Hub>>) -> impl IntoResponse {
+    ws.on_upgrade(move |s| client(s, hub))
+}
+
+async fn client(socket: WebSocket, hub: Arc<Hub>) {
+    let (mut tx, mut rx) = socket.split();
+    let mut frames = hub.tx.subscribe();
+    if tx.send(Message::Text(hub.hello().into())).await.is_err() {
+        return;
+    }
+    if hub.live {
+        let last = hub.last.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        if let Some(f) = last {
+            let _ = tx.send(Message::Text(f.to_string().into())).await;
+        }
+    } else {
+        let mut r = hub.replay.lock().unwrap_or_else(|e| e.into_inner());
+        r.pos = 0;
+        r.playing = true;
+    }
+    let h2 = hub.clone();
+    let commands = tokio::spawn(async move {
+        while let Some(Ok(Message::Text(t))) = rx.next().await {
+            let Ok(c) = serde_json::from_str::<serde_json::Value>(&t) else { continue };
+            let mut r = h2.replay.lock().unwrap_or_else(|e| e.into_inner());
+            match c["cmd"].as_str() {
+                Some("pause") => r.playing = false,
+                Some("play") => r.playing = true,
+                Some("speed") => r.speed = c["value"].as_f64().unwrap_or(1.0),
+                Some("seek") => {
+                    let tick = c["tick"].as_u64().unwrap_or(0);
+                    r.pos = r.frames.partition_point(|f| f.0 < tick);
+                }
+                _ => {}
+            }
+        }
+    });
+    loop {
+        match frames.recv().await {
+            Ok(f) => {
+                if tx.send(Message::Text(f.to_string().into())).await.is_err() {
+                    break;
+                }
+            }
+            // A slow page skips frames rather than falling behind.
+            Err(broadcast::error::RecvError::Lagged(n)) => {
+                let msg = serde_json::json!({"type": "lagged", "skipped": n}).to_string();
+                if tx.send(Message::Text(msg.into())).await.is_err() {
+                    break;
+                }
+            }
+            Err(broadcast::error::RecvError::Closed) => break,
+        }
+    }
+    commands.abort();
+}
+
+pub fn main(a: &ViewArgs) -> i32 {
+    match start(a.run.as_deref(), a.connect.as_deref(), a.replay.as_deref(), a.port) {
+        Ok(v) => {
+            println!("viewer at {} (Ctrl-C to quit)", v.url);
+            crate::procs::install_signal_handlers();
+            while !crate::procs::interrupted() {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            0
+        }
+        Err(e) => {
+            eprintln!("ikt view: {e}");
+            2
+        }
+    }
+}

@@ -1,0 +1,46 @@
+// Browser test of `ikt view` in a real headless Chromium, driven by playwright-core.
+// Usage: node viewer-test.mjs LIVE_URL REPLAY_URL SCREENSHOT EXPECTED_ROBOTS
+import { chromium } from "playwright-core";
+
+const [live, replay, shot, robots] = process.argv.slice(2);
+const browser = await chromium.launch({
+  executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+});
+let failed = 0, passed = 0;
+const check = (ok, what) => { if (ok) { passed++; console.log(`viewer: ok: ${what}`); } else { failed++; console.log(`viewer: FAILED: ${what}`); } };
+try {
+  const page = await browser.newPage();
+  await page.goto(live);
+  await page.waitForFunction((n) => window.viewer.robots === n && window.viewer.tick > 0, Number(robots), { timeout: 30000 });
+  const s = await page.evaluate(() => ({ robots: window.viewer.robots, tick: window.viewer.tick,
+    domRobots: document.getElementById("robots").textContent, domTick: document.getElementById("tick").textContent }));
+  check(s.robots === Number(robots) && s.domRobots === robots, `robots drawn: ${s.robots} (DOM ${s.domRobots}), expected ${robots}`);
+  check(String(s.tick) === s.domTick && s.tick > 0, `tick shown ${s.domTick} matches the page state ${s.tick}`);
+  // Keeping up: frames delivered to the page vs frames produced by the run, over 5 s.
+  const stats = async () => (await (await fetch(new URL("/stats", live))).json()).produced;
+  const [p0, f0] = [await stats(), await page.evaluate(() => window.viewer.frames)];
+  await page.waitForTimeout(5000);
+  const [p1, f1] = [await stats(), await page.evaluate(() => window.viewer.frames)];
+  const lagged = await page.evaluate(() => window.viewer.lagged);
+  console.log(`viewer: ${((p1 - p0) / 5).toFixed(0)} frames/s produced, ${((f1 - f0) / 5).toFixed(0)} delivered, ${lagged} skipped`);
+  check(f1 - f0 >= (p1 - p0) - 2 && lagged === 0, "the page keeps up with the telemetry");
+  await page.screenshot({ path: shot });
+  check(true, `screenshot ${shot}`);
+  // A recording with a broken line: the page says so instead of going blank.
+  const r = await browser.newPage();
+  await r.goto(replay);
+  await r.waitForFunction(() => window.viewer.errors > 0 && window.viewer.frames > 0, null, { timeout: 30000 });
+  const b = await r.evaluate(() => document.getElementById("banner").textContent);
+  check(/did not parse|bad telemetry/.test(b), `a bad frame is shown on the page: "${b}"`);
+  await r.waitForFunction(() => window.viewer.ended, null, { timeout: 30000 });
+  check(true, "the end of a run is shown on the page");
+} catch (e) {
+  failed++;
+  console.log(`viewer: FAILED: ${e.message}`);
+} finally {
+  await browser.close();
+}
+console.log(`viewer: ${passed} passed, ${failed} failed`);
+process.exit(failed ? 1 : 0);
