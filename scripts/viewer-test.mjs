@@ -1,8 +1,8 @@
 // Browser test of `ikt view` in a real headless Chromium, driven by playwright-core.
-// Usage: node viewer-test.mjs LIVE_URL REPLAY_URL SCREENSHOT EXPECTED_ROBOTS
+// Usage: node viewer-test.mjs LIVE_URL REPLAY_URL SCREENSHOT EXPECTED_ROBOTS BIG_REPLAY_URL BIG_FRAMES
 import { chromium } from "playwright-core";
 
-const [live, replay, shot, robots] = process.argv.slice(2);
+const [live, replay, shot, robots, big, bigFrames] = process.argv.slice(2);
 const browser = await chromium.launch({
   executablePath: "/usr/bin/chromium",
   args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -36,6 +36,16 @@ try {
   check(/did not parse|bad telemetry/.test(b), `a bad frame is shown on the page: "${b}"`);
   await r.waitForFunction(() => window.viewer.ended, null, { timeout: 30000 });
   check(true, "the end of a run is shown on the page");
+  // 1 000 robots, replayed at 30 frames/s: every frame reaches the page.
+  const g = await browser.newPage();
+  const t0 = Date.now();
+  await g.goto(big);
+  await g.waitForFunction(() => window.viewer.ended, null, { timeout: 60000 });
+  const gs = await g.evaluate(() => ({ frames: window.viewer.frames, lagged: window.viewer.lagged, robots: window.viewer.robots, errors: window.viewer.errors }));
+  const secs = (Date.now() - t0) / 1000;
+  console.log(`viewer: 1000 robots: ${gs.frames} of ${bigFrames} frames in ${secs.toFixed(1)} s (${(gs.frames / secs).toFixed(0)} frames/s), ${gs.lagged} skipped`);
+  check(gs.robots === 1000 && gs.errors === 0 && gs.lagged === 0 && gs.frames === Number(bigFrames), "the page keeps up with 1000 robots");
+  await g.screenshot({ path: shot.replace(".png", "-1000.png") });
 } catch (e) {
   failed++;
   console.log(`viewer: FAILED: ${e.message}`);

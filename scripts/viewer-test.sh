@@ -30,6 +30,14 @@ PIDS+=($!)
 sed -i '5i {"tick": "this is not a telemetry frame"' "$PW/rec/telemetry.jsonl"
 "$IKT" view --replay "$PW/rec" --port "$RP" >/dev/null &
 PIDS+=($!)
-wait_http "$LP"; wait_http "$RP"
+# 1 000 robots on the in-memory bus, a frame every 10 ticks, replayed.
+BP=$(port)
+"$IKT" run scenarios/paper.toml --layout tasks --transport mem --set robots.ignorant=999 --set ticks=500 \
+  --set arena.spawn_side=2000 --record --quiet --out "$PW/big" </dev/null
+BIG_FRAMES=$(wc -l <"$PW/big/telemetry.jsonl")
+"$IKT" view --replay "$PW/big" --port "$BP" >/dev/null &
+PIDS+=($!)
+wait_http "$LP"; wait_http "$RP"; wait_http "$BP"
 mkdir -p target
-node "$PW/viewer-test.mjs" "http://127.0.0.1:$LP/" "http://127.0.0.1:$RP/" target/viewer-screenshot.png 40
+node "$PW/viewer-test.mjs" "http://127.0.0.1:$LP/" "http://127.0.0.1:$RP/" target/viewer-screenshot.png 40 \
+  "http://127.0.0.1:$BP/" "$BIG_FRAMES"
