@@ -18,6 +18,12 @@ try {
     domRobots: document.getElementById("robots").textContent, domTick: document.getElementById("tick").textContent }));
   check(s.robots === Number(robots) && s.domRobots === robots, `robots drawn: ${s.robots} (DOM ${s.domRobots}), expected ${robots}`);
   check(String(s.tick) === s.domTick && s.tick > 0, `tick shown ${s.domTick} matches the page state ${s.tick}`);
+  // Hovering a robot shows its range, its knowledge and its tree.
+  const at = await page.evaluate(() => ({ n: Object.keys(window.viewer.trees).length }));
+  check(at.n === Number(robots), `the page knows every robot's tree (${at.n})`);
+  await page.evaluate(() => { selectFirst(); });
+  const info = await page.evaluate(() => document.getElementById("info").textContent);
+  check(info.includes("T_ikt") && info.includes("Selector") && info.includes("knows:"), "a selected robot shows its tree and known colours");
   // Keeping up: frames delivered to the page vs frames produced by the run, over 5 s.
   const stats = async () => (await (await fetch(new URL("/stats", live))).json()).produced;
   const [p0, f0] = [await stats(), await page.evaluate(() => window.viewer.frames)];

@@ -220,7 +220,7 @@ fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
     assert_eq!(s["ticks_run"], 3000, "the run went on to its end");
     let trees: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("trees.json")).unwrap()).unwrap();
-    assert!(trees.get("3").is_none() && trees.get("2").is_some(), "every live robot reported its tree");
+    assert_eq!(trees.as_object().unwrap().len(), 10, "every robot's last reported tree, the dead one's too");
 }
 
 #[test]

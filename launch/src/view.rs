@@ -45,6 +45,8 @@ struct Replay {
 }
 
 struct Hub {
+    /// The latest stringBT tree of every robot seen (live), for pages that join late.
+    trees: Mutex<std::collections::BTreeMap<u64, serde_json::Value>>,
     tx: broadcast::Sender<Arc<str>>,
     last: Mutex<Option<Arc<str>>>,
     produced: AtomicU64,
@@ -55,6 +57,16 @@ struct Hub {
 impl Hub {
     fn push(&self, frame: Arc<str>) {
         self.produced.fetch_add(1, Ordering::Relaxed);
+        if self.live && frame.contains("\"stringbt\"") {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&frame) {
+                let mut trees = self.trees.lock().unwrap_or_else(|e| e.into_inner());
+                for t in v["trees"].as_array().into_iter().flatten() {
+                    if let Some(id) = t["id"].as_u64() {
+                        trees.insert(id, t.clone());
+                    }
+                }
+            }
+        }
         *self.last.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());
         let _ = self.tx.send(frame);
     }
@@ -115,6 +127,7 @@ pub fn start(
         rp.frames = load_recording(dir)?;
     }
     let hub = Arc::new(Hub {
+        trees: Mutex::new(Default::default()),
         tx,
         last: Mutex::new(None),
         produced: AtomicU64::new(0),
@@ -201,6 +214,10 @@ async fn client(socket: WebSocket, hub: Arc<Hub>) {
         return;
     }
     if hub.live {
+        let trees: Vec<serde_json::Value> =
+            hub.trees.lock().unwrap_or_else(|e| e.into_inner()).values().cloned().collect();
+        let msg = serde_json::json!({"type": "trees", "trees": trees}).to_string();
+        let _ = tx.send(Message::Text(msg.into())).await;
         let last = hub.last.lock().unwrap_or_else(|e| e.into_inner()).clone();
         if let Some(f) = last {
             let _ = tx.send(Message::Text(f.to_string().into())).await;

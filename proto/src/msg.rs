@@ -165,7 +165,7 @@ pub struct Action {
     /// The cumulative counters, sent only when they changed since the last
     /// action (and always with the final one); the world keeps the last.
     pub report: Option<Report>,
-    /// The control tree in stringBT, sent with the answer to the final sample.
+    /// The T_ikt tree in stringBT: with the first action, whenever it changed, and with the last.
     pub tree: Option<String>,
 }
 
@@ -206,6 +206,15 @@ pub struct Telemetry {
     pub responses: u64,
     pub updates: [u64; 3],
     pub finished: bool,
+    /// The stringBT trees that changed since the previous frame.
+    #[serde(default)]
+    pub trees: Vec<TreeView>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TreeView {
+    pub id: u16,
+    pub stringbt: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -59,6 +59,8 @@ pub struct Agent {
     report: Report,
     /// The report sent last, to send it again only when it changed.
     sent_report: Option<Report>,
+    /// The knowledge version whose tree was sent last.
+    tree_sent: Option<u64>,
     /// The sample waiting for its radio messages, and since when (set by the timer).
     pending: Option<(SensorSample, Option<Instant>)>,
     inbox: Vec<Radio>,
@@ -78,6 +80,7 @@ impl Agent {
             rng: robot_rng(0, id),
             report: Report::default(),
             sent_report: None,
+            tree_sent: None,
             pending: None,
             inbox: Vec::new(),
             outgoing: Vec::new(),
@@ -302,9 +305,11 @@ impl Agent {
             radio_sent,
             state,
             report: (s.finish || self.sent_report != Some(self.report)).then_some(self.report),
-            tree: s.finish.then(|| kn.text().to_string()),
+            // The tree goes with the first action, after every change, and at the end.
+            tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
         };
         self.sent_report = Some(self.report);
+        self.tree_sent = Some(kn.version);
         out.push((Key::Act(self.id), encode(&action)));
         self.last_done = Some(s.tick);
         if s.finish {

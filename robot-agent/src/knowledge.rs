@@ -118,6 +118,8 @@ pub struct Knowledge {
     pub l_ks: Vec<CondSeq>,
     pub l_ka: Vec<Node>,
     dirty: bool,
+    /// Counts the merges, so that a changed tree can be reported once.
+    pub version: u64,
 }
 
 impl Knowledge {
@@ -126,7 +128,7 @@ impl Knowledge {
         let live = stringbt::parse(&text)?;
         assert!(text.contains(NK_OPEN), "T_ikt text must hold an empty-or-not T_NK selector");
         let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
-        Ok(Knowledge { text, live, l_ks, l_ka, dirty: false })
+        Ok(Knowledge { text, live, l_ks, l_ka, dirty: false, version: 0 })
     }
 
     pub fn knows(&self, s_q: &[Cond]) -> bool {
@@ -150,6 +152,7 @@ impl Knowledge {
         self.l_ks.push(item.s_q.clone());
         self.l_ka.push(item.t_ka.clone());
         self.dirty = true;
+        self.version += 1;
         true
     }
 

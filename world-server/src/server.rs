@@ -291,7 +291,8 @@ impl Barrier {
         let publish = every > 0 && (finish || self.world.tick.is_multiple_of(every));
         let record = self.recorder.is_some() && (finish || self.world.tick.is_multiple_of(rec_every));
         if publish || record {
-            let t = self.world.telemetry(&self.opts.run, finish);
+            let mut t = self.world.telemetry(&self.opts.run, finish);
+            t.trees = self.world.take_changed_trees();
             let json = serde_json::to_vec(&t).expect("telemetry serializes");
             if let (true, Some(r)) = (record, self.recorder.as_mut()) {
                 r.frame(&json, finish);
@@ -335,7 +336,9 @@ impl Barrier {
                         if let Some(r) = a.report {
                             self.world.slots[i].report = r;
                         }
-                        self.world.slots[i].tree = a.tree;
+                        if a.tree.is_some() {
+                            self.world.slots[i].tree = a.tree;
+                        }
                     }
                 }
                 self.world.foreign_messages = self.transport_foreign;

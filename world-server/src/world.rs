@@ -46,6 +46,8 @@ pub struct World {
     pub dead_robots: Vec<u16>,
     pub foreign_messages: u64,
     pub decode_errors: u64,
+    /// Robots whose tree changed since the last telemetry frame.
+    trees_changed: Vec<u16>,
 }
 
 /// Robot types by id: ignorant first, then multi, red, green, yellow, blue.
@@ -100,6 +102,7 @@ impl World {
             dead_robots: Vec::new(),
             foreign_messages: 0,
             decode_errors: 0,
+            trees_changed: Vec::new(),
         };
         w.record_row();
         w
@@ -165,6 +168,10 @@ impl World {
             self.alive[i] = self.slots[i].alive;
             self.sent[i] = 0;
             if let Some(a) = action {
+                if let Some(t) = &a.tree {
+                    self.slots[i].tree = Some(t.clone());
+                    self.trees_changed.push(i as u16);
+                }
                 self.sent[i] = a.radio_sent;
                 if let Some(r) = a.report {
                     self.slots[i].report = r;
@@ -337,6 +344,18 @@ impl World {
         }
     }
 
+    /// The trees that changed since the last call (for the next telemetry frame).
+    pub fn take_changed_trees(&mut self) -> Vec<ikt_proto::msg::TreeView> {
+        let mut ids = std::mem::take(&mut self.trees_changed);
+        ids.sort_unstable();
+        ids.dedup();
+        ids.into_iter()
+            .filter_map(|i| {
+                self.slots[i as usize].tree.clone().map(|stringbt| ikt_proto::msg::TreeView { id: i, stringbt })
+            })
+            .collect()
+    }
+
     pub fn telemetry(&self, run: &str, finished: bool) -> Telemetry {
         let t = self.totals();
         Telemetry {
@@ -372,6 +391,7 @@ impl World {
             responses: t.responses,
             updates: [t.updates_query, t.updates_eavesdrop, t.updates_buffer],
             finished,
+            trees: vec![],
         }
     }
 
