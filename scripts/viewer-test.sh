@@ -23,7 +23,7 @@ port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); 
 wait_http() { for _ in $(seq 100); do curl -fsS "http://127.0.0.1:$1/" >/dev/null 2>&1 && return 0; sleep 0.1; done; echo "viewer: no server on $1"; exit 1; }
 LP=$(port); RP=$(port)
 # A long live run (stopped by this script), telemetry every 10 ticks.
-"$IKT" run scenarios/paper.toml --set ticks=5000000 --set stop_when_collected=false --view --view-port "$LP" --quiet --out "$PW/live" </dev/null &
+"$IKT" run scenarios/paper.toml --set ticks=5000000 --set stop_when_collected=false --view --view-port "$LP" --quiet --out "$PW/live" </dev/null 2>"$PW/live.log" &
 PIDS+=($!)
 # A short recorded run, with one broken line spliced in, replayed.
 "$IKT" run scenarios/smoke.toml --set ticks=400 --record --quiet --out "$PW/rec" </dev/null

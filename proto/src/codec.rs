@@ -32,7 +32,8 @@ impl fmt::Display for DecodeError {
 impl std::error::Error for DecodeError {}
 
 pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
-    let mut out = Vec::with_capacity(64);
+    // Room for a sensor sample without growing.
+    let mut out = Vec::with_capacity(160);
     out.extend_from_slice(&MAGIC);
     out.push(PROTOCOL_VERSION);
     // Serializing our own types into a Vec cannot fail.

@@ -22,6 +22,9 @@ struct Inner {
     queue: VecDeque<Event>,
     next_id: u64,
     exact: HashMap<Key, Vec<(u64, Cb)>>,
+    /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
+    sense: Vec<Vec<(u64, Cb)>>,
+    act: Vec<Vec<(u64, Cb)>>,
     radio: Vec<(u64, Cb)>,
     watchers: Vec<(u64, PCb)>,
     tokens: HashSet<Presence>,
@@ -54,6 +57,16 @@ impl MemBus {
                         targets.clear();
                         match k {
                             Key::Query(_) | Key::Response(_) => targets.extend(g.radio.iter().map(|x| x.1.clone())),
+                            Key::Sense(r) => {
+                                if let Some(v) = g.sense.get(r.0 as usize) {
+                                    targets.extend(v.iter().map(|x| x.1.clone()));
+                                }
+                            }
+                            Key::Act(r) => {
+                                if let Some(v) = g.act.get(r.0 as usize) {
+                                    targets.extend(v.iter().map(|x| x.1.clone()));
+                                }
+                            }
                             _ => {
                                 if let Some(v) = g.exact.get(&k) {
                                     targets.extend(v.iter().map(|x| x.1.clone()));
@@ -88,7 +101,8 @@ impl MemBus {
 
     fn remove(&self, id: u64) {
         let mut g = self.lock();
-        for v in g.exact.values_mut() {
+        let g = &mut *g;
+        for v in g.exact.values_mut().chain(g.sense.iter_mut()).chain(g.act.iter_mut()) {
             v.retain(|x| x.0 != id);
         }
         g.radio.retain(|x| x.0 != id);
@@ -143,7 +157,21 @@ impl Transport for MemTransport {
         g.next_id += 1;
         let id = g.next_id;
         let cb = Arc::new(cb);
+        let slot = |v: &mut Vec<Vec<(u64, Cb)>>, r: usize| {
+            if v.len() <= r {
+                v.resize_with(r + 1, Vec::new);
+            }
+            r
+        };
         match pattern {
+            Pattern::Exact(Key::Sense(r)) => {
+                let i = slot(&mut g.sense, r.0 as usize);
+                g.sense[i].push((id, cb))
+            }
+            Pattern::Exact(Key::Act(r)) => {
+                let i = slot(&mut g.act, r.0 as usize);
+                g.act[i].push((id, cb))
+            }
             Pattern::Exact(k) => g.exact.entry(k).or_default().push((id, cb)),
             Pattern::AllRadio => g.radio.push((id, cb)),
         }
