@@ -335,3 +335,104 @@ fn a_recorded_run_renders_a_snapshot() {
     let e = ikt(&["snapshot", tmp.path().to_str().unwrap()]);
     assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("--record"));
 }
+
+/// The processes whose parent is `pid`.
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut v = vec![];
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else { continue };
+        // Fields after the command name, which is in parentheses: state, ppid, ...
+        let rest = stat.rsplit_once(')').map(|x| x.1).unwrap_or("");
+        if rest.split_whitespace().nth(1).and_then(|x| x.parse::<u32>().ok()) == Some(pid) {
+            v.push(p);
+        }
+    }
+    v
+}
+
+#[test]
+fn ctrl_c_ends_every_child_process() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut run = Command::new(IKT)
+        .args([
+            "run",
+            scenario("smoke.toml").to_str().unwrap(),
+            "--set",
+            "ticks=10000000",
+            "--set",
+            "stop_when_collected=false",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(tmp.path().join("x"))
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = run.id();
+    let end = Instant::now() + Duration::from_secs(60);
+    let kids = loop {
+        let k = children_of(pid);
+        if k.len() == 11 {
+            break k;
+        }
+        assert!(Instant::now() < end, "the world and 10 robots never started ({} children)", k.len());
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGINT) }, 0);
+    let end = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(s) = run.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > end {
+            let _ = run.kill();
+            panic!("ikt run did not end after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(!status.success(), "an interrupted run says so");
+    for k in kids {
+        assert!(!Path::new(&format!("/proc/{k}")).exists(), "child {k} outlived the launcher");
+    }
+    assert!(!tmp.path().join("x/summary.json").exists(), "an interrupted run writes no summary");
+}
+
+#[test]
+fn a_sweep_resumes_without_rerunning_finished_trials() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"tiny\"\nscenario = \"{}\"\ntrials = 2\nclaims = [\"proposition1\"]\n[set]\nticks = 800\n[grid]\nmodality = [\"QRU\", \"EU\"]\n[[plot]]\nkind = \"lines\"\nfile = \"q.png\"\nx = \"modality\"\ny = [\"queries\"]\n",
+            scenario("smoke.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let sweep = || ok(&["sweep", study.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()]);
+    sweep();
+    let trials: Vec<PathBuf> = ["modality-QRU", "modality-EU"]
+        .iter()
+        .flat_map(|p| (1..=2).map(move |s| format!("{p}/seed-{s}")))
+        .map(|d| out.join("trials").join(d).join("summary.json"))
+        .collect();
+    let stamps: Vec<_> = trials.iter().map(|t| std::fs::metadata(t).unwrap().modified().unwrap()).collect();
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("4 trials (0 failed; 4 run now"), "{report}");
+    // A half-finished trial (no summary.json) is run again; the others are not.
+    std::fs::remove_file(&trials[3]).unwrap();
+    sweep();
+    for (t, s) in trials.iter().zip(&stamps).take(3) {
+        assert_eq!(std::fs::metadata(t).unwrap().modified().unwrap(), *s, "{} was run again", t.display());
+    }
+    assert!(trials[3].exists());
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("1 run now") && report.contains("3 reused"), "{report}");
+    for f in ["aggregate.csv", "timeseries.csv", "q.png", "q.csv"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}

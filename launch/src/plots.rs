@@ -1,7 +1,7 @@
 //! PNG plots of a study (plotters), each with the CSV of what it shows.
 
 use crate::stats::Estimate;
-use crate::sweep::{metric, StudyResult, METRICS};
+use crate::sweep::{StudyResult, METRICS};
 use plotters::prelude::*;
 use serde::Deserialize;
 
@@ -104,13 +104,7 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
     let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max).min(cap) * 1.05;
     let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(&spec.title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0f64..xmax, 0f64..ymax)
-        .map_err(err)?;
+    let mut chart = frame(&root, &spec.title).build_cartesian_2d(0f64..xmax, 0f64..ymax).map_err(err)?;
     chart
         .configure_mesh()
         .x_desc(if spec.xlabel.is_empty() { "tick" } else { &spec.xlabel })
@@ -138,6 +132,31 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
         .draw()
         .map_err(err)?;
     root.present().map_err(err)
+}
+
+/// Every plot's frame: title, margins, label areas.
+fn frame<'a, 'b, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, plotters::coord::Shift>,
+    title: &'b str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, ("sans-serif", 26)).margin(15).x_label_area_size(45).y_label_area_size(70);
+    b
+}
+
+/// A categorical x axis: category i sits at x = i.
+fn categories(xs: &[String]) -> std::ops::Range<f64> {
+    -0.5..(xs.len() as f64 - 0.5)
+}
+
+/// The label of category `v` (only at whole positions).
+fn category(xs: &[String], v: f64) -> String {
+    let i = v.round();
+    if (v - i).abs() < 1e-6 && i >= 0.0 {
+        xs.get(i as usize).cloned().unwrap_or_default()
+    } else {
+        String::new()
+    }
 }
 
 /// Values of a grid key, in grid order.
@@ -180,22 +199,8 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
     }
     let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let n = xs.len() as f64;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(&spec.title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * 1.08)
-        .map_err(err)?;
-    let fmt = |v: &f64| -> String {
-        let i = v.round();
-        if (v - i).abs() < 1e-6 && i >= 0.0 {
-            xs.get(i as usize).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
-    };
+    let mut chart = frame(&root, &spec.title).build_cartesian_2d(categories(&xs), 0f64..ymax * 1.08).map_err(err)?;
+    let fmt = |v: &f64| category(&xs, *v);
     chart
         .configure_mesh()
         .x_labels(xs.len() * 2 + 1)
@@ -250,23 +255,10 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
     }
     let root = BitMapBackend::new(path, (1100, 640)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let n = xs.len() as f64;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(&spec.title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        // Headroom above the bars for the legend.
-        .build_cartesian_2d(-0.5f64..(n - 0.5), 0f64..ymax * (1.15 + 0.08 * spec.y.len() as f64))
-        .map_err(err)?;
-    let fmt = |v: &f64| -> String {
-        let i = v.round();
-        if (v - i).abs() < 1e-6 && i >= 0.0 {
-            xs.get(i as usize).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
-    };
+    // Headroom above the bars for the legend.
+    let top = ymax * (1.15 + 0.08 * spec.y.len() as f64);
+    let mut chart = frame(&root, &spec.title).build_cartesian_2d(categories(&xs), 0f64..top).map_err(err)?;
+    let fmt = |v: &f64| category(&xs, *v);
     chart
         .configure_mesh()
         .disable_x_mesh()
@@ -332,6 +324,5 @@ pub fn write_plot_csv(r: &StudyResult, spec: &PlotSpec) -> Result<(), String> {
         }
         w.write_record(&rec).map_err(|e| e.to_string())?;
     }
-    let _ = metric;
     w.flush().map_err(|e| e.to_string())
 }

@@ -299,12 +299,9 @@ pub fn study_report(r: &StudyResult) -> String {
     for f in &r.failures {
         let _ = writeln!(s, "- failed: {f}");
     }
-    let mut verdicts = vec![];
     for c in &r.study.claims {
-        let (text, v) = claim(r, *c);
-        s.push_str(&text);
+        s.push_str(&claim(r, *c).0);
         s.push('\n');
-        verdicts.push((*c, v));
     }
     for p in &r.study.plot {
         let _ = writeln!(s, "![{}]({})\n", p.title, p.file);
@@ -324,28 +321,23 @@ pub fn combined(rs: &[StudyResult], wall: f64, command: &str) -> String {
         trials - reused
     );
     let _ = writeln!(s, "| study | claim | verdict |\n|---|---|---|");
-    let mut body = String::new();
+    // Each claim is evaluated once: its verdict goes in the table, its text below.
+    let mut sections = String::new();
     for r in rs {
+        let _ = writeln!(sections, "## {} — {}\n", r.study.name, r.study.title);
         for c in &r.study.claims {
             let (text, v) = claim(r, *c);
-            let title = text.lines().next().unwrap_or("").trim_start_matches("### ").to_string();
+            let title = text.lines().next().unwrap_or("").trim_start_matches("### ");
             let _ = writeln!(s, "| {} | {} | {} |", r.study.name, title, v.text());
-            body.push_str(&text);
-            body.push('\n');
+            sections.push_str(&text);
+            sections.push('\n');
+        }
+        for p in &r.study.plot {
+            let _ = writeln!(sections, "![{}]({}/{})\n", p.title, r.study.name, p.file);
         }
     }
     s.push('\n');
-    for r in rs {
-        let _ = writeln!(s, "## {} — {}\n", r.study.name, r.study.title);
-        for c in &r.study.claims {
-            s.push_str(&claim(r, *c).0);
-            s.push('\n');
-        }
-        for p in &r.study.plot {
-            let _ = writeln!(s, "![{}]({}/{})\n", p.title, r.study.name, p.file);
-        }
-    }
-    let _ = body;
+    s.push_str(&sections);
     s.push_str(DIFFERENCES);
     s
 }

@@ -62,16 +62,7 @@ mod tests {
                 let (text, prior) = initial_tree(t, m);
                 let tree = stringbt::parse(&text).unwrap_or_else(|e| panic!("{t} {m}: {e}"));
                 assert_eq!(stringbt::print(&tree), text, "canonical");
-                for l in [
-                    Label::Ikt,
-                    Label::Control,
-                    Label::Critical,
-                    Label::Common,
-                    Label::Prior,
-                    Label::New,
-                    Label::Fallback,
-                    Label::Mod,
-                ] {
+                for l in Label::ALL.into_iter().filter(|l| *l != Label::Item) {
                     assert!(tree.find(l).is_some(), "{t} {m} lacks {l:?}");
                 }
                 let Some(Node::Subtree { child, .. }) = tree.find(Label::Prior) else { panic!() };

@@ -8,8 +8,7 @@ use crate::scenario::Scenario;
 use ikt_proto::msg::{
     Action, AgentSetup, Expect, Motion, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry,
 };
-use ikt_proto::types::ColourSet;
-use ikt_proto::{Colour, RobotType};
+use ikt_proto::RobotType;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -393,13 +392,5 @@ impl World {
             finished,
             trees: vec![],
         }
-    }
-
-    pub fn known_of(&self, i: usize) -> ColourSet {
-        self.slots[i].report.known
-    }
-
-    pub fn colour_count(&self, c: Colour) -> u32 {
-        self.collected()[c.index()]
     }
 }
