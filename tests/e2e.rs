@@ -47,13 +47,9 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json")).expect("valid JSON")
 }
 
-/// summary.json without the machine-dependent fields.
+/// summary.json without the machine- and transport-dependent fields.
 fn comparable(dir: &Path) -> serde_json::Value {
-    let mut s = summary(dir);
-    for k in ikt_world::metrics::WALL_CLOCK_FIELDS {
-        s.as_object_mut().unwrap().remove(k);
-    }
-    s
+    ikt_world::metrics::comparable(summary(dir))
 }
 
 fn check_complete(dir: &Path, ticks: u64) {
@@ -136,6 +132,11 @@ fn same_seed_same_numbers_as_processes_tasks_and_in_memory() {
             "modality=EBU",
             "--set",
             "ticks=4000",
+            // Radio cells of 120 (comm range 400): a robot moving 2 a tick
+            // crosses a cell every 60 ticks or so, dozens of times in the run,
+            // and its subscriptions move with it.
+            "--set",
+            "radio_cell=120",
             "--quiet",
             "--out",
             d.to_str().unwrap(),
@@ -146,6 +147,13 @@ fn same_seed_same_numbers_as_processes_tasks_and_in_memory() {
     }
     let base = comparable(&dirs[0]);
     assert!(base["queries"].as_u64().unwrap() > 0);
+    for d in &dirs {
+        let s = summary(d);
+        assert_eq!(s["missing_radio"], 0, "{}: an agent waited for a message its subscriptions missed", d.display());
+        assert_eq!(s["radio"]["rejected"], 0);
+        let (heard, delivered) = (s["radio"]["heard"].as_u64().unwrap(), s["radio"]["delivered"].as_u64().unwrap());
+        assert!(heard > 0 && delivered >= heard, "{}: heard {heard}, delivered {delivered}", d.display());
+    }
     for d in &dirs[1..] {
         assert_eq!(comparable(d), base, "summary differs for {}", d.display());
         for f in ["timeseries.csv", "trees.json", "scenario.toml"] {
@@ -397,7 +405,52 @@ fn ctrl_c_ends_every_child_process() {
     for k in kids {
         assert!(!Path::new(&format!("/proc/{k}")).exists(), "child {k} outlived the launcher");
     }
-    assert!(!tmp.path().join("x/summary.json").exists(), "an interrupted run writes no summary");
+    // What was measured is kept, marked incomplete.
+    let s = summary(&tmp.path().join("x"));
+    assert_eq!(s["complete"], false);
+    assert_eq!(s["stopped"], "interrupted");
+    let ticks = s["ticks_run"].as_u64().unwrap();
+    assert!(ticks > 0, "it ran a while before the interrupt");
+    assert!(s["dead_robots"].as_array().unwrap().is_empty(), "robots stopped after the world, not counted dead");
+    let rows = std::fs::read_to_string(tmp.path().join("x/timeseries.csv")).unwrap().lines().count() - 1;
+    assert_eq!(rows as u64, ticks / 100 + 1 + u64::from(!ticks.is_multiple_of(100)), "every row up to the stop");
+}
+
+#[test]
+fn a_world_killed_mid_run_leaves_its_rows_and_the_launcher_says_where() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("w");
+    let run = Command::new(IKT)
+        .args(["run", scenario("smoke.toml").to_str().unwrap(), "--set", "ticks=10000000", "--set"])
+        .args(["stop_when_collected=false", "--quiet", "--out"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = run.id();
+    let mut kids = Kids(vec![run]);
+    // The world is the child that has written rows; wait for a few.
+    let end = Instant::now() + Duration::from_secs(60);
+    let rows = |p: &Path| std::fs::read_to_string(p.join("timeseries.csv")).map(|t| t.lines().count()).unwrap_or(0);
+    while rows(&out) < 6 {
+        assert!(Instant::now() < end, "no rows written as the run went");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let world = children_of(pid)
+        .into_iter()
+        .find(|k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("world"))
+        .expect("the world-server child");
+    // SAFETY: plain kill(2) on our child's child.
+    assert_eq!(unsafe { libc::kill(world as i32, libc::SIGKILL) }, 0);
+    let run = kids.0.pop().unwrap();
+    let o = run.wait_with_output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("world-server failed") && err.contains("timeseries.csv"), "{err}");
+    assert!(rows(&out) >= 6, "the rows it wrote are still there");
+    assert!(out.join("scenario.toml").exists());
+    assert!(!out.join("summary.json").exists(), "no summary: the world never finished");
 }
 
 #[test]
@@ -423,15 +476,20 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
     let stamps: Vec<_> = trials.iter().map(|t| std::fs::metadata(t).unwrap().modified().unwrap()).collect();
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("4 trials (0 failed; 4 run now"), "{report}");
-    // A half-finished trial (no summary.json) is run again; the others are not.
+    // A half-finished trial (no summary.json) and an interrupted one
+    // ("complete": false) are run again; the others are not.
     std::fs::remove_file(&trials[3]).unwrap();
+    let mut s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&trials[2]).unwrap()).unwrap();
+    s["complete"] = serde_json::Value::Bool(false);
+    std::fs::write(&trials[2], s.to_string()).unwrap();
     sweep();
-    for (t, s) in trials.iter().zip(&stamps).take(3) {
+    for (t, s) in trials.iter().zip(&stamps).take(2) {
         assert_eq!(std::fs::metadata(t).unwrap().modified().unwrap(), *s, "{} was run again", t.display());
     }
     assert!(trials[3].exists());
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("1 run now") && report.contains("3 reused"), "{report}");
+    assert!(report.contains("2 run now") && report.contains("2 reused"), "{report}");
+    assert_eq!(summary(trials[2].parent().unwrap())["complete"], true, "the interrupted trial was rerun");
     for f in ["aggregate.csv", "timeseries.csv", "q.png", "q.csv"] {
         assert!(out.join(f).exists(), "{f}");
     }

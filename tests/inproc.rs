@@ -4,9 +4,10 @@
 //! with a scripted fake agent.
 
 use ikt_agent::runner::{self, AgentHandle};
+use ikt_proto::cells::CellGrid;
 use ikt_proto::codec::{decode, encode};
 use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
-use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
+use ikt_proto::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
 use ikt_proto::msg::*;
 use ikt_proto::transport::{Subscription, Transport};
 use ikt_proto::zenoh_transport::ZenohTransport;
@@ -58,6 +59,7 @@ struct Script {
     modality: Modality,
     tick: u64,
     last: Vec<(Say, u16)>,
+    endpoint: String,
     pub range: f64,
     pub buffer_ttl: u64,
 }
@@ -115,6 +117,7 @@ impl Script {
             modality,
             tick: 0,
             last: vec![],
+            endpoint: ep,
             range: 200.0,
             buffer_ttl: 5000,
         }
@@ -139,6 +142,8 @@ impl Script {
             walk_hold: [50, 250],
             avoid_turn_deg: [70.0, 79.0],
             radio_wait_ms: 5000,
+            radio_cell: self.range,
+            hearing_margin: 4.0,
         }
     }
 
@@ -193,15 +198,25 @@ impl Script {
         self.agents[i].with(|a| a.buffer().len())
     }
 
+    /// The radio key robot `from` at (x, y) sends on.
+    fn radio_key(&self, from: u16, body: &RadioBody, x: f64, y: f64) -> Key {
+        let kind = match body {
+            RadioBody::Query { .. } => RadioKind::Query,
+            RadioBody::Response { .. } => RadioKind::Response,
+        };
+        Key::Radio { kind, cell: CellGrid::new(self.range).cell_of(x, y), sender: RobotId(from) }
+    }
+
     /// Publish a radio message as robot `from` (a forged or foreign robot).
     fn inject(&self, from: u16, body: RadioBody, x: f64, y: f64) -> u16 {
-        let key = match body {
-            RadioBody::Query { .. } => Key::Query(RobotId(from)),
-            RadioBody::Response { .. } => Key::Response(RobotId(from)),
-        };
-        let m = Radio { tick: self.tick - 1, sender: RobotId(from), seq: 0, x, y, body };
-        self.t.publish(key, encode(&m));
+        self.inject_seq(from, 0, body, x, y);
         1
+    }
+
+    fn inject_seq(&self, from: u16, seq: u16, body: RadioBody, x: f64, y: f64) {
+        let key = self.radio_key(from, &body, x, y);
+        let m = Radio { tick: self.tick - 1, sender: RobotId(from), seq, body };
+        self.t.publish(key, encode(&m));
     }
 }
 
@@ -355,8 +370,15 @@ fn a_response_naming_an_unknown_action_is_rejected_and_counted() {
 fn malformed_radio_payloads_are_counted_and_dropped() {
     let mut w = Script::new("garbage", Modality::Eu, &[Ignorant, Ignorant]);
     w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
-    w.t.publish(Key::Query(RobotId(1)), b"not a message".to_vec());
-    w.t.publish(Key::Response(RobotId(7)), vec![b'I', b'K', 99, 0, 0]);
+    let q = w.radio_key(1, &RadioBody::Query { s_q: String::new() }, 1100.0, 1000.0);
+    let r = w.radio_key(
+        7,
+        &RadioBody::Response { querier: RobotId(0), s_q: String::new(), subtree: String::new() },
+        1100.0,
+        1000.0,
+    );
+    w.t.publish(q, b"not a message".to_vec());
+    w.t.publish(r, vec![b'I', b'K', 99, 0, 0]);
     w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
     assert_eq!(w.report(0).decode_errors, 2);
 }
@@ -474,4 +496,259 @@ fn crowded_robots_never_overlap() {
             }
         }
     }
+}
+
+fn response(querier: u16, s_q: &str, subtree: &str) -> RadioBody {
+    RadioBody::Response { querier: RobotId(querier), s_q: s_q.into(), subtree: subtree.into() }
+}
+
+const RED_SQ: &str = "<sq><c>(target_seen)<c>(target_is_red)<e>";
+
+/// An answer valid alone but nested so deep that merged under T_NK it would
+/// pass the depth limit: refused and counted; the agent goes on and still
+/// learns from the next, good answer.
+#[test]
+fn an_answer_nested_to_the_limit_is_refused_and_the_agent_goes_on() {
+    use ikt_proto::stringbt::MAX_DEPTH;
+    let mut w = Script::new("deep", Modality::Eu, &[Ignorant, Ignorant]);
+    let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
+    w.step(&here);
+    let deep = "<iv>".repeat(MAX_DEPTH - 2) + "<a>(pick)" + &"<e>".repeat(MAX_DEPTH - 2);
+    assert!(ikt_proto::stringbt::parse(&deep).is_ok(), "valid alone");
+    w.last[1].1 = w.inject(1, response(9, RED_SQ, &deep), 1100.0, 1000.0);
+    w.step(&here);
+    let r = w.report(0);
+    assert_eq!((r.rejected_knowledge, r.updates_eavesdrop), (1, 0));
+    assert!(r.known.is_empty());
+    w.last[1].1 = w.inject(1, response(9, RED_SQ, "<sq><a>(pick)<a>(dest_red)<e>"), 1100.0, 1000.0);
+    w.step(&here);
+    let r = w.report(0);
+    assert_eq!((r.rejected_knowledge, r.updates_eavesdrop), (1, 1), "the good answer is merged");
+    assert!(r.known.contains(Colour::Red));
+}
+
+/// A flood of distinct valid s_q (60 a tick for 4 ticks): knowledge stops at
+/// its cap, the rest is refused and counted, the tree stays valid, the agent answers every tick.
+#[test]
+fn a_flood_of_distinct_valid_answers_stops_at_the_cap() {
+    use ikt_agent::knowledge::MAX_ITEMS;
+    let mut w = Script::new("flood", Modality::Eu, &[Ignorant, Ignorant]);
+    let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
+    w.step(&here);
+    for round in 0..4u16 {
+        for seq in 0..60u16 {
+            let n = round * 60 + seq;
+            // target_seen n % 20 + 1 times, carrying n / 20 times: all distinct.
+            let s_q = format!(
+                "<sq>{}{}<c>(target_is_red)<e>",
+                "<c>(target_seen)".repeat(n as usize % 20 + 1),
+                "<c>(carrying)".repeat(n as usize / 20)
+            );
+            w.inject_seq(1, seq, response(9, &s_q, "<a>(pick)"), 1100.0, 1000.0);
+        }
+        w.last[1].1 = 60;
+        w.step(&here);
+    }
+    let r = w.report(0);
+    assert!(r.updates_eavesdrop as usize <= MAX_ITEMS, "{} merged", r.updates_eavesdrop);
+    assert!(r.rejected_knowledge > 0, "the rest is refused: {r:?}");
+    assert_eq!(r.missing_radio, 0);
+    let text = w.agents[0].with(|a| a.knowledge().unwrap().text().to_string());
+    ikt_proto::stringbt::parse(&text).expect("the tree after the flood is valid stringBT");
+    let a = w.step(&here);
+    assert_eq!(a[0].tick, 5, "still answering");
+}
+
+/// A radio message whose key names robot 1 but whose body claims robot 2;
+/// one from a tick that cannot matter; one with a sequence number out of
+/// bounds: counted and dropped, nothing learnt.
+#[test]
+fn forged_and_untimely_radio_is_counted_and_dropped() {
+    let mut w = Script::new("forged", Modality::Eu, &[Ignorant, Ignorant]);
+    let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
+    w.step(&here);
+    let body = response(9, RED_SQ, "<sq><a>(pick)<a>(dest_red)<e>");
+    let key = w.radio_key(1, &body, 1100.0, 1000.0);
+    let claim = Radio { tick: 0, sender: RobotId(2), seq: 0, body: body.clone() };
+    w.t.publish(key, encode(&claim));
+    let future = Radio { tick: 500, sender: RobotId(1), seq: 0, body: body.clone() };
+    w.t.publish(key, encode(&future));
+    let far_seq = Radio { tick: 0, sender: RobotId(1), seq: 9999, body };
+    w.t.publish(key, encode(&far_seq));
+    w.step(&here);
+    w.step(&here);
+    let r = w.report(0);
+    assert_eq!(r.decode_errors, 1, "the claim of another sender");
+    assert_eq!(r.dropped_radio, 2, "the far future and the sequence number out of bounds");
+    assert!(r.known.is_empty() && r.heard == 0);
+}
+
+/// A payload far over the protocol's limit, sent by a stranger on a robot's
+/// sense key and on a radio key: it never reaches the agent as a message,
+/// and the run goes on.
+#[test]
+fn an_oversized_payload_is_refused_and_the_run_goes_on() {
+    let mut w = Script::new("huge", Modality::Eu, &[Ignorant, Ignorant]);
+    let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
+    w.step(&here);
+    let keys = Keys::new(RunName::new(&run_name("huge")).unwrap());
+    let ep = w.endpoint.clone();
+    let stranger = open(&keys, Role::Client, &ep);
+    let big = vec![7u8; 2 * 1024 * 1024];
+    stranger.publish(Key::Sense(RobotId(0)), big.clone());
+    stranger.publish(w.radio_key(1, &RadioBody::Query { s_q: String::new() }, 1100.0, 1000.0), big);
+    std::thread::sleep(Duration::from_millis(200));
+    for _ in 0..3 {
+        w.step(&here);
+    }
+    let r = w.report(0);
+    assert_eq!(r.missing_radio, 0);
+    assert_eq!(w.step(&here)[0].tick, 4, "the agent answers every tick");
+    stranger.close();
+}
+
+/// The mechanism the moving subscriptions rely on: a subscriber declared from
+/// inside a callback (zenoh's one-thread runtime, as the agents run) is in the
+/// router's table before anything the client publishes after it, so a
+/// message put on the new key after that arrives. 500 times in a row.
+#[test]
+fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
+    let keys = Keys::new(RunName::new(&run_name("order")).unwrap());
+    let ep = free_loopback_endpoint().unwrap();
+    let hub = open(&keys, Role::Router, &ep);
+    let client = open(&keys, Role::Client, &ep);
+    let got = Arc::new(AtomicUsize::new(0));
+    let (acks_tx, acks) = mpsc::channel::<u32>();
+    let subs = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let (c2, g2, s2) = (client.clone(), got.clone(), subs.clone());
+    let cell_key =
+        |x: u32| Key::Radio { kind: RadioKind::Query, cell: ikt_proto::cells::Cell { x, y: 0 }, sender: RobotId(1) };
+    let _trigger = client
+        .subscribe(
+            Pattern::Exact(Key::Sense(RobotId(0))),
+            Box::new(move |_, p| {
+                let x = u32::from_le_bytes(p[..4].try_into().unwrap());
+                let g3 = g2.clone();
+                let sub = c2
+                    .subscribe(
+                        Pattern::RadioCell(ikt_proto::cells::Cell { x, y: 0 }),
+                        Box::new(move |_, _| {
+                            g3.fetch_add(1, Ordering::SeqCst);
+                        }),
+                    )
+                    .unwrap();
+                let mut v = s2.lock().unwrap();
+                v.push(sub);
+                if v.len() > 2 {
+                    v.remove(0); // undeclared inside the callback too
+                }
+                c2.publish(Key::Act(RobotId(0)), x.to_le_bytes().to_vec());
+            }),
+        )
+        .unwrap();
+    let _acks = hub
+        .subscribe(
+            Pattern::Exact(Key::Act(RobotId(0))),
+            Box::new(move |_, p| {
+                let _ = acks_tx.send(u32::from_le_bytes(p[..4].try_into().unwrap()));
+            }),
+        )
+        .unwrap();
+    let tok = client.declare_presence(Presence::Robot(RobotId(0))).unwrap();
+    let seen = Arc::new(AtomicUsize::new(0));
+    let s3 = seen.clone();
+    let _w = hub
+        .watch_presence(Box::new(move |_, alive| {
+            if alive {
+                s3.fetch_add(1, Ordering::SeqCst);
+            }
+        }))
+        .unwrap();
+    let end = Instant::now() + LIMIT;
+    while seen.load(Ordering::SeqCst) == 0 {
+        assert!(Instant::now() < end, "the client never appeared");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for x in 0..500u32 {
+        hub.publish(Key::Sense(RobotId(0)), x.to_le_bytes().to_vec());
+        assert_eq!(acks.recv_timeout(LIMIT).expect("ack"), x);
+        // Published after the ack, as a neighbour's next-tick radio would be.
+        hub.publish(cell_key(x), vec![1]);
+    }
+    let end = Instant::now() + LIMIT;
+    while got.load(Ordering::SeqCst) < 500 {
+        assert!(Instant::now() < end, "only {} of 500 arrived", got.load(Ordering::SeqCst));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(tok);
+    client.close();
+    hub.close();
+}
+
+/// The real world-server, two real agents and a scripted robot 2 that
+/// announces 5 radio messages every tick but sends none of them, and sends
+/// one from a cell it is not in: the world lists only what reached it, so
+/// nobody waits (the run takes seconds, not 5 s a tick), and the wrong cell is refused.
+#[test]
+fn an_over_announcing_robot_delays_nobody() {
+    let name = run_name("liar");
+    let keys = Keys::new(RunName::new(&name).unwrap());
+    let ep = free_loopback_endpoint().unwrap();
+    let mut sc = Scenario::from_toml("", &[]).unwrap();
+    sc.robots.ignorant = 2;
+    sc.robots.multi = 1;
+    sc.ticks = 200;
+    sc.comm_range = 2000.0; // everyone hears everyone
+    let tw = open(&keys, Role::Router, &ep);
+    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
+    let world = ikt_world::server::start(tw.clone(), sc, opts, true).unwrap();
+    let a0 = open(&keys, Role::Client, &ep);
+    let a1 = open(&keys, Role::Client, &ep);
+    let h0 = runner::start(a0.clone(), RobotId(0), true).unwrap();
+    let h1 = runner::start(a1.clone(), RobotId(1), true).unwrap();
+    let fake = open(&keys, Role::Client, &ep);
+    fake.prepare(&[Key::Act(RobotId(2))]).unwrap();
+    let f2 = fake.clone();
+    let sub = fake
+        .subscribe(
+            Pattern::Exact(Key::Sense(RobotId(2))),
+            Box::new(move |_, p| {
+                let Ok(s) = decode::<SensorSample>(p) else { return };
+                let wrong = Key::Radio {
+                    kind: RadioKind::Query,
+                    cell: ikt_proto::cells::Cell { x: 999, y: 999 },
+                    sender: RobotId(2),
+                };
+                let q =
+                    Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
+                f2.publish(wrong, encode(&q));
+                let a = Action {
+                    tick: s.tick,
+                    motion: Motion::Stop,
+                    pick: None,
+                    place: false,
+                    radio_sent: 5,
+                    state: RobotState::Querying,
+                    report: None,
+                    tree: None,
+                };
+                f2.publish(Key::Act(RobotId(2)), encode(&a));
+            }),
+        )
+        .unwrap();
+    let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
+    let started = Instant::now();
+    let r = world.wait(LIMIT).expect("the run finished in time").unwrap();
+    assert!(started.elapsed() < Duration::from_secs(15), "took {:?}", started.elapsed());
+    assert_eq!(r.summary.ticks_run, 200);
+    assert_eq!(r.summary.missing_radio, 0, "nobody waited for what was never sent");
+    assert_eq!(r.summary.radio.rejected, 200, "the wrong cell, every tick");
+    assert_eq!(r.summary.dead_robots, Vec::<u16>::new());
+    drop((sub, tok));
+    drop((h0, h1));
+    for t in [&fake, &a0, &a1] {
+        t.close();
+    }
+    drop(world);
+    tw.close();
 }

@@ -39,6 +39,9 @@ pub fn run_mem_recorded(
         .map_err(|e| e.to_string())?;
     loop {
         let delivered = bus.pump();
+        if ikt_world::signals::interrupted() {
+            world.stop("interrupted");
+        }
         if let Some(r) = world.try_result() {
             drop(agents);
             return r.map_err(|e| e.to_string());
@@ -78,7 +81,10 @@ pub fn run_tasks(
         sessions.push(t);
     }
     let r = loop {
-        if let Some(r) = world.wait(Duration::from_secs(1)) {
+        if ikt_world::signals::interrupted() {
+            world.stop("interrupted");
+        }
+        if let Some(r) = world.wait(Duration::from_millis(200)) {
             break r;
         }
     };

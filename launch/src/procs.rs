@@ -4,27 +4,9 @@
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
 use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
-}
-
-/// Catch SIGINT and SIGTERM so the launcher can end its children first.
-pub fn install_signal_handlers() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
-}
-
-pub fn interrupted() -> bool {
-    INTERRUPTED.load(Ordering::SeqCst)
-}
+pub use ikt_world::signals::{install as install_signal_handlers, interrupted};
 
 /// The zenoh runtime that measured fastest here: all of zenoh's work on one
 /// thread per process (DESIGN.md). Used unless the user set ZENOH_RUNTIME.
@@ -36,10 +18,14 @@ pub fn command(exe: &std::path::Path) -> Command {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
         c.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
     }
-    // SAFETY: prctl is async-signal-safe; it makes the child die with us.
+    // SAFETY: prctl and setpgid are async-signal-safe. The child dies with us,
+    // and sits in its own process group, so a Ctrl-C at the terminal reaches
+    // only the launcher, which then stops the world first (it writes what it
+    // measured) and the robots after it.
     unsafe {
         c.pre_exec(|| {
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            libc::setpgid(0, 0);
             Ok(())
         });
     }
@@ -63,6 +49,16 @@ impl Proc {
         }
         let child = cmd.spawn()?;
         Ok(Proc { label, child, status: None })
+    }
+
+    /// Ask it to end (SIGTERM).
+    pub fn terminate(&self) {
+        // SAFETY: kill with a pid we spawned and have not reaped.
+        if self.status.is_none() {
+            unsafe {
+                libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
     }
 
     pub fn pid(&self) -> u32 {

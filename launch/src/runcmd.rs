@@ -151,9 +151,18 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
             s
         }
         Layout::Tasks => {
+            procs::install_signal_handlers();
             let record = args.record.then(|| out.join("telemetry.jsonl"));
             let r = run_in_process_recorded(scenario.clone(), &run_name, args.transport, record, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
+            if !r.summary.complete {
+                pb.finish_and_clear();
+                return Err(format!(
+                    "interrupted at tick {}: what was measured is in {}/ (summary.json says \"complete\": false)",
+                    r.summary.ticks_run,
+                    out.display()
+                ));
+            }
             r.summary
         }
     };
@@ -314,8 +323,19 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         }
         polls += 1;
         if procs::interrupted() {
+            // The world first: it ends the run and writes what it measured.
+            group.procs[0].terminate();
+            let end = Instant::now() + Duration::from_secs(15);
+            while group.procs[0].poll().is_none() && Instant::now() < end {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             group.kill_all();
-            return Err("interrupted: every child process was ended".into());
+            let tick = progress.tick.load(Ordering::Relaxed);
+            return Err(if out.join("summary.json").exists() {
+                format!("interrupted near tick {tick}: what was measured is in {}/ (summary.json says \"complete\": false); every child process was ended", out.display())
+            } else {
+                format!("interrupted near tick {tick}: the world-server wrote no summary; rows so far are in {}/timeseries.csv; every child process was ended", out.display())
+            });
         }
         if let Some(s) = group.procs[0].poll() {
             break s;
@@ -348,7 +368,12 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     }
     let _ = lines.join();
     if !status.success() {
-        return Err(format!("the world-server failed ({status}); see its messages above"));
+        let rows = std::fs::read_to_string(out.join("timeseries.csv")).map(|t| t.lines().count().saturating_sub(1));
+        let kept = match rows {
+            Ok(n) => format!("{n} time-series rows (every 100 ticks) it wrote are in {}/timeseries.csv", out.display()),
+            Err(_) => "it wrote no time series".to_string(),
+        };
+        return Err(format!("the world-server failed ({status}); {kept}; see its messages above"));
     }
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| format!("{}: {e}", out.display()))?;
     let robots = max_rss.len() - 1;

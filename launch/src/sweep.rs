@@ -244,6 +244,9 @@ fn load_study(path: &Path) -> Result<(Study, Scenario, String), String> {
 
 fn read_trial(dir: &Path) -> Option<(Summary, Vec<Row>)> {
     let s: Summary = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
+    if !s.complete {
+        return None; // stopped early (Ctrl-C): run again, never counted
+    }
     let mut r = csv::Reader::from_path(dir.join("timeseries.csv")).ok()?;
     let rows: Vec<Row> = r.deserialize().collect::<Result<_, _>>().ok()?;
     Some((s, rows))
@@ -408,6 +411,9 @@ fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summar
         Layout::Tasks => {
             let r = crate::inproc::run_mem(job.scenario.clone(), run, |_| {})?;
             ikt_world::results::write_trial(&job.dir, &r).map_err(|e| e.to_string())?;
+            if !r.summary.complete {
+                return Err(format!("stopped at tick {}: kept on disk, rerun next time", r.summary.ticks_run));
+            }
             Ok((r.summary, r.rows))
         }
         Layout::Processes => {

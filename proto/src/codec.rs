@@ -5,12 +5,16 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt;
 
 pub const MAGIC: [u8; 2] = *b"IK";
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
+/// The largest payload any message may have (a response carries two stringBT
+/// texts of at most 64 KiB each): anything longer is refused before decoding.
+pub const MAX_PAYLOAD: usize = 160 * 1024;
 const HEADER: usize = 3;
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum DecodeError {
     TooShort { len: usize },
+    TooLong { len: usize },
     BadMagic([u8; 2]),
     WrongVersion { got: u8, want: u8 },
     Body(String),
@@ -21,6 +25,7 @@ impl fmt::Display for DecodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             DecodeError::TooShort { len } => write!(f, "payload of {len} bytes is shorter than the header"),
+            DecodeError::TooLong { len } => write!(f, "payload of {len} bytes is over the limit of {MAX_PAYLOAD}"),
             DecodeError::BadMagic(m) => write!(f, "payload starts with {m:02x?}, not the IKT magic"),
             DecodeError::WrongVersion { got, want } => write!(f, "protocol version {got}, this build speaks {want}"),
             DecodeError::Body(e) => write!(f, "malformed body: {e}"),
@@ -43,6 +48,9 @@ pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() < HEADER {
         return Err(DecodeError::TooShort { len: bytes.len() });
+    }
+    if bytes.len() > MAX_PAYLOAD {
+        return Err(DecodeError::TooLong { len: bytes.len() });
     }
     if bytes[..2] != MAGIC {
         return Err(DecodeError::BadMagic([bytes[0], bytes[1]]));
@@ -99,6 +107,8 @@ mod tests {
                 walk_hold: [50, w[5]],
                 avoid_turn_deg: [70.0, 79.0],
                 radio_wait_ms: 1000,
+                radio_cell: 200.0,
+                hearing_margin: 4.0,
             })
     }
     fn sample() -> impl Strategy<Value = SensorSample> {
@@ -160,6 +170,7 @@ mod tests {
                     buffer_len: bl,
                     buffer_bytes: bb,
                     known: ColourSet(k),
+                    ..Report::default()
                 }),
                 tree,
             })
@@ -169,8 +180,6 @@ mod tests {
             any::<u64>(),
             robot(),
             any::<u16>(),
-            any::<f64>(),
-            any::<f64>(),
             prop_oneof![
                 ".{0,30}".prop_map(|s_q| RadioBody::Query { s_q }),
                 (robot(), ".{0,30}", ".{0,60}").prop_map(|(querier, s_q, subtree)| RadioBody::Response {
@@ -180,7 +189,7 @@ mod tests {
                 }),
             ],
         )
-            .prop_map(|(tick, sender, seq, x, y, body)| Radio { tick, sender, seq, x, y, body })
+            .prop_map(|(tick, sender, seq, body)| Radio { tick, sender, seq, body })
     }
 
     /// Equality that treats NaN as equal to NaN, bit for bit.
@@ -231,8 +240,7 @@ mod tests {
 
     #[test]
     fn header_errors_name_what_is_wrong() {
-        let m =
-            Radio { tick: 1, sender: RobotId(2), seq: 0, x: 0.0, y: 0.0, body: RadioBody::Query { s_q: "x".into() } };
+        let m = Radio { tick: 1, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: "x".into() } };
         let mut b = encode(&m);
         assert_eq!(decode::<Radio>(&b[..2]), Err(DecodeError::TooShort { len: 2 }));
         b[2] = 9;

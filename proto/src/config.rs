@@ -6,6 +6,10 @@ use std::fmt;
 /// The loopback endpoint used when the caller names none.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
+/// The largest zenoh message a session accepts (bytes): a little over the
+/// largest payload the protocol has, so an oversized one never gets buffered whole.
+pub const MAX_MESSAGE_SIZE: usize = crate::codec::MAX_PAYLOAD + 4096;
+
 /// How a session takes part in the zenoh network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {
@@ -80,6 +84,9 @@ pub fn zenoh_config(role: Role, endpoints: &Endpoints) -> Result<zenoh::Config, 
     set(&mut c, "scouting/delay", "0")?;
     // Routing goes through the hub; gossip would only add links and traffic.
     set(&mut c, "scouting/gossip/enabled", "false")?;
+    // Bound what one message may cost a receiver (zenoh's default is 1 GiB);
+    // our largest payload is `codec::MAX_PAYLOAD`.
+    set(&mut c, "transport/link/rx/max_message_size", &MAX_MESSAGE_SIZE.to_string())?;
     // Keep retrying a connect for a while, so robots may start before the hub is up.
     if role == Role::Client {
         set(&mut c, "connect/timeout_ms", "10000")?;
@@ -107,6 +114,7 @@ mod tests {
         assert_eq!(get(&c, "scouting/gossip/enabled"), "false");
         assert_eq!(get(&c, "scouting/delay"), "0");
         assert_eq!(get(&c, "mode"), r#""router""#);
+        assert_eq!(get(&c, "transport/link/rx/max_message_size"), MAX_MESSAGE_SIZE.to_string());
         let c = zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] })
             .unwrap();
         assert_eq!(get(&c, "mode"), r#""client""#);

@@ -1,10 +1,12 @@
 //! Every key expression of the project, built and parsed here and nowhere else.
 //!
 //! Layout (prefix `ikt/<run>/`):
-//! `world/sense/<robot>`, `world/act/<robot>`, `radio/query/<robot>`,
-//! `radio/response/<robot>`, `world/telemetry`, liveliness `alive/<robot>` and
-//! `alive/world`.
+//! `world/sense/<robot>`, `world/act/<robot>`, `world/telemetry`,
+//! `radio/<cx>/<cy>/query/<robot>`, `radio/<cx>/<cy>/response/<robot>`
+//! (`<cx>/<cy>`: the cell of the sender's position at the send tick, see
+//! `cells`), liveliness `alive/<robot>` and `alive/world`.
 
+use crate::cells::Cell;
 use crate::types::RobotId;
 use std::fmt;
 
@@ -13,12 +15,14 @@ use std::fmt;
 pub struct RunName(String);
 
 impl RunName {
+    /// Check and wrap a run name.
     pub fn new(s: &str) -> Result<RunName, String> {
         if s.is_empty() || s.len() > 64 || !s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
             return Err(format!("run name {s:?} must be 1-64 characters of [A-Za-z0-9_-]"));
         }
         Ok(RunName(s.to_string()))
     }
+    /// The name as text.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -30,36 +34,71 @@ impl fmt::Display for RunName {
     }
 }
 
+/// The two kinds of radio message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum RadioKind {
+    /// A query for an unknown s_q.
+    Query,
+    /// A response carrying (s_q, T_ka*).
+    Response,
+}
+
+impl RadioKind {
+    fn chunk(self) -> &'static str {
+        match self {
+            RadioKind::Query => "query",
+            RadioKind::Response => "response",
+        }
+    }
+}
+
 /// One concrete key of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Key {
+    /// World -> agent sensor sample.
     Sense(RobotId),
+    /// Agent -> world action.
     Act(RobotId),
-    Query(RobotId),
-    Response(RobotId),
+    /// A radio message by `sender` from `cell`.
+    Radio {
+        /// Query or response.
+        kind: RadioKind,
+        /// The cell of the sender's position at the send tick.
+        cell: Cell,
+        /// Who sent it.
+        sender: RobotId,
+    },
+    /// World -> anyone: JSON snapshots.
     Telemetry,
 }
 
 /// Who a liveliness token stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Presence {
+    /// The world-server.
     World,
+    /// One robot.
     Robot(RobotId),
 }
 
 /// A set of keys one subscribes to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Pattern {
+    /// Exactly one key.
     Exact(Key),
-    /// Every radio message of the run (queries and responses).
+    /// Every radio message of the run (the world, and an agent before it knows where it is).
     AllRadio,
+    /// Every radio message sent from one cell.
+    RadioCell(Cell),
 }
 
 impl Pattern {
+    /// Does this pattern cover that key?
     pub fn matches(self, key: Key) -> bool {
         match self {
             Pattern::Exact(k) => k == key,
-            Pattern::AllRadio => matches!(key, Key::Query(_) | Key::Response(_)),
+            Pattern::AllRadio => matches!(key, Key::Radio { .. }),
+            Pattern::RadioCell(c) => matches!(key, Key::Radio { cell, .. } if cell == c),
         }
     }
 }
@@ -72,33 +111,38 @@ pub struct Keys {
 }
 
 impl Keys {
+    /// The keys of one run.
     pub fn new(run: RunName) -> Keys {
         let prefix = format!("ikt/{run}/");
         Keys { run, prefix }
     }
 
+    /// The run these keys belong to.
     pub fn run(&self) -> &RunName {
         &self.run
     }
 
+    /// The key string of a key.
     pub fn key(&self, k: Key) -> String {
         let p = &self.prefix;
         match k {
             Key::Sense(r) => format!("{p}world/sense/{r}"),
             Key::Act(r) => format!("{p}world/act/{r}"),
-            Key::Query(r) => format!("{p}radio/query/{r}"),
-            Key::Response(r) => format!("{p}radio/response/{r}"),
+            Key::Radio { kind, cell, sender } => format!("{p}radio/{}/{}/{}/{sender}", cell.x, cell.y, kind.chunk()),
             Key::Telemetry => format!("{p}world/telemetry"),
         }
     }
 
+    /// The key expression of a pattern.
     pub fn pattern(&self, p: Pattern) -> String {
         match p {
             Pattern::Exact(k) => self.key(k),
             Pattern::AllRadio => format!("{}radio/**", self.prefix),
+            Pattern::RadioCell(c) => format!("{}radio/{}/{}/**", self.prefix, c.x, c.y),
         }
     }
 
+    /// The liveliness key of a participant.
     pub fn presence(&self, p: Presence) -> String {
         match p {
             Presence::World => format!("{}alive/world", self.prefix),
@@ -114,22 +158,25 @@ impl Keys {
     /// Parse a key of this run; `None` for anything foreign or malformed.
     pub fn parse(&self, s: &str) -> Option<Key> {
         let rest = s.strip_prefix(self.prefix.as_str())?;
-        let mut parts = rest.split('/');
-        let (a, b, c) = (parts.next()?, parts.next()?, parts.next());
-        if parts.next().is_some() {
-            return None;
-        }
-        let robot = |c: Option<&str>| c.and_then(parse_robot);
-        match (a, b) {
-            ("world", "sense") => robot(c).map(Key::Sense),
-            ("world", "act") => robot(c).map(Key::Act),
-            ("radio", "query") => robot(c).map(Key::Query),
-            ("radio", "response") => robot(c).map(Key::Response),
-            ("world", "telemetry") if c.is_none() => Some(Key::Telemetry),
+        let parts: Vec<&str> = rest.splitn(7, '/').collect();
+        match parts.as_slice() {
+            ["world", "sense", r] => parse_robot(r).map(Key::Sense),
+            ["world", "act", r] => parse_robot(r).map(Key::Act),
+            ["world", "telemetry"] => Some(Key::Telemetry),
+            ["radio", cx, cy, kind, r] => {
+                let kind = match *kind {
+                    "query" => RadioKind::Query,
+                    "response" => RadioKind::Response,
+                    _ => return None,
+                };
+                let cell = Cell { x: parse_canonical(cx)?, y: parse_canonical(cy)? };
+                Some(Key::Radio { kind, cell, sender: parse_robot(r)? })
+            }
             _ => None,
         }
     }
 
+    /// Parse a liveliness key of this run.
     pub fn parse_presence(&self, s: &str) -> Option<Presence> {
         let rest = s.strip_prefix(self.prefix.as_str())?.strip_prefix("alive/")?;
         if rest == "world" {
@@ -140,17 +187,25 @@ impl Keys {
     }
 }
 
-fn parse_robot(s: &str) -> Option<RobotId> {
-    // Canonical decimal only, so that one robot has one key.
+/// Canonical decimal only, so that one robot (or cell) has one key.
+fn parse_canonical<T: std::str::FromStr>(s: &str) -> Option<T> {
     if s.is_empty() || (s.len() > 1 && s.starts_with('0')) || !s.bytes().all(|b| b.is_ascii_digit()) {
         return None;
     }
-    s.parse().ok().map(RobotId)
+    s.parse().ok()
+}
+
+fn parse_robot(s: &str) -> Option<RobotId> {
+    parse_canonical(s).map(RobotId)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn radio(kind: RadioKind, x: u32, y: u32, r: u16) -> Key {
+        Key::Radio { kind, cell: Cell { x, y }, sender: RobotId(r) }
+    }
 
     #[test]
     fn every_key_round_trips_and_foreign_keys_do_not_parse() {
@@ -158,14 +213,16 @@ mod tests {
         for key in [
             Key::Sense(RobotId(0)),
             Key::Act(RobotId(39)),
-            Key::Query(RobotId(7)),
-            Key::Response(RobotId(65535)),
+            radio(RadioKind::Query, 0, 0, 7),
+            radio(RadioKind::Response, 12, 4_000_000, 65535),
             Key::Telemetry,
         ] {
             assert_eq!(k.parse(&k.key(key)), Some(key), "{}", k.key(key));
         }
         assert_eq!(k.key(Key::Sense(RobotId(3))), "ikt/trial-1/world/sense/3");
+        assert_eq!(k.key(radio(RadioKind::Query, 2, 5, 9)), "ikt/trial-1/radio/2/5/query/9");
         assert_eq!(k.pattern(Pattern::AllRadio), "ikt/trial-1/radio/**");
+        assert_eq!(k.pattern(Pattern::RadioCell(Cell { x: 2, y: 5 })), "ikt/trial-1/radio/2/5/**");
         for bad in [
             "ikt/other/world/sense/3",
             "ikt/trial-1/world/sense/03",
@@ -173,6 +230,12 @@ mod tests {
             "ikt/trial-1/world/sense/3/4",
             "ikt/trial-1/world/telemetry/3",
             "ikt/trial-1/radio/gossip/3",
+            "ikt/trial-1/radio/query/3",
+            "ikt/trial-1/radio/1/2/gossip/3",
+            "ikt/trial-1/radio/01/2/query/3",
+            "ikt/trial-1/radio/1/-2/query/3",
+            "ikt/trial-1/radio/1/2/query/3/4",
+            "ikt/trial-1/radio/1/99999999999/query/3",
             "ikt/trial-1/world/sense/70000",
         ] {
             assert_eq!(k.parse(bad), None, "{bad}");
@@ -186,9 +249,12 @@ mod tests {
 
     #[test]
     fn patterns_match_their_keys() {
-        assert!(Pattern::AllRadio.matches(Key::Query(RobotId(1))));
-        assert!(Pattern::AllRadio.matches(Key::Response(RobotId(1))));
+        let c = Cell { x: 1, y: 1 };
+        assert!(Pattern::AllRadio.matches(radio(RadioKind::Query, 1, 1, 1)));
+        assert!(Pattern::AllRadio.matches(radio(RadioKind::Response, 9, 0, 1)));
         assert!(!Pattern::AllRadio.matches(Key::Sense(RobotId(1))));
+        assert!(Pattern::RadioCell(c).matches(radio(RadioKind::Response, 1, 1, 4)));
+        assert!(!Pattern::RadioCell(c).matches(radio(RadioKind::Response, 1, 2, 4)));
         assert!(Pattern::Exact(Key::Act(RobotId(2))).matches(Key::Act(RobotId(2))));
         assert!(!Pattern::Exact(Key::Act(RobotId(2))).matches(Key::Act(RobotId(3))));
     }

@@ -6,6 +6,7 @@
 //! `robot-agent` meet only through the types of this crate.
 
 pub mod bt;
+pub mod cells;
 pub mod codec;
 pub mod config;
 pub mod export;

@@ -4,6 +4,7 @@
 //! Delivery order is the publication order, so a run is a pure function of
 //! its inputs, like a zenoh run in which no robot died.
 
+use crate::cells::Cell;
 use crate::keys::{Key, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
 use std::collections::{HashMap, HashSet, VecDeque};
@@ -17,15 +18,29 @@ enum Event {
 type Cb = Arc<Callback>;
 type PCb = Arc<PresenceCallback>;
 
+/// Where a subscription sits, so that dropping it touches one bucket only
+/// (agents move their radio subscriptions as they move).
+#[derive(Clone, Copy)]
+enum Route {
+    Sense(usize),
+    Act(usize),
+    Exact(Key),
+    AllRadio,
+    Cell(Cell),
+    Watcher,
+}
+
 #[derive(Default)]
 struct Inner {
     queue: VecDeque<Event>,
     next_id: u64,
+    routes: HashMap<u64, Route>,
     exact: HashMap<Key, Vec<(u64, Cb)>>,
     /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
     sense: Vec<Vec<(u64, Cb)>>,
     act: Vec<Vec<(u64, Cb)>>,
-    radio: Vec<(u64, Cb)>,
+    all_radio: Vec<(u64, Cb)>,
+    cells: HashMap<Cell, Vec<(u64, Cb)>>,
     watchers: Vec<(u64, PCb)>,
     tokens: HashSet<Presence>,
 }
@@ -56,7 +71,12 @@ impl MemBus {
                     Some(Event::Msg(k, p)) => {
                         targets.clear();
                         match k {
-                            Key::Query(_) | Key::Response(_) => targets.extend(g.radio.iter().map(|x| x.1.clone())),
+                            Key::Radio { cell, .. } => {
+                                targets.extend(g.all_radio.iter().map(|x| x.1.clone()));
+                                if let Some(v) = g.cells.get(&cell) {
+                                    targets.extend(v.iter().map(|x| x.1.clone()));
+                                }
+                            }
                             Key::Sense(r) => {
                                 if let Some(v) = g.sense.get(r.0 as usize) {
                                     targets.extend(v.iter().map(|x| x.1.clone()));
@@ -101,12 +121,23 @@ impl MemBus {
 
     fn remove(&self, id: u64) {
         let mut g = self.lock();
-        let g = &mut *g;
-        for v in g.exact.values_mut().chain(g.sense.iter_mut()).chain(g.act.iter_mut()) {
-            v.retain(|x| x.0 != id);
+        let Some(route) = g.routes.remove(&id) else { return };
+        let drop_id = |v: &mut Vec<(u64, Cb)>| v.retain(|x| x.0 != id);
+        match route {
+            Route::Sense(r) => g.sense.get_mut(r).into_iter().for_each(drop_id),
+            Route::Act(r) => g.act.get_mut(r).into_iter().for_each(drop_id),
+            Route::Exact(k) => g.exact.get_mut(&k).into_iter().for_each(drop_id),
+            Route::AllRadio => drop_id(&mut g.all_radio),
+            Route::Cell(c) => {
+                if let Some(v) = g.cells.get_mut(&c) {
+                    drop_id(v);
+                    if v.is_empty() {
+                        g.cells.remove(&c);
+                    }
+                }
+            }
+            Route::Watcher => g.watchers.retain(|x| x.0 != id),
         }
-        g.radio.retain(|x| x.0 != id);
-        g.watchers.retain(|x| x.0 != id);
     }
 }
 
@@ -163,18 +194,41 @@ impl Transport for MemTransport {
             }
             r
         };
-        match pattern {
+        let route = match pattern {
             Pattern::Exact(Key::Sense(r)) => {
                 let i = slot(&mut g.sense, r.0 as usize);
-                g.sense[i].push((id, cb))
+                g.sense[i].push((id, cb));
+                Route::Sense(i)
             }
             Pattern::Exact(Key::Act(r)) => {
                 let i = slot(&mut g.act, r.0 as usize);
-                g.act[i].push((id, cb))
+                g.act[i].push((id, cb));
+                Route::Act(i)
             }
-            Pattern::Exact(k) => g.exact.entry(k).or_default().push((id, cb)),
-            Pattern::AllRadio => g.radio.push((id, cb)),
-        }
+            Pattern::Exact(k @ Key::Radio { cell, .. }) => {
+                // An exact radio key: kept with its cell, filtered on delivery.
+                let cb: Cb = Arc::new(Box::new(move |key: Key, p: &[u8]| {
+                    if key == k {
+                        cb(key, p)
+                    }
+                }));
+                g.cells.entry(cell).or_default().push((id, cb));
+                Route::Cell(cell)
+            }
+            Pattern::Exact(k) => {
+                g.exact.entry(k).or_default().push((id, cb));
+                Route::Exact(k)
+            }
+            Pattern::AllRadio => {
+                g.all_radio.push((id, cb));
+                Route::AllRadio
+            }
+            Pattern::RadioCell(c) => {
+                g.cells.entry(c).or_default().push((id, cb));
+                Route::Cell(c)
+            }
+        };
+        g.routes.insert(id, route);
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 
@@ -199,6 +253,7 @@ impl Transport for MemTransport {
         });
         let cb: PCb = Arc::new(cb);
         g.watchers.push((id, cb.clone()));
+        g.routes.insert(id, Route::Watcher);
         drop(g);
         // Outside the lock: the callback may publish.
         for p in present {
@@ -215,6 +270,7 @@ impl Transport for MemTransport {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::keys::RadioKind;
     use crate::types::RobotId;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -234,17 +290,50 @@ mod tests {
                 n2.fetch_add(1, Ordering::SeqCst);
             }),
         );
-        t.publish(Key::Query(RobotId(2)), vec![1]);
+        let q = Key::Radio { kind: RadioKind::Query, cell: Cell { x: 0, y: 1 }, sender: RobotId(2) };
+        let r = Key::Radio { kind: RadioKind::Response, cell: Cell { x: 5, y: 1 }, sender: RobotId(4) };
+        t.publish(q, vec![1]);
         t.publish(Key::Sense(RobotId(1)), vec![2]);
         t.publish(Key::Sense(RobotId(3)), vec![3]);
-        t.publish(Key::Response(RobotId(4)), vec![4]);
+        t.publish(r, vec![4]);
         assert_eq!(bus.pump(), 4);
-        assert_eq!(*got.lock().unwrap(), vec![(Key::Query(RobotId(2)), vec![1]), (Key::Response(RobotId(4)), vec![4])]);
+        assert_eq!(*got.lock().unwrap(), vec![(q, vec![1]), (r, vec![4])]);
         assert_eq!(n.load(Ordering::SeqCst), 1);
         drop(s2);
         t.publish(Key::Sense(RobotId(1)), vec![2]);
         bus.pump();
         assert_eq!(n.load(Ordering::SeqCst), 1, "dropped subscription hears nothing");
+    }
+
+    #[test]
+    fn radio_goes_to_the_cell_subscribers_and_moves_with_them() {
+        let bus = MemBus::new();
+        let t = MemTransport::new(&bus);
+        let n = Arc::new(AtomicUsize::new(0));
+        let sub = |c: Cell| {
+            let n = n.clone();
+            t.subscribe(
+                Pattern::RadioCell(c),
+                Box::new(move |_, _| {
+                    n.fetch_add(1, Ordering::SeqCst);
+                }),
+            )
+            .unwrap()
+        };
+        let (a, b) = (Cell { x: 1, y: 1 }, Cell { x: 2, y: 1 });
+        let key = |c: Cell| Key::Radio { kind: RadioKind::Query, cell: c, sender: RobotId(0) };
+        let sa = sub(a);
+        t.publish(key(a), vec![]);
+        t.publish(key(b), vec![]);
+        bus.pump();
+        assert_eq!(n.load(Ordering::SeqCst), 1, "only the subscribed cell");
+        let _sb = sub(b);
+        drop(sa);
+        t.publish(key(a), vec![]);
+        t.publish(key(b), vec![]);
+        bus.pump();
+        assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
+        assert_eq!(bus.lock().routes.len(), 1, "the dropped subscription is gone from the index");
     }
 
     #[test]

@@ -21,6 +21,10 @@ pub struct SeenTarget {
     pub y: f64,
 }
 
+/// At most this many radio messages by one robot in one tick count; the
+/// world ignores a sequence number at or above it.
+pub const MAX_RADIO_PER_TICK: u16 = 64;
+
 /// Number of collision sensors, evenly spaced around the body, sensor 0 ahead.
 pub const COLLISION_SENSORS: usize = 8;
 
@@ -67,6 +71,11 @@ pub struct AgentSetup {
     pub avoid_turn_deg: [f64; 2],
     /// Radio messages expected but missing are waited for this long.
     pub radio_wait_ms: u64,
+    /// Side of the radio cells that radio keys name (see `cells`).
+    pub radio_cell: f64,
+    /// How far beyond `comm_range` an agent subscribes: at least the distance a
+    /// robot can move in one tick, so the cells it needs next tick are already declared.
+    pub hearing_margin: f64,
 }
 
 /// World -> agent, once per tick.
@@ -144,6 +153,10 @@ pub struct Report {
     pub rejected_knowledge: u64,
     pub decode_errors: u64,
     pub missing_radio: u64,
+    /// Radio messages the transport handed to this agent (its own excluded).
+    pub delivered: u64,
+    /// Radio messages dropped unread: outside the ticks that can matter, or past the inbox bound.
+    pub dropped_radio: u64,
     pub heard: u64,
     pub sent: u64,
     pub bytes_sent: u64,
@@ -175,11 +188,10 @@ pub struct Radio {
     /// The tick in which it was sent.
     pub tick: u64,
     pub sender: RobotId,
-    /// Index among the sender's messages of that tick.
+    /// Index among the sender's messages of that tick (0, 1, ...).
     pub seq: u16,
-    /// The sender's position at the send tick.
-    pub x: f64,
-    pub y: f64,
+    /// What it says. The sender's position is not claimed here: the key names
+    /// its cell and the world, which knows where everyone is, checks it.
     pub body: RadioBody,
 }
 

@@ -69,6 +69,15 @@ impl Transport for ZenohTransport {
     }
 
     fn publish(&self, key: Key, payload: Vec<u8>) {
+        if let Key::Radio { .. } = key {
+            // Radio keys change with the sender's cell: a put on the session
+            // needs no declared publisher (and declares nothing from a callback).
+            if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
+                self.publish_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!("put {key:?}: {e}");
+            }
+            return;
+        }
         // A read lock while putting: zenoh may deliver to this session's own
         // subscribers from inside `put`, and their callbacks may publish too.
         {

@@ -78,6 +78,8 @@ fn setup() -> AgentSetup {
         walk_hold: [50, 250],
         avoid_turn_deg: [70.0, 79.0],
         radio_wait_ms: 1000,
+        radio_cell: 200.0,
+        hearing_margin: 4.0,
     }
 }
 

@@ -7,12 +7,15 @@
 //! publish this tick's radio messages, then the action.
 
 use crate::blackboard::{AvoidEpisode, Blackboard, Held, PendingQuery};
-use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge};
+use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge, Merge};
 use crate::trees::initial_tree;
 use ikt_proto::bt::{Act, Cond, Leaves, Status};
+use ikt_proto::cells::{Cell, CellGrid};
 use ikt_proto::codec::{decode, encode};
-use ikt_proto::keys::Key;
-use ikt_proto::msg::{Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample};
+use ikt_proto::keys::{Key, RadioKind};
+use ikt_proto::msg::{
+    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, MAX_RADIO_PER_TICK,
+};
 use ikt_proto::{stringbt, Colour, Modality, RobotId};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,8 +40,36 @@ fn wrap(a: f64) -> f64 {
     }
 }
 
-/// Messages to publish, in order.
-pub type Outbox = Vec<(Key, Vec<u8>)>;
+/// What the agent asks its driver to do, in this order. The order is part of
+/// the determinism argument: new radio cells are listened to before the
+/// action of the tick is published (see ARCHITECTURE.md, "Moving subscriptions").
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Effect {
+    /// Subscribe to the radio messages sent from this cell.
+    Listen(Cell),
+    /// Drop the subscription to this cell.
+    Unlisten(Cell),
+    /// Drop the subscription to every radio message, held until the agent
+    /// knows where it is (tick 0).
+    UnlistenAll,
+    /// Publish a message.
+    Publish(Key, Vec<u8>),
+}
+
+/// Effects of one event, in order.
+pub type Outbox = Vec<Effect>;
+
+/// At most this many radio messages wait in an agent's inbox...
+pub const MAX_INBOX: usize = 4096;
+/// ...and at most this many bytes of them; what comes beyond is dropped and counted.
+pub const MAX_INBOX_BYTES: usize = 4 * 1024 * 1024;
+
+fn radio_bytes(m: &Radio) -> usize {
+    16 + match &m.body {
+        RadioBody::Query { s_q } => s_q.len(),
+        RadioBody::Response { s_q, subtree, .. } => s_q.len() + subtree.len(),
+    }
+}
 
 /// The per-robot generator: ChaCha8 seeded from (seed, robot id).
 pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
@@ -64,7 +95,12 @@ pub struct Agent {
     /// The sample waiting for its radio messages, and since when (set by the timer).
     pending: Option<(SensorSample, Option<Instant>)>,
     inbox: Vec<Radio>,
+    inbox_bytes: usize,
     outgoing: Vec<RadioBody>,
+    /// The radio cells listened to now (sorted), and whether every radio
+    /// message still is (until the first tick).
+    cells: Vec<Cell>,
+    listening_all: bool,
     last_done: Option<u64>,
     finished: bool,
 }
@@ -83,7 +119,10 @@ impl Agent {
             tree_sent: None,
             pending: None,
             inbox: Vec::new(),
+            inbox_bytes: 0,
             outgoing: Vec::new(),
+            cells: Vec::new(),
+            listening_all: true,
             last_done: None,
             finished: false,
         }
@@ -113,9 +152,21 @@ impl Agent {
         &self.bb
     }
 
+    /// The radio cells listened to now.
+    pub fn cells(&self) -> &[Cell] {
+        &self.cells
+    }
+
     fn init(&mut self, setup: AgentSetup) {
         let (text, prior) = initial_tree(setup.robot_type, setup.modality);
-        self.kn = Some(Knowledge::new(text, prior).expect("built-in trees parse"));
+        match Knowledge::new(text, prior) {
+            Ok(k) => self.kn = Some(k),
+            Err(e) => {
+                // Every built-in tree parses (tested); this only guards the type.
+                tracing::error!(robot = %self.id, "built-in tree for {:?}: {e:?}", setup.robot_type);
+                return;
+            }
+        }
         self.rng = robot_rng(setup.seed, self.id);
         self.setup = Some(setup);
     }
@@ -149,8 +200,16 @@ impl Agent {
         self.try_process(out, false);
     }
 
-    /// A radio message arrived on `radio/...`.
+    /// A radio message arrived on `radio/...`. Only what can still matter is
+    /// kept: messages of the tick whose radio is handled next or the one after
+    /// (others may be a tick ahead), within the inbox bounds. Who is heard is
+    /// decided by the sample's `expect` list alone (the world's radio model).
     pub fn on_radio(&mut self, key: Key, payload: &[u8], out: &mut Outbox) {
+        let Key::Radio { kind, sender, .. } = key else { return };
+        if sender == self.id {
+            return; // our own, delivered back by our own cell subscription
+        }
+        self.report.delivered += 1;
         let msg: Radio = match decode(payload) {
             Ok(m) => m,
             Err(_) => {
@@ -158,19 +217,30 @@ impl Agent {
                 return;
             }
         };
-        let consistent = match (&msg.body, key) {
-            (RadioBody::Query { .. }, Key::Query(s)) | (RadioBody::Response { .. }, Key::Response(s)) => {
-                s == msg.sender
-            }
-            _ => false,
+        let consistent = match &msg.body {
+            RadioBody::Query { .. } => kind == RadioKind::Query,
+            RadioBody::Response { .. } => kind == RadioKind::Response,
         };
-        if !consistent {
+        if !consistent || msg.sender != sender {
             self.report.decode_errors += 1;
             return;
         }
-        if msg.sender == self.id || self.last_done.is_some_and(|d| msg.tick < d) {
-            return; // our own, or too old to matter
+        let lo = self.last_done.unwrap_or(0);
+        let hi = self.last_done.map_or(0, |d| d + 1);
+        if msg.tick + 1 == lo {
+            return; // one tick late: a sender this robot did not need to hear
         }
+        let bytes = radio_bytes(&msg);
+        if msg.tick < lo
+            || msg.tick > hi
+            || msg.seq >= MAX_RADIO_PER_TICK
+            || self.inbox.len() >= MAX_INBOX
+            || self.inbox_bytes + bytes > MAX_INBOX_BYTES
+        {
+            self.report.dropped_radio += 1;
+            return;
+        }
+        self.inbox_bytes += bytes;
         self.inbox.push(msg);
         self.try_process(out, false);
     }
@@ -190,46 +260,69 @@ impl Agent {
         }
     }
 
-    fn in_range(&self, m: &Radio) -> bool {
-        let r = self.setup.as_ref().map_or(0.0, |s| s.comm_range);
-        let (dx, dy) = (m.x - self.bb.pose.x, m.y - self.bb.pose.y);
-        dx * dx + dy * dy <= r * r
-    }
-
+    /// Step the pending sample once every radio message it lists is in (or,
+    /// with `force`, with what is there).
     fn try_process(&mut self, out: &mut Outbox, force: bool) {
         let Some((sample, _)) = &self.pending else { return };
         let Some(heard_tick) = sample.tick.checked_sub(1) else {
-            let (s, _) = self.pending.take().expect("pending");
-            return self.step(s, Vec::new(), out);
+            if let Some((s, _)) = self.pending.take() {
+                self.step(s, Vec::new(), out);
+            }
+            return;
+        };
+        // Sorted and without duplicates, so (sender, seq) can be looked up.
+        self.inbox.sort_by_key(|m| (m.tick, m.sender, m.seq));
+        self.inbox.dedup_by_key(|m| (m.tick, m.sender, m.seq));
+        let has = |inbox: &[Radio], sender, seq| {
+            inbox.binary_search_by_key(&(heard_tick, sender, seq), |m| (m.tick, m.sender, m.seq)).is_ok()
         };
         let mut missing = 0u64;
         for e in &sample.expect {
-            let got =
-                self.inbox.iter().filter(|m| m.tick == heard_tick && m.sender == e.sender && self.in_range(m)).count();
-            missing += (e.count as usize).saturating_sub(got) as u64;
+            missing += (0..e.count.min(MAX_RADIO_PER_TICK)).filter(|q| !has(&self.inbox, e.sender, *q)).count() as u64;
         }
         if missing > 0 && !force {
             return;
         }
         self.report.missing_radio += missing;
-        let (sample, _) = self.pending.take().expect("pending");
+        let Some((sample, _)) = self.pending.take() else { return };
         let mut heard: Vec<Radio> = Vec::new();
         let inbox = std::mem::take(&mut self.inbox);
+        self.inbox_bytes = 0;
         for m in inbox {
             if m.tick > heard_tick {
+                self.inbox_bytes += radio_bytes(&m);
                 self.inbox.push(m);
-            } else if m.tick == heard_tick && sample.expect.iter().any(|e| e.sender == m.sender) && self.in_range(&m) {
+            } else if m.tick == heard_tick && sample.expect.iter().any(|e| e.sender == m.sender && m.seq < e.count) {
                 heard.push(m);
             }
         }
-        heard.sort_by_key(|m| (m.sender, m.seq));
-        heard.dedup_by_key(|m| (m.sender, m.seq));
         self.step(sample, heard, out);
+    }
+
+    /// Listen to exactly the cells that the hearing disc (comm range plus the
+    /// margin one tick of motion needs) touches: new cells first, then the
+    /// ones left behind, so that the agent never listens to less than it needs.
+    fn move_subscriptions(&mut self, setup: &AgentSetup, out: &mut Outbox) {
+        let mut want = Vec::new();
+        let p = self.bb.pose;
+        CellGrid::new(setup.radio_cell).cells_near(p.x, p.y, setup.comm_range + setup.hearing_margin, &mut want);
+        want.sort_unstable();
+        out.extend(want.iter().filter(|c| self.cells.binary_search(c).is_err()).map(|c| Effect::Listen(*c)));
+        out.extend(self.cells.iter().filter(|c| want.binary_search(c).is_err()).map(|c| Effect::Unlisten(*c)));
+        if self.listening_all {
+            out.push(Effect::UnlistenAll);
+            self.listening_all = false;
+        }
+        self.cells = want;
     }
 
     fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
         // Taken out for the tick (and put back below) instead of cloned.
-        let setup = self.setup.take().expect("setup before any tick");
+        let Some(setup) = self.setup.take() else { return };
+        if self.kn.is_none() {
+            self.setup = Some(setup);
+            return;
+        }
         let bb = &mut self.bb;
         let was_carrying = bb.carrying.is_some();
         bb.prev_pose = bb.pose;
@@ -257,6 +350,7 @@ impl Agent {
             bb.held = None;
         }
         self.buffer.expire(s.tick);
+        self.move_subscriptions(&setup, out);
 
         if !s.finish {
             self.hear(heard, &setup);
@@ -264,20 +358,25 @@ impl Agent {
         }
 
         // Radio messages of this tick, then the action that counts them.
-        let bodies = std::mem::take(&mut self.outgoing);
+        let mut bodies = std::mem::take(&mut self.outgoing);
+        bodies.truncate(MAX_RADIO_PER_TICK as usize);
         let radio_sent = bodies.len() as u16;
+        let cell = CellGrid::new(setup.radio_cell).cell_of(s.pose.x, s.pose.y);
         for (seq, body) in bodies.into_iter().enumerate() {
-            let key = match &body {
-                RadioBody::Query { .. } => Key::Query(self.id),
-                RadioBody::Response { .. } => Key::Response(self.id),
+            let kind = match &body {
+                RadioBody::Query { .. } => RadioKind::Query,
+                RadioBody::Response { .. } => RadioKind::Response,
             };
-            let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, x: s.pose.x, y: s.pose.y, body };
+            let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, body };
             let bytes = encode(&m);
             self.report.sent += 1;
             self.report.bytes_sent += bytes.len() as u64;
-            out.push((key, bytes));
+            out.push(Effect::Publish(Key::Radio { kind, cell, sender: self.id }, bytes));
         }
-        let kn = self.kn.as_ref().expect("knowledge after setup");
+        let Some(kn) = self.kn.as_ref() else {
+            self.setup = Some(setup);
+            return;
+        };
         self.report.known = kn.known_colours();
         self.report.buffer_len = self.buffer.len() as u32;
         self.report.buffer_bytes = self.buffer.bytes() as u32;
@@ -310,7 +409,7 @@ impl Agent {
         };
         self.sent_report = Some(self.report);
         self.tree_sent = Some(kn.version);
-        out.push((Key::Act(self.id), encode(&action)));
+        out.push(Effect::Publish(Key::Act(self.id), encode(&action)));
         self.last_done = Some(s.tick);
         if s.finish {
             self.finished = true;
@@ -361,7 +460,7 @@ impl Agent {
 
     fn tick_tree(&mut self, setup: &AgentSetup) {
         self.bb.clear_outputs();
-        let kn = self.kn.as_mut().expect("knowledge");
+        let Some(kn) = self.kn.as_mut() else { return };
         let tree = kn.take_live();
         let mut ctx = Ctx {
             setup,
@@ -371,11 +470,13 @@ impl Agent {
             rng: &mut self.rng,
             report: &mut self.report,
             outgoing: &mut self.outgoing,
+            id: self.id,
         };
         tree.tick(&mut ctx);
-        let kn = self.kn.as_mut().expect("knowledge");
-        kn.put_live(tree);
-        kn.refresh();
+        if let Some(kn) = self.kn.as_mut() {
+            kn.put_live(tree);
+            kn.refresh();
+        }
         if !self.bb.avoiding {
             self.bb.avoid = None;
         }
@@ -391,6 +492,7 @@ struct Ctx<'a> {
     rng: &'a mut ChaCha8Rng,
     report: &'a mut Report,
     outgoing: &'a mut Vec<RadioBody>,
+    id: RobotId,
 }
 
 impl Ctx<'_> {
@@ -415,6 +517,19 @@ impl Ctx<'_> {
     fn head_to(&mut self, x: f64, y: f64) {
         let p = self.bb.pose;
         self.bb.motion = Some(Motion::Heading((y - p.y).atan2(x - p.x)));
+    }
+
+    /// Merge received knowledge; a refused item is counted and logged, and the robot goes on.
+    fn merge(&mut self, item: &Item) -> bool {
+        match self.kn.merge(item) {
+            Merge::Merged => true,
+            Merge::Known => false,
+            Merge::Refused(why) => {
+                self.report.rejected_knowledge += 1;
+                tracing::debug!(robot = %self.id, "refused knowledge: {why}");
+                false
+            }
+        }
     }
 
     fn free(&self) -> bool {
@@ -511,8 +626,9 @@ impl Leaves for Ctx<'_> {
                     let hold = self.rng.random_range(lo..=hi.max(lo));
                     self.bb.walk = Some((x, y, tick + hold));
                 }
-                let (x, y, _) = self.bb.walk.expect("walk point");
-                self.head_to(x, y);
+                if let Some((x, y, _)) = self.bb.walk {
+                    self.head_to(x, y);
+                }
                 Status::Running
             }
             Act::Pick => match self.bb.target {
@@ -580,7 +696,7 @@ impl Leaves for Ctx<'_> {
             }
             Act::Update => match self.bb.answer.take() {
                 Some(item) => {
-                    if self.kn.merge(&item) {
+                    if self.merge(&item) {
                         self.report.updates_query += 1;
                     }
                     Status::Success
@@ -600,8 +716,11 @@ impl Leaves for Ctx<'_> {
                 for item in items {
                     // Only what is news to this robot is worth remembering.
                     if !self.kn.knows(&item.s_q) {
-                        self.buffer.add(item, self.bb.tick, setup.buffer_ttl);
-                        self.bb.eavesdropped = true;
+                        if self.buffer.add(item, self.bb.tick, setup.buffer_ttl) {
+                            self.bb.eavesdropped = true;
+                        } else {
+                            self.report.rejected_knowledge += 1; // the buffer is full
+                        }
                     }
                 }
                 if self.bb.eavesdropped {
@@ -611,17 +730,17 @@ impl Leaves for Ctx<'_> {
                 }
             }
             Act::EavesdropUpdate => {
-                let (st, n) = knowledge::eavesdrop_update(self.kn, self.buffer);
-                self.report.updates_eavesdrop += n as u64;
-                st
+                let o = knowledge::eavesdrop_update(self.kn, self.buffer);
+                self.report.updates_eavesdrop += o.merged as u64;
+                self.report.rejected_knowledge += o.refused as u64;
+                o.status
             }
             Act::BufferUpdate => match self.faced_unknown() {
                 Some(c) => {
-                    let st = knowledge::buffer_update(self.kn, self.buffer, &s_q_for(c));
-                    if st == Status::Success {
-                        self.report.updates_buffer += 1;
-                    }
-                    st
+                    let o = knowledge::buffer_update(self.kn, self.buffer, &s_q_for(c));
+                    self.report.updates_buffer += o.merged as u64;
+                    self.report.rejected_knowledge += o.refused as u64;
+                    o.status
                 }
                 None => Status::Failure,
             },

@@ -109,59 +109,127 @@ pub fn parse_s_q(text: &str) -> Result<CondSeq, Rejected> {
 /// Where new knowledge goes in the stringBT text: right after T_NK's selector opens.
 const NK_OPEN: &str = "<st:T_NK><sl>";
 
+/// At most this many items are ever merged into T_NK (the paper's task needs
+/// four): a flood of distinct valid s_q cannot grow a robot's tree without end.
+pub const MAX_ITEMS: usize = 64;
+/// At most this many bytes of merged items (their stringBT text) in T_NK.
+pub const MAX_ITEM_BYTES: usize = 32 * 1024;
+
+/// What a merge did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Merge {
+    /// The item is now the newest of T_NK.
+    Merged,
+    /// s_q was known already: nothing changed.
+    Known,
+    /// Refused, and nothing changed: the reason.
+    Refused(Refusal),
+}
+
+/// Why a merge was refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    /// T_NK holds `MAX_ITEMS` items or `MAX_ITEM_BYTES` bytes already.
+    Full,
+    /// The tree after the merge would break a stringBT limit (depth, nodes, bytes).
+    Limits(ParseError),
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::Full => write!(f, "knowledge full ({MAX_ITEMS} items or {MAX_ITEM_BYTES} bytes)"),
+            Refusal::Limits(e) => write!(f, "the merged tree would break a limit: {e}"),
+        }
+    }
+}
+
 /// A robot's knowledge: the T_ikt tree (as stringBT and as the live tree),
 /// L_ks and L_ka.
 #[derive(Clone, Debug)]
 pub struct Knowledge {
     text: String,
     live: Node,
+    /// The tree after the last merge, parsed when merged, put live on `refresh`.
+    next: Option<Node>,
+    /// L_ks: the known condition sequences.
     pub l_ks: Vec<CondSeq>,
+    /// L_ka: the action subtree of each, in the same order.
     pub l_ka: Vec<Node>,
-    dirty: bool,
+    merged: usize,
+    merged_bytes: usize,
     /// Counts the merges, so that a changed tree can be reported once.
     pub version: u64,
 }
 
+/// The built-in tree is not a valid T_ikt (a programming error, not input).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum BadTree {
+    /// It does not parse.
+    Parse(ParseError),
+    /// It has no T_NK selector to merge into.
+    NoNewKnowledge,
+}
+
 impl Knowledge {
     /// Build from the initial T_ikt text and the prior items it holds.
-    pub fn new(text: String, prior: Vec<Item>) -> Result<Knowledge, ParseError> {
-        let live = stringbt::parse(&text)?;
-        assert!(text.contains(NK_OPEN), "T_ikt text must hold an empty-or-not T_NK selector");
+    pub fn new(text: String, prior: Vec<Item>) -> Result<Knowledge, BadTree> {
+        let live = stringbt::parse(&text).map_err(BadTree::Parse)?;
+        if !text.contains(NK_OPEN) {
+            return Err(BadTree::NoNewKnowledge);
+        }
         let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
-        Ok(Knowledge { text, live, l_ks, l_ka, dirty: false, version: 0 })
+        Ok(Knowledge { text, live, next: None, l_ks, l_ka, merged: 0, merged_bytes: 0, version: 0 })
     }
 
+    /// Is this s_q in L_ks?
     pub fn knows(&self, s_q: &[Cond]) -> bool {
         self.l_ks.iter().any(|k| k == s_q)
     }
 
     /// T_ka* for a known s_q.
     pub fn subtree_for(&self, s_q: &[Cond]) -> Option<&Node> {
-        self.l_ks.iter().position(|k| k == s_q).map(|i| &self.l_ka[i])
+        self.l_ks.iter().position(|k| k == s_q).and_then(|i| self.l_ka.get(i))
     }
 
     /// Update (definition 4): merge Sequence(s_q, T_ka*) at the front of T_NK
-    /// and add it to L_ks / L_ka. Returns false (and changes nothing) when s_q
-    /// is already known. The live tree is rebuilt on the next `refresh`.
-    pub fn merge(&mut self, item: &Item) -> bool {
+    /// and add it to L_ks / L_ka. Received knowledge is checked first: the
+    /// tree after the merge is parsed (so it is within every stringBT limit)
+    /// and the caps hold, or nothing changes. The live tree follows on `refresh`.
+    pub fn merge(&mut self, item: &Item) -> Merge {
         if self.knows(&item.s_q) {
-            return false;
+            return Merge::Known;
         }
-        let at = self.text.find(NK_OPEN).expect("T_NK present") + NK_OPEN.len();
-        self.text.insert_str(at, &stringbt::print(&item.tree()));
+        let printed = stringbt::print(&item.tree());
+        if self.merged >= MAX_ITEMS || self.merged_bytes + printed.len() > MAX_ITEM_BYTES {
+            return Merge::Refused(Refusal::Full);
+        }
+        let Some(at) = self.text.find(NK_OPEN).map(|i| i + NK_OPEN.len()) else {
+            return Merge::Refused(Refusal::Full);
+        };
+        let mut text = String::with_capacity(self.text.len() + printed.len());
+        text.push_str(&self.text[..at]);
+        text.push_str(&printed);
+        text.push_str(&self.text[at..]);
+        let tree = match stringbt::parse(&text) {
+            Ok(t) => t,
+            Err(e) => return Merge::Refused(Refusal::Limits(e)),
+        };
+        self.text = text;
+        self.next = Some(tree);
         self.l_ks.push(item.s_q.clone());
         self.l_ka.push(item.t_ka.clone());
-        self.dirty = true;
+        self.merged += 1;
+        self.merged_bytes += printed.len();
         self.version += 1;
-        true
+        Merge::Merged
     }
 
-    /// Recompile the live tree from the stringBT text if knowledge changed.
+    /// Make the tree of the last merge the live tree (after a tick, so that
+    /// the tree being ticked never changes under its own feet).
     pub fn refresh(&mut self) {
-        if self.dirty {
-            // The text only ever grows by printed items, so it stays valid.
-            self.live = stringbt::parse(&self.text).expect("merged stringBT stays valid");
-            self.dirty = false;
+        if let Some(t) = self.next.take() {
+            self.live = t;
         }
     }
 
@@ -218,13 +286,23 @@ pub struct Buffer {
     pub items: Vec<Buffered>,
 }
 
+/// L_buffer holds at most this many messages...
+pub const MAX_BUFFERED: usize = 64;
+/// ...and at most this many bytes of them.
+pub const MAX_BUFFERED_BYTES: usize = 64 * 1024;
+
 impl Buffer {
     /// Record a message. A message for an s_q already buffered replaces it
-    /// (its timer restarts), so the buffer holds at most one per s_q.
-    pub fn add(&mut self, item: Item, now: u64, ttl: u64) {
+    /// (its timer restarts), so the buffer holds at most one per s_q. A new
+    /// s_q that would pass `MAX_BUFFERED` or `MAX_BUFFERED_BYTES` is refused (false).
+    pub fn add(&mut self, item: Item, now: u64, ttl: u64) -> bool {
         self.items.retain(|b| b.item.s_q != item.s_q);
         let bytes = item.bytes();
+        if self.items.len() >= MAX_BUFFERED || self.bytes() + bytes > MAX_BUFFERED_BYTES {
+            return false;
+        }
         self.items.push(Buffered { item, added: now, ttl, bytes });
+        true
     }
 
     /// Message discard (definition 3): at tick `added + ttl` a message is gone.
@@ -244,44 +322,59 @@ impl Buffer {
         self.items.iter().map(|b| b.bytes).sum()
     }
 
-    pub fn contains(&self, s_q: &[Cond]) -> bool {
-        self.items.iter().any(|b| b.item.s_q == s_q)
-    }
-
     pub fn clear(&mut self) {
         self.items.clear();
     }
 }
 
+/// What one of the algorithms did: its status, items merged, items refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Outcome {
+    /// The status of the leaf.
+    pub status: Status,
+    /// Items merged.
+    pub merged: usize,
+    /// Items refused by `Knowledge::merge`.
+    pub refused: usize,
+}
+
 /// Algorithm 1 (query-response/eavesdrop-update): merge every unknown item of
-/// the buffer, clear it. Returns the status and how many items were merged.
-pub fn eavesdrop_update(k: &mut Knowledge, buffer: &mut Buffer) -> (Status, usize) {
+/// the buffer, clear it.
+pub fn eavesdrop_update(k: &mut Knowledge, buffer: &mut Buffer) -> Outcome {
+    let mut o = Outcome { status: Status::Failure, merged: 0, refused: 0 };
     if buffer.is_empty() {
-        return (Status::Failure, 0);
+        return o;
     }
-    let mut merged = 0;
     for m in &buffer.items {
-        if !k.knows(&m.item.s_q) && k.merge(&m.item) {
-            merged += 1;
+        match k.merge(&m.item) {
+            Merge::Merged => o.merged += 1,
+            Merge::Known => {}
+            Merge::Refused(_) => o.refused += 1,
         }
     }
     buffer.clear();
-    (Status::Success, merged)
+    o.status = Status::Success;
+    o
 }
 
 /// Algorithm 2 (eavesdrop-buffer-update): when faced with an unknown s_q, merge
 /// its buffered item if there is one. Success means knowledge was updated.
-pub fn buffer_update(k: &mut Knowledge, buffer: &Buffer, s_q: &[Cond]) -> Status {
+pub fn buffer_update(k: &mut Knowledge, buffer: &Buffer, s_q: &[Cond]) -> Outcome {
+    let mut o = Outcome { status: Status::Failure, merged: 0, refused: 0 };
     if s_q.is_empty() || k.knows(s_q) {
-        return Status::Failure;
+        return o;
     }
-    match buffer.items.iter().find(|m| m.item.s_q == s_q) {
-        Some(m) => {
-            k.merge(&m.item);
-            Status::Success
+    if let Some(m) = buffer.items.iter().find(|m| m.item.s_q == s_q) {
+        match k.merge(&m.item) {
+            Merge::Merged => {
+                o.status = Status::Success;
+                o.merged = 1;
+            }
+            Merge::Known => {}
+            Merge::Refused(_) => o.refused = 1,
         }
-        None => Status::Failure,
     }
+    o
 }
 
 #[cfg(test)]
@@ -299,9 +392,9 @@ mod tests {
     fn merge_puts_newest_first_and_ignores_duplicates() {
         let mut k = ignorant();
         assert!(k.new_knowledge().is_empty());
-        assert!(k.merge(&Item::for_colour(Colour::Red)));
-        assert!(k.merge(&Item::for_colour(Colour::Blue)));
-        assert!(!k.merge(&Item::for_colour(Colour::Red)), "duplicate ignored");
+        assert_eq!(k.merge(&Item::for_colour(Colour::Red)), Merge::Merged);
+        assert_eq!(k.merge(&Item::for_colour(Colour::Blue)), Merge::Merged);
+        assert_eq!(k.merge(&Item::for_colour(Colour::Red)), Merge::Known, "duplicate ignored");
         k.refresh();
         let nk = k.new_knowledge();
         assert_eq!(nk.len(), 2);
@@ -331,10 +424,10 @@ mod tests {
         for c in [Colour::Red, Colour::Green, Colour::Yellow] {
             b.add(Item::for_colour(c), 0, 10);
         }
-        assert_eq!(eavesdrop_update(&mut k, &mut b), (Status::Success, 2));
+        assert_eq!(eavesdrop_update(&mut k, &mut b), Outcome { status: Status::Success, merged: 2, refused: 0 });
         assert!(b.is_empty());
         assert_eq!(k.known_colours().len(), 3);
-        assert_eq!(eavesdrop_update(&mut k, &mut b), (Status::Failure, 0), "empty buffer fails");
+        assert_eq!(eavesdrop_update(&mut k, &mut b).status, Status::Failure, "empty buffer fails");
     }
 
     #[test]
@@ -343,10 +436,10 @@ mod tests {
         let mut b = Buffer::default();
         b.add(Item::for_colour(Colour::Green), 0, 10);
         b.add(Item::for_colour(Colour::Yellow), 0, 10);
-        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Blue)), Status::Failure);
-        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)), Status::Success);
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Blue)).status, Status::Failure);
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)).status, Status::Success);
         assert_eq!(k.l_ks, vec![s_q_for(Colour::Yellow)]);
-        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)), Status::Failure, "known now");
+        assert_eq!(buffer_update(&mut k, &b, &s_q_for(Colour::Yellow)).status, Status::Failure, "known now");
     }
 
     #[test]
@@ -365,7 +458,7 @@ mod tests {
     fn proposition_2_four_agents() {
         let s_q = s_q_for(Colour::Red);
         let mut v = ignorant();
-        v.merge(&Item::for_colour(Colour::Red));
+        assert_eq!(v.merge(&Item::for_colour(Colour::Red)), Merge::Merged);
         let (mut u, mut w1, mut w2) = (ignorant(), ignorant(), ignorant());
         let mut queries = [0u32; 3];
         let mut updates = [0u32; 3];
@@ -375,18 +468,18 @@ mod tests {
         // v knows it and answers with T_ka*.
         let answer = Item { s_q: s_q.clone(), t_ka: v.subtree_for(&s_q).unwrap().clone() };
         // u: query-response-update.
-        updates[0] += u.merge(&answer) as u32;
+        updates[0] += (u.merge(&answer) == Merge::Merged) as u32;
         // w1: eavesdrop into its buffer, then algorithm 1 at once.
         let mut b1 = Buffer::default();
         b1.add(answer.clone(), 10, 5000);
-        updates[1] += eavesdrop_update(&mut w1, &mut b1).1 as u32;
+        updates[1] += eavesdrop_update(&mut w1, &mut b1).merged as u32;
         // w2: eavesdrop into its buffer, nothing merged yet.
         let mut b2 = Buffer::default();
         b2.add(answer.clone(), 10, 5000);
         assert_eq!((queries[2], updates[2]), (0, 0));
         // Later, before t_m, w2 faces s_q: algorithm 2 instead of a query.
         b2.expire(4000);
-        if buffer_update(&mut w2, &b2, &s_q) == Status::Success {
+        if buffer_update(&mut w2, &b2, &s_q).status == Status::Success {
             updates[2] += 1;
         } else {
             queries[2] += 1;
@@ -399,6 +492,60 @@ mod tests {
         let mut b3 = Buffer::default();
         b3.add(answer, 10, 1);
         b3.expire(11);
-        assert_eq!(buffer_update(&mut w3, &b3, &s_q), Status::Failure);
+        assert_eq!(buffer_update(&mut w3, &b3, &s_q).status, Status::Failure);
+    }
+
+    /// A T_ka* valid alone but nested so deep that under T_NK it would pass
+    /// MAX_DEPTH: refused, and the knowledge is as before.
+    #[test]
+    fn a_merge_that_would_break_the_depth_limit_is_refused_and_changes_nothing() {
+        use ikt_proto::stringbt::MAX_DEPTH;
+        let mut k = ignorant();
+        let before = (k.text().to_string(), k.version);
+        let deep = "<iv>".repeat(MAX_DEPTH - 2) + "<a>(pick)" + &"<e>".repeat(MAX_DEPTH - 2);
+        let item = Item::from_wire("<sq><c>(target_seen)<c>(target_is_red)<e>", &deep).expect("valid alone");
+        assert!(matches!(k.merge(&item), Merge::Refused(Refusal::Limits(_))));
+        assert_eq!((k.text().to_string(), k.version), before);
+        assert!(!k.knows(&item.s_q));
+        assert_eq!(k.merge(&Item::for_colour(Colour::Red)), Merge::Merged, "still merges what fits");
+    }
+
+    /// Distinct valid s_q without end: at most MAX_ITEMS merge, the rest are
+    /// refused, and the tree stays parseable.
+    #[test]
+    fn a_flood_of_distinct_items_stops_at_the_cap() {
+        let mut k = ignorant();
+        let (mut merged, mut refused) = (0, 0);
+        for i in 0..200usize {
+            // Distinct s_q: i % 20 + 1 times target_seen, i / 20 times carrying, then the colour.
+            let mut s_q = vec![Cond::TargetSeen; i % 20 + 1];
+            s_q.extend(std::iter::repeat_n(Cond::Carrying, i / 20));
+            s_q.push(Cond::TargetIs(Colour::Red));
+            let item = Item { s_q, t_ka: Item::for_colour(Colour::Red).t_ka };
+            match k.merge(&item) {
+                Merge::Merged => merged += 1,
+                Merge::Known => {}
+                Merge::Refused(Refusal::Full) => refused += 1,
+                Merge::Refused(e) => panic!("{e:?}"),
+            }
+        }
+        assert!(merged <= MAX_ITEMS && refused > 0, "merged {merged}, refused {refused}");
+        k.refresh();
+        assert_eq!(stringbt::parse(k.text()).as_ref(), Ok(k.live()));
+    }
+
+    #[test]
+    fn the_buffer_is_bounded() {
+        let mut b = Buffer::default();
+        let mut added = 0;
+        for i in 0..(MAX_BUFFERED + 10) {
+            let conds: Vec<Cond> = (0..=i % 5).map(|_| Cond::TargetSeen).chain([Cond::TargetIs(Colour::Red)]).collect();
+            let mut item = Item::for_colour(Colour::Red);
+            item.s_q = conds;
+            item.s_q.extend(std::iter::repeat_n(Cond::Carrying, i / 5));
+            added += b.add(item, 0, 10) as usize;
+        }
+        assert_eq!(added, MAX_BUFFERED);
+        assert_eq!(b.len(), MAX_BUFFERED);
     }
 }

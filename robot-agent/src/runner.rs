@@ -1,10 +1,12 @@
 //! Drives an `Agent` over any `Transport`: subscriptions feed it, its outbox
 //! is published from inside the callback (no runtime, no extra hop).
 
-use crate::agent::{Agent, Outbox};
+use crate::agent::{Agent, Effect, Outbox};
+use ikt_proto::cells::Cell;
 use ikt_proto::keys::{Key, Pattern, Presence};
 use ikt_proto::transport::{Subscription, Token, Transport, TransportError};
 use ikt_proto::RobotId;
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -22,6 +24,9 @@ pub enum Outcome {
 
 struct Shared {
     agent: Mutex<Agent>,
+    /// The radio subscriptions: one per cell, and the one to all radio held
+    /// until the first tick. Changed only by `apply`, in effect order.
+    radio: Mutex<Radio>,
     done: Mutex<Option<Outcome>>,
     cv: Condvar,
     stop: AtomicBool,
@@ -38,6 +43,12 @@ impl Shared {
     }
 }
 
+#[derive(Default)]
+struct Radio {
+    all: Option<Subscription>,
+    cells: HashMap<Cell, Subscription>,
+}
+
 /// A running agent. Dropping it withdraws its presence and subscriptions.
 pub struct AgentHandle {
     shared: Arc<Shared>,
@@ -46,25 +57,59 @@ pub struct AgentHandle {
     _token: Token,
 }
 
-fn publish(t: &dyn Transport, out: &mut Outbox) {
-    for (k, p) in out.drain(..) {
-        t.publish(k, p);
+/// Carry out the agent's effects in order, outside the agent's lock (zenoh
+/// delivers our own radio messages to our own subscriber from inside `put`).
+fn apply(sh: &Arc<Shared>, t: &Arc<dyn Transport>, out: &mut Outbox) {
+    for e in out.drain(..) {
+        match e {
+            Effect::Publish(k, p) => t.publish(k, p),
+            Effect::Listen(c) => match subscribe_radio(sh, t, Pattern::RadioCell(c)) {
+                Ok(s) => {
+                    sh.radio.lock().unwrap_or_else(|e| e.into_inner()).cells.insert(c, s);
+                }
+                Err(e) => tracing::warn!("listen to cell {c:?}: {e}"),
+            },
+            Effect::Unlisten(c) => {
+                let s = sh.radio.lock().unwrap_or_else(|e| e.into_inner()).cells.remove(&c);
+                drop(s); // undeclared outside the lock
+            }
+            Effect::UnlistenAll => {
+                let s = sh.radio.lock().unwrap_or_else(|e| e.into_inner()).all.take();
+                drop(s);
+            }
+        }
     }
 }
 
-/// Start an agent: subscribe to its sensor key and the run's radio, watch the
+fn subscribe_radio(sh: &Arc<Shared>, t: &Arc<dyn Transport>, p: Pattern) -> Result<Subscription, TransportError> {
+    // Weak: the subscription lives inside `Shared`, which must not keep itself alive.
+    let (w, t2) = (Arc::downgrade(sh), t.clone());
+    t.subscribe(
+        p,
+        Box::new(move |key, payload| {
+            let Some(sh) = w.upgrade() else { return };
+            let mut out = Outbox::new();
+            sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_radio(key, payload, &mut out);
+            apply(&sh, &t2, &mut out);
+        }),
+    )
+}
+
+/// Start an agent: subscribe to its sensor key and to all radio (until the
+/// first sample says where it is; then to the cells around it), watch the
 /// world's presence, then declare its own presence (so that a world which sees
 /// the token also sees the subscriptions, declared earlier on the same link).
 /// `timer` starts a thread that lets the agent give up on missing radio messages.
 pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<AgentHandle, TransportError> {
     let shared = Arc::new(Shared {
         agent: Mutex::new(Agent::new(id)),
+        radio: Mutex::new(Radio::default()),
         done: Mutex::new(None),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
         world_gone: AtomicBool::new(false),
     });
-    transport.prepare(&[Key::Act(id), Key::Query(id), Key::Response(id)])?;
+    transport.prepare(&[Key::Act(id)])?;
     let mut subs = Vec::new();
     {
         let (sh, t) = (shared.clone(), transport.clone());
@@ -78,24 +123,15 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
                 // Publish without the lock: zenoh delivers our own radio
                 // messages to our own subscriber from inside `put`.
                 drop(a);
-                publish(&*t, &mut out);
+                apply(&sh, &t, &mut out);
                 if finished {
                     sh.finish(Outcome::Finished);
                 }
             }),
         )?);
     }
-    {
-        let (sh, t) = (shared.clone(), transport.clone());
-        subs.push(transport.subscribe(
-            Pattern::AllRadio,
-            Box::new(move |key, payload| {
-                let mut out = Outbox::new();
-                sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_radio(key, payload, &mut out);
-                publish(&*t, &mut out);
-            }),
-        )?);
-    }
+    let all = subscribe_radio(&shared, &transport, Pattern::AllRadio)?;
+    shared.radio.lock().unwrap_or_else(|e| e.into_inner()).all = Some(all);
     {
         let sh = shared.clone();
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
@@ -115,7 +151,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
                 std::thread::sleep(Duration::from_millis(50));
                 let mut out = Outbox::new();
                 sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_timer(&mut out);
-                publish(&*t, &mut out);
+                apply(&sh, &t, &mut out);
             }
         })
     });
@@ -148,10 +184,6 @@ impl AgentHandle {
         }
     }
 
-    pub fn outcome(&self) -> Option<Outcome> {
-        *self.shared.done.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
     /// Inspect the agent (tests, final reports).
     pub fn with<R>(&self, f: impl FnOnce(&Agent) -> R) -> R {
         f(&self.shared.agent.lock().unwrap_or_else(|e| e.into_inner()))
@@ -164,5 +196,8 @@ impl Drop for AgentHandle {
         if let Some(t) = self.timer.take() {
             let _ = t.join();
         }
+        // Undeclare the radio subscriptions with the agent.
+        let r = std::mem::take(&mut *self.shared.radio.lock().unwrap_or_else(|e| e.into_inner()));
+        drop(r);
     }
 }

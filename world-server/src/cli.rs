@@ -74,14 +74,27 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         handshake_timeout: Duration::from_secs(args.handshake_seconds),
         record: args.record.then(|| args.out.join("telemetry.jsonl")),
     };
+    let mut files = crate::results::TrialWriter::create(&args.out, &scenario)
+        .map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    crate::signals::install();
     let h = server::start(t.clone(), scenario, opts, true).map_err(|e| bad(e.to_string()))?;
     // The launcher waits for this line before it starts robots.
     println!("READY");
     let p = h.progress.clone();
+    let write_rows = |files: &mut crate::results::TrialWriter| {
+        if let Err(e) = files.rows(&h.take_new_rows()) {
+            eprintln!("world-server: {}: {e}", args.out.display());
+        }
+    };
     let res = loop {
+        if crate::signals::interrupted() {
+            // Ctrl-C or SIGTERM (the launcher's, on its own Ctrl-C): end with what was measured.
+            h.stop("interrupted");
+        }
         if let Some(r) = h.wait(Duration::from_millis(250)) {
             break r;
         }
+        write_rows(&mut files);
         if args.progress {
             let l: Vec<String> = p.levels.iter().map(|v| v.load(Ordering::Relaxed).to_string()).collect();
             println!(
@@ -97,7 +110,11 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     drop(h);
     t.close();
     let res = res.map_err(|e| (3, e.to_string()))?;
-    crate::results::write_trial(&args.out, &res).map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    files.finish(&res).map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    if !res.summary.complete {
+        println!("STOPPED {}", res.summary.ticks_run);
+        return Ok(());
+    }
     println!("DONE");
     Ok(())
 }

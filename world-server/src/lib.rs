@@ -10,4 +10,5 @@ pub mod radio;
 pub mod results;
 pub mod scenario;
 pub mod server;
+pub mod signals;
 pub mod world;

@@ -53,6 +53,8 @@ pub struct Totals {
     pub rejected_knowledge: u64,
     pub decode_errors: u64,
     pub missing_radio: u64,
+    pub delivered: u64,
+    pub dropped_radio: u64,
     pub heard: u64,
     pub sent: u64,
     pub bytes_sent: u64,
@@ -72,6 +74,8 @@ impl Totals {
         self.rejected_knowledge += r.rejected_knowledge;
         self.decode_errors += r.decode_errors;
         self.missing_radio += r.missing_radio;
+        self.delivered += r.delivered;
+        self.dropped_radio += r.dropped_radio;
         self.heard += r.heard;
         self.sent += r.sent;
         self.bytes_sent += r.bytes_sent;
@@ -113,9 +117,21 @@ pub struct Updates {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RadioStats {
+    /// Messages the agents sent.
     pub sent: u64,
+    /// Messages the agents handled as heard (the world's radio model said so).
     pub heard: u64,
+    /// Bytes sent.
     pub bytes: u64,
+    /// Messages the transport handed to agents (counted at the receivers):
+    /// what the cell subscriptions cost. Depends on when a transport applies a
+    /// subscription change, so it is not compared across layouts.
+    pub delivered: u64,
+    /// Messages the world refused: a key that names another sender or a cell the
+    /// sender is not in, the wrong tick, a sequence number out of bounds.
+    pub rejected: u64,
+    /// Messages agents dropped unread (outside the ticks that matter, or past the inbox bound).
+    pub dropped: u64,
 }
 
 /// `summary.json`.
@@ -128,6 +144,12 @@ pub struct Summary {
     pub targets: u32,
     /// The scenario's tick cap.
     pub ticks_limit: u64,
+    /// False when the run was stopped before its end (Ctrl-C, SIGTERM): the
+    /// numbers are what was measured up to `ticks_run`. A sweep never counts it.
+    pub complete: bool,
+    /// Why it stopped early, if it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
     pub ticks_run: u64,
     pub completed_tick: Option<u64>,
     /// Targets collected, averaged over the ticks up to the cap (a finished
@@ -151,5 +173,17 @@ pub struct Summary {
     pub ticks_per_second: f64,
 }
 
-/// Summary fields that depend on the machine, not on the scenario and seed.
-pub const WALL_CLOCK_FIELDS: [&str; 2] = ["wall_seconds", "ticks_per_second"];
+/// Summary fields that depend on the machine or the transport, not on the
+/// scenario and seed (JSON pointers into summary.json).
+pub const LAYOUT_DEPENDENT_FIELDS: [&str; 3] = ["/wall_seconds", "/ticks_per_second", "/radio/delivered"];
+
+/// summary.json without the fields that may differ between layouts of one run.
+pub fn comparable(mut summary: serde_json::Value) -> serde_json::Value {
+    for p in LAYOUT_DEPENDENT_FIELDS {
+        let (parent, leaf) = p.rsplit_once('/').unwrap_or(("", p));
+        if let Some(serde_json::Value::Object(o)) = summary.pointer_mut(parent) {
+            o.remove(leaf);
+        }
+    }
+    summary
+}

@@ -25,6 +25,43 @@ pub fn timeseries_csv(r: &RunResult) -> Vec<u8> {
     w.into_inner().expect("in-memory csv")
 }
 
+/// A trial folder written as the run goes: `scenario.toml` first, then the
+/// time-series rows as they are recorded (flushed each time), so a world that
+/// crashes leaves what it measured; `finish` rewrites everything at the end.
+pub struct TrialWriter {
+    dir: std::path::PathBuf,
+    csv: csv::Writer<std::fs::File>,
+}
+
+impl TrialWriter {
+    /// Start the folder: `scenario.toml` as run, an empty `timeseries.csv`,
+    /// and no `summary.json` (an old one could pass for this run).
+    pub fn create(dir: &Path, scenario: &crate::scenario::Scenario) -> std::io::Result<TrialWriter> {
+        std::fs::create_dir_all(dir)?;
+        match std::fs::remove_file(dir.join("summary.json")) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+        write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
+        let csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
+        Ok(TrialWriter { dir: dir.to_path_buf(), csv })
+    }
+
+    /// Append rows and flush them to the file.
+    pub fn rows(&mut self, rows: &[crate::metrics::Row]) -> std::io::Result<()> {
+        for r in rows {
+            self.csv.serialize(r).map_err(std::io::Error::other)?;
+        }
+        self.csv.flush()
+    }
+
+    /// Write the whole trial (complete or stopped), replacing the partial files.
+    pub fn finish(self, r: &RunResult) -> std::io::Result<()> {
+        drop(self.csv);
+        write_trial(&self.dir, r)
+    }
+}
+
 /// Write the trial folder; `summary.json` last, so its presence means the trial is complete.
 pub fn write_trial(dir: &Path, r: &RunResult) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;

@@ -22,6 +22,9 @@ pub struct Scenario {
     pub comm_range: f64,
     /// Probability that a sender's messages of one tick do not reach one hearer.
     pub loss: f64,
+    /// Side of the radio cells that radio keys name; 0 = `comm_range`.
+    /// Smaller cells deliver fewer needless messages but move subscriptions more often.
+    pub radio_cell: f64,
     /// t_m: ticks an eavesdropped message stays in the EBU buffer.
     pub buffer_ttl: u64,
     /// Publish telemetry every this many ticks (0 = never).
@@ -118,6 +121,7 @@ impl Default for Scenario {
             modality: Modality::Eu,
             comm_range: 200.0,
             loss: 0.0,
+            radio_cell: 0.0,
             buffer_ttl: 5000,
             telemetry_every: 0,
             robots: Robots::default(),
@@ -256,6 +260,21 @@ impl Scenario {
             .collect()
     }
 
+    /// The side of the radio cells.
+    pub fn cell_side(&self) -> f64 {
+        if self.radio_cell > 0.0 {
+            self.radio_cell
+        } else {
+            self.comm_range
+        }
+    }
+
+    /// How far past `comm_range` an agent listens: twice the most a robot moves
+    /// in a tick (the one tick it may be behind), so no needed cell is missing.
+    pub fn hearing_margin(&self) -> f64 {
+        2.0 * self.body.speed
+    }
+
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let pos = |k: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -275,6 +294,26 @@ impl Scenario {
         pos("body.speed", self.body.speed)?;
         pos("body.turn_rate_deg", self.body.turn_rate_deg)?;
         pos("body.align_deg", self.body.align_deg)?;
+        if !self.radio_cell.is_finite() || self.radio_cell < 0.0 {
+            return Err(err(
+                "radio_cell",
+                format!("must be 0 (= comm_range) or a positive number, got {}", self.radio_cell),
+            ));
+        }
+        // A hearing disc must touch few enough cells to be listened to whole.
+        let reach = self.comm_range + self.hearing_margin();
+        let per_axis = (2.0 * reach / self.cell_side()).ceil() + 1.0;
+        if per_axis * per_axis > ikt_proto::cells::MAX_CELLS_PER_DISC as f64 {
+            return Err(err(
+                "radio_cell",
+                format!(
+                    "cells of side {} are too small for comm_range {}: at least {:.1}",
+                    self.cell_side(),
+                    self.comm_range,
+                    2.0 * reach / 7.0
+                ),
+            ));
+        }
         if !(0.0..=1.0).contains(&self.loss) {
             return Err(err("loss", format!("must be a probability in [0, 1], got {}", self.loss)));
         }

@@ -149,6 +149,8 @@ pub struct Barrier {
     result: Option<Result<RunResult, RunError>>,
     transport_foreign: u64,
     recorder: Option<Recorder>,
+    /// Rows already handed to `take_new_rows`.
+    rows_taken: usize,
 }
 
 type Out = Vec<(Key, Vec<u8>)>;
@@ -180,7 +182,35 @@ impl Barrier {
             result: None,
             transport_foreign: 0,
             recorder,
+            rows_taken: 0,
         }
+    }
+
+    /// A radio message reached the world: counted for the next tick's samples
+    /// if the world accepts it (see `World::on_radio`).
+    pub fn on_radio(&mut self, key: Key, payload: &[u8]) {
+        if self.phase == Phase::Running {
+            self.world.on_radio(key, payload);
+        }
+    }
+
+    /// The time-series rows recorded since the last call, for writing as the run goes.
+    pub fn take_new_rows(&mut self) -> Vec<crate::metrics::Row> {
+        let rows = self.world.rows.get(self.rows_taken..).unwrap_or_default().to_vec();
+        self.rows_taken = self.world.rows.len();
+        rows
+    }
+
+    /// End the run now (Ctrl-C, SIGTERM): the result holds what was measured
+    /// up to the current tick, marked incomplete. Nothing happens once done.
+    pub fn stop(&mut self, why: &str) {
+        if self.phase == Phase::Done {
+            return;
+        }
+        tracing::warn!(tick = self.world.tick, "run stopped: {why}");
+        self.wall = self.run_started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        self.world.stopped = Some(why.to_string());
+        self.conclude();
     }
 
     pub fn world(&self) -> &World {
@@ -241,6 +271,10 @@ impl Barrier {
             || !self.world.slots[i].alive
         {
             return;
+        }
+        if a.tree.as_ref().is_some_and(|t| t.len() > ikt_proto::stringbt::MAX_BYTES) {
+            self.world.decode_errors += 1;
+            return; // no honest tree is that large
         }
         if a.tick != self.world.tick || self.actions[i].is_some() {
             if a.tick > self.world.tick {
@@ -336,32 +370,37 @@ impl Barrier {
                         if let Some(r) = a.report {
                             self.world.slots[i].report = r;
                         }
-                        if a.tree.is_some() {
-                            self.world.slots[i].tree = a.tree;
+                        if let Some(t) = a.tree.filter(|t| t.len() <= ikt_proto::stringbt::MAX_BYTES) {
+                            self.world.slots[i].tree = Some(t);
                         }
                     }
                 }
-                self.world.foreign_messages = self.transport_foreign;
-                self.world.finish_rows();
-                let summary = self.world.summary(self.wall);
-                self.result = Some(Ok(RunResult {
-                    scenario: self.world.scenario.clone(),
-                    summary,
-                    rows: self.world.rows.clone(),
-                    trees: self.world.slots.iter().map(|s| s.tree.clone()).collect(),
-                }));
-                self.phase = Phase::Done;
-                if let Some(r) = self.recorder.take() {
-                    r.close();
-                }
-                let t = self.world.totals();
-                for (l, v) in self.progress.levels.iter().zip(t.levels) {
-                    l.store(v, Ordering::Relaxed);
-                }
-                self.progress.done.store(true, Ordering::Relaxed);
+                self.conclude();
             }
             _ => {}
         }
+    }
+
+    /// Write up the result (complete or not) and end the run.
+    fn conclude(&mut self) {
+        self.world.foreign_messages = self.transport_foreign;
+        self.world.finish_rows();
+        let summary = self.world.summary(self.wall);
+        self.result = Some(Ok(RunResult {
+            scenario: self.world.scenario.clone(),
+            summary,
+            rows: self.world.rows.clone(),
+            trees: self.world.slots.iter().map(|s| s.tree.clone()).collect(),
+        }));
+        self.phase = Phase::Done;
+        if let Some(r) = self.recorder.take() {
+            r.close();
+        }
+        let t = self.world.totals();
+        for (l, v) in self.progress.levels.iter().zip(t.levels) {
+            l.store(v, Ordering::Relaxed);
+        }
+        self.progress.done.store(true, Ordering::Relaxed);
     }
 
     pub fn take_result(&mut self) -> Option<Result<RunResult, RunError>> {
@@ -435,6 +474,16 @@ pub fn start(
         )?);
     }
     {
+        // The world hears every cell: it is the one authority on who hears what.
+        let sh = shared.clone();
+        subs.push(transport.subscribe(
+            Pattern::AllRadio,
+            Box::new(move |key, payload| {
+                sh.barrier.lock().unwrap_or_else(|e| e.into_inner()).on_radio(key, payload);
+            }),
+        )?);
+    }
+    {
         let (sh, t) = (shared.clone(), transport.clone());
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
             let mut out = Out::new();
@@ -463,8 +512,15 @@ pub fn start(
 }
 
 impl WorldHandle {
-    pub fn is_done(&self) -> bool {
-        self.lock().done()
+    /// End the run now with what it measured (see `Barrier::stop`).
+    pub fn stop(&self, why: &str) {
+        self.lock().stop(why);
+        self.shared.cv.notify_all();
+    }
+
+    /// The time-series rows recorded since the last call.
+    pub fn take_new_rows(&self) -> Vec<crate::metrics::Row> {
+        self.lock().take_new_rows()
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Barrier> {

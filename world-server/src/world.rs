@@ -5,8 +5,12 @@ use crate::metrics::{state_counts, Collected, RadioStats, Row, Summary, Totals, 
 use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::Scenario;
+use ikt_proto::cells::CellGrid;
+use ikt_proto::codec::decode;
+use ikt_proto::keys::{Key, RadioKind};
 use ikt_proto::msg::{
-    Action, AgentSetup, Expect, Motion, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry,
+    Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
+    Telemetry, MAX_RADIO_PER_TICK,
 };
 use ikt_proto::RobotType;
 use rand::SeedableRng;
@@ -39,12 +43,20 @@ pub struct World {
     pos: Vec<(f64, f64)>,
     alive: Vec<bool>,
     sent: Vec<u16>,
+    /// Per robot, the sequence numbers of its radio messages of this tick that
+    /// reached the world (bit i = seq i): only what arrived is ever expected.
+    arrived: Vec<u64>,
+    grid: CellGrid,
+    /// Radio messages refused (see `on_radio`).
+    pub radio_rejected: u64,
     pub rows: Vec<Row>,
     pub completed_tick: Option<u64>,
     pub deadline_misses: u64,
     pub dead_robots: Vec<u16>,
     pub foreign_messages: u64,
     pub decode_errors: u64,
+    /// Why the run ended before its end, if it did.
+    pub stopped: Option<String>,
     /// Robots whose tree changed since the last telemetry frame.
     trees_changed: Vec<u16>,
 }
@@ -85,6 +97,7 @@ impl World {
             })
             .collect();
         let n = slots.len();
+        let scenario_cell = scenario.cell_side();
         let mut w = World {
             scenario,
             phys,
@@ -95,12 +108,16 @@ impl World {
             pos: vec![(0.0, 0.0); n],
             alive: vec![true; n],
             sent: vec![0; n],
+            arrived: vec![0; n],
+            grid: CellGrid::new(scenario_cell),
+            radio_rejected: 0,
             rows: Vec::new(),
             completed_tick: None,
             deadline_misses: 0,
             dead_robots: Vec::new(),
             foreign_messages: 0,
             decode_errors: 0,
+            stopped: None,
             trees_changed: Vec::new(),
         };
         w.record_row();
@@ -130,7 +147,42 @@ impl World {
             walk_hold: [s.timing.walk_hold_min, s.timing.walk_hold_max],
             avoid_turn_deg: [s.timing.avoid_turn_min_deg, s.timing.avoid_turn_max_deg],
             radio_wait_ms: s.timing.radio_wait_ms,
+            radio_cell: s.cell_side(),
+            hearing_margin: s.hearing_margin(),
         }
+    }
+
+    /// A radio message reached the world (it hears every cell). It counts only
+    /// if its key and body agree on the sender and kind, it is of this tick, its
+    /// sequence number is in bounds, the sender is alive, and the key's cell is
+    /// the one the sender really is in. Returns whether it was accepted.
+    pub fn on_radio(&mut self, key: Key, payload: &[u8]) -> bool {
+        let Key::Radio { kind, cell, sender } = key else { return false };
+        let m: Radio = match decode(payload) {
+            Ok(m) => m,
+            Err(_) => {
+                self.decode_errors += 1;
+                return false;
+            }
+        };
+        let i = sender.0 as usize;
+        let kind_ok = match m.body {
+            RadioBody::Query { .. } => kind == RadioKind::Query,
+            RadioBody::Response { .. } => kind == RadioKind::Response,
+        };
+        let ok = kind_ok
+            && m.sender == sender
+            && m.tick == self.tick
+            && m.seq < MAX_RADIO_PER_TICK
+            && i < self.slots.len()
+            && self.slots[i].alive
+            && self.grid.cell_of(self.phys.robots[i].x, self.phys.robots[i].y) == cell;
+        if ok {
+            self.arrived[i] |= 1u64 << m.seq;
+        } else {
+            self.radio_rejected += 1;
+        }
+        ok
     }
 
     /// The sensor sample of robot `i` for the current tick.
@@ -171,7 +223,10 @@ impl World {
                     self.slots[i].tree = Some(t.clone());
                     self.trees_changed.push(i as u16);
                 }
-                self.sent[i] = a.radio_sent;
+                // What arrived, in an unbroken run from seq 0, and no more than
+                // announced: an over-announcing or crashed sender delays nobody.
+                let arrived = (!self.arrived[i]).trailing_zeros() as u16;
+                self.sent[i] = arrived.min(a.radio_sent);
                 if let Some(r) = a.report {
                     self.slots[i].report = r;
                 }
@@ -180,6 +235,7 @@ impl World {
                 self.deadline_misses += 1;
             }
         }
+        self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
         self.radio.hear(&self.pos, &self.alive, &self.sent, &mut self.expect);
         for (i, a) in actions.iter().enumerate() {
@@ -316,6 +372,8 @@ impl World {
             robots: self.slots.len(),
             targets: self.scenario.targets.total(),
             ticks_limit: self.scenario.ticks,
+            complete: self.stopped.is_none(),
+            stopped: self.stopped.clone(),
             ticks_run: self.tick,
             completed_tick: self.completed_tick,
             collected_over_time: self.collected_over_time(),
@@ -331,7 +389,14 @@ impl World {
                 total: t.updates(),
             },
             knowledge_levels: t.levels,
-            radio: RadioStats { sent: t.sent, heard: t.heard, bytes: t.bytes_sent },
+            radio: RadioStats {
+                sent: t.sent,
+                heard: t.heard,
+                bytes: t.bytes_sent,
+                delivered: t.delivered,
+                rejected: self.radio_rejected,
+                dropped: t.dropped_radio,
+            },
             decode_errors: t.decode_errors + self.decode_errors,
             rejected_knowledge: t.rejected_knowledge,
             missing_radio: t.missing_radio,

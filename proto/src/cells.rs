@@ -1,0 +1,127 @@
+//! The radio cell grid: square cells of a fixed side over the arena. A radio
+//! message's key names the cell of its sender's position at the send tick, and
+//! an agent subscribes to the cells its hearing disc can touch, so the
+//! subscriptions themselves do the range filtering (the world's radio model
+//! still decides exactly who hears what).
+
+use serde::{Deserialize, Serialize};
+
+/// One cell: column `x`, row `y`, counted from the arena's origin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Cell {
+    /// Column: `floor(x / side)`.
+    pub x: u32,
+    /// Row: `floor(y / side)`.
+    pub y: u32,
+}
+
+/// Cells of side `side` (> 0) over the quadrant x, y ≥ 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellGrid {
+    side: f64,
+}
+
+/// The most cells one hearing disc may cover; a disc needing more is clamped
+/// to the cells nearest its centre (a scenario validates against this).
+pub const MAX_CELLS_PER_DISC: usize = 64;
+
+impl CellGrid {
+    /// A grid of cells of this side; a side that is not a positive finite
+    /// number is replaced by 1 (scenarios validate it; this keeps the type total).
+    pub fn new(side: f64) -> CellGrid {
+        CellGrid { side: if side.is_finite() && side > 0.0 { side } else { 1.0 } }
+    }
+
+    /// The cell side.
+    pub fn side(&self) -> f64 {
+        self.side
+    }
+
+    fn index(&self, v: f64) -> u32 {
+        // Negative, NaN and huge coordinates land in the border cells.
+        let i = (v / self.side).floor();
+        if i.is_nan() || i <= 0.0 {
+            0
+        } else if i >= u32::MAX as f64 {
+            u32::MAX
+        } else {
+            i as u32
+        }
+    }
+
+    /// The cell a point lies in.
+    pub fn cell_of(&self, x: f64, y: f64) -> Cell {
+        Cell { x: self.index(x), y: self.index(y) }
+    }
+
+    /// Every cell that a closed disc of radius `r` around (x, y) touches, in
+    /// (y, x) order. A cell touches the disc when its closest point is within `r`.
+    pub fn cells_near(&self, x: f64, y: f64, r: f64, out: &mut Vec<Cell>) {
+        out.clear();
+        let r = if r.is_finite() && r >= 0.0 { r } else { 0.0 };
+        let (x0, x1) = (self.index(x - r), self.index(x + r));
+        let (y0, y1) = (self.index(y - r), self.index(y + r));
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let near = |c: u32, v: f64| {
+                    let lo = c as f64 * self.side;
+                    v.clamp(lo, lo + self.side)
+                };
+                let (nx, ny) = (near(cx, x), near(cy, y));
+                if (nx - x).powi(2) + (ny - y).powi(2) <= r * r && out.len() < MAX_CELLS_PER_DISC {
+                    out.push(Cell { x: cx, y: cy });
+                }
+            }
+        }
+        if out.is_empty() {
+            out.push(self.cell_of(x, y));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn cells_of_points_and_borders() {
+        let g = CellGrid::new(200.0);
+        assert_eq!(g.cell_of(0.0, 0.0), Cell { x: 0, y: 0 });
+        assert_eq!(g.cell_of(199.999, 200.0), Cell { x: 0, y: 1 });
+        assert_eq!(g.cell_of(-5.0, f64::NAN), Cell { x: 0, y: 0 });
+        assert_eq!(g.cell_of(1e30, 450.0), Cell { x: u32::MAX, y: 2 });
+        assert_eq!(CellGrid::new(0.0).side(), 1.0);
+        assert_eq!(CellGrid::new(f64::NAN).side(), 1.0);
+    }
+
+    #[test]
+    fn a_disc_touches_the_cells_it_reaches_and_no_corner_it_misses() {
+        let g = CellGrid::new(100.0);
+        let mut v = Vec::new();
+        // Centre of cell (5,5), radius 60: reaches the 4 side neighbours, not the corners.
+        g.cells_near(550.0, 550.0, 60.0, &mut v);
+        assert_eq!(v.len(), 5, "{v:?}");
+        assert!(!v.contains(&Cell { x: 4, y: 4 }));
+        // Radius 75 reaches the corners too (distance to a corner point is 70.7).
+        g.cells_near(550.0, 550.0, 75.0, &mut v);
+        assert_eq!(v.len(), 9);
+    }
+
+    proptest! {
+        /// The property the radio relies on: a point within r of the centre lies in a listed cell.
+        #[test]
+        fn every_point_in_the_disc_is_in_a_listed_cell(
+            cx in 0.0..3000.0f64, cy in 0.0..3000.0f64, r in 0.0..600.0f64,
+            a in 0.0..std::f64::consts::TAU, f in 0.0..0.999f64, side in 20.0..800.0f64,
+        ) {
+            let g = CellGrid::new(side);
+            let mut v = Vec::new();
+            g.cells_near(cx, cy, r, &mut v);
+            let (px, py) = (cx + f * r * a.cos(), cy + f * r * a.sin());
+            prop_assume!(px >= 0.0 && py >= 0.0);
+            prop_assume!(v.len() < MAX_CELLS_PER_DISC);
+            prop_assert!(v.contains(&g.cell_of(px, py)), "{:?} not in {:?}", g.cell_of(px, py), v);
+        }
+    }
+}
