@@ -31,6 +31,19 @@ pub struct BenchArgs {
     /// Skip the single-process layouts
     #[arg(long)]
     pub only_processes: bool,
+    /// Measure scaling instead: the fast layout at 40..10 000 robots and robot
+    /// processes at 40..400 against a bare lockstep; CSV and PNG into --out
+    #[arg(long)]
+    pub scale: bool,
+    /// Robot counts of the fast layout (with --scale)
+    #[arg(long, value_delimiter = ',', default_value = "40,400,1000,4000,10000")]
+    pub fast_sizes: Vec<u32>,
+    /// Robot process counts (with --scale; empty: none)
+    #[arg(long, value_delimiter = ',', default_value = "40,100,200,400")]
+    pub process_sizes: Vec<u32>,
+    /// Where --scale writes fast.csv, processes.csv and scale.png
+    #[arg(long, default_value = "results/scale")]
+    pub out: PathBuf,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -194,6 +207,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
         // The same zenoh runtime as the child processes get (before any session opens).
         std::env::set_var("ZENOH_RUNTIME", procs::ZENOH_RUNTIME);
+    }
+    if a.scale {
+        return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes);
     }
     let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
     let scen = bench_scenario(&dir, a.robots, a.ticks)?;

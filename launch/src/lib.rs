@@ -8,6 +8,7 @@ pub mod plots;
 pub mod procs;
 pub mod report;
 pub mod runcmd;
+pub mod scale;
 pub mod snapshot;
 pub mod stats;
 pub mod sweep;

@@ -38,6 +38,9 @@ enum Cmd {
     /// A bare lockstep echo robot, for `ikt bench`
     #[command(hide = true)]
     Echo(bench::EchoArgs),
+    /// One fast-layout measurement of `ikt bench --scale` (internal)
+    #[command(hide = true)]
+    ScalePoint(ikt_launch::scale::PointArgs),
 }
 
 #[derive(clap::Args)]
@@ -83,6 +86,7 @@ fn main() {
         Cmd::World(a) => ikt_world::cli::main(&a),
         Cmd::Agent(a) => ikt_agent::cli::main(&a),
         Cmd::Echo(a) => bench::echo(&a),
+        Cmd::ScalePoint(a) => ikt_launch::scale::point(&a),
     };
     std::process::exit(code);
 }

@@ -128,6 +128,143 @@ pub enum Node {
     Subtree { label: Label, child: Box<Node> },
 }
 
+/// A tree compiled for ticking: its nodes in pre-order in one array, each
+/// with the index just past its sub-tree. One robot's tree is then a few
+/// contiguous cache lines instead of a heap allocation per node, which is what
+/// keeps a tick flat in cost with 10 000 robots. Same semantics as `Node::tick`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Flat {
+    nodes: Vec<FlatNode>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FlatNode {
+    op: Op,
+    /// Index just past this node's sub-tree (its next sibling, if any).
+    end: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Op {
+    Selector,
+    Sequence,
+    Parallel(u16),
+    Inverter,
+    Condition(Cond),
+    Action(Act),
+    Subtree,
+}
+
+impl Flat {
+    /// Compile a tree.
+    pub fn new(root: &Node) -> Flat {
+        let mut f = Flat { nodes: Vec::with_capacity(root.size()) };
+        f.push(root);
+        f
+    }
+
+    fn push(&mut self, n: &Node) {
+        let at = self.nodes.len();
+        let op = match n {
+            Node::Selector(_) => Op::Selector,
+            Node::Sequence(_) => Op::Sequence,
+            Node::Parallel { threshold, .. } => Op::Parallel(*threshold),
+            Node::Inverter(_) => Op::Inverter,
+            Node::Condition(c) => Op::Condition(*c),
+            Node::Action(a) => Op::Action(*a),
+            Node::Subtree { .. } => Op::Subtree,
+        };
+        self.nodes.push(FlatNode { op, end: 0 });
+        for c in n.children() {
+            self.push(c);
+        }
+        let end = self.nodes.len() as u32;
+        self.nodes[at].end = end;
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// True for the empty tree (which ticks to Failure).
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// Tick the tree once from its root.
+    pub fn tick<L: Leaves + ?Sized>(&self, leaves: &mut L) -> Status {
+        if self.nodes.is_empty() {
+            return Status::Failure;
+        }
+        self.tick_at(0, leaves)
+    }
+
+    fn tick_at<L: Leaves + ?Sized>(&self, i: usize, leaves: &mut L) -> Status {
+        // Indices come from `push`, so they are in bounds; `get` keeps it total.
+        let Some(n) = self.nodes.get(i).copied() else { return Status::Failure };
+        let end = n.end as usize;
+        let next = |c: usize| self.nodes.get(c).map_or(end, |x| x.end as usize);
+        match n.op {
+            Op::Selector => {
+                let mut c = i + 1;
+                while c < end {
+                    match self.tick_at(c, leaves) {
+                        Status::Failure => c = next(c),
+                        s => return s,
+                    }
+                }
+                Status::Failure
+            }
+            Op::Sequence => {
+                let mut c = i + 1;
+                while c < end {
+                    match self.tick_at(c, leaves) {
+                        Status::Success => c = next(c),
+                        s => return s,
+                    }
+                }
+                Status::Success
+            }
+            Op::Parallel(threshold) => {
+                let (mut ok, mut failed, mut count) = (0usize, 0usize, 0usize);
+                let mut c = i + 1;
+                while c < end {
+                    match self.tick_at(c, leaves) {
+                        Status::Success => ok += 1,
+                        Status::Failure => failed += 1,
+                        Status::Running => {}
+                    }
+                    count += 1;
+                    c = next(c);
+                }
+                let need = threshold as usize;
+                if ok >= need {
+                    Status::Success
+                } else if count - failed < need {
+                    Status::Failure
+                } else {
+                    Status::Running
+                }
+            }
+            Op::Inverter => match self.tick_at(i + 1, leaves) {
+                Status::Success => Status::Failure,
+                Status::Failure => Status::Success,
+                Status::Running => Status::Running,
+            },
+            Op::Condition(c) => {
+                if leaves.condition(c) {
+                    Status::Success
+                } else {
+                    Status::Failure
+                }
+            }
+            Op::Action(a) => leaves.action(a),
+            Op::Subtree => self.tick_at(i + 1, leaves),
+        }
+    }
+}
+
 /// What the engine needs from the agent: the registry's leaf semantics.
 pub trait Leaves {
     fn condition(&mut self, c: Cond) -> bool;
@@ -474,5 +611,49 @@ mod tests {
         }
         assert_eq!(Cond::from_name("target_is_purple"), None);
         assert_eq!(Act::from_name("rm_rf"), None);
+    }
+}
+
+#[cfg(test)]
+mod flat_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Leaves driven by a seed: answers vary per call, and every call is logged.
+    struct Noisy {
+        state: u64,
+        log: Vec<u8>,
+    }
+
+    impl Noisy {
+        fn next(&mut self) -> u64 {
+            self.state = self.state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.state >> 33
+        }
+    }
+
+    impl Leaves for Noisy {
+        fn condition(&mut self, _: Cond) -> bool {
+            self.log.push(0);
+            self.next().is_multiple_of(2)
+        }
+        fn action(&mut self, _: Act) -> Status {
+            self.log.push(1);
+            [Status::Success, Status::Failure, Status::Running][(self.next() % 3) as usize]
+        }
+    }
+
+    proptest! {
+        /// The compiled tree ticks exactly as the tree: same status, same leaves called in the same order.
+        #[test]
+        fn flat_ticks_like_the_tree(t in crate::stringbt::tests::arb_tree(), seed in any::<u64>()) {
+            let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
+            let f = Flat::new(&t);
+            prop_assert_eq!(f.len(), t.size());
+            for _ in 0..3 {
+                prop_assert_eq!(t.tick(&mut a), f.tick(&mut b));
+            }
+            prop_assert_eq!(a.log, b.log);
+        }
     }
 }

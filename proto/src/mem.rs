@@ -1,22 +1,28 @@
 //! An in-memory `Transport` for fast sweeps: one bus, one thread, a FIFO queue.
 //!
 //! `publish` only enqueues; `MemBus::pump` delivers until the queue is empty.
-//! Delivery order is the publication order, so a run is a pure function of
-//! its inputs, like a zenoh run in which no robot died.
+//! Subscribing and unsubscribing take effect as soon as the callback that
+//! asked for them returns (before the next event), which is never later than
+//! a zenoh declaration on its link would. Delivery order is the
+//! publication order, so a run is a pure function of its inputs, like a zenoh
+//! run in which no robot died. Callbacks run under a read lock of the
+//! subscription table, by reference: no per-message allocation or refcount.
 
 use crate::cells::Cell;
 use crate::keys::{Key, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
 use std::collections::{HashMap, HashSet, VecDeque};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
 
 enum Event {
     Msg(Key, Vec<u8>),
     Presence(Presence, bool),
 }
 
-type Cb = Arc<Callback>;
-type PCb = Arc<PresenceCallback>;
+enum Change {
+    Subscribe(u64, Pattern, Callback),
+    Unsubscribe(u64),
+}
 
 /// Where a subscription sits, so that dropping it touches one bucket only
 /// (agents move their radio subscriptions as they move).
@@ -27,117 +33,170 @@ enum Route {
     Exact(Key),
     AllRadio,
     Cell(Cell),
-    Watcher,
 }
 
 #[derive(Default)]
-struct Inner {
-    queue: VecDeque<Event>,
+struct Queue {
+    events: VecDeque<Event>,
+    /// Subscription changes not yet in the table (asked for inside a callback,
+    /// while the table is read-locked).
+    changes: Vec<Change>,
     next_id: u64,
-    routes: HashMap<u64, Route>,
-    exact: HashMap<Key, Vec<(u64, Cb)>>,
-    /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
-    sense: Vec<Vec<(u64, Cb)>>,
-    act: Vec<Vec<(u64, Cb)>>,
-    all_radio: Vec<(u64, Cb)>,
-    cells: HashMap<Cell, Vec<(u64, Cb)>>,
-    watchers: Vec<(u64, PCb)>,
     tokens: HashSet<Presence>,
+}
+
+#[derive(Default)]
+struct Subs {
+    routes: HashMap<u64, Route>,
+    exact: HashMap<Key, Vec<(u64, Callback)>>,
+    /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
+    sense: Vec<Vec<(u64, Callback)>>,
+    act: Vec<Vec<(u64, Callback)>>,
+    all_radio: Vec<(u64, Callback)>,
+    cells: HashMap<Cell, Vec<(u64, Callback)>>,
+    watchers: Vec<(u64, PresenceCallback)>,
+}
+
+fn slot(v: &mut Vec<Vec<(u64, Callback)>>, r: usize) -> &mut Vec<(u64, Callback)> {
+    if v.len() <= r {
+        v.resize_with(r + 1, Vec::new);
+    }
+    &mut v[r]
+}
+
+impl Subs {
+    fn add(&mut self, id: u64, pattern: Pattern, cb: Callback) {
+        let route = match pattern {
+            Pattern::Exact(Key::Sense(r)) => {
+                slot(&mut self.sense, r.0 as usize).push((id, cb));
+                Route::Sense(r.0 as usize)
+            }
+            Pattern::Exact(Key::Act(r)) => {
+                slot(&mut self.act, r.0 as usize).push((id, cb));
+                Route::Act(r.0 as usize)
+            }
+            Pattern::Exact(k @ Key::Radio { cell, .. }) => {
+                // An exact radio key: kept with its cell, filtered on delivery.
+                let f: Callback = Box::new(move |key: Key, p: &[u8]| {
+                    if key == k {
+                        cb(key, p)
+                    }
+                });
+                self.cells.entry(cell).or_default().push((id, f));
+                Route::Cell(cell)
+            }
+            Pattern::Exact(k) => {
+                self.exact.entry(k).or_default().push((id, cb));
+                Route::Exact(k)
+            }
+            Pattern::AllRadio => {
+                self.all_radio.push((id, cb));
+                Route::AllRadio
+            }
+            Pattern::RadioCell(c) => {
+                self.cells.entry(c).or_default().push((id, cb));
+                Route::Cell(c)
+            }
+        };
+        self.routes.insert(id, route);
+    }
+
+    fn remove(&mut self, id: u64) {
+        self.watchers.retain(|x| x.0 != id);
+        let Some(route) = self.routes.remove(&id) else { return };
+        let drop_id = |v: &mut Vec<(u64, Callback)>| v.retain(|x| x.0 != id);
+        match route {
+            Route::Sense(r) => self.sense.get_mut(r).into_iter().for_each(drop_id),
+            Route::Act(r) => self.act.get_mut(r).into_iter().for_each(drop_id),
+            Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
+            Route::AllRadio => drop_id(&mut self.all_radio),
+            Route::Cell(c) => {
+                if let Some(v) = self.cells.get_mut(&c) {
+                    drop_id(v);
+                    if v.is_empty() {
+                        self.cells.remove(&c);
+                    }
+                }
+            }
+        }
+    }
+
+    fn deliver(&self, k: Key, p: &[u8]) {
+        let call = |v: &[(u64, Callback)]| v.iter().for_each(|(_, cb)| cb(k, p));
+        match k {
+            Key::Radio { cell, .. } => {
+                call(&self.all_radio);
+                if let Some(v) = self.cells.get(&cell) {
+                    call(v);
+                }
+            }
+            Key::Sense(r) => self.sense.get(r.0 as usize).into_iter().for_each(|v| call(v)),
+            Key::Act(r) => self.act.get(r.0 as usize).into_iter().for_each(|v| call(v)),
+            _ => self.exact.get(&k).into_iter().for_each(|v| call(v)),
+        }
+    }
 }
 
 /// The shared bus. Clone the `Arc` to hand one to every participant.
 #[derive(Default)]
 pub struct MemBus {
-    inner: Mutex<Inner>,
+    queue: Mutex<Queue>,
+    subs: RwLock<Subs>,
 }
 
 impl MemBus {
+    /// A new, empty bus.
     pub fn new() -> Arc<MemBus> {
         Arc::new(MemBus::default())
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    fn queue(&self) -> std::sync::MutexGuard<'_, Queue> {
+        self.queue.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Deliver queued events until none is left; returns how many were delivered.
+    fn push(&self, e: Event) {
+        self.queue().events.push_back(e);
+    }
+
+    /// Deliver queued events until none is left; returns how many messages and
+    /// presence changes were delivered (subscription changes are not counted).
+    /// Callbacks may publish, subscribe and unsubscribe (all queued); they
+    /// must not call `watch_presence`.
     pub fn pump(&self) -> usize {
         let mut n = 0;
-        let mut targets: Vec<Cb> = Vec::new();
         loop {
-            let ev = {
-                let mut g = self.lock();
-                match g.queue.pop_front() {
-                    Some(Event::Msg(k, p)) => {
-                        targets.clear();
-                        match k {
-                            Key::Radio { cell, .. } => {
-                                targets.extend(g.all_radio.iter().map(|x| x.1.clone()));
-                                if let Some(v) = g.cells.get(&cell) {
-                                    targets.extend(v.iter().map(|x| x.1.clone()));
-                                }
-                            }
-                            Key::Sense(r) => {
-                                if let Some(v) = g.sense.get(r.0 as usize) {
-                                    targets.extend(v.iter().map(|x| x.1.clone()));
-                                }
-                            }
-                            Key::Act(r) => {
-                                if let Some(v) = g.act.get(r.0 as usize) {
-                                    targets.extend(v.iter().map(|x| x.1.clone()));
-                                }
-                            }
-                            _ => {
-                                if let Some(v) = g.exact.get(&k) {
-                                    targets.extend(v.iter().map(|x| x.1.clone()));
-                                }
-                            }
-                        }
-                        Some(Ok((k, p)))
-                    }
-                    Some(Event::Presence(who, alive)) => {
-                        let w: Vec<PCb> = g.watchers.iter().map(|x| x.1.clone()).collect();
-                        Some(Err((who, alive, w)))
-                    }
-                    None => None,
-                }
+            let (ev, changes) = {
+                let mut q = self.queue();
+                (q.events.pop_front(), std::mem::take(&mut q.changes))
             };
+            if !changes.is_empty() {
+                let mut subs = self.subs.write().unwrap_or_else(|e| e.into_inner());
+                for c in changes {
+                    match c {
+                        Change::Subscribe(id, p, cb) => subs.add(id, p, cb),
+                        Change::Unsubscribe(id) => subs.remove(id),
+                    }
+                }
+            }
+            let Some(ev) = ev else {
+                if self.queue().changes.is_empty() && self.queue().events.is_empty() {
+                    return n;
+                }
+                continue;
+            };
+            let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
             match ev {
-                None => return n,
-                Some(Ok((k, p))) => {
-                    for cb in &targets {
-                        cb(k, &p);
-                    }
-                }
-                Some(Err((who, alive, watchers))) => {
-                    for cb in watchers {
-                        cb(who, alive);
-                    }
-                }
+                Event::Msg(k, p) => subs.deliver(k, &p),
+                Event::Presence(who, alive) => subs.watchers.iter().for_each(|(_, cb)| cb(who, alive)),
             }
             n += 1;
         }
     }
 
-    fn remove(&self, id: u64) {
-        let mut g = self.lock();
-        let Some(route) = g.routes.remove(&id) else { return };
-        let drop_id = |v: &mut Vec<(u64, Cb)>| v.retain(|x| x.0 != id);
-        match route {
-            Route::Sense(r) => g.sense.get_mut(r).into_iter().for_each(drop_id),
-            Route::Act(r) => g.act.get_mut(r).into_iter().for_each(drop_id),
-            Route::Exact(k) => g.exact.get_mut(&k).into_iter().for_each(drop_id),
-            Route::AllRadio => drop_id(&mut g.all_radio),
-            Route::Cell(c) => {
-                if let Some(v) = g.cells.get_mut(&c) {
-                    drop_id(v);
-                    if v.is_empty() {
-                        g.cells.remove(&c);
-                    }
-                }
-            }
-            Route::Watcher => g.watchers.retain(|x| x.0 != id),
-        }
+    fn next_id(&self) -> u64 {
+        let mut q = self.queue();
+        q.next_id += 1;
+        q.next_id
     }
 }
 
@@ -148,6 +207,7 @@ pub struct MemTransport {
 }
 
 impl MemTransport {
+    /// A handle on this bus.
     pub fn new(bus: &Arc<MemBus>) -> MemTransport {
         MemTransport { bus: bus.clone() }
     }
@@ -160,7 +220,7 @@ struct Unsub {
 
 impl Drop for Unsub {
     fn drop(&mut self) {
-        self.bus.remove(self.id);
+        self.bus.queue().changes.push(Change::Unsubscribe(self.id));
     }
 }
 
@@ -171,94 +231,46 @@ struct Withdraw {
 
 impl Drop for Withdraw {
     fn drop(&mut self) {
-        let mut g = self.bus.lock();
-        if g.tokens.remove(&self.who) {
-            g.queue.push_back(Event::Presence(self.who, false));
+        let mut q = self.bus.queue();
+        if q.tokens.remove(&self.who) {
+            q.events.push_back(Event::Presence(self.who, false));
         }
     }
 }
 
 impl Transport for MemTransport {
     fn publish(&self, key: Key, payload: Vec<u8>) {
-        self.bus.lock().queue.push_back(Event::Msg(key, payload));
+        self.bus.push(Event::Msg(key, payload));
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
-        let mut g = self.bus.lock();
-        g.next_id += 1;
-        let id = g.next_id;
-        let cb = Arc::new(cb);
-        let slot = |v: &mut Vec<Vec<(u64, Cb)>>, r: usize| {
-            if v.len() <= r {
-                v.resize_with(r + 1, Vec::new);
-            }
-            r
-        };
-        let route = match pattern {
-            Pattern::Exact(Key::Sense(r)) => {
-                let i = slot(&mut g.sense, r.0 as usize);
-                g.sense[i].push((id, cb));
-                Route::Sense(i)
-            }
-            Pattern::Exact(Key::Act(r)) => {
-                let i = slot(&mut g.act, r.0 as usize);
-                g.act[i].push((id, cb));
-                Route::Act(i)
-            }
-            Pattern::Exact(k @ Key::Radio { cell, .. }) => {
-                // An exact radio key: kept with its cell, filtered on delivery.
-                let cb: Cb = Arc::new(Box::new(move |key: Key, p: &[u8]| {
-                    if key == k {
-                        cb(key, p)
-                    }
-                }));
-                g.cells.entry(cell).or_default().push((id, cb));
-                Route::Cell(cell)
-            }
-            Pattern::Exact(k) => {
-                g.exact.entry(k).or_default().push((id, cb));
-                Route::Exact(k)
-            }
-            Pattern::AllRadio => {
-                g.all_radio.push((id, cb));
-                Route::AllRadio
-            }
-            Pattern::RadioCell(c) => {
-                g.cells.entry(c).or_default().push((id, cb));
-                Route::Cell(c)
-            }
-        };
-        g.routes.insert(id, route);
+        let id = self.bus.next_id();
+        self.bus.queue().changes.push(Change::Subscribe(id, pattern, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError> {
-        let mut g = self.bus.lock();
-        if !g.tokens.insert(who) {
+        let mut q = self.bus.queue();
+        if !q.tokens.insert(who) {
             return Err(TransportError(format!("presence {who:?} declared twice")));
         }
-        g.queue.push_back(Event::Presence(who, true));
+        q.events.push_back(Event::Presence(who, true));
         Ok(Token(Box::new(Withdraw { bus: self.bus.clone(), who })))
     }
 
     fn watch_presence(&self, cb: PresenceCallback) -> Result<Subscription, TransportError> {
-        let mut g = self.bus.lock();
-        g.next_id += 1;
-        let id = g.next_id;
+        let id = self.bus.next_id();
         // History: tokens already declared are reported first, in a fixed order.
-        let mut present: Vec<Presence> = g.tokens.iter().copied().collect();
+        let mut present: Vec<Presence> = self.bus.queue().tokens.iter().copied().collect();
         present.sort_by_key(|p| match p {
             Presence::World => -1i32,
             Presence::Robot(r) => r.0 as i32,
         });
-        let cb: PCb = Arc::new(cb);
-        g.watchers.push((id, cb.clone()));
-        g.routes.insert(id, Route::Watcher);
-        drop(g);
-        // Outside the lock: the callback may publish.
+        // Outside any lock: the callback may publish.
         for p in present {
             cb(p, true);
         }
+        self.bus.subs.write().unwrap_or_else(|e| e.into_inner()).watchers.push((id, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 
@@ -333,7 +345,8 @@ mod tests {
         t.publish(key(b), vec![]);
         bus.pump();
         assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
-        assert_eq!(bus.lock().routes.len(), 1, "the dropped subscription is gone from the index");
+        bus.pump();
+        assert_eq!(bus.subs.read().unwrap().routes.len(), 1, "the dropped subscription is gone from the index");
     }
 
     #[test]

@@ -270,6 +270,11 @@ impl Agent {
             }
             return;
         };
+        // Not enough messages of that tick yet: nothing to look up.
+        let want: usize = sample.expect.iter().map(|e| e.count.min(MAX_RADIO_PER_TICK) as usize).sum();
+        if !force && self.inbox.iter().filter(|m| m.tick == heard_tick).count() < want {
+            return;
+        }
         // Sorted and without duplicates, so (sender, seq) can be looked up.
         self.inbox.sort_by_key(|m| (m.tick, m.sender, m.seq));
         self.inbox.dedup_by_key(|m| (m.tick, m.sender, m.seq));
@@ -461,7 +466,7 @@ impl Agent {
     fn tick_tree(&mut self, setup: &AgentSetup) {
         self.bb.clear_outputs();
         let Some(kn) = self.kn.as_mut() else { return };
-        let tree = kn.take_live();
+        let tree = kn.take_compiled();
         let mut ctx = Ctx {
             setup,
             bb: &mut self.bb,
@@ -474,7 +479,7 @@ impl Agent {
         };
         tree.tick(&mut ctx);
         if let Some(kn) = self.kn.as_mut() {
-            kn.put_live(tree);
+            kn.put_compiled(tree);
             kn.refresh();
         }
         if !self.bb.avoiding {

@@ -2,7 +2,7 @@
 //! L_ks / L_ka, the merge into T_NK (newest first), the eavesdrop buffer with
 //! its per-message timer, and algorithms 1 and 2 of the paper.
 
-use ikt_proto::bt::{Cond, Label, Node, Status};
+use ikt_proto::bt::{Cond, Flat, Label, Node, Status};
 use ikt_proto::stringbt::{self, ParseError};
 use ikt_proto::Colour;
 
@@ -150,6 +150,8 @@ impl std::fmt::Display for Refusal {
 pub struct Knowledge {
     text: String,
     live: Node,
+    /// `live` compiled for ticking.
+    compiled: Flat,
     /// The tree after the last merge, parsed when merged, put live on `refresh`.
     next: Option<Node>,
     /// L_ks: the known condition sequences.
@@ -179,7 +181,8 @@ impl Knowledge {
             return Err(BadTree::NoNewKnowledge);
         }
         let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
-        Ok(Knowledge { text, live, next: None, l_ks, l_ka, merged: 0, merged_bytes: 0, version: 0 })
+        let compiled = Flat::new(&live);
+        Ok(Knowledge { text, live, compiled, next: None, l_ks, l_ka, merged: 0, merged_bytes: 0, version: 0 })
     }
 
     /// Is this s_q in L_ks?
@@ -229,6 +232,7 @@ impl Knowledge {
     /// the tree being ticked never changes under its own feet).
     pub fn refresh(&mut self) {
         if let Some(t) = self.next.take() {
+            self.compiled = Flat::new(&t);
             self.live = t;
         }
     }
@@ -241,13 +245,14 @@ impl Knowledge {
         &self.live
     }
 
-    /// Take the live tree out to tick it while leaves mutate the rest.
-    pub fn take_live(&mut self) -> Node {
-        std::mem::replace(&mut self.live, Node::Sequence(Vec::new()))
+    /// Take the compiled live tree out to tick it while leaves mutate the rest.
+    pub fn take_compiled(&mut self) -> Flat {
+        std::mem::take(&mut self.compiled)
     }
 
-    pub fn put_live(&mut self, n: Node) {
-        self.live = n;
+    /// Put it back after the tick.
+    pub fn put_compiled(&mut self, f: Flat) {
+        self.compiled = f;
     }
 
     /// Colours known (the knowledge level is their number).

@@ -1,0 +1,271 @@
+//! `ikt bench --scale`: how the simulator scales with the number of robots,
+//! measured in one run. The fast layout (in-memory bus, one thread) from 40 to
+//! 10 000 robots at the paper's density, each size in a fresh process so its
+//! peak memory is its own; and robot processes over zenoh from 40 to 400
+//! against a bare zenoh lockstep with the same process count, alternated.
+
+use crate::bench;
+use crate::runcmd::{self, Layout, RunArgs, TransportKind};
+use ikt_world::scenario::Scenario;
+use indicatif::ProgressBar;
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's set-up for `n` robots at the paper's density: arena, spawn
+/// square and zones scaled by sqrt(n / 40), targets by n / 40 (one Multi-target robot).
+pub fn scaled_scenario(n: u32, ticks: u64) -> Result<Scenario, String> {
+    let k = (n as f64 / 40.0).sqrt();
+    let targets = ((25.0 * n as f64 / 40.0).round() as u32).max(1);
+    let text = format!(
+        "name = \"scale-{n}\"\nseed = 7\nticks = {ticks}\nstop_when_collected = false\nmodality = \"EU\"\n\
+         [robots]\nignorant = {}\nmulti = 1\n\
+         [targets]\nred = {targets}\ngreen = {targets}\nyellow = {targets}\nblue = {targets}\n\
+         [arena]\nwidth = {w}\nheight = {w}\nspawn_side = {s}\nzone_side = {z}\nzone_offset = {o}\n",
+        n - 1,
+        w = 2667.0 * k,
+        s = 1333.0 * k,
+        z = 333.0 * k,
+        o = 933.0 * k,
+    );
+    Scenario::from_toml(&text, &[]).map_err(|e| e.to_string())
+}
+
+/// One size of the fast layout, as printed by `ikt scale-point` (JSON).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FastPoint {
+    pub robots: u32,
+    pub ticks: u64,
+    pub ticks_per_second: f64,
+    pub robot_steps_per_second: f64,
+    /// Peak resident memory of the process, and what it adds per robot over an empty process.
+    pub peak_rss_kib: u64,
+    pub kib_per_robot: f64,
+    pub radio_heard: u64,
+    pub radio_delivered: u64,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct PointArgs {
+    #[arg(long)]
+    pub robots: u32,
+    #[arg(long)]
+    pub ticks: u64,
+}
+
+fn status_kib(field: &str) -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find_map(|l| l.strip_prefix(field)).and_then(|v| v.split_whitespace().next()?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+/// `ikt scale-point`: one fast-layout measurement in this (fresh) process.
+pub fn point(a: &PointArgs) -> i32 {
+    let run = || -> Result<FastPoint, String> {
+        let base = status_kib("VmRSS:");
+        let sc = scaled_scenario(a.robots, a.ticks)?;
+        let r = crate::inproc::run_mem(sc, "scale", |_| {})?;
+        let peak = status_kib("VmHWM:");
+        let s = &r.summary;
+        Ok(FastPoint {
+            robots: a.robots,
+            ticks: s.ticks_run,
+            ticks_per_second: s.ticks_per_second,
+            robot_steps_per_second: s.ticks_per_second * a.robots as f64,
+            peak_rss_kib: peak,
+            kib_per_robot: peak.saturating_sub(base) as f64 / a.robots as f64,
+            radio_heard: s.radio.heard,
+            radio_delivered: s.radio.delivered,
+        })
+    };
+    match run() {
+        Ok(p) => {
+            println!("{}", serde_json::to_string(&p).unwrap_or_default());
+            0
+        }
+        Err(e) => {
+            eprintln!("ikt scale-point: {e}");
+            2
+        }
+    }
+}
+
+/// One process-count of the zenoh comparison.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProcPoint {
+    pub robots: u32,
+    pub ticks: u64,
+    pub simulator_ticks_per_second: f64,
+    pub bare_ticks_per_second: f64,
+    pub ratio: f64,
+}
+
+fn fast_ticks(n: u32) -> u64 {
+    // About the same work per size: robot-steps held near 2 million.
+    (2_000_000 / n as u64).clamp(200, 20_000)
+}
+
+fn proc_ticks(n: u32) -> u64 {
+    (200_000 / n as u64).clamp(500, 5_000)
+}
+
+pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!("ikt bench --scale: {cores} cores; fast layout (in-memory bus, one thread), paper density");
+    println!(
+        "{:>7} {:>7} {:>10} {:>14} {:>9} {:>11} {:>10}",
+        "robots", "ticks", "ticks/s", "robot-steps/s", "vs 40", "KiB/robot", "dlv/heard"
+    );
+    let mut fp: Vec<FastPoint> = Vec::new();
+    for &n in fast {
+        let o = std::process::Command::new(exe)
+            .args(["scale-point", "--robots", &n.to_string(), "--ticks", &fast_ticks(n).to_string()])
+            .output()
+            .map_err(|e| e.to_string())?;
+        let text = String::from_utf8_lossy(&o.stdout);
+        let p: FastPoint = serde_json::from_str(text.trim())
+            .map_err(|e| format!("scale-point {n}: {e}: {}", String::from_utf8_lossy(&o.stderr)))?;
+        let rel = p.robot_steps_per_second / fp.first().map_or(p.robot_steps_per_second, |f| f.robot_steps_per_second);
+        println!(
+            "{:>7} {:>7} {:>10.0} {:>14.0} {:>9.2} {:>11.1} {:>10.2}",
+            p.robots,
+            p.ticks,
+            p.ticks_per_second,
+            p.robot_steps_per_second,
+            rel,
+            p.kib_per_robot,
+            p.radio_delivered as f64 / p.radio_heard.max(1) as f64
+        );
+        fp.push(p);
+    }
+    write_csv(&out.join("fast.csv"), &fp)?;
+    let mut pp: Vec<ProcPoint> = Vec::new();
+    if !procs.is_empty() {
+        println!("robot processes over zenoh against a bare zenoh lockstep with as many processes (alternated)");
+        println!("{:>7} {:>7} {:>12} {:>12} {:>7}", "robots", "ticks", "simulator", "bare", "ratio");
+    }
+    let dir = std::env::temp_dir().join(format!("ikt-scale-{}", std::process::id()));
+    for &n in procs {
+        let ticks = proc_ticks(n);
+        let sc = scaled_scenario(n, ticks)?;
+        std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+        let f = dir.join(format!("scale-{n}.toml"));
+        std::fs::write(&f, sc.to_toml()).map_err(|e| e.to_string())?;
+        let args = RunArgs {
+            scenario: f,
+            seed: None,
+            sets: vec![],
+            out: Some(dir.join(format!("out-{n}"))),
+            layout: Layout::Processes,
+            transport: TransportKind::Zenoh,
+            listen: None,
+            connect: None,
+            robots_from: None,
+            robots_to: None,
+            run: Some(format!("scale-{n}-{}", std::process::id())),
+            quiet: true,
+            record: false,
+            view: false,
+            view_port: 0,
+        };
+        // Alternate: simulator, bare, simulator, bare; the best of each.
+        let (mut sim, mut bare) = (0f64, 0f64);
+        for _ in 0..2 {
+            let t0 = Instant::now();
+            let (s, _) = runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
+            sim = sim.max(s.ticks_per_second);
+            let (b, _) = bench::bare_lockstep(exe, n as u16, ticks)?;
+            bare = bare.max(b);
+            tracing::debug!("{n}: round in {:?}", t0.elapsed());
+        }
+        let p = ProcPoint {
+            robots: n,
+            ticks,
+            simulator_ticks_per_second: sim,
+            bare_ticks_per_second: bare,
+            ratio: sim / bare,
+        };
+        println!("{:>7} {:>7} {:>12.0} {:>12.0} {:>7.2}", n, ticks, sim, bare, p.ratio);
+        pp.push(p);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    if !pp.is_empty() {
+        write_csv(&out.join("processes.csv"), &pp)?;
+    }
+    plot(&out.join("scale.png"), &fp, &pp)?;
+    println!("wrote {}/fast.csv{} and scale.png", out.display(), if pp.is_empty() { "" } else { ", processes.csv" });
+    Ok(())
+}
+
+fn write_csv<T: Serialize>(path: &PathBuf, rows: &[T]) -> Result<(), String> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    for r in rows {
+        w.serialize(r).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| e.to_string())
+}
+
+/// One line of the plot: label, colour, points.
+type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
+
+fn plot(path: &Path, fast: &[FastPoint], procs: &[ProcPoint]) -> Result<(), String> {
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let xs = fast.iter().map(|p| p.robots as f64).chain(procs.iter().map(|p| p.robots as f64));
+    let (xmin, xmax) = xs.fold((f64::MAX, 1f64), |(a, b), x| (a.min(x), b.max(x)));
+    let ys = fast
+        .iter()
+        .flat_map(|p| [p.ticks_per_second, p.robot_steps_per_second])
+        .chain(procs.iter().flat_map(|p| [p.simulator_ticks_per_second, p.bare_ticks_per_second]));
+    let (ymin, ymax) = ys.fold((f64::MAX, 1f64), |(a, b), y| (a.min(y), b.max(y)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption("IKT-BT scaling (log-log): same run, same machine", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin * 0.5..ymax * 2.0).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart.configure_mesh().x_desc("robots").y_desc("per second").draw().map_err(|e| e.to_string())?;
+    let series: [Series; 4] = [
+        ("fast layout: ticks/s", BLUE, fast.iter().map(|p| (p.robots as f64, p.ticks_per_second)).collect()),
+        (
+            "fast layout: robot-steps/s",
+            GREEN,
+            fast.iter().map(|p| (p.robots as f64, p.robot_steps_per_second)).collect(),
+        ),
+        (
+            "processes: simulator ticks/s",
+            RED,
+            procs.iter().map(|p| (p.robots as f64, p.simulator_ticks_per_second)).collect(),
+        ),
+        (
+            "processes: bare zenoh lockstep ticks/s",
+            BLACK,
+            procs.iter().map(|p| (p.robots as f64, p.bare_ticks_per_second)).collect(),
+        ),
+    ];
+    for (label, colour, pts) in series {
+        if pts.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled()))).map_err(|e| e.to_string())?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerLeft)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
