@@ -59,7 +59,7 @@ wait_ready() { # fifo
 
 compare() { # dir
   for f in timeseries.csv trees.json; do cmp -s "$OUT/mem/$f" "$1/$f" || { echo "multihost: $f differs in $1"; exit 1; }; done
-  strip() { grep -v -E '"(wall_seconds|ticks_per_second)"' "$1"; }
+  strip() { grep -v -E '"(wall_seconds|ticks_per_second|delivered)"' "$1"; }  # metrics::LAYOUT_DEPENDENT_FIELDS
   diff <(strip "$OUT/mem/summary.json") <(strip "$1/summary.json") >/dev/null || { echo "multihost: summary differs in $1"; exit 1; }
 }
 
