@@ -3,7 +3,9 @@
 # pairs (TCP between the namespaces' own addresses):
 #   1. direct: the world-server in ns "w", robots 0-4 in ns "a", 5-9 in ns "b";
 #   2. routed: a zenoh router (`ikt router`, standing in for zenohd) in ns "w",
-#      the world-server and robots 0-4 in ns "a", robots 5-9 in ns "b".
+#      the world-server and robots 0-4 in ns "a", robots 5-9 in ns "b";
+#   3. and 4. the same two over TLS (`--tls`: mutual authentication, access
+#      control at the hub), with certificates naming the hub's addresses.
 # Each run must give the same numbers as the same scenario and seed in one
 # process on the in-memory bus. Needs root and `ip netns`; skips otherwise.
 set -euo pipefail
@@ -63,36 +65,53 @@ compare() { # dir
   diff <(strip "$OUT/mem/summary.json") <(strip "$1/summary.json") >/dev/null || { echo "multihost: summary differs in $1"; exit 1; }
 }
 
-# 1. direct
-mkfifo "$OUT/w.fifo"
-ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run mh1 --listen tcp/10.203.1.1:7447 --listen tcp/10.203.2.1:7447 \
-  --out "$OUT/direct" >"$OUT/w.fifo" &
-WPID=$!; PIDS+=($WPID)
-exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
-ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run mh1 --connect tcp/10.203.1.1:7447 --robots-from 0 --robots-to 4 --quiet & R1=$!; PIDS+=($R1)
-ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run mh1 --connect tcp/10.203.2.1:7447 --robots-from 5 --robots-to 9 --quiet & R2=$!; PIDS+=($R2)
-cat <&3 >/dev/null & PIDS+=($!)
-wait $WPID
-wait_all $R1 $R2
-exec 3<&-
-compare "$OUT/direct"
-echo "multihost: direct (world in ns w, robots in ns a and b) matches the in-memory run"
+# direct RUN SCHEME [--tls DIR]: world in w, robots 0-4 in a, 5-9 in b
+direct() {
+  local run=$1 sch=$2; shift 2
+  rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
+  ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run "$run" --listen "$sch/10.203.1.1:7447" --listen "$sch/10.203.2.1:7447" \
+    --out "$OUT/$run" "$@" >"$OUT/w.fifo" &
+  WPID=$!; PIDS+=($WPID)
+  exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
+  ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run "$run" --connect "$sch/10.203.1.1:7447" --robots-from 0 --robots-to 4 --quiet "$@" & R1=$!; PIDS+=($R1)
+  ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run "$run" --connect "$sch/10.203.2.1:7447" --robots-from 5 --robots-to 9 --quiet "$@" & R2=$!; PIDS+=($R2)
+  cat <&3 >/dev/null & PIDS+=($!)
+  wait $WPID
+  wait_all $R1 $R2
+  exec 3<&-
+  compare "$OUT/$run"
+}
 
-# 2. through a router
-rm -f "$OUT/r.fifo"; mkfifo "$OUT/r.fifo"
-ip netns exec "$W" "$IKT" router --listen tcp/10.203.1.1:7448 --listen tcp/10.203.2.1:7448 >"$OUT/r.fifo" &
-RPID=$!; PIDS+=($RPID)
-exec 4<"$OUT/r.fifo"; wait_ready /dev/fd/4
-rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
-ip netns exec "$A" "$IKT" world $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.1.1:7448 --out "$OUT/routed" >"$OUT/w.fifo" &
-WPID=$!; PIDS+=($WPID)
-exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
-ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.1.1:7448 --robots-from 0 --robots-to 4 --quiet & R1=$!; PIDS+=($R1)
-ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run mh2 --connect tcp/10.203.2.1:7448 --robots-from 5 --robots-to 9 --quiet & R2=$!; PIDS+=($R2)
-cat <&3 >/dev/null & PIDS+=($!)
-wait $WPID
-wait_all $R1 $R2
-compare "$OUT/routed"
+# routed RUN SCHEME [--tls DIR]: router in w, world and robots 0-4 in a, 5-9 in b
+routed() {
+  local run=$1 sch=$2; shift 2
+  local guard=()
+  [ $# -eq 0 ] || guard=(--run "$run" --robots 10)
+  rm -f "$OUT/r.fifo"; mkfifo "$OUT/r.fifo"
+  ip netns exec "$W" "$IKT" router --listen "$sch/10.203.1.1:7448" --listen "$sch/10.203.2.1:7448" "$@" "${guard[@]}" >"$OUT/r.fifo" &
+  RPID=$!; PIDS+=($RPID)
+  exec 4<"$OUT/r.fifo"; wait_ready /dev/fd/4
+  rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
+  ip netns exec "$A" "$IKT" world $SCEN "${SETS[@]}" --run "$run" --connect "$sch/10.203.1.1:7448" --out "$OUT/$run" "$@" >"$OUT/w.fifo" &
+  WPID=$!; PIDS+=($WPID)
+  exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
+  ip netns exec "$A" "$IKT" run $SCEN "${SETS[@]}" --run "$run" --connect "$sch/10.203.1.1:7448" --robots-from 0 --robots-to 4 --quiet "$@" & R1=$!; PIDS+=($R1)
+  ip netns exec "$B" "$IKT" run $SCEN "${SETS[@]}" --run "$run" --connect "$sch/10.203.2.1:7448" --robots-from 5 --robots-to 9 --quiet "$@" & R2=$!; PIDS+=($R2)
+  cat <&3 >/dev/null & PIDS+=($!)
+  wait $WPID
+  wait_all $R1 $R2
+  exec 3<&- 4<&-
+  compare "$OUT/$run"
+  kill -TERM $RPID; wait $RPID 2>/dev/null || true
+}
+
+direct mh1 tcp
+echo "multihost: direct (world in ns w, robots in ns a and b) matches the in-memory run"
+routed mh2 tcp
 echo "multihost: routed (router in ns w, world and robots 0-4 in ns a, robots 5-9 in ns b) matches the in-memory run"
-kill -TERM $RPID; wait $RPID 2>/dev/null || true
-echo "multihost: 2 passed, 0 failed"
+"$IKT" certs "$OUT/certs" --robots 10 --host 10.203.1.1 --host 10.203.2.1 >/dev/null
+direct mh3 tls --tls "$OUT/certs"
+echo "multihost: direct over TLS (mutual authentication, access control in the world) matches the in-memory run"
+routed mh4 tls --tls "$OUT/certs"
+echo "multihost: routed over TLS (access control in the router) matches the in-memory run"
+echo "multihost: 4 passed, 0 failed"

@@ -6,7 +6,7 @@
 use ikt_agent::runner::{self, AgentHandle};
 use ikt_proto::cells::CellGrid;
 use ikt_proto::codec::{decode, encode};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
 use ikt_proto::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
 use ikt_proto::msg::*;
 use ikt_proto::transport::{Subscription, Transport};
@@ -29,7 +29,7 @@ fn open(keys: &Keys, role: Role, ep: &str) -> Arc<ZenohTransport> {
         Role::Router => Endpoints { listen: vec![ep.into()], connect: vec![] },
         _ => Endpoints { listen: vec![], connect: vec![ep.into()] },
     };
-    Arc::new(ZenohTransport::open(keys.clone(), role, &e).expect("open zenoh session"))
+    Arc::new(ZenohTransport::open(keys.clone(), role, &e, &Security::Plain).expect("open zenoh session"))
 }
 
 /// What the scripted world says to one robot in one tick.

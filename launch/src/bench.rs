@@ -6,7 +6,7 @@
 
 use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
 use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
 use ikt_proto::transport::Transport;
 use ikt_proto::zenoh_transport::ZenohTransport;
@@ -31,6 +31,10 @@ pub struct BenchArgs {
     /// Skip the single-process layouts
     #[arg(long)]
     pub only_processes: bool,
+    /// Also measure the cost of --tls: the simulator with and without it,
+    /// alternated, best of two each (development certificates in a temp dir)
+    #[arg(long)]
+    pub tls: bool,
     /// Measure scaling instead: the fast layout at 40..10 000 robots and robot
     /// processes at 40..400 against a bare lockstep; CSV and PNG into --out
     #[arg(long)]
@@ -61,8 +65,13 @@ pub fn echo(a: &EchoArgs) -> i32 {
     let run = || -> Result<(), String> {
         let keys = Keys::new(RunName::new(&a.run)?);
         let t = Arc::new(
-            ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect: vec![a.connect.clone()] })
-                .map_err(|e| e.to_string())?,
+            ZenohTransport::open(
+                keys,
+                Role::Client,
+                &Endpoints { listen: vec![], connect: vec![a.connect.clone()] },
+                &Security::Plain,
+            )
+            .map_err(|e| e.to_string())?,
         );
         let id = RobotId(a.id);
         let done = Arc::new((Mutex::new(false), Condvar::new()));
@@ -105,8 +114,13 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
     let keys = Keys::new(RunName::new(&run)?);
     let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let t = Arc::new(
-        ZenohTransport::open(keys, Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] })
-            .map_err(|e| e.to_string())?,
+        ZenohTransport::open(
+            keys,
+            Role::Router,
+            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Security::Plain,
+        )
+        .map_err(|e| e.to_string())?,
     );
     let present = Arc::new(AtomicUsize::new(0));
     let p2 = present.clone();
@@ -214,21 +228,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
     let scen = bench_scenario(&dir, a.robots, a.ticks)?;
     let args = |layout, transport| RunArgs {
-        scenario: scen.clone(),
-        seed: None,
-        sets: vec![],
-        out: Some(dir.join("out")),
         layout,
         transport,
-        listen: None,
-        connect: None,
-        robots_from: None,
-        robots_to: None,
-        run: Some(format!("bench-{}", std::process::id())),
-        quiet: true,
-        record: false,
-        view: false,
-        view_port: 0,
+        ..RunArgs::quiet(scen.clone(), dir.join("out"), format!("bench-{}", std::process::id()))
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("ikt bench: {} robots, {} ticks per measurement, {cores} cores", a.robots, a.ticks);
@@ -246,6 +248,27 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
     println!("    per echo process: CPU {bare_cpu:.1} µs per process per tick");
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
+    let mut tls_tps = None;
+    let mut plain_best = sim_tps;
+    if a.tls {
+        let certs = dir.join("certs");
+        crate::certs::write(&crate::certs::CertsArgs { dir: certs.clone(), robots: a.robots, hosts: vec![] })?;
+        let secure = RunArgs { tls: Some(certs), ..args(Layout::Processes, TransportKind::Zenoh) };
+        let mut best = 0f64;
+        for round in 0..2 {
+            let (s, _) = runcmd::run_processes(&secure, exe, &ProgressBar::hidden())?;
+            best = best.max(s.ticks_per_second);
+            if round == 0 {
+                let (s, _) =
+                    runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
+                plain_best = plain_best.max(s.ticks_per_second);
+            }
+        }
+        println!("(e) simulator, {} robot processes, --tls (mTLS + access control) {:>9.0} ticks/s", a.robots, best);
+        println!("    plain, best of two                              {:>9.0} ticks/s", plain_best);
+        println!("(e)/plain                                          {:>9.2}", best / plain_best);
+        tls_tps = Some(best);
+    }
     let mut tasks_tps = None;
     let mut mem_tps = None;
     if !a.only_processes {
@@ -269,6 +292,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "robots": a.robots, "ticks": a.ticks, "cores": cores,
             "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
             "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps,
+            "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
             "cpu_us_per_process_tick": cpu_per_robot_tick_us,
             "bare_cpu_us_per_process_tick": bare_cpu,

@@ -3,7 +3,7 @@
 //! (`Transport::Mem`, the fast path for sweeps). Same code as the processes.
 
 use ikt_agent::runner::{self, AgentHandle};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role};
+use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
 use ikt_proto::keys::{Keys, RunName};
 use ikt_proto::mem::{MemBus, MemTransport};
 use ikt_proto::transport::Transport;
@@ -64,8 +64,13 @@ pub fn run_tasks(
     let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let n = scenario.robots.total();
     let tw = Arc::new(
-        ZenohTransport::open(keys.clone(), Role::Router, &Endpoints { listen: vec![ep.clone()], connect: vec![] })
-            .map_err(|e| e.to_string())?,
+        ZenohTransport::open(
+            keys.clone(),
+            Role::Router,
+            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Security::Plain,
+        )
+        .map_err(|e| e.to_string())?,
     );
     let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
@@ -74,8 +79,13 @@ pub fn run_tasks(
     let mut agents = Vec::with_capacity(n);
     for i in 0..n {
         let t = Arc::new(
-            ZenohTransport::open(keys.clone(), Role::Client, &Endpoints { listen: vec![], connect: vec![ep.clone()] })
-                .map_err(|e| e.to_string())?,
+            ZenohTransport::open(
+                keys.clone(),
+                Role::Client,
+                &Endpoints { listen: vec![], connect: vec![ep.clone()] },
+                &Security::Plain,
+            )
+            .map_err(|e| e.to_string())?,
         );
         agents.push(runner::start(t.clone(), RobotId(i as u16), true).map_err(|e| e.to_string())?);
         sessions.push(t);

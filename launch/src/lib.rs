@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod btexport;
+pub mod certs;
 pub mod inproc;
 pub mod plots;
 pub mod procs;

@@ -29,6 +29,8 @@ enum Cmd {
     Bench(bench::BenchArgs),
     /// A bare zenoh router (a stand-in for zenohd), for routed multi-host set-ups
     Router(RouterArgs),
+    /// Write a development CA and certificates for a secured run (--tls)
+    Certs(ikt_launch::certs::CertsArgs),
     /// The world-server role (what `world-server` runs)
     #[command(hide = true)]
     World(ikt_world::cli::WorldArgs),
@@ -48,6 +50,16 @@ struct RouterArgs {
     /// Endpoint(s) to listen on
     #[arg(long, required = true)]
     listen: Vec<String>,
+    /// Certificate folder: serve tls/ with the router certificate and enforce
+    /// the access control of run --run with --robots robots
+    #[arg(long, requires_all = ["run", "robots"])]
+    tls: Option<std::path::PathBuf>,
+    /// The run to authorise (with --tls)
+    #[arg(long)]
+    run: Option<String>,
+    /// How many robots the run has (with --tls)
+    #[arg(long)]
+    robots: Option<u16>,
 }
 
 #[derive(Subcommand)]
@@ -83,6 +95,7 @@ fn main() {
         Cmd::View(a) => view::main(&a),
         Cmd::Bench(a) => bench::main(&a, &exe),
         Cmd::Router(a) => router(&a),
+        Cmd::Certs(a) => ikt_launch::certs::main(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),
         Cmd::Agent(a) => ikt_agent::cli::main(&a),
         Cmd::Echo(a) => bench::echo(&a),
@@ -93,9 +106,23 @@ fn main() {
 
 /// Route between the sessions that connect, until SIGINT/SIGTERM.
 fn router(a: &RouterArgs) -> i32 {
+    use ikt_proto::config::{zenoh_config, Endpoints, Role, Security};
+    use ikt_proto::keys::{Keys, RunName};
+    use ikt_proto::tls::{Guard, Identity};
     use zenoh::Wait;
-    let e = ikt_proto::config::Endpoints { listen: a.listen.clone(), connect: vec![] };
-    let cfg = match ikt_proto::config::zenoh_config(ikt_proto::config::Role::Router, &e) {
+    let e = Endpoints { listen: a.listen.clone(), connect: vec![] };
+    let guard = match (&a.run, a.robots) {
+        (Some(run), Some(robots)) => match RunName::new(run) {
+            Ok(r) => Some(Guard { keys: Keys::new(r), robots }),
+            Err(e) => {
+                eprintln!("ikt router: {e}");
+                return 2;
+            }
+        },
+        _ => None,
+    };
+    let security = Security::from_option(a.tls.as_deref(), Identity::Router, guard);
+    let cfg = match zenoh_config(Role::Router, &e, &security) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("ikt router: {e}");

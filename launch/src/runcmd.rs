@@ -4,6 +4,9 @@
 
 use crate::inproc;
 use crate::procs::{self, Group, Proc};
+use ikt_proto::config::Security;
+use ikt_proto::tls::Identity;
+use ikt_proto::RobotId;
 use ikt_world::metrics::Summary;
 use ikt_world::scenario::Scenario;
 use ikt_world::server::{Progress, RunResult};
@@ -72,6 +75,35 @@ pub struct RunArgs {
     /// Port of the viewer on 127.0.0.1 (0: any free port)
     #[arg(long, default_value_t = 8000)]
     pub view_port: u16,
+    /// Certificate folder (`ikt certs`): every link TLS with mutual
+    /// authentication, the world enforces per-robot access control
+    #[arg(long)]
+    pub tls: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// A quiet run of `scenario` in processes over zenoh, results in `out`,
+    /// under run name `run`: what sweeps and benchmarks start.
+    pub fn quiet(scenario: PathBuf, out: PathBuf, run: String) -> RunArgs {
+        RunArgs {
+            scenario,
+            seed: None,
+            sets: vec![],
+            out: Some(out),
+            layout: Layout::Processes,
+            transport: TransportKind::Zenoh,
+            listen: None,
+            connect: None,
+            robots_from: None,
+            robots_to: None,
+            run: Some(run),
+            quiet: true,
+            record: false,
+            view: false,
+            view_port: 0,
+            tls: None,
+        }
+    }
 }
 
 pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
@@ -134,6 +166,9 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
         (Layout::Tasks, TransportKind::Zenoh) => "tasks over zenoh",
         (Layout::Tasks, TransportKind::Mem) => "tasks on the in-memory bus",
     };
+    if args.tls.is_some() && args.layout != Layout::Processes {
+        return Err("--tls secures links between processes: use it with --layout processes".into());
+    }
     if args.view && args.layout != Layout::Processes {
         return Err("--view watches a run over zenoh: use it with --layout processes".into());
     }
@@ -216,10 +251,23 @@ pub fn run_in_process_recorded(
     r
 }
 
-fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str) -> std::process::Command {
+fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str, tls: Option<&Path>) -> std::process::Command {
     let mut c = procs::command(exe);
     c.args(["agent", "--run", run, "--id", &id.to_string(), "--connect", connect]);
+    if let Some(d) = tls {
+        c.arg("--tls").arg(d);
+    }
     c
+}
+
+/// Fail before anything starts if a certificate the run needs is missing.
+fn check_tls(dir: Option<&Path>, who: impl Iterator<Item = Identity>) -> Result<(), String> {
+    let Some(d) = dir else { return Ok(()) };
+    let d = ikt_proto::tls::TlsDir::new(d);
+    for w in who {
+        d.files(w)?;
+    }
+    Ok(())
 }
 
 /// Resources of the robot processes of a run.
@@ -255,9 +303,12 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
     let out = &args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
     procs::install_signal_handlers();
+    let n = sc.robots.total() as u16;
+    check_tls(args.tls.as_deref(), [Identity::World].into_iter().chain((0..n).map(|r| Identity::Robot(RobotId(r)))))?;
+    let security = Security::from_option(args.tls.as_deref(), Identity::World, None);
     let ep = match &args.listen {
         Some(l) => l.clone(),
-        None => ikt_proto::config::free_loopback_endpoint().map_err(|e| e.to_string())?,
+        None => ikt_proto::config::free_loopback(&security).map_err(|e| e.to_string())?,
     };
     // The result folder is the world's to write; remove a stale summary so
     // that an old run cannot pass for this one.
@@ -277,20 +328,23 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     if let Some(s) = args.seed {
         wc.args(["--seed", &s.to_string()]);
     }
+    if let Some(d) = &args.tls {
+        wc.arg("--tls").arg(d);
+    }
     let mut world = Proc::spawn("world-server".into(), wc, true).map_err(|e| format!("spawn world-server: {e}"))?;
     let stdout = world.take_stdout().expect("piped");
     group.procs.push(world);
     let reader = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
     let viewer = if args.view {
-        let v = crate::view::start(Some(run), Some(&ep), None, args.view_port)?;
+        let observer = Security::from_option(args.tls.as_deref(), Identity::Observer, None);
+        let v = crate::view::start(Some(run), Some(&ep), None, args.view_port, &observer)?;
         pb.println(format!("viewer at {}", v.url));
         Some(v)
     } else {
         None
     };
-    let n = sc.robots.total() as u16;
     for i in 0..n {
-        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep), false)
+        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep, args.tls.as_deref()), false)
             .map_err(|e| format!("spawn robot {i}: {e}"))?;
         group.procs.push(p);
     }
@@ -397,11 +451,11 @@ fn robots_only(args: &RunArgs, exe: &Path, sc: &Scenario, run: &str, connect: &s
     if args.run.is_none() {
         return Err("--connect needs --run NAME, the same run name as the world-server's".into());
     }
+    check_tls(args.tls.as_deref(), (from..=to).map(|r| Identity::Robot(RobotId(r))))?;
     let mut group = Group::default();
     for i in from..=to {
-        group.procs.push(
-            Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, connect), false).map_err(|e| e.to_string())?,
-        );
+        let cmd = agent_cmd(exe, run, i, connect, args.tls.as_deref());
+        group.procs.push(Proc::spawn(format!("robot {i}"), cmd, false).map_err(|e| e.to_string())?);
     }
     if !args.quiet {
         eprintln!("started robots {from}..={to} of run {run:?} against {connect}");

@@ -5,7 +5,7 @@
 //! against a bare zenoh lockstep with the same process count, alternated.
 
 use crate::bench;
-use crate::runcmd::{self, Layout, RunArgs, TransportKind};
+use crate::runcmd::{self, RunArgs};
 use ikt_world::scenario::Scenario;
 use indicatif::ProgressBar;
 use plotters::prelude::*;
@@ -156,23 +156,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
         std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
         let f = dir.join(format!("scale-{n}.toml"));
         std::fs::write(&f, sc.to_toml()).map_err(|e| e.to_string())?;
-        let args = RunArgs {
-            scenario: f,
-            seed: None,
-            sets: vec![],
-            out: Some(dir.join(format!("out-{n}"))),
-            layout: Layout::Processes,
-            transport: TransportKind::Zenoh,
-            listen: None,
-            connect: None,
-            robots_from: None,
-            robots_to: None,
-            run: Some(format!("scale-{n}-{}", std::process::id())),
-            quiet: true,
-            record: false,
-            view: false,
-            view_port: 0,
-        };
+        let args = RunArgs::quiet(f, dir.join(format!("out-{n}")), format!("scale-{n}-{}", std::process::id()));
         // Alternate: simulator, bare, simulator, bare; the best of each.
         let (mut sim, mut bare) = (0f64, 0f64);
         for _ in 0..2 {

@@ -7,7 +7,7 @@
 
 use crate::plots::{self, PlotKind, PlotSpec};
 use crate::report;
-use crate::runcmd::{self, Layout, RunArgs, TransportKind};
+use crate::runcmd::{self, Layout, RunArgs};
 use crate::stats::{estimate, Estimate};
 use ikt_world::metrics::{Row, Summary};
 use ikt_world::scenario::Scenario;
@@ -420,23 +420,7 @@ fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summar
             std::fs::create_dir_all(&job.dir).map_err(|e| e.to_string())?;
             let f = job.dir.join("input.toml");
             std::fs::write(&f, job.scenario.to_toml()).map_err(|e| e.to_string())?;
-            let args = RunArgs {
-                scenario: f,
-                seed: None,
-                sets: vec![],
-                out: Some(job.dir.clone()),
-                layout: Layout::Processes,
-                transport: TransportKind::Zenoh,
-                listen: None,
-                connect: None,
-                robots_from: None,
-                robots_to: None,
-                run: Some(run.to_string()),
-                quiet: true,
-                record: false,
-                view: false,
-                view_port: 0,
-            };
+            let args = RunArgs::quiet(f, job.dir.clone(), run.to_string());
             runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
             read_trial(&job.dir).ok_or_else(|| "no results".into())
         }

@@ -8,8 +8,9 @@ use axum::response::{Html, IntoResponse};
 use axum::routing::get;
 use axum::Router;
 use futures_util::{SinkExt, StreamExt};
-use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::config::{Endpoints, Role, Security};
 use ikt_proto::keys::{Key, Keys, Pattern, RunName};
+use ikt_proto::tls::Identity;
 use ikt_proto::transport::{Subscription, Transport};
 use ikt_proto::zenoh_transport::ZenohTransport;
 use std::path::PathBuf;
@@ -33,6 +34,9 @@ pub struct ViewArgs {
     pub replay: Option<PathBuf>,
     #[arg(long, default_value_t = 8000)]
     pub port: u16,
+    /// Certificate folder of a secured run (the viewer shows the observer certificate)
+    #[arg(long)]
+    pub tls: Option<PathBuf>,
 }
 
 /// Replay controls sent by the page.
@@ -119,6 +123,7 @@ pub fn start(
     connect: Option<&str>,
     replay: Option<&std::path::Path>,
     port: u16,
+    security: &Security,
 ) -> Result<Viewer, String> {
     let (tx, _) = broadcast::channel(256);
     // A replay waits for a page: each new page starts it from the beginning.
@@ -138,10 +143,10 @@ pub fn start(
     let mut transport = None;
     if replay.is_none() {
         let run = run.ok_or("--run is needed to watch a live run (or --replay DIR)")?;
-        let ep = connect.unwrap_or(ikt_proto::config::DEFAULT_ENDPOINT);
+        let connect = connect.map(|e| vec![e.to_string()]).unwrap_or_default();
         let keys = Keys::new(RunName::new(run)?);
         let t = Arc::new(
-            ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect: vec![ep.to_string()] })
+            ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect }, security)
                 .map_err(|e| e.to_string())?,
         );
         let h = hub.clone();
@@ -265,7 +270,8 @@ async fn client(socket: WebSocket, hub: Arc<Hub>) {
 }
 
 pub fn main(a: &ViewArgs) -> i32 {
-    match start(a.run.as_deref(), a.connect.as_deref(), a.replay.as_deref(), a.port) {
+    let security = Security::from_option(a.tls.as_deref(), Identity::Observer, None);
+    match start(a.run.as_deref(), a.connect.as_deref(), a.replay.as_deref(), a.port, &security) {
         Ok(v) => {
             println!("viewer at {} (Ctrl-C to quit)", v.url);
             crate::procs::install_signal_handlers();

@@ -1,10 +1,12 @@
 //! The one place a zenoh `Config` is built. Every session of the project comes
 //! from here: multicast scouting off, endpoints explicit, loopback by default.
 
+use crate::tls::{Guard, Identity, TlsDir};
 use std::fmt;
 
 /// The loopback endpoint used when the caller names none.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+const DEFAULT_HOST_PORT: &str = "127.0.0.1:7447";
 
 /// The largest zenoh message a session accepts (bytes): a little over the
 /// largest payload the protocol has, so an oversized one never gets buffered whole.
@@ -41,10 +43,59 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
-fn check_endpoint(e: &str) -> Result<(), ConfigError> {
-    let rest = e
-        .strip_prefix("tcp/")
-        .ok_or_else(|| ConfigError(format!("endpoint {e:?} must start with tcp/ (the only link built in)")))?;
+/// Plain TCP, or TLS with mutual authentication and the hub's access control.
+#[derive(Clone, Debug, Default)]
+pub enum Security {
+    /// `tcp/` links, every peer trusted (loopback, a network you own).
+    #[default]
+    Plain,
+    /// `tls/` links; both ends show a certificate of the folder's CA.
+    Tls(Tls),
+}
+
+/// A TLS identity, and for a hub the run it authorises.
+#[derive(Clone, Debug)]
+pub struct Tls {
+    /// Where the certificates are.
+    pub dir: TlsDir,
+    /// Whose certificate this session shows.
+    pub me: Identity,
+    /// For a router: the run whose access rules it enforces (required).
+    pub guard: Option<Guard>,
+}
+
+impl Security {
+    /// What a `--tls DIR` option means for `me`: TLS if a folder is given.
+    pub fn from_option(dir: Option<&std::path::Path>, me: Identity, guard: Option<Guard>) -> Security {
+        match dir {
+            None => Security::Plain,
+            Some(d) => Security::Tls(Tls { dir: TlsDir::new(d), me, guard }),
+        }
+    }
+
+    /// The link scheme endpoints must use.
+    pub fn scheme(&self) -> &'static str {
+        match self {
+            Security::Plain => "tcp/",
+            Security::Tls(_) => "tls/",
+        }
+    }
+
+    /// An endpoint of this scheme for `host:port`.
+    pub fn endpoint(&self, host_port: &str) -> String {
+        format!("{}{host_port}", self.scheme())
+    }
+}
+
+fn check_endpoint(e: &str, security: &Security) -> Result<(), ConfigError> {
+    let scheme = security.scheme();
+    let rest = e.strip_prefix(scheme).ok_or_else(|| {
+        ConfigError(match security {
+            Security::Plain if e.starts_with("tls/") => format!("endpoint {e:?} is TLS: give --tls DIR"),
+            Security::Plain => format!("endpoint {e:?} must start with tcp/ (or tls/ with --tls DIR)"),
+            Security::Tls(_) => format!("endpoint {e:?}: with --tls every endpoint is tls/HOST:PORT"),
+        })
+    })?;
     if !rest.contains(':') {
         return Err(ConfigError(format!("endpoint {e:?} needs host:port")));
     }
@@ -52,19 +103,22 @@ fn check_endpoint(e: &str) -> Result<(), ConfigError> {
 }
 
 /// Build the project's zenoh configuration.
-pub fn zenoh_config(role: Role, endpoints: &Endpoints) -> Result<zenoh::Config, ConfigError> {
+pub fn zenoh_config(role: Role, endpoints: &Endpoints, security: &Security) -> Result<zenoh::Config, ConfigError> {
     for e in endpoints.listen.iter().chain(&endpoints.connect) {
-        check_endpoint(e)?;
+        check_endpoint(e, security)?;
     }
     let (mode, listen, connect) = match role {
         Role::Router => {
-            let listen =
-                if endpoints.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { endpoints.listen.clone() };
+            let listen = if endpoints.listen.is_empty() {
+                vec![security.endpoint(DEFAULT_HOST_PORT)]
+            } else {
+                endpoints.listen.clone()
+            };
             ("router", listen, endpoints.connect.clone())
         }
         Role::Client => {
             let connect = if endpoints.connect.is_empty() {
-                vec![DEFAULT_ENDPOINT.to_string()]
+                vec![security.endpoint(DEFAULT_HOST_PORT)]
             } else {
                 endpoints.connect.clone()
             };
@@ -92,13 +146,49 @@ pub fn zenoh_config(role: Role, endpoints: &Endpoints) -> Result<zenoh::Config, 
         set(&mut c, "connect/timeout_ms", "10000")?;
         set(&mut c, "connect/exit_on_failure", "true")?;
     }
+    if let Security::Tls(tls) = security {
+        secure(&mut c, role, tls)?;
+    }
     Ok(c)
+}
+
+/// Mutual TLS on every link, and for a hub the run's access control.
+fn secure(c: &mut zenoh::Config, role: Role, tls: &Tls) -> Result<(), ConfigError> {
+    let [ca, cert, key] = tls.dir.files(tls.me).map_err(ConfigError)?;
+    let path = |p: &std::path::Path| serde_json::to_string(&p.display().to_string()).expect("strings serialize");
+    let set =
+        |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| ConfigError(format!("{k}: {e}")));
+    set(c, "transport/link/tls/root_ca_certificate", &path(&ca))?;
+    // The same identity whichever side of a link this session is on.
+    set(c, "transport/link/tls/listen_certificate", &path(&cert))?;
+    set(c, "transport/link/tls/listen_private_key", &path(&key))?;
+    set(c, "transport/link/tls/connect_certificate", &path(&cert))?;
+    set(c, "transport/link/tls/connect_private_key", &path(&key))?;
+    set(c, "transport/link/tls/enable_mtls", "true")?;
+    // The hub's certificate must name the host a session dials.
+    set(c, "transport/link/tls/verify_name_on_connect", "true")?;
+    if role == Role::Router {
+        let guard = tls
+            .guard
+            .as_ref()
+            .ok_or_else(|| ConfigError("a TLS hub needs the run it authorises (its name and robot count)".into()))?;
+        if !tls.me.serves() {
+            return Err(ConfigError(format!("{} cannot be a hub: only the world or a router serves", tls.me)));
+        }
+        set(c, "access_control", &guard.access_control().to_string())?;
+    }
+    Ok(())
 }
 
 /// A free TCP port on 127.0.0.1, for a hub that the caller starts next.
 pub fn free_loopback_endpoint() -> std::io::Result<String> {
+    free_loopback(&Security::Plain)
+}
+
+/// A free port on 127.0.0.1 as an endpoint of `security`'s scheme.
+pub fn free_loopback(security: &Security) -> std::io::Result<String> {
     let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+    Ok(security.endpoint(&format!("127.0.0.1:{}", l.local_addr()?.port())))
 }
 
 #[cfg(test)]
@@ -107,7 +197,7 @@ mod tests {
 
     #[test]
     fn config_is_loopback_and_silent() {
-        let c = zenoh_config(Role::Router, &Endpoints::default()).unwrap();
+        let c = zenoh_config(Role::Router, &Endpoints::default(), &Security::Plain).unwrap();
         let get = |c: &zenoh::Config, k: &str| c.get_json(k).unwrap();
         assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:7447"]"#);
         assert_eq!(get(&c, "scouting/multicast/enabled"), "false");
@@ -115,10 +205,19 @@ mod tests {
         assert_eq!(get(&c, "scouting/delay"), "0");
         assert_eq!(get(&c, "mode"), r#""router""#);
         assert_eq!(get(&c, "transport/link/rx/max_message_size"), MAX_MESSAGE_SIZE.to_string());
-        let c = zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] })
-            .unwrap();
+        let c = zenoh_config(
+            Role::Client,
+            &Endpoints { listen: vec![], connect: vec!["tcp/10.1.2.3:9000".into()] },
+            &Security::Plain,
+        )
+        .unwrap();
         assert_eq!(get(&c, "mode"), r#""client""#);
         assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/10.1.2.3:9000"]"#);
-        assert!(zenoh_config(Role::Peer, &Endpoints { listen: vec!["udp/1.2.3.4:5".into()], connect: vec![] }).is_err());
+        assert!(zenoh_config(
+            Role::Peer,
+            &Endpoints { listen: vec!["udp/1.2.3.4:5".into()], connect: vec![] },
+            &Security::Plain
+        )
+        .is_err());
     }
 }

@@ -14,6 +14,7 @@ pub mod keys;
 pub mod mem;
 pub mod msg;
 pub mod stringbt;
+pub mod tls;
 pub mod transport;
 pub mod types;
 pub mod zenoh_transport;

@@ -1,6 +1,6 @@
 //! `Transport` over a zenoh session opened with the project's config.
 
-use crate::config::{zenoh_config, ConfigError, Endpoints, Role};
+use crate::config::{zenoh_config, ConfigError, Endpoints, Role, Security};
 use crate::keys::{Key, Keys, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
 use std::collections::HashMap;
@@ -26,8 +26,13 @@ impl From<ConfigError> for TransportError {
 
 impl ZenohTransport {
     /// Open a session (blocking API: no async runtime needed by the caller).
-    pub fn open(keys: Keys, role: Role, endpoints: &Endpoints) -> Result<ZenohTransport, TransportError> {
-        let config = zenoh_config(role, endpoints)?;
+    pub fn open(
+        keys: Keys,
+        role: Role,
+        endpoints: &Endpoints,
+        security: &Security,
+    ) -> Result<ZenohTransport, TransportError> {
+        let config = zenoh_config(role, endpoints, security)?;
         let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("open: {e}")))?;
         Ok(ZenohTransport {
             session,

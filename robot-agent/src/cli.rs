@@ -2,8 +2,9 @@
 //! binary and `ikt agent`.
 
 use crate::runner::{self, Outcome};
-use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::config::{Endpoints, Role, Security};
 use ikt_proto::keys::{Keys, RunName};
+use ikt_proto::tls::Identity;
 use ikt_proto::zenoh_transport::ZenohTransport;
 use ikt_proto::RobotId;
 use std::sync::Arc;
@@ -20,8 +21,12 @@ pub struct AgentArgs {
     #[arg(long)]
     pub id: u16,
     /// Endpoint(s) of the world-server or of a zenoh router
-    #[arg(long, default_value = ikt_proto::config::DEFAULT_ENDPOINT)]
+    /// (default: 127.0.0.1:7447, tcp/ or with --tls tls/)
+    #[arg(long)]
     pub connect: Vec<String>,
+    /// Certificate folder (`ikt certs`): connect over tls/ with robot-<id>'s certificate
+    #[arg(long)]
+    pub tls: Option<std::path::PathBuf>,
     /// Give up after this many seconds without the run ending
     #[arg(long, default_value_t = 86_400)]
     pub max_seconds: u64,
@@ -49,7 +54,8 @@ pub fn main(args: &AgentArgs) -> i32 {
 fn run(args: &AgentArgs) -> Result<Outcome, String> {
     let keys = Keys::new(RunName::new(&args.run)?);
     let endpoints = Endpoints { listen: vec![], connect: args.connect.clone() };
-    let t = Arc::new(ZenohTransport::open(keys, Role::Client, &endpoints).map_err(|e| e.to_string())?);
+    let security = Security::from_option(args.tls.as_deref(), Identity::Robot(RobotId(args.id)), None);
+    let t = Arc::new(ZenohTransport::open(keys, Role::Client, &endpoints, &security).map_err(|e| e.to_string())?);
     let h = runner::start(t.clone(), RobotId(args.id), true).map_err(|e| e.to_string())?;
     let o = h.wait(Duration::from_secs(args.max_seconds));
     if o == Outcome::Finished {

@@ -3,8 +3,9 @@
 
 use crate::scenario::Scenario;
 use crate::server::{self, ServerOptions};
-use ikt_proto::config::{Endpoints, Role};
+use ikt_proto::config::{Endpoints, Role, Security};
 use ikt_proto::keys::{Keys, RunName};
+use ikt_proto::tls::{Guard, Identity};
 use ikt_proto::zenoh_transport::ZenohTransport;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -41,6 +42,10 @@ pub struct WorldArgs {
     /// Record the telemetry stream into <out>/telemetry.jsonl (for replay and snapshots)
     #[arg(long)]
     pub record: bool,
+    /// Certificate folder (`ikt certs`): tls/ endpoints, mutual authentication,
+    /// and, as the hub, access control for this run's robots
+    #[arg(long)]
+    pub tls: Option<PathBuf>,
 }
 
 /// Exit codes: 0 done, 2 bad input or transport error, 3 robots never appeared.
@@ -68,7 +73,9 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     } else {
         (Role::Client, Endpoints { listen: vec![], connect: args.connect.clone() })
     };
-    let t = Arc::new(ZenohTransport::open(keys, role, &endpoints).map_err(|e| bad(e.to_string()))?);
+    let guard = Guard { keys: keys.clone(), robots: scenario.robots.total() as u16 };
+    let security = Security::from_option(args.tls.as_deref(), Identity::World, Some(guard));
+    let t = Arc::new(ZenohTransport::open(keys, role, &endpoints, &security).map_err(|e| bad(e.to_string()))?);
     let opts = ServerOptions {
         run: args.run.clone(),
         handshake_timeout: Duration::from_secs(args.handshake_seconds),

@@ -1,0 +1,230 @@
+//! Who is who on a secured run: the identities a certificate can name, where
+//! their files live in a certificate folder, and the access-control rules the
+//! hub enforces for them. `ikt certs` writes the folder; `config` reads it.
+
+use crate::keys::{Key, Keys, Pattern};
+use crate::types::RobotId;
+use serde_json::{json, Value};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A participant a certificate stands for. Its common name is what zenoh's
+/// access control matches, so it is derived here and nowhere else.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Identity {
+    /// The world-server: publishes samples and telemetry, hears everything.
+    World,
+    /// A bare router (`ikt router`): routes only, publishes nothing.
+    Router,
+    /// A read-only watcher of the telemetry (the viewer, scripts).
+    Observer,
+    /// One robot: its own action and radio, its own samples.
+    Robot(RobotId),
+}
+
+impl Identity {
+    /// The certificate's common name (CN).
+    pub fn common_name(self) -> String {
+        match self {
+            Identity::World => "ikt-world".into(),
+            Identity::Router => "ikt-router".into(),
+            Identity::Observer => "ikt-observer".into(),
+            Identity::Robot(r) => format!("ikt-robot-{r}"),
+        }
+    }
+
+    /// May this identity serve TLS (be the hub others connect to)?
+    pub fn serves(self) -> bool {
+        matches!(self, Identity::World | Identity::Router)
+    }
+
+    fn stem(self) -> String {
+        match self {
+            Identity::World => "world".into(),
+            Identity::Router => "router".into(),
+            Identity::Observer => "observer".into(),
+            Identity::Robot(r) => format!("robot-{r}"),
+        }
+    }
+}
+
+impl fmt::Display for Identity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.common_name())
+    }
+}
+
+/// A certificate folder: `ca.crt`, and `<who>.crt` + `<who>.key` per identity
+/// (`world`, `router`, `observer`, `robot-<r>`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TlsDir(PathBuf);
+
+impl TlsDir {
+    /// The folder at `path` (not checked until a file is asked for).
+    pub fn new(path: impl Into<PathBuf>) -> TlsDir {
+        TlsDir(path.into())
+    }
+    /// The folder itself.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+    /// The development CA's certificate, trusted by every participant.
+    pub fn ca(&self) -> PathBuf {
+        self.0.join("ca.crt")
+    }
+    /// The certificate of an identity.
+    pub fn cert(&self, who: Identity) -> PathBuf {
+        self.0.join(format!("{}.crt", who.stem()))
+    }
+    /// The private key of an identity.
+    pub fn key(&self, who: Identity) -> PathBuf {
+        self.0.join(format!("{}.key", who.stem()))
+    }
+    /// The three files `who` needs, or which one is missing.
+    pub fn files(&self, who: Identity) -> Result<[PathBuf; 3], String> {
+        let f = [self.ca(), self.cert(who), self.key(who)];
+        for p in &f {
+            if !p.is_file() {
+                return Err(format!(
+                    "{} is missing ({who} needs ca.crt and its own .crt/.key; `ikt certs {} --robots N` writes them)",
+                    p.display(),
+                    self.0.display()
+                ));
+            }
+        }
+        Ok(f)
+    }
+}
+
+/// What a hub needs to know to authorise a run: its keys and how many robots.
+#[derive(Clone, Debug)]
+pub struct Guard {
+    /// The run's keys.
+    pub keys: Keys,
+    /// Robots 0..robots have certificates that may take part.
+    pub robots: u16,
+}
+
+/// Every message kind zenoh's access control knows.
+const ALL_MESSAGES: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
+fn rule(id: &str, flow: &str, messages: &[&str], keys: Vec<String>) -> Value {
+    json!({ "id": id, "messages": messages, "flows": [flow], "key_exprs": keys, "permission": "allow" })
+}
+
+impl Guard {
+    /// zenoh's `access_control` section for this run: deny by default; the
+    /// world may do anything under `ikt/<run>/`; robot r may publish only its
+    /// own action and radio keys and subscribe only to its own samples, the
+    /// radio and presence; an observer may only read the telemetry. The hub
+    /// enforces it per link, by the certificate's common name.
+    pub fn access_control(&self) -> Value {
+        let k = &self.keys;
+        let run = format!("ikt/{}", k.run());
+        let all = format!("{run}/**");
+        let radio = k.pattern(Pattern::AllRadio);
+        let alive = k.all_presence();
+        let telemetry = k.key(Key::Telemetry);
+        let liveliness_read = ["declare_liveliness_subscriber", "liveliness_query"];
+        let mut rules = vec![
+            rule("world", "ingress", &ALL_MESSAGES, vec![all.clone()]),
+            rule("world-out", "egress", &ALL_MESSAGES, vec![all.clone()]),
+            rule("observer-in", "ingress", &["declare_subscriber"], vec![telemetry.clone()]),
+            rule("observer-presence", "ingress", &liveliness_read, vec![alive.clone()]),
+            rule("observer-out", "egress", &["put"], vec![telemetry]),
+            rule("robot-hear", "ingress", &["declare_subscriber"], vec![radio.clone()]),
+            rule("robot-presence", "ingress", &liveliness_read, vec![alive.clone()]),
+            rule("robot-out", "egress", &["put"], vec![radio]),
+            // Others' subscriptions and tokens: a robot's session needs them
+            // to know its puts are wanted and who is alive; they carry no data.
+            rule("anyone-out", "egress", &["declare_subscriber", "liveliness_token", "reply"], vec![all]),
+        ];
+        let mut subjects = vec![
+            json!({ "id": "world", "cert_common_names": [Identity::World.common_name()] }),
+            json!({ "id": "observer", "cert_common_names": [Identity::Observer.common_name()] }),
+        ];
+        let mut policies = vec![
+            json!({ "id": "world", "rules": ["world", "world-out"], "subjects": ["world"] }),
+            json!({ "id": "observer", "rules": ["observer-in", "observer-presence", "observer-out", "anyone-out"], "subjects": ["observer"] }),
+        ];
+        let mut robot_subjects = Vec::new();
+        for r in (0..self.robots).map(RobotId) {
+            let id = format!("robot-{r}");
+            let own_radio = format!("{run}/radio/*/*/*/{r}");
+            rules.push(rule(&format!("{id}-put"), "ingress", &["put"], vec![k.key(Key::Act(r)), own_radio]));
+            rules.push(rule(&format!("{id}-sub"), "ingress", &["declare_subscriber"], vec![k.key(Key::Sense(r))]));
+            rules.push(rule(
+                &format!("{id}-token"),
+                "ingress",
+                &["liveliness_token"],
+                vec![k.presence(crate::keys::Presence::Robot(r))],
+            ));
+            rules.push(rule(&format!("{id}-in"), "egress", &["put"], vec![k.key(Key::Sense(r))]));
+            subjects.push(json!({ "id": id, "cert_common_names": [Identity::Robot(r).common_name()] }));
+            policies.push(json!({
+                "id": id,
+                "rules": [format!("{id}-put"), format!("{id}-sub"), format!("{id}-token"), format!("{id}-in")],
+                "subjects": [id],
+            }));
+            robot_subjects.push(id);
+        }
+        if !robot_subjects.is_empty() {
+            policies.push(json!({
+                "id": "robots",
+                "rules": ["robot-hear", "robot-presence", "robot-out", "anyone-out"],
+                "subjects": robot_subjects,
+            }));
+        }
+        json!({
+            "enabled": true,
+            "default_permission": "deny",
+            "rules": rules,
+            "subjects": subjects,
+            "policies": policies,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::keys::RunName;
+
+    #[test]
+    fn files_are_named_by_identity_and_missing_ones_are_named() {
+        let d = TlsDir::new("/nonexistent/certs");
+        assert_eq!(d.cert(Identity::Robot(RobotId(3))), Path::new("/nonexistent/certs/robot-3.crt"));
+        assert_eq!(d.key(Identity::World), Path::new("/nonexistent/certs/world.key"));
+        assert_eq!(Identity::Robot(RobotId(12)).common_name(), "ikt-robot-12");
+        let e = d.files(Identity::World).unwrap_err();
+        assert!(e.contains("ca.crt is missing"), "{e}");
+        assert!(Identity::World.serves() && !Identity::Robot(RobotId(0)).serves());
+    }
+
+    #[test]
+    fn acl_gives_each_robot_its_own_keys_only() {
+        let g = Guard { keys: Keys::new(RunName::new("r1").unwrap()), robots: 2 };
+        let acl = g.access_control();
+        assert_eq!(acl["default_permission"], "deny");
+        let rules = acl["rules"].as_array().unwrap();
+        let find = |id: &str| rules.iter().find(|r| r["id"] == id).unwrap().clone();
+        assert_eq!(find("robot-1-put")["key_exprs"], json!(["ikt/r1/world/act/1", "ikt/r1/radio/*/*/*/1"]));
+        assert_eq!(find("robot-0-sub")["key_exprs"], json!(["ikt/r1/world/sense/0"]));
+        assert_eq!(find("robot-0-in")["flows"], json!(["egress"]));
+        let subjects = acl["subjects"].as_array().unwrap();
+        assert!(subjects.iter().any(|s| s["cert_common_names"] == json!(["ikt-robot-1"])));
+        // It is a valid zenoh access_control section.
+        let mut c = zenoh::Config::default();
+        c.insert_json5("access_control", &acl.to_string()).unwrap();
+    }
+}

@@ -1,0 +1,303 @@
+//! A secured run (`--tls`) on loopback, through the real transport: who may
+//! join, who may speak for whom, and that security changes no number.
+
+use ikt_launch::certs::{self, CertsArgs};
+use ikt_proto::cells::Cell;
+use ikt_proto::config::{free_loopback, zenoh_config, Endpoints, Role, Security, Tls};
+use ikt_proto::keys::{Key, Keys, RadioKind, RunName};
+use ikt_proto::tls::{Guard, Identity, TlsDir};
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::RobotId;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+const IKT: &str = env!("CARGO_BIN_EXE_ikt");
+
+fn smoke() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("scenarios/smoke.toml")
+}
+
+/// Kills its children when dropped, so a failing test leaves no process behind.
+struct Kids(Vec<Child>);
+
+impl Drop for Kids {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn write_certs(dir: &Path, robots: u16) -> TlsDir {
+    certs::write(&CertsArgs { dir: dir.to_path_buf(), robots, hosts: vec![] }).expect("certificates");
+    TlsDir::new(dir)
+}
+
+fn tls(dir: &TlsDir, me: Identity, guard: Option<Guard>) -> Security {
+    Security::Tls(Tls { dir: dir.clone(), me, guard })
+}
+
+/// Try to open a client session; give up after 3 s.
+fn try_join(mut cfg: zenoh::Config) -> Result<zenoh::Session, String> {
+    cfg.insert_json5("connect/timeout_ms", "3000").unwrap();
+    zenoh::open(cfg).wait().map_err(|e| e.to_string())
+}
+
+#[test]
+fn only_a_certificate_of_the_run_ca_joins() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = write_certs(&tmp.path().join("certs"), 4);
+    let keys = Keys::new(RunName::new("trust-join").unwrap());
+    let guard = Guard { keys: keys.clone(), robots: 4 };
+    let plain = Security::Plain;
+    let hub_sec = tls(&dir, Identity::World, Some(guard));
+    let ep = free_loopback(&hub_sec).unwrap();
+    let hub = ZenohTransport::open(
+        keys.clone(),
+        Role::Router,
+        &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+        &hub_sec,
+    )
+    .expect("TLS hub");
+    let at = |sec: &Security, ep: &str| {
+        zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec![ep.to_string()] }, sec).unwrap()
+    };
+
+    // Plain TCP to the TLS port: no session.
+    let tcp = ep.replacen("tls/", "tcp/", 1);
+    assert!(try_join(at(&plain, &tcp)).is_err(), "a plain client joined a TLS hub");
+
+    // TLS, trusting the hub, but showing no certificate (a client that does
+    // not do mutual TLS at all): the hub refuses it.
+    let mut none = at(&tls(&dir, Identity::Robot(RobotId(3)), None), &ep);
+    none.insert_json5("transport/link/tls/enable_mtls", "false").unwrap();
+    none.insert_json5("transport/link/tls/connect_certificate", "null").unwrap();
+    none.insert_json5("transport/link/tls/connect_private_key", "null").unwrap();
+    assert!(try_join(none).is_err(), "a client without a certificate joined");
+
+    // A certificate of another CA, presented by a client that trusts the hub's CA.
+    let other = write_certs(&tmp.path().join("other"), 4);
+    std::fs::copy(dir.ca(), other.ca()).unwrap();
+    assert!(
+        try_join(at(&tls(&other, Identity::Robot(RobotId(3)), None), &ep)).is_err(),
+        "a certificate of a foreign CA joined"
+    );
+
+    // A hub whose certificate the client's CA did not sign: the client refuses it.
+    let stranger = write_certs(&tmp.path().join("stranger"), 4);
+    let mut s = at(&tls(&dir, Identity::Robot(RobotId(3)), None), &ep);
+    s.insert_json5("transport/link/tls/root_ca_certificate", &format!("{:?}", stranger.ca().display().to_string()))
+        .unwrap();
+    assert!(try_join(s).is_err(), "a client trusted a hub of a foreign CA");
+
+    // A robot's own certificate joins (the control: the hub is up and reachable).
+    let s = try_join(at(&tls(&dir, Identity::Robot(RobotId(3)), None), &ep)).expect("robot 3 joins");
+    let _ = s.close().wait();
+    hub.close();
+}
+
+/// Robot 3's certificate, held by an attacker: puts garbage on robot 4's
+/// action and radio keys and listens to robot 4's samples while a run goes.
+struct Attacker {
+    stop: Arc<AtomicBool>,
+    sent: Arc<AtomicU64>,
+    overheard: Arc<AtomicU64>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+    session: zenoh::Session,
+}
+
+impl Attacker {
+    fn start(keys: &Keys, ep: &str, sec: &Security) -> Attacker {
+        let cfg =
+            zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec![ep.to_string()] }, sec).unwrap();
+        let session = zenoh::open(cfg).wait().expect("robot 3's certificate is valid");
+        let overheard = Arc::new(AtomicU64::new(0));
+        let o = overheard.clone();
+        let sub = session
+            .declare_subscriber(keys.key(Key::Sense(RobotId(4))))
+            .callback(move |_| {
+                o.fetch_add(1, Ordering::Relaxed);
+            })
+            .wait()
+            .unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let sent = Arc::new(AtomicU64::new(0));
+        let (s2, st, n) = (session.clone(), stop.clone(), sent.clone());
+        let targets: Vec<String> = [
+            Key::Act(RobotId(4)),
+            Key::Radio { kind: RadioKind::Query, cell: Cell { x: 0, y: 0 }, sender: RobotId(4) },
+            Key::Radio { kind: RadioKind::Response, cell: Cell { x: 1, y: 1 }, sender: RobotId(4) },
+        ]
+        .iter()
+        .map(|k| keys.key(*k))
+        .collect();
+        let thread = std::thread::spawn(move || {
+            let mut x = 0x9e37_79b9_7f4a_7c15u64;
+            let end = Instant::now() + Duration::from_secs(120);
+            while !st.load(Ordering::Relaxed) && Instant::now() < end {
+                for t in &targets {
+                    let garbage: Vec<u8> = (0..24)
+                        .map(|_| {
+                            x ^= x << 13;
+                            x ^= x >> 7;
+                            x ^= x << 17;
+                            x as u8
+                        })
+                        .collect();
+                    if s2.put(t, garbage).wait().is_ok() {
+                        n.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        });
+        Attacker { stop, sent, overheard, thread: Some(thread), _sub: sub, session }
+    }
+
+    fn finish(mut self) -> (u64, u64) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = self.session.close().wait();
+        (self.sent.load(Ordering::Relaxed), self.overheard.load(Ordering::Relaxed))
+    }
+}
+
+const TICKS: &str = "ticks=1500";
+
+/// One attacked run: the world (its own process), the attacker, then the ten
+/// robots as processes. Returns the summary and the world's log.
+fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::Value, String, (u64, u64)) {
+    let run = format!("{name}-{}", std::process::id());
+    let keys = Keys::new(RunName::new(&run).unwrap());
+    let world_sec = match certs {
+        Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10 })),
+        None => Security::Plain,
+    };
+    let ep = free_loopback(&world_sec).unwrap();
+    let out = tmp.join(name);
+    let log = tmp.join(format!("{name}.log"));
+    let mut w = Command::new(IKT);
+    w.arg("world").arg(smoke()).args(["--run", &run, "--listen", &ep, "--seed", "5", "--set", TICKS, "--out"]);
+    w.arg(&out).env("RUST_LOG", "warn,zenoh::net::routing::interceptor::access_control=trace");
+    if let Some(d) = certs {
+        w.arg("--tls").arg(d.path());
+    }
+    let mut world =
+        w.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(std::fs::File::create(&log).unwrap()).spawn().unwrap();
+    let stdout = world.stdout.take().unwrap();
+    let mut kids = Kids(vec![world]);
+    let mut lines = BufReader::new(stdout).lines();
+    assert_eq!(lines.next().and_then(Result::ok).as_deref(), Some("READY"), "the world came up");
+    let attacker_sec = match certs {
+        Some(d) => tls(d, Identity::Robot(RobotId(3)), None),
+        None => Security::Plain,
+    };
+    let attacker = Attacker::start(&keys, &ep, &attacker_sec);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut r = Command::new(IKT);
+    r.arg("run").arg(smoke()).args(["--connect", &ep, "--run", &run, "--seed", "5", "--set", TICKS, "--quiet"]);
+    if let Some(d) = certs {
+        r.arg("--tls").arg(d.path());
+    }
+    kids.0.push(r.stdin(Stdio::null()).stdout(Stdio::null()).spawn().unwrap());
+    let end = Instant::now() + Duration::from_secs(120);
+    loop {
+        if let Some(s) = kids.0[0].try_wait().unwrap() {
+            assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+            break;
+        }
+        assert!(Instant::now() < end, "the attacked run did not finish in 120 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let counts = attacker.finish();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (s, std::fs::read_to_string(&log).unwrap_or_default(), counts)
+}
+
+#[test]
+fn robot_3s_certificate_cannot_speak_or_listen_for_robot_4() {
+    let tmp = tempfile::tempdir().unwrap();
+    let clean = tmp.path().join("clean");
+    let o = Command::new(IKT)
+        .arg("run")
+        .arg(smoke())
+        .args(["--layout", "tasks", "--transport", "mem", "--seed", "5", "--set", TICKS, "--quiet", "--out"])
+        .arg(&clean)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let clean: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(clean.join("summary.json")).unwrap()).unwrap();
+
+    // The same attack on a plain hub reaches the world: it counts what it drops.
+    let (plain, _, (sent, heard)) = attacked_run(tmp.path(), "plain", None);
+    assert!(sent > 100, "the attacker sent {sent}");
+    assert!(heard > 0, "on a plain hub anyone hears robot 4's samples");
+    let dropped = plain["decode_errors"].as_u64().unwrap() + plain["radio"]["rejected"].as_u64().unwrap();
+    assert!(dropped > 0, "on a plain hub the forged messages reach the world: {plain}");
+
+    // On a TLS hub the access control drops them before the world sees them.
+    let certs = write_certs(&tmp.path().join("certs"), 10);
+    let (secure, log, (sent, heard)) = attacked_run(tmp.path(), "secure", Some(&certs));
+    assert!(sent > 100, "the attacker sent {sent}");
+    assert_eq!(heard, 0, "robot 3's certificate overheard robot 4's samples");
+    assert_eq!(secure["decode_errors"], 0, "{secure}");
+    assert_eq!(secure["radio"]["rejected"], 0, "{secure}");
+    assert_eq!(
+        ikt_world::metrics::comparable(secure.clone()),
+        ikt_world::metrics::comparable(clean),
+        "an attacked secure run has the numbers of a clean one"
+    );
+    let act4 = "/world/act/4";
+    let denied = log.lines().filter(|l| l.contains("unauthorized") && l.contains(act4)).count();
+    assert!(denied > 0, "zenoh's access control logs the denial of robot 4's action:\n{}", &log[..log.len().min(4000)]);
+    assert!(log.lines().any(|l| l.contains("unauthorized") && l.contains("/radio/0/0/query/4")));
+}
+
+#[test]
+fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let certs = write_certs(&tmp.path().join("certs"), 10);
+    let run = |name: &str, tls: Option<&Path>| {
+        let out = tmp.path().join(name);
+        let mut c = Command::new(IKT);
+        c.arg("run").arg(smoke()).args(["--seed", "9", "--set", "modality=EBU", "--set", "ticks=2000", "--out"]);
+        c.arg(&out);
+        if let Some(d) = tls {
+            c.arg("--tls").arg(d);
+        }
+        let o = c.stdin(Stdio::null()).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        ikt_world::metrics::comparable(s)
+    };
+    let plain = run("plain", None);
+    let secure = run("secure", Some(certs.path()));
+    assert_eq!(plain, secure);
+    assert!(plain["queries"].as_u64().unwrap() > 0);
+
+    // A missing certificate is named before anything starts.
+    std::fs::remove_file(certs.key(Identity::Robot(RobotId(7)))).unwrap();
+    let o = Command::new(IKT)
+        .arg("run")
+        .arg(smoke())
+        .arg("--tls")
+        .arg(certs.path())
+        .args(["--out", tmp.path().join("x").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("robot-7.key is missing"), "{e}");
+}
