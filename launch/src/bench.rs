@@ -264,7 +264,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
                 plain_best = plain_best.max(s.ticks_per_second);
             }
         }
-        println!("(e) simulator, {} robot processes, --tls (mTLS + access control) {:>9.0} ticks/s", a.robots, best);
+        println!("(e) simulator, {} robot processes, --tls           {:>9.0} ticks/s", a.robots, best);
         println!("    plain, best of two                              {:>9.0} ticks/s", plain_best);
         println!("(e)/plain                                          {:>9.2}", best / plain_best);
         tls_tps = Some(best);
