@@ -144,6 +144,7 @@ impl Script {
             radio_wait_ms: 5000,
             radio_cell: self.range,
             hearing_margin: 4.0,
+            model: Default::default(),
         }
     }
 

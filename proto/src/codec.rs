@@ -5,7 +5,7 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt;
 
 pub const MAGIC: [u8; 2] = *b"IK";
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;
@@ -109,6 +109,7 @@ mod tests {
                 radio_wait_ms: 1000,
                 radio_cell: 200.0,
                 hearing_margin: 4.0,
+                model: Default::default(),
             })
     }
     fn sample() -> impl Strategy<Value = SensorSample> {

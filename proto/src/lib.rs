@@ -12,6 +12,7 @@ pub mod config;
 pub mod export;
 pub mod keys;
 pub mod mem;
+pub mod model;
 pub mod msg;
 pub mod stringbt;
 pub mod tls;

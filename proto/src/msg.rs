@@ -76,6 +76,8 @@ pub struct AgentSetup {
     /// How far beyond `comm_range` an agent subscribes: at least the distance a
     /// robot can move in one tick, so the cells it needs next tick are already declared.
     pub hearing_margin: f64,
+    /// The switchable modelling choices (`[model]`).
+    pub model: crate::model::Model,
 }
 
 /// World -> agent, once per tick.

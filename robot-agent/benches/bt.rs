@@ -80,6 +80,7 @@ fn setup() -> AgentSetup {
         radio_wait_ms: 1000,
         radio_cell: 200.0,
         hearing_margin: 4.0,
+        model: Default::default(),
     }
 }
 

@@ -6,13 +6,14 @@
 //! this robot hears, handle them in (sender, seq) order, tick T_ikt once,
 //! publish this tick's radio messages, then the action.
 
-use crate::blackboard::{AvoidEpisode, Blackboard, Held, PendingQuery};
+use crate::blackboard::{AvoidEpisode, Blackboard, Held, PendingQuery, Provisional, MAX_RECENT_QUERIES};
 use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge, Merge};
 use crate::trees::initial_tree;
 use ikt_proto::bt::{Act, Cond, Leaves, Status};
 use ikt_proto::cells::{Cell, CellGrid};
 use ikt_proto::codec::{decode, encode};
 use ikt_proto::keys::{Key, RadioKind};
+use ikt_proto::model::{Eavesdrop, QraKeep, QueryMode, Responders};
 use ikt_proto::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, MAX_RADIO_PER_TICK,
 };
@@ -354,12 +355,20 @@ impl Agent {
         if bb.held.as_ref().is_some_and(|h| h.until.is_some_and(|u| s.tick >= u)) {
             bb.held = None;
         }
+        // QRA per target: an answer serves the target it was asked for only.
+        if setup.model.qra == QraKeep::PerTarget
+            && bb.carrying.is_none()
+            && bb.held.as_ref().is_some_and(|h| h.until.is_none() && h.target != bb.target.map(|t| t.id))
+        {
+            bb.held = None;
+        }
         self.buffer.expire(s.tick);
         self.move_subscriptions(&setup, out);
 
         if !s.finish {
             self.hear(heard, &setup);
             self.tick_tree(&setup);
+            self.after_tree(&setup);
         }
 
         // Radio messages of this tick, then the action that counts them.
@@ -425,41 +434,95 @@ impl Agent {
     /// Sort what was heard into the blackboard: queries, the answer to our
     /// query (the lowest sender id wins), and responses to others.
     fn hear(&mut self, heard: Vec<Radio>, setup: &AgentSetup) {
+        let model = setup.model;
         let bb = &mut self.bb;
         bb.heard_queries.clear();
         bb.answer = None;
         bb.overheard.clear();
+        let tick = bb.tick;
+        // Queries first, so that `eavesdrop = "both"` does not depend on order.
+        let mut responses = Vec::new();
         for m in heard {
             self.report.heard += 1;
             match m.body {
                 RadioBody::Query { s_q } => match knowledge::parse_s_q(&s_q) {
-                    Ok(q) => bb.heard_queries.push((m.sender, q)),
+                    Ok(q) => {
+                        if model.eavesdrop == Eavesdrop::Both {
+                            bb.recent_queries.retain(|(who, old, _)| !(*who == m.sender && *old == q));
+                            bb.recent_queries.push((m.sender, q.clone(), tick));
+                        }
+                        bb.heard_queries.push((m.sender, q));
+                    }
                     Err(_) => self.report.rejected_knowledge += 1,
                 },
                 RadioBody::Response { querier, s_q, subtree } => {
-                    let item = match Item::from_wire(&s_q, &subtree) {
-                        Ok(i) => i,
-                        Err(e) => {
-                            self.report.rejected_knowledge += 1;
-                            tracing::debug!(robot = %self.id, from = %m.sender, "rejected knowledge: {e}");
-                            continue;
-                        }
-                    };
-                    let mine = querier == self.id && bb.query.as_ref().is_some_and(|q| q.s_q == item.s_q);
-                    if mine {
-                        bb.query = None;
-                        self.report.effective_queries += 1;
-                        if setup.modality == Modality::Qra {
-                            let until = (setup.qra_memory > 0).then(|| m.tick + 1 + setup.qra_memory);
-                            bb.held = Some(Held { item, until });
-                        } else {
-                            bb.answer = Some(item);
-                        }
-                    } else if querier != self.id {
-                        bb.overheard.push(item);
-                    }
+                    responses.push((m.sender, m.tick, querier, s_q, subtree))
                 }
             }
+        }
+        if model.eavesdrop == Eavesdrop::Both {
+            // A query matters while it can be answered: `query_wait` ticks.
+            bb.recent_queries.retain(|(_, _, t)| t + setup.query_wait + 2 > tick);
+            let excess = bb.recent_queries.len().saturating_sub(MAX_RECENT_QUERIES);
+            bb.recent_queries.drain(..excess);
+        }
+        // `responders = "first"`: did a lower-id robot answer what we answered last tick?
+        let mut beaten = Vec::new();
+        for (sender, _, querier, s_q, subtree) in responses {
+            let item = match Item::from_wire(&s_q, &subtree) {
+                Ok(i) => i,
+                Err(e) => {
+                    self.report.rejected_knowledge += 1;
+                    tracing::debug!(robot = %self.id, from = %sender, "rejected knowledge: {e}");
+                    continue;
+                }
+            };
+            if sender < self.id {
+                beaten.push((querier, item.s_q.clone()));
+            }
+            let mine = querier == self.id && bb.query.as_ref().is_some_and(|q| q.s_q == item.s_q);
+            if mine {
+                let target = bb.query.as_ref().and_then(|q| q.target);
+                bb.query = None;
+                self.report.effective_queries += 1;
+                if setup.modality == Modality::Qra {
+                    let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
+                    bb.held = Some(Held { item, until, target });
+                } else {
+                    bb.answer = Some(item);
+                }
+            } else if querier != self.id {
+                let heard_query = model.eavesdrop == Eavesdrop::Responder
+                    || bb.recent_queries.iter().any(|(who, q, _)| *who == querier && *q == item.s_q);
+                if heard_query {
+                    bb.overheard.push(item);
+                }
+            }
+        }
+        if let Some(p) = bb.provisional.take() {
+            let released = p.tick + 1 == tick && p.answered.iter().all(|a| beaten.contains(a));
+            if released {
+                // Our answers were not the ones taken: no pause for them.
+                (bb.wait_until, bb.teach_until, bb.no_look_until) = p.before;
+            }
+        }
+    }
+
+    /// Model choices that act after the tree: repeat an open query, drop a
+    /// query whose answer arrived by other means.
+    fn after_tree(&mut self, setup: &AgentSetup) {
+        let model = setup.model;
+        let Some(q) = &self.bb.query else { return };
+        if model.cancel_on_learn {
+            let learned = self.kn.as_ref().is_some_and(|k| k.knows(&q.s_q))
+                || (setup.modality == Modality::Ebu && self.buffer.has(&q.s_q));
+            if learned {
+                self.bb.query = None;
+                return;
+            }
+        }
+        if model.query == QueryMode::Open && q.sent < self.bb.tick {
+            self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&q.s_q) });
         }
     }
 
@@ -665,7 +728,8 @@ impl Leaves for Ctx<'_> {
                 Some(c) => {
                     let s_q = s_q_for(c);
                     self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&s_q) });
-                    self.bb.query = Some(PendingQuery { s_q, until: self.bb.tick + setup.query_wait });
+                    let (tick, target) = (self.bb.tick, self.bb.target.map(|t| t.id));
+                    self.bb.query = Some(PendingQuery { s_q, until: tick + setup.query_wait, target, sent: tick });
                     self.bb.motion = Some(Motion::Stop);
                     self.report.queries += 1;
                     Status::Success
@@ -692,6 +756,19 @@ impl Leaves for Ctx<'_> {
                 }
                 self.report.responses += n;
                 let bb = &mut self.bb;
+                if setup.model.responders == Responders::First {
+                    let answered = bb
+                        .heard_queries
+                        .iter()
+                        .filter(|(_, q)| self.kn.knows(q))
+                        .map(|(who, q)| (*who, q.clone()))
+                        .collect();
+                    bb.provisional = Some(Provisional {
+                        tick: bb.tick,
+                        answered,
+                        before: (bb.wait_until, bb.teach_until, bb.no_look_until),
+                    });
+                }
                 bb.responded = true;
                 bb.wait_until = bb.wait_until.max(bb.tick + setup.delivery_wait);
                 bb.teach_until = bb.wait_until;
@@ -756,5 +833,219 @@ impl Leaves for Ctx<'_> {
 impl std::fmt::Debug for Agent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Agent").field("id", &self.id).field("report", &self.report).finish()
+    }
+}
+
+/// The agent without any transport: samples and radio messages in, effects out.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_proto::model::Model;
+    use ikt_proto::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
+    use ikt_proto::{Colour, RobotType};
+
+    fn setup(robot_type: RobotType, modality: Modality, model: Model) -> AgentSetup {
+        AgentSetup {
+            robot_type,
+            modality,
+            seed: 1,
+            robots: 10,
+            arena: [2667.0, 2667.0],
+            zones: vec![],
+            comm_range: 200.0,
+            collision_range: 25.0,
+            query_wait: 50,
+            delivery_wait: 30,
+            no_look: 30,
+            buffer_ttl: 5000,
+            qra_memory: 0,
+            walk_hold: [50, 250],
+            avoid_turn_deg: [70.0, 79.0],
+            radio_wait_ms: 1000,
+            radio_cell: 200.0,
+            hearing_margin: 4.0,
+            model,
+        }
+    }
+
+    const RED: SeenTarget = SeenTarget { id: 7, colour: Colour::Red, x: 1000.0, y: 1000.0 };
+
+    /// A robot under test and the radio traffic it produced.
+    struct Bench {
+        agent: Agent,
+        setup: Option<AgentSetup>,
+        tick: u64,
+        /// Messages for the next tick: (sender, bodies).
+        pending: Vec<(RobotId, Vec<RadioBody>)>,
+    }
+
+    #[derive(Default)]
+    struct Out {
+        radio: Vec<RadioBody>,
+        action: Option<Action>,
+    }
+
+    impl Bench {
+        fn new(id: u16, s: AgentSetup) -> Bench {
+            Bench { agent: Agent::new(RobotId(id)), setup: Some(s), tick: 0, pending: vec![] }
+        }
+
+        /// Radio from `sender`, heard by the robot with the next sample.
+        fn hear(&mut self, sender: u16, body: RadioBody) {
+            match self.pending.iter_mut().find(|(s, _)| s.0 == sender) {
+                Some((_, v)) => v.push(body),
+                None => self.pending.push((RobotId(sender), vec![body])),
+            }
+        }
+
+        fn step(&mut self, target: Option<SeenTarget>) -> Out {
+            let mut out = Outbox::new();
+            let pending = std::mem::take(&mut self.pending);
+            for (sender, bodies) in &pending {
+                for (seq, body) in bodies.iter().enumerate() {
+                    let m =
+                        Radio { tick: self.tick.wrapping_sub(1), sender: *sender, seq: seq as u16, body: body.clone() };
+                    let kind = match body {
+                        RadioBody::Query { .. } => RadioKind::Query,
+                        RadioBody::Response { .. } => RadioKind::Response,
+                    };
+                    let key = Key::Radio { kind, cell: Cell { x: 5, y: 5 }, sender: *sender };
+                    self.agent.on_radio(key, &encode(&m), &mut out);
+                }
+            }
+            let sample = SensorSample {
+                tick: self.tick,
+                pose: Pose { x: 1000.0, y: 1000.0, heading: 0.0 },
+                target,
+                collision: [f32::INFINITY; COLLISION_SENSORS],
+                zone: None,
+                carrying: None,
+                expect: pending.iter().map(|(s, b)| Expect { sender: *s, count: b.len() as u16 }).collect(),
+                setup: self.setup.take().map(Box::new),
+                finish: false,
+            };
+            self.agent.on_sense(&encode(&sample), &mut out);
+            self.tick += 1;
+            let mut o = Out::default();
+            for e in out {
+                if let Effect::Publish(k, bytes) = e {
+                    match k {
+                        Key::Radio { .. } => o.radio.push(decode::<Radio>(&bytes).expect("own radio").body),
+                        Key::Act(_) => o.action = Some(decode(&bytes).expect("own action")),
+                        _ => {}
+                    }
+                }
+            }
+            assert!(o.action.is_some(), "an action every tick");
+            o
+        }
+    }
+
+    fn red_s_q() -> String {
+        knowledge::s_q_text(&s_q_for(Colour::Red))
+    }
+
+    fn red_answer(querier: u16) -> RadioBody {
+        let i = Item::for_colour(Colour::Red);
+        RadioBody::Response { querier: RobotId(querier), s_q: i.s_q_text(), subtree: i.t_ka_text() }
+    }
+
+    fn queries(o: &Out) -> usize {
+        o.radio.iter().filter(|b| matches!(b, RadioBody::Query { .. })).count()
+    }
+
+    #[test]
+    fn a_query_once_is_sent_once_an_open_one_every_tick_it_waits() {
+        for (mode, want) in [(QueryMode::Once, 1), (QueryMode::Open, 10)] {
+            let model = Model { query: mode, ..Model::default() };
+            let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qru, model));
+            b.step(None);
+            let sent: usize = (0..10).map(|_| queries(&b.step(Some(RED)))).sum();
+            assert_eq!(sent, want, "{mode:?}");
+            assert_eq!(b.agent.report().queries, 1, "repeats are not new queries");
+            assert!(b.agent.blackboard().query.is_some());
+        }
+    }
+
+    #[test]
+    fn only_the_taken_answer_keeps_its_pause_with_responders_first() {
+        for (responders, still_waiting) in [(Responders::All, true), (Responders::First, false)] {
+            let model = Model { responders, ..Model::default() };
+            let mut b = Bench::new(5, setup(RobotType::Multi, Modality::Qru, model));
+            b.step(None);
+            b.hear(9, RadioBody::Query { s_q: red_s_q() });
+            let o = b.step(None);
+            assert!(matches!(o.radio[..], [RadioBody::Response { .. }]), "robot 5 answers robot 9");
+            assert!(b.agent.blackboard().waiting());
+            // Robot 2 answered robot 9 too, and robot 9 takes the lowest id.
+            b.hear(2, red_answer(9));
+            b.step(None);
+            assert_eq!(b.agent.blackboard().waiting(), still_waiting, "{responders:?}");
+        }
+    }
+
+    #[test]
+    fn a_higher_id_answer_does_not_lift_the_pause() {
+        let model = Model { responders: Responders::First, ..Model::default() };
+        let mut b = Bench::new(5, setup(RobotType::Multi, Modality::Qru, model));
+        b.step(None);
+        b.hear(9, RadioBody::Query { s_q: red_s_q() });
+        b.step(None);
+        b.hear(8, red_answer(9));
+        b.step(None);
+        assert!(b.agent.blackboard().waiting(), "robot 5's answer is the one taken");
+    }
+
+    #[test]
+    fn eavesdropping_both_needs_the_query_heard_too() {
+        for (eavesdrop, heard_query, learns) in
+            [(Eavesdrop::Responder, false, true), (Eavesdrop::Both, false, false), (Eavesdrop::Both, true, true)]
+        {
+            let model = Model { eavesdrop, ..Model::default() };
+            let mut b = Bench::new(5, setup(RobotType::Ignorant, Modality::Eu, model));
+            b.step(None);
+            if heard_query {
+                b.hear(9, RadioBody::Query { s_q: red_s_q() });
+            }
+            b.step(None);
+            b.hear(2, red_answer(9));
+            b.step(None);
+            b.step(None);
+            let knows = b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red)));
+            assert_eq!(knows, learns, "{eavesdrop:?}, query heard: {heard_query}");
+        }
+    }
+
+    #[test]
+    fn a_query_is_cancelled_when_its_answer_is_learned_otherwise() {
+        for cancel in [false, true] {
+            let model = Model { cancel_on_learn: cancel, ..Model::default() };
+            let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Eu, model));
+            b.step(None);
+            b.step(Some(RED));
+            assert!(b.agent.blackboard().query.is_some());
+            // Someone else's answer about red is overheard and merged (EU).
+            b.hear(2, red_answer(8));
+            b.step(Some(RED));
+            b.step(Some(RED));
+            assert!(b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))));
+            assert_eq!(b.agent.blackboard().query.is_none(), cancel, "cancel_on_learn={cancel}");
+        }
+    }
+
+    #[test]
+    fn qra_per_target_forgets_the_answer_with_its_target() {
+        for (qra, kept) in [(QraKeep::PerTarget, false), (QraKeep::UseOnce, true)] {
+            let model = Model { qra, ..Model::default() };
+            let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qra, model));
+            b.step(None);
+            b.step(Some(RED));
+            b.hear(0, red_answer(3));
+            // The answer arrives as the target is gone (another robot took it).
+            b.step(None);
+            assert!(b.agent.blackboard().held.is_some(), "held on arrival");
+            b.step(None);
+            assert_eq!(b.agent.blackboard().held.is_some(), kept, "{qra:?}");
+        }
     }
 }

@@ -10,7 +10,26 @@ use ikt_proto::{Colour, RobotId};
 pub struct PendingQuery {
     pub s_q: CondSeq,
     pub until: u64,
+    /// The target faced when asking (QRA `per_target` forgets the answer with it).
+    pub target: Option<u32>,
+    /// The tick it was first sent (`query = "open"` repeats it after that).
+    pub sent: u64,
 }
+
+/// `responders = "first"`: the pauses this robot took for answering, kept
+/// provisional until the next tick shows whether a lower-id robot answered too.
+#[derive(Clone, Debug)]
+pub struct Provisional {
+    /// The tick the answers were sent.
+    pub tick: u64,
+    /// (querier, s_q) of each answer sent.
+    pub answered: Vec<(RobotId, CondSeq)>,
+    /// wait_until, teach_until, no_look_until before answering.
+    pub before: (u64, u64, u64),
+}
+
+/// At most this many recently heard queries are remembered (`eavesdrop = "both"`).
+pub const MAX_RECENT_QUERIES: usize = 64;
 
 /// QRA: an answer held for the target at hand, not merged.
 #[derive(Clone, Debug)]
@@ -19,6 +38,8 @@ pub struct Held {
     /// Tick after which it is forgotten (the original's memory variant);
     /// `None` = forgotten once used.
     pub until: Option<u64>,
+    /// The target it was asked for.
+    pub target: Option<u32>,
 }
 
 /// Collision avoidance in progress: one heading, held until clear.
@@ -50,6 +71,10 @@ pub struct Blackboard {
     /// The answer addressed to this robot, received this tick.
     pub answer: Option<Item>,
     pub held: Option<Held>,
+    /// Answers sent last tick whose pause may still be lifted (`responders = "first"`).
+    pub provisional: Option<Provisional>,
+    /// Queries heard lately: (querier, s_q, tick heard), newest last, bounded.
+    pub recent_queries: Vec<(RobotId, CondSeq, u64)>,
     /// Responses to others overheard this tick.
     pub overheard: Vec<Item>,
     pub walk: Option<(f64, f64, u64)>,

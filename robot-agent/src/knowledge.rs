@@ -319,6 +319,11 @@ impl Buffer {
         self.items.len()
     }
 
+    /// Is a message for this s_q buffered?
+    pub fn has(&self, s_q: &CondSeq) -> bool {
+        self.items.iter().any(|b| b.item.s_q == *s_q)
+    }
+
     pub fn is_empty(&self) -> bool {
         self.items.is_empty()
     }

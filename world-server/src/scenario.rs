@@ -2,6 +2,7 @@
 //! (the original simulator's, divided by 3), read from TOML, overridden with
 //! `--set key=value`, and validated with errors that name the key.
 
+use ikt_proto::model::Model;
 use ikt_proto::msg::Zone;
 use ikt_proto::{Colour, Modality};
 use serde::{Deserialize, Serialize};
@@ -34,6 +35,8 @@ pub struct Scenario {
     pub arena: Arena,
     pub body: Body,
     pub timing: Timing,
+    /// The modelling choices the paper leaves open (see `ikt_proto::model`).
+    pub model: Model,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -129,6 +132,7 @@ impl Default for Scenario {
             arena: Arena::default(),
             body: Body::default(),
             timing: Timing::default(),
+            model: Model::default(),
         }
     }
 }
@@ -386,10 +390,16 @@ impl Scenario {
 
 fn toml_error(e: toml::de::Error, text: &str) -> ScenarioError {
     let msg = e.message().trim().to_string();
-    // "unknown field `x`" names the key itself; otherwise take it from the position.
+    // The dotted key from the position; "unknown field `x`" names at least x.
     let named = msg.split('`').nth(1).filter(|_| msg.starts_with("unknown field")).map(str::to_string);
     let at = e.span().map(|s| s.start);
-    let key = named.or_else(|| at.and_then(|a| key_at(text, a))).unwrap_or_default();
+    let key = match (named, at.and_then(|a| key_at(text, a))) {
+        (Some(n), Some(k)) if k == n || k.ends_with(&format!(".{n}")) => k,
+        // The position is the table's header: the unknown key is in that table.
+        (Some(n), Some(table)) => format!("{table}.{n}"),
+        (Some(n), None) => n,
+        (None, k) => k.unwrap_or_default(),
+    };
     let pos = at.map(|a| format!(" (at byte {a})")).unwrap_or_default();
     ScenarioError { key, reason: format!("{msg}{pos}") }
 }
@@ -478,7 +488,9 @@ mod tests {
         assert!(key_of("this is not toml", &[]).reason.contains("byte"));
         assert_eq!(key_of("[body]\nspeed = \"fast\"", &[]).key, "body.speed");
         assert_eq!(key_of("", &["robots.ignorant=x"]).key, "robots.ignorant");
-        assert_eq!(key_of("", &["robots.purple=3"]).key, "purple");
+        assert_eq!(key_of("", &["robots.purple=3"]).key, "robots.purple");
+        assert_eq!(key_of("", &["model.bogus=3"]).key, "model.bogus");
+        assert_eq!(key_of("", &["model.responders=some"]).key, "model.responders");
         assert_eq!(key_of("", &["comm_range"]).key, "comm_range");
         assert_eq!(key_of("", &["comm_range.x=3"]).key, "comm_range");
         assert_eq!(key_of("[[arena.obstacles]]\nx=-5\ny=0\nw=10\nh=10", &[]).key, "arena.obstacles[0]");

@@ -149,6 +149,7 @@ impl World {
             radio_wait_ms: s.timing.radio_wait_ms,
             radio_cell: s.cell_side(),
             hearing_margin: s.hearing_margin(),
+            model: s.model,
         }
     }
 

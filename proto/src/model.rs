@@ -1,0 +1,107 @@
+//! The modelling choices the paper leaves open, each switchable per scenario
+//! (`[model]`, e.g. `--set model.responders=first`). Defaults follow the
+//! paper's text where it speaks, the original simulator where it is silent;
+//! the README's table of differences gives the source of each.
+
+use serde::{Deserialize, Serialize};
+
+/// Who pays for answering a query.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Responders {
+    /// Every free knower in range answers and pauses to teach (the original).
+    #[default]
+    All,
+    /// Every free knower in range answers, but only the one whose answer the
+    /// querier takes (the lowest sender id) keeps its pause: a responder that
+    /// hears a lower-id answer to the same query resumes at once.
+    First,
+}
+
+/// How long a query can be answered.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QueryMode {
+    /// One message: only knowers in range in the tick it is sent can answer (the original).
+    #[default]
+    Once,
+    /// The querier repeats it every tick while it waits (`query_wait`), so a
+    /// knower that comes into range later may answer. Repeats are not counted as queries.
+    Open,
+}
+
+/// What a QRA robot keeps of an answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QraKeep {
+    /// The answer serves the target it was asked for, and is forgotten when the
+    /// robot no longer faces that target (the paper: "immediately executed").
+    #[default]
+    PerTarget,
+    /// The answer is kept until it has been used once, on any target of its
+    /// colour; meanwhile the robot does not ask about that colour again.
+    UseOnce,
+}
+
+/// Who can eavesdrop an answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Eavesdrop {
+    /// Anyone in range of the responder (the original).
+    #[default]
+    Responder,
+    /// Only a robot that also heard the query (in range of the querier too),
+    /// as the proof of Proposition 1 assumes.
+    Both,
+}
+
+/// Every switchable modelling choice of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Model {
+    /// Who pays for answering.
+    pub responders: Responders,
+    /// How long a query can be answered.
+    pub query: QueryMode,
+    /// A pending query is dropped (without the no-look penalty) as soon as the
+    /// robot learns the same s_q by eavesdropping (EU) or holds it in its buffer (EBU).
+    pub cancel_on_learn: bool,
+    /// What QRA keeps of an answer.
+    pub qra: QraKeep,
+    /// Who can eavesdrop an answer.
+    pub eavesdrop: Eavesdrop,
+}
+
+impl Model {
+    /// Every alternative to the defaults, one key changed at a time, as
+    /// `(key=value, model)`: what the sensitivity study runs.
+    pub fn alternatives() -> Vec<(String, Model)> {
+        let d = Model::default();
+        vec![
+            ("responders=first".into(), Model { responders: Responders::First, ..d }),
+            ("query=open".into(), Model { query: QueryMode::Open, ..d }),
+            ("cancel_on_learn=true".into(), Model { cancel_on_learn: true, ..d }),
+            ("qra=use_once".into(), Model { qra: QraKeep::UseOnce, ..d }),
+            ("eavesdrop=both".into(), Model { eavesdrop: Eavesdrop::Both, ..d }),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alternatives_change_one_key_each() {
+        let d = serde_json::to_value(Model::default()).unwrap();
+        for (name, m) in Model::alternatives() {
+            let v = serde_json::to_value(m).unwrap();
+            let changed: Vec<&String> =
+                v.as_object().unwrap().iter().filter(|(k, x)| d[k.as_str()] != **x).map(|(k, _)| k).collect();
+            assert_eq!(changed.len(), 1, "{name}");
+            let (key, value) = name.split_once('=').unwrap();
+            assert_eq!(changed[0], key);
+            assert_eq!(v[key].to_string().trim_matches('"'), value);
+        }
+    }
+}
