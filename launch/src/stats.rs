@@ -1,4 +1,10 @@
-//! Means and 95% confidence intervals over trials (Student's t).
+//! Means and 95% confidence intervals over trials (Student's t), and the
+//! tests the report's verdicts rest on: Welch's t-test, a paired t-test,
+//! two one-sided tests (TOST) for equivalence and non-inferiority, the slope
+//! of a least-squares line, and Holm–Bonferroni over a family of p-values.
+//! Distributions from `statrs`.
+
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Two-sided 97.5% quantiles of Student's t for 1..=30 degrees of freedom.
 const T975: [f64; 30] = [
@@ -49,6 +55,141 @@ pub fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64, f64) {
     (my - b * mx, b, r2)
 }
 
+/// The upper tail P(T > t) of Student's t with `df` degrees of freedom.
+fn upper(t: f64, df: f64) -> f64 {
+    if t.is_nan() {
+        return 1.0;
+    }
+    if t == f64::INFINITY {
+        return 0.0;
+    }
+    if t == f64::NEG_INFINITY {
+        return 1.0;
+    }
+    match StudentsT::new(0.0, 1.0, df.max(1.0)) {
+        Ok(d) => 1.0 - d.cdf(t),
+        Err(_) => 1.0,
+    }
+}
+
+fn mean_var(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let v = if xs.len() < 2 { 0.0 } else { xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) };
+    (m, v)
+}
+
+/// A t statistic for a difference `d` with standard error `se`: +-inf when
+/// the samples have no spread (a difference measured exactly), 0/0 as none.
+fn t_of(d: f64, se: f64) -> f64 {
+    if se > 0.0 {
+        d / se
+    } else if d == 0.0 {
+        f64::NAN
+    } else {
+        d.signum() * f64::INFINITY
+    }
+}
+
+/// The difference of two means, its standard error and Welch's degrees of freedom.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Diff {
+    /// mean(a) - mean(b).
+    pub d: f64,
+    pub se: f64,
+    pub df: f64,
+}
+
+impl Diff {
+    /// Welch: two independent samples of unequal variances.
+    pub fn welch(a: &[f64], b: &[f64]) -> Option<Diff> {
+        if a.len() < 2 || b.len() < 2 {
+            return None;
+        }
+        let ((ma, va), (mb, vb)) = (mean_var(a), mean_var(b));
+        let (qa, qb) = (va / a.len() as f64, vb / b.len() as f64);
+        let se = (qa + qb).sqrt();
+        let df = if qa + qb > 0.0 {
+            (qa + qb).powi(2) / (qa * qa / (a.len() as f64 - 1.0) + qb * qb / (b.len() as f64 - 1.0))
+        } else {
+            (a.len() + b.len() - 2) as f64
+        };
+        Some(Diff { d: ma - mb, se, df })
+    }
+
+    /// Paired: a and b measured on the same trials (same seeds), in order.
+    pub fn paired(a: &[f64], b: &[f64]) -> Option<Diff> {
+        if a.len() != b.len() || a.len() < 2 {
+            return None;
+        }
+        let ds: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+        Diff::one_sample(&ds, 0.0)
+    }
+
+    /// One sample against a fixed value.
+    pub fn one_sample(xs: &[f64], mu: f64) -> Option<Diff> {
+        if xs.len() < 2 {
+            return None;
+        }
+        let (m, v) = mean_var(xs);
+        Some(Diff { d: m - mu, se: (v / xs.len() as f64).sqrt(), df: xs.len() as f64 - 1.0 })
+    }
+
+    /// Two-sided p of "no difference".
+    pub fn p_two_sided(&self) -> f64 {
+        let t = t_of(self.d, self.se);
+        if t.is_nan() {
+            return 1.0;
+        }
+        (2.0 * upper(t.abs(), self.df)).min(1.0)
+    }
+
+    /// One-sided p of "the difference is at most -margin" (non-inferiority:
+    /// small p means a is not below b by `margin` or more).
+    pub fn p_not_below(&self, margin: f64) -> f64 {
+        upper(t_of(self.d + margin, self.se), self.df)
+    }
+
+    /// TOST p of "the difference lies outside ±margin" (small p: equivalent).
+    pub fn p_equivalent(&self, margin: f64) -> f64 {
+        let lower = upper(t_of(self.d + margin, self.se), self.df);
+        let higher = upper(t_of(margin - self.d, self.se), self.df);
+        lower.max(higher)
+    }
+}
+
+/// Slope of y on x fitted to every (x, y) point, and the two-sided p that it is 0.
+pub fn slope_test(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let n = x.len();
+    if n < 3 || y.len() != n {
+        return None;
+    }
+    let (a, b, _) = linear_fit(x, y);
+    let mx = x.iter().sum::<f64>() / n as f64;
+    let sxx: f64 = x.iter().map(|v| (v - mx).powi(2)).sum();
+    if sxx == 0.0 {
+        return None;
+    }
+    let sse: f64 = x.iter().zip(y).map(|(u, v)| (v - a - b * u).powi(2)).sum();
+    let se = (sse / (n - 2) as f64 / sxx).sqrt();
+    Some((b, Diff { d: b, se, df: (n - 2) as f64 }.p_two_sided()))
+}
+
+/// Holm–Bonferroni: adjusted p-values, in the input order, controlling the
+/// family-wise error over all of them.
+pub fn holm(ps: &[f64]) -> Vec<f64> {
+    let m = ps.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|a, b| ps[*a].total_cmp(&ps[*b]));
+    let mut adj = vec![1.0; m];
+    let mut running = 0.0f64;
+    for (rank, &i) in order.iter().enumerate() {
+        running = running.max(((m - rank) as f64 * ps[i]).min(1.0));
+        adj[i] = running;
+    }
+    adj
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,5 +203,56 @@ mod tests {
         assert_eq!(estimate(&[5.0]).ci, 0.0);
         let (a, b, r2) = linear_fit(&[1.0, 2.0, 3.0], &[3.0, 5.0, 7.0]);
         assert!((a - 1.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn welch_matches_a_worked_example() {
+        // Checked against scipy.stats.ttest_ind(a, b, equal_var=False):
+        // t = -2.455356, df = 24.98853, p = 0.021378.
+        let a = [27.5, 21.0, 19.0, 23.6, 17.0, 17.9, 16.9, 20.1, 21.9, 22.6, 23.1, 19.6, 19.0, 21.7, 21.4];
+        let b = [27.1, 22.0, 20.8, 23.4, 23.4, 23.5, 25.8, 22.0, 24.8, 20.2, 21.9, 22.1, 22.9, 20.5, 24.4];
+        let d = Diff::welch(&a, &b).unwrap();
+        assert!((d.d / d.se + 2.455356).abs() < 1e-5, "t {}", d.d / d.se);
+        assert!((d.df - 24.98853).abs() < 1e-4, "df {}", d.df);
+        assert!((d.p_two_sided() - 0.021378).abs() < 1e-5, "p {}", d.p_two_sided());
+    }
+
+    #[test]
+    fn exact_samples_and_equivalence() {
+        let same = Diff::welch(&[5.0, 5.0, 5.0], &[5.0, 5.0, 5.0]).unwrap();
+        assert_eq!(same.p_two_sided(), 1.0);
+        assert_eq!(same.p_equivalent(0.5), 0.0, "no spread, no difference: equivalent");
+        let apart = Diff::welch(&[6.0, 6.0, 6.0], &[5.0, 5.0, 5.0]).unwrap();
+        assert_eq!(apart.p_two_sided(), 0.0);
+        assert_eq!(apart.p_equivalent(0.5), 1.0);
+        // Means 10.0 and 10.1 with small spread: equivalent within 1, not within 0.01.
+        let a: Vec<f64> = (0..20).map(|i| 10.0 + 0.1 * ((i % 5) as f64 - 2.0)).collect();
+        let b: Vec<f64> = a.iter().map(|x| x + 0.1).collect();
+        let d = Diff::welch(&a, &b).unwrap();
+        assert!(d.p_equivalent(1.0) < 1e-6);
+        assert!(d.p_equivalent(0.01) > 0.5);
+        assert!(d.p_not_below(1.0) < 1e-6, "a is not 1 below b");
+        let p = Diff::paired(&b, &a).unwrap();
+        assert_eq!(p.p_two_sided(), 0.0, "a constant paired difference is exact");
+    }
+
+    #[test]
+    fn holm_adjusts_step_down_and_keeps_order() {
+        let adj = holm(&[0.01, 0.04, 0.03, 0.005]);
+        // sorted: 0.005*4=0.02, 0.01*3=0.03, 0.03*2=0.06, 0.04*1=0.04 -> max so far 0.06
+        assert_eq!(adj, vec![0.03, 0.06, 0.06, 0.02]);
+        assert_eq!(holm(&[]), Vec::<f64>::new());
+        assert_eq!(holm(&[0.9, 0.9]), vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn slope_of_noisy_line() {
+        let x: Vec<f64> = (0..30).map(|i| (i % 6) as f64).collect();
+        let y: Vec<f64> = x.iter().enumerate().map(|(i, v)| 2.0 * v + if i % 2 == 0 { 0.5 } else { -0.5 }).collect();
+        let (b, p) = slope_test(&x, &y).unwrap();
+        assert!((b - 2.0).abs() < 0.2 && p < 1e-10);
+        let flat: Vec<f64> = (0..30).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let (_, p) = slope_test(&x, &flat).unwrap();
+        assert!(p > 0.05);
     }
 }
