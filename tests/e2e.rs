@@ -460,7 +460,7 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
     std::fs::write(
         &study,
         format!(
-            "name = \"tiny\"\nscenario = \"{}\"\ntrials = 2\nclaims = [\"proposition1\"]\n[set]\nticks = 800\n[grid]\nmodality = [\"QRU\", \"EU\"]\n[[plot]]\nkind = \"lines\"\nfile = \"q.png\"\nx = \"modality\"\ny = [\"queries\"]\n",
+            "name = \"tiny\"\nscenario = \"{}\"\ntrials = 2\nfirst_seed = 1\nclaims = [\"proposition1\"]\n[set]\nticks = 800\n[grid]\nmodality = [\"QRU\", \"EU\"]\n[[plot]]\nkind = \"lines\"\nfile = \"q.png\"\nx = \"modality\"\ny = [\"queries\"]\n",
             scenario("smoke.toml").display()
         ),
     )
@@ -475,7 +475,7 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
         .collect();
     let stamps: Vec<_> = trials.iter().map(|t| std::fs::metadata(t).unwrap().modified().unwrap()).collect();
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("4 trials (0 failed; 4 run now"), "{report}");
+    assert!(report.contains("4 trials (0 failed or missing; 4 run now"), "{report}");
     // A half-finished trial (no summary.json) and an interrupted one
     // ("complete": false) are run again; the others are not.
     std::fs::remove_file(&trials[3]).unwrap();
@@ -493,4 +493,45 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
     for f in ["aggregate.csv", "timeseries.csv", "q.png", "q.csv"] {
         assert!(out.join(f).exists(), "{f}");
     }
+}
+
+#[test]
+fn a_sweep_in_shards_reports_what_one_sweep_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"shards\"\nscenario = \"{}\"\ntrials = 3\nclaims = [\"proposition1\", \"indirect_faster_than_qru\"]\n[set]\nticks = 600\n[grid]\nmodality = [\"QRU\", \"EU\"]\n",
+            scenario("smoke.toml").display()
+        ),
+    )
+    .unwrap();
+    let (sharded, whole) = (tmp.path().join("sharded"), tmp.path().join("whole"));
+    let sweep = |out: &Path, extra: &[&str]| {
+        let mut a = vec!["sweep", study.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(extra);
+        ikt(&a)
+    };
+    assert!(sweep(&sharded, &["--shard", "1/2"]).status.success());
+    assert!(!sharded.join("report.md").exists(), "a shard writes no report");
+    // Half the trials are there: a report now names what is missing (and says so by its exit code).
+    let partial = sweep(&sharded, &["--report-only"]);
+    assert!(!partial.status.success());
+    let report = std::fs::read_to_string(sharded.join("report.md")).unwrap();
+    assert_eq!(report.matches("- shards: missing: ").count(), 3, "{report}");
+    assert!(sweep(&sharded, &["--shard", "2/2"]).status.success());
+    assert!(sweep(&sharded, &["--report-only"]).status.success());
+    assert!(sweep(&whole, &[]).status.success());
+    let body = |d: &Path| {
+        let r = std::fs::read_to_string(d.join("report.md")).unwrap();
+        r.lines().filter(|l| !l.contains(" trials (")).collect::<Vec<_>>().join("\n")
+    };
+    assert_eq!(body(&sharded), body(&whole));
+    assert_eq!(
+        std::fs::read_to_string(sharded.join("aggregate.csv")).unwrap(),
+        std::fs::read_to_string(whole.join("aggregate.csv")).unwrap()
+    );
+    assert!(body(&whole).contains("Proposition 1"));
+    assert!(ikt(&["sweep", study.to_str().unwrap(), "--shard", "3/2"]).status.code() == Some(2));
 }

@@ -307,7 +307,7 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
 pub fn write_plot_csv(r: &StudyResult, spec: &PlotSpec) -> Result<(), String> {
     let file = r.dir.join(spec.file.replace(".png", ".csv"));
     let mut w = csv::Writer::from_path(file).map_err(|e| e.to_string())?;
-    let keys: Vec<String> = r.study.grid.keys().cloned().collect();
+    let keys = r.keys();
     let ys: Vec<&str> = spec.y.iter().map(String::as_str).filter(|m| METRICS.contains(m)).collect();
     let mut head = keys.clone();
     for m in &ys {

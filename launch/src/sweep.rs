@@ -42,6 +42,30 @@ pub struct SweepArgs {
     pub layout: Layout,
     #[arg(long)]
     pub quiet: bool,
+    /// Run only the I-th of N slices of the trials (1-based, e.g. 3/8), for a
+    /// batch array on many hosts writing into one shared --out; no report
+    #[arg(long, value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+    /// Run nothing: aggregate the finished trials in --out and write the
+    /// tables, plots and report (missing trials are listed)
+    #[arg(long, conflicts_with = "shard")]
+    pub report_only: bool,
+}
+
+/// One slice of a sweep: trials whose index modulo `of` is `index - 1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u32,
+    pub of: u32,
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let (i, n) = s.split_once('/').ok_or("expected I/N, e.g. 2/8")?;
+    let (index, of): (u32, u32) = (i.parse().map_err(|_| "I: a number")?, n.parse().map_err(|_| "N: a number")?);
+    if of == 0 || index == 0 || index > of {
+        return Err(format!("{s}: need 1 <= I <= N"));
+    }
+    Ok(Shard { index, of })
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -54,8 +78,9 @@ pub struct Study {
     pub scenario: PathBuf,
     #[serde(default = "twenty")]
     pub trials: u32,
-    #[serde(default = "one")]
-    pub first_seed: u64,
+    /// Seeds are first_seed, first_seed + 1, ... Each study has its own (by
+    /// default derived from its name), so studies are independent replications.
+    pub first_seed: Option<u64>,
     /// Overrides for every trial.
     #[serde(default)]
     pub set: toml::Table,
@@ -67,13 +92,26 @@ pub struct Study {
     /// Claims of the paper this study tests (see `report`).
     #[serde(default)]
     pub claims: Vec<report::Claim>,
+    /// Named sets of overrides, run as one more grid key `model` (the
+    /// sensitivity study): name -> { "model.responders" = "first", ... }.
+    #[serde(default)]
+    pub variants: toml::Table,
 }
 
 fn twenty() -> u32 {
     20
 }
-fn one() -> u64 {
-    1
+
+impl Study {
+    /// The first seed: given, or derived from the name (FNV-1a), so that two
+    /// studies share no trial unless they say so.
+    pub fn seed_base(&self) -> u64 {
+        self.first_seed.unwrap_or_else(|| {
+            let h =
+                self.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
+            1 + (h % 1_000_000) * 1000
+        })
+    }
 }
 
 /// One grid point: its parameter values, in grid order.
@@ -95,10 +133,14 @@ impl Point {
             s.join("_")
         }
     }
-    fn sets(&self) -> Vec<String> {
+    fn sets(&self, variants: &toml::Table) -> Vec<String> {
         let mut v = vec![];
         for (k, val) in &self.0 {
-            if k == "targets.each" {
+            if k == "model" {
+                if let Some(toml::Value::Table(t)) = variants.get(val) {
+                    v.extend(t.iter().map(|(k, x)| format!("{k}={}", value_text(x))));
+                }
+            } else if k == "targets.each" {
                 for c in ["red", "green", "yellow", "blue"] {
                     v.push(format!("targets.{c}={val}"));
                 }
@@ -117,10 +159,25 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
-pub fn points(grid: &toml::Table) -> Result<Vec<Point>, String> {
+pub fn points(grid: &toml::Table, variants: &toml::Table) -> Result<Vec<Point>, String> {
     let mut pts = vec![Point(vec![])];
+    let mut dims: Vec<(String, Vec<toml::Value>)> = vec![];
+    if !variants.is_empty() {
+        for (name, v) in variants {
+            if !v.is_table() {
+                return Err(format!("variants.{name}: expected a table of overrides"));
+            }
+        }
+        // The defaults first, the alternatives after them.
+        let mut names: Vec<&String> = variants.keys().collect();
+        names.sort_by_key(|n| *n != "default");
+        dims.push(("model".into(), names.into_iter().map(|k| toml::Value::String(k.clone())).collect()));
+    }
     for (k, vals) in grid {
         let vals = vals.as_array().ok_or_else(|| format!("grid.{k}: expected a list of values"))?;
+        dims.push((k.clone(), vals.clone()));
+    }
+    for (k, vals) in &dims {
         if vals.is_empty() {
             return Err(format!("grid.{k}: empty list"));
         }
@@ -159,7 +216,7 @@ pub struct StudyResult {
 }
 
 /// The metrics every trial yields, by name (used by plots and claims).
-pub const METRICS: [&str; 17] = [
+pub const METRICS: [&str; 19] = [
     "collection_ticks",
     "collected_over_time",
     "collected",
@@ -176,6 +233,8 @@ pub const METRICS: [&str; 17] = [
     "level2",
     "level3",
     "level4",
+    "mean_level",
+    "share_query",
     "radio_sent",
 ];
 
@@ -198,6 +257,24 @@ pub fn metric(s: &Summary, name: &str) -> Option<f64> {
         "level2" => s.knowledge_levels[2] as f64,
         "level3" => s.knowledge_levels[3] as f64,
         "level4" => s.knowledge_levels[4] as f64,
+        // Colours known, averaged over the robots (0..4).
+        "mean_level" => {
+            let n: u32 = s.knowledge_levels.iter().sum();
+            let k: u32 = s.knowledge_levels.iter().enumerate().map(|(i, c)| i as u32 * c).sum();
+            if n == 0 {
+                0.0
+            } else {
+                k as f64 / n as f64
+            }
+        }
+        // The share of updates that came from the robot's own queries.
+        "share_query" => {
+            if s.updates.total == 0 {
+                0.0
+            } else {
+                s.updates.query as f64 / s.updates.total as f64
+            }
+        }
         "radio_sent" => s.radio.sent as f64,
         _ => return None,
     })
@@ -209,8 +286,37 @@ impl StudyResult {
     }
 
     pub fn estimate(&self, p: usize, m: &str) -> Estimate {
-        let xs: Vec<f64> = self.of_point(p).filter_map(|t| metric(&t.summary, m)).collect();
-        estimate(&xs)
+        estimate(&self.values(p, m))
+    }
+
+    /// The grid keys, in point order (`model` first in a sensitivity study).
+    pub fn keys(&self) -> Vec<String> {
+        self.points.first().map(|p| p.0.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default()
+    }
+
+    /// A metric of every trial of a point, in seed order.
+    pub fn values(&self, p: usize, m: &str) -> Vec<f64> {
+        self.of_point(p).filter_map(|t| metric(&t.summary, m)).collect()
+    }
+
+    /// The points (and their trials) with these values.
+    pub fn only(&self, want: &[(&str, &str)]) -> StudyResult {
+        let keep: Vec<usize> =
+            (0..self.points.len()).filter(|i| want.iter().all(|(k, v)| self.points[*i].get(k) == Some(*v))).collect();
+        let trials = self
+            .trials
+            .iter()
+            .filter_map(|t| keep.iter().position(|k| *k == t.point).map(|np| Trial { point: np, ..t.clone() }))
+            .collect();
+        StudyResult {
+            study: self.study.clone(),
+            points: keep.iter().map(|i| self.points[*i].clone()).collect(),
+            trials,
+            failures: self.failures.clone(),
+            dir: self.dir.clone(),
+            wall: self.wall,
+            reused: self.reused,
+        }
     }
 
     /// The grid point whose values are exactly these.
@@ -281,20 +387,32 @@ fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
             PathBuf::from("sweeps/paper")
         }
     });
-    let started = Instant::now();
     let mut results = vec![];
     let mut failed = 0;
     for (study, _, base_text) in loaded {
         let dir = if a.studies.len() == 1 { out.clone() } else { out.join(&study.name) };
         let r = run_study(a, exe, study, &base_text, &dir)?;
         failed += r.failures.len();
-        plots::draw_all(&r)?;
-        write_tables(&r)?;
-        std::fs::write(dir.join("report.md"), report::study_report(&r)).map_err(|e| e.to_string())?;
+        if a.shard.is_none() {
+            plots::draw_all(&r)?;
+            write_tables(&r)?;
+            let text = if r.study.variants.is_empty() { report::study_report(&r) } else { report::sensitivity(&r) };
+            std::fs::write(dir.join("report.md"), text).map_err(|e| e.to_string())?;
+        }
         results.push(r);
     }
+    if let Some(sh) = a.shard {
+        if !a.quiet {
+            let n: usize = results.iter().map(|r| r.trials.len() - r.reused).sum();
+            println!(
+                "shard {}/{}: {n} trials run; when every shard is done: ikt sweep ... --report-only",
+                sh.index, sh.of
+            );
+        }
+        return Ok(failed);
+    }
     if results.len() > 1 {
-        let text = report::combined(&results, started.elapsed().as_secs_f64(), &command_line());
+        let text = report::combined(&results, &command_line());
         std::fs::write(out.join("REPORT.md"), text).map_err(|e| e.to_string())?;
     }
     if !a.quiet {
@@ -318,7 +436,7 @@ fn command_line() -> String {
 
 fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Path) -> Result<StudyResult, String> {
     let started = Instant::now();
-    let points = points(&study.grid)?;
+    let points = points(&study.grid, &study.variants)?;
     let trials = a.trials.unwrap_or(study.trials);
     let mut fixed: Vec<String> = study.set.iter().map(|(k, v)| format!("{k}={}", value_text(v))).collect();
     fixed.extend(a.sets.iter().cloned());
@@ -327,12 +445,19 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     }
     let mut jobs = vec![];
     let mut done = vec![];
+    let mut missing = vec![];
+    let mut index = 0u32;
     for (pi, p) in points.iter().enumerate() {
         for k in 0..trials as u64 {
-            let seed = study.first_seed + k;
+            let mine = a.shard.is_none_or(|sh| index % sh.of == sh.index - 1);
+            index = index.wrapping_add(1);
+            if !mine {
+                continue;
+            }
+            let seed = study.seed_base() + k;
             let tdir = dir.join("trials").join(p.dir()).join(format!("seed-{seed}"));
             let mut sets = fixed.clone();
-            sets.extend(p.sets());
+            sets.extend(p.sets(&study.variants));
             sets.push(format!("seed={seed}"));
             let scenario =
                 Scenario::from_toml(base_text, &sets).map_err(|e| format!("{} {}: {e}", study.name, p.label()))?;
@@ -344,6 +469,7 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
                 {
                     done.push(Trial { point: pi, seed, summary: s, rows })
                 }
+                _ if a.report_only => missing.push(format!("missing: {} seed {seed} ({})", p.label(), tdir.display())),
                 _ => jobs.push(Job { point: pi, seed, dir: tdir, scenario }),
             }
         }
@@ -394,7 +520,8 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     pb.finish_and_clear();
     let mut trials: Vec<Trial> = std::mem::take(&mut *results.lock().unwrap_or_else(|e| e.into_inner()));
     trials.sort_by_key(|t| (t.point, t.seed));
-    let failures = std::mem::take(&mut *failures.lock().unwrap_or_else(|e| e.into_inner()));
+    let mut failures = std::mem::take(&mut *failures.lock().unwrap_or_else(|e| e.into_inner()));
+    failures.extend(missing);
     Ok(StudyResult {
         study,
         points,
@@ -428,7 +555,7 @@ fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summar
 }
 
 fn write_tables(r: &StudyResult) -> Result<(), String> {
-    let keys: Vec<String> = r.study.grid.keys().cloned().collect();
+    let keys = r.keys();
     let mut w = csv::Writer::from_path(r.dir.join("aggregate.csv")).map_err(|e| e.to_string())?;
     let mut head: Vec<String> = keys.clone();
     head.push("trials".into());
