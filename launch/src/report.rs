@@ -674,7 +674,8 @@ pub fn study_report(r: &StudyResult) -> String {
 }
 
 pub fn combined(rs: &[StudyResult], command: &str) -> String {
-    let refs: Vec<&StudyResult> = rs.iter().collect();
+    // A study of model variants has its own table (its report.md).
+    let refs: Vec<&StudyResult> = rs.iter().filter(|r| r.study.variants.is_empty()).collect();
     let mut s = String::new();
     let _ = writeln!(s, "# Reproduction of the IKT-BT paper's section 5\n");
     let _ = writeln!(s, "Command: `{command}`\n");
@@ -686,7 +687,10 @@ pub fn combined(rs: &[StudyResult], command: &str) -> String {
         let _ = writeln!(s, "| {} | {} | {} |", ev.study, ev.claim.title(), ev.verdict().text());
     }
     s.push('\n');
-    for r in rs {
+    for r in rs.iter().filter(|r| !r.study.variants.is_empty()) {
+        let _ = writeln!(s, "Study {} compares model variants: see {}/report.md.\n", r.study.name, r.study.name);
+    }
+    for r in &refs {
         let _ = writeln!(s, "## {} — {}\n", r.study.name, r.study.title);
         for ev in all.iter().filter(|e| e.study == r.study.name) {
             s.push_str(&section(ev));
