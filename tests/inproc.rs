@@ -414,16 +414,7 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
             Box::new(move |_, p| {
                 let s: SensorSample = decode(p).unwrap();
                 if s.tick < 50 {
-                    let a = Action {
-                        tick: s.tick,
-                        motion: Motion::Stop,
-                        pick: None,
-                        place: false,
-                        radio_sent: 0,
-                        state: RobotState::Waiting,
-                        report: None,
-                        tree: None,
-                    };
+                    let a = Action::idle(s.tick, RobotState::Waiting);
                     f2.publish(Key::Act(RobotId(2)), encode(&a));
                 }
             }),
@@ -478,14 +469,8 @@ fn crowded_robots_never_overlap() {
         let acts: Vec<Option<Action>> = (0..n)
             .map(|i| {
                 Some(Action {
-                    tick: k,
                     motion: Motion::Heading((i as f64 * 1.3 + k as f64 * 0.01) % std::f64::consts::TAU),
-                    pick: None,
-                    place: false,
-                    radio_sent: 0,
-                    state: RobotState::RandomWalk,
-                    report: None,
-                    tree: None,
+                    ..Action::idle(k, RobotState::RandomWalk)
                 })
             })
             .collect();
@@ -723,16 +708,7 @@ fn an_over_announcing_robot_delays_nobody() {
                 let q =
                     Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
                 f2.publish(wrong, encode(&q));
-                let a = Action {
-                    tick: s.tick,
-                    motion: Motion::Stop,
-                    pick: None,
-                    place: false,
-                    radio_sent: 5,
-                    state: RobotState::Querying,
-                    report: None,
-                    tree: None,
-                };
+                let a = Action { radio_sent: 5, ..Action::idle(s.tick, RobotState::Querying) };
                 f2.publish(Key::Act(RobotId(2)), encode(&a));
             }),
         )

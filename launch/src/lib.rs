@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod btexport;
 pub mod certs;
+pub mod claims;
 pub mod inproc;
 pub mod plots;
 pub mod procs;
@@ -12,5 +13,6 @@ pub mod runcmd;
 pub mod scale;
 pub mod snapshot;
 pub mod stats;
+pub mod study;
 pub mod sweep;
 pub mod view;

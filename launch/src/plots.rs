@@ -1,42 +1,8 @@
 //! PNG plots of a study (plotters), each with the CSV of what it shows.
 
 use crate::stats::Estimate;
-use crate::sweep::{StudyResult, METRICS};
+use crate::study::{PlotKind, PlotSpec, StudyResult, METRICS};
 use plotters::prelude::*;
-use serde::Deserialize;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PlotKind {
-    /// A row field over ticks, one line (with its 95% CI band) per grid point.
-    Timeseries,
-    /// A metric against a grid key, one line per value of `series`, with CI bars.
-    Lines,
-    /// Metrics stacked in bars per value of `x`, bars side by side per `series`.
-    Stacked,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlotSpec {
-    pub kind: PlotKind,
-    pub file: String,
-    #[serde(default)]
-    pub title: String,
-    /// Grid key on the x axis (lines, stacked).
-    #[serde(default)]
-    pub x: Option<String>,
-    /// Grid key whose values are the lines or the bars of a group.
-    #[serde(default)]
-    pub series: Option<String>,
-    /// Metrics (see `sweep::METRICS`); for timeseries one of collected, updates, queries.
-    #[serde(default)]
-    pub y: Vec<String>,
-    #[serde(default)]
-    pub ylabel: String,
-    #[serde(default)]
-    pub xlabel: String,
-}
 
 const COLOURS: [RGBColor; 8] = [
     RGBColor(214, 39, 40),

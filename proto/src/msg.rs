@@ -184,6 +184,14 @@ pub struct Action {
     pub tree: Option<String>,
 }
 
+impl Action {
+    /// A robot that stands still this tick, sends nothing and reports nothing
+    /// (fake robots in tests, a robot with nothing to do).
+    pub fn idle(tick: u64, state: RobotState) -> Action {
+        Action { tick, motion: Motion::Stop, pick: None, place: false, radio_sent: 0, state, report: None, tree: None }
+    }
+}
+
 /// Robot -> robots in range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Radio {

@@ -287,17 +287,18 @@ impl Barrier {
         self.maybe_advance(out);
     }
 
-    /// Deadlines (faults only): a robot silent past the deadline does nothing this tick.
-    pub fn on_timer(&mut self, out: &mut Out) {
+    /// Deadlines (faults only): a robot silent past the deadline does nothing
+    /// this tick. `now` is the driver's clock (tests pass any instant).
+    pub fn on_timer(&mut self, now: Instant, out: &mut Out) {
         let deadline = Duration::from_millis(self.world.scenario.timing.deadline_ms);
         match self.phase {
-            Phase::Handshake if self.created.elapsed() > self.opts.handshake_timeout => {
+            Phase::Handshake if now.saturating_duration_since(self.created) > self.opts.handshake_timeout => {
                 let missing = (0..self.present.len()).filter(|i| !self.present[*i]).map(|i| i as u16).collect();
                 self.phase = Phase::Done;
                 self.result = Some(Err(RunError::Handshake { missing }));
                 self.progress.done.store(true, Ordering::Relaxed);
             }
-            Phase::Running | Phase::Finishing if self.tick_started.elapsed() > deadline => {
+            Phase::Running | Phase::Finishing if now.saturating_duration_since(self.tick_started) > deadline => {
                 tracing::warn!(tick = self.world.tick, silent = self.pending, "tick deadline passed");
                 self.pending = 0;
                 self.maybe_advance(out);
@@ -502,7 +503,7 @@ pub fn start(
                 let mut out = Out::new();
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
                 b.set_foreign(t.foreign_messages());
-                b.on_timer(&mut out);
+                b.on_timer(Instant::now(), &mut out);
                 notify(&sh, b);
                 flush(&*t, &mut out);
             }
@@ -570,5 +571,170 @@ impl Drop for WorldHandle {
         if let Some(t) = self.timer.take() {
             let _ = t.join();
         }
+    }
+}
+
+/// The barrier without any transport: events in, messages out.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_proto::msg::{RobotState, SensorSample};
+
+    const N: usize = 3;
+
+    fn barrier(ticks: u64) -> Barrier {
+        let mut s = Scenario::default();
+        s.robots.ignorant = (N - 1) as u16;
+        s.robots.multi = 1;
+        s.ticks = ticks;
+        s.stop_when_collected = false;
+        s.validate().unwrap();
+        let opts = ServerOptions { run: "t".into(), handshake_timeout: Duration::from_secs(60), record: None };
+        Barrier::new(s, opts, Arc::new(Progress::default()))
+    }
+
+    /// The samples in `out`, by robot.
+    fn samples(out: &Out) -> Vec<(u16, SensorSample)> {
+        out.iter()
+            .filter_map(|(k, p)| match k {
+                Key::Sense(r) => Some((r.0, decode(p).unwrap())),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn act(b: &mut Barrier, robot: u16, tick: u64, out: &mut Out) {
+        b.on_act(RobotId(robot), &encode(&Action::idle(tick, RobotState::Waiting)), out);
+    }
+
+    fn started() -> (Barrier, Out) {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &mut out);
+        }
+        (b, out)
+    }
+
+    #[test]
+    fn tick_zero_starts_when_every_robot_is_present_with_its_setup() {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        b.on_presence(Presence::Robot(RobotId(0)), true, &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), true, &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), false, &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), true, &mut out);
+        assert!(out.is_empty(), "robot 1 left again: no start");
+        b.on_presence(Presence::Robot(RobotId(1)), true, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N);
+        assert!(s.iter().all(|(_, x)| x.tick == 0 && x.setup.is_some() && !x.finish));
+    }
+
+    #[test]
+    fn the_next_tick_starts_when_every_action_is_in_and_not_before() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 1, 0, &mut out);
+        assert!(samples(&out).is_empty());
+        act(&mut b, 2, 0, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N);
+        assert!(s.iter().all(|(_, x)| x.tick == 1 && x.setup.is_none()));
+    }
+
+    #[test]
+    fn late_duplicate_future_and_garbage_actions_change_nothing() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 0, 0, &mut out); // duplicate
+        act(&mut b, 1, 7, &mut out); // from the future: counted
+        b.on_act(RobotId(1), b"garbage", &mut out); // counted
+        b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), &mut out); // no such robot
+        assert!(samples(&out).is_empty(), "robots 1 and 2 have not acted");
+        assert_eq!(b.world().decode_errors, 2);
+        act(&mut b, 1, 0, &mut out);
+        act(&mut b, 2, 0, &mut out);
+        assert_eq!(samples(&out).len(), N);
+        act(&mut b, 2, 0, &mut out); // late now
+        assert_eq!(samples(&out).len(), N);
+    }
+
+    #[test]
+    fn a_dead_robot_is_not_waited_for_and_gets_no_more_samples() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 1, 0, &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), false, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![0, 1], "tick 1 without robot 2");
+        assert!(!b.world().slots[2].alive);
+    }
+
+    #[test]
+    fn the_deadline_moves_a_tick_on_without_the_silent_robot() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        b.on_timer(Instant::now(), &mut out);
+        assert!(samples(&out).is_empty(), "not yet");
+        let later = Instant::now() + Duration::from_millis(b.world().scenario.timing.deadline_ms + 1);
+        b.on_timer(later, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N, "every robot is still alive: it only missed a tick");
+        assert!(s.iter().all(|(_, x)| x.tick == 1));
+    }
+
+    #[test]
+    fn robots_that_never_appear_end_the_handshake_with_their_ids() {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        b.on_presence(Presence::Robot(RobotId(1)), true, &mut out);
+        b.on_timer(Instant::now() + Duration::from_secs(61), &mut out);
+        assert!(b.done());
+        assert!(matches!(b.take_result(), Some(Err(RunError::Handshake { missing })) if missing == vec![0, 2]));
+    }
+
+    #[test]
+    fn the_final_tick_asks_for_reports_and_trees_then_the_run_is_done() {
+        let (mut b, _) = started();
+        for tick in 0..5 {
+            let mut out = Out::new();
+            for r in 0..N as u16 {
+                act(&mut b, r, tick, &mut out);
+            }
+            let s = samples(&out);
+            assert_eq!(s.len(), N);
+            assert_eq!(s[0].1.finish, tick == 4, "tick {tick}");
+        }
+        assert!(!b.done());
+        let mut out = Out::new();
+        for r in 0..N as u16 {
+            let a = Action { tree: Some(format!("<a>(wait)<e>{r}")), ..Action::idle(5, RobotState::Waiting) };
+            b.on_act(RobotId(r), &encode(&a), &mut out);
+        }
+        assert!(b.done() && samples(&out).is_empty());
+        let r = b.take_result().unwrap().unwrap();
+        assert_eq!(r.summary.ticks_run, 5);
+        assert!(r.summary.complete);
+        assert_eq!(r.trees[2].as_deref(), Some("<a>(wait)<e>2"));
+    }
+
+    #[test]
+    fn a_stop_keeps_what_was_measured_and_marks_it_incomplete() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        for r in 0..N as u16 {
+            act(&mut b, r, 0, &mut out);
+        }
+        b.stop("interrupted");
+        let r = b.take_result().unwrap().unwrap();
+        assert!(!r.summary.complete);
+        assert_eq!(r.summary.ticks_run, 1);
+        b.stop("again"); // nothing happens once done
+        assert!(b.take_result().is_none());
     }
 }

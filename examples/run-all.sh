@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Build and run every example, checking what each prints (CI runs this).
+# 02 needs the Python zenoh client; it is installed into a venv when pip can
+# reach PyPI, and the example says SKIPPED otherwise.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+IKT=${IKT:-target/release/ikt}
+cargo build --release -p ikt-examples --examples -q
+check() { # name pattern
+  local out
+  out=$(cargo run --release -q -p ikt-examples --example "$1")
+  echo "$out" | sed "s/^/  $1: /"
+  grep -q "$2" <<<"$out" || { echo "examples: $1 did not print '$2'"; exit 1; }
+}
+check 01_run_in_memory "same numbers twice: yes"
+check 03_custom_leaves "tick 2: Success after target_seen=true, target_is_red=true, pick, dest_red"
+check 04_new_study "Verdict:"
+check 05_two_hosts "same numbers as the in-memory run: yes"
+
+# 02: the Python telemetry reader against a real run.
+VENV=${IKT_PY_VENV:-target/py-zenoh}
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
+  python3 -m venv "$VENV" >/dev/null 2>&1 && "$VENV/bin/pip" install -q -r examples/02_requirements.txt >/dev/null 2>&1 || true
+fi
+if ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
+  echo "  02_telemetry: SKIPPED (the Python zenoh client could not be installed)"
+  echo "examples: 4 passed, 1 skipped"
+  exit 0
+fi
+PORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+OUT=$(mktemp -d)
+"$IKT" run scenarios/smoke.toml --set ticks=20000 --set telemetry_every=20 --set stop_when_collected=false \
+  --listen "tcp/127.0.0.1:$PORT" --run ex02 --quiet --out "$OUT/run" &
+RUN=$!
+trap 'kill $RUN 2>/dev/null || true; rm -rf "$OUT"' EXIT
+"$VENV/bin/python" examples/02_telemetry.py --connect "tcp/127.0.0.1:$PORT" --run ex02 --seconds 120 >"$OUT/frames.txt"
+wait $RUN
+head -3 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
+tail -1 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
+grep -q "run finished" "$OUT/frames.txt" || { echo "examples: 02 saw no end of run"; exit 1; }
+[ "$(grep -c '^tick ' "$OUT/frames.txt")" -ge 100 ] || { echo "examples: 02 saw too few frames"; exit 1; }
+echo "examples: 5 passed"
