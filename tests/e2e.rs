@@ -535,3 +535,16 @@ fn a_sweep_in_shards_reports_what_one_sweep_does() {
     assert!(body(&whole).contains("Proposition 1"));
     assert!(ikt(&["sweep", study.to_str().unwrap(), "--shard", "3/2"]).status.code() == Some(2));
 }
+
+#[test]
+fn the_readme_node_list_is_the_registry_and_the_export_describes_each_leaf() {
+    let nodes = ok(&["bt", "nodes"]);
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    assert!(readme.contains(&nodes), "README's node list differs from `ikt bt nodes`; paste its output:\n{nodes}");
+    let xml = ok(&["bt", "export", "--robot-type", "multi", "--format", "btcpp"]);
+    for l in ikt_proto::bt::registry().iter().filter(|l| !l.name.contains('<')) {
+        if xml.contains(&format!("ID=\"{}\"", l.name)) {
+            assert!(xml.contains(&format!("ID=\"{}\"><MetadataFields><Metadata description=", l.name)), "{}", l.name);
+        }
+    }
+}

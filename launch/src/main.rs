@@ -66,6 +66,8 @@ struct RouterArgs {
 enum BtCmd {
     /// Print a robot type's initial tree (or any stringBT tree) as stringBT, BehaviorTree.CPP XML or DOT
     Export(btexport::ExportArgs),
+    /// Print the node registry: every condition and action, its concern and meaning (Markdown)
+    Nodes,
 }
 
 fn main() {
@@ -90,6 +92,10 @@ fn main() {
                 2
             }
         },
+        Cmd::Bt { cmd: BtCmd::Nodes } => {
+            print!("{}", ikt_proto::bt::registry_markdown());
+            0
+        }
         Cmd::Sweep(a) => sweep::main(&a, &exe),
         Cmd::Snapshot(a) => snapshot::main(&a),
         Cmd::View(a) => view::main(&a),

@@ -22,66 +22,41 @@ pub enum Status {
 }
 
 /// Conditions of the registry: questions the blackboard (state manager) answers.
+/// What each means is written once, in `Cond::doc` (the registry table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Cond {
-    /// A collision sensor sees something within its range.
     ObstacleNear,
-    /// A wait timer (after a query, a delivery or teaching) is running.
     Waiting,
-    /// The robot carries a target.
     Carrying,
-    /// The robot is inside the zone its carried target is destined for.
     AtDestination,
-    /// A free target is in the target sensor, and the robot is looking for targets.
     TargetSeen,
-    /// The target in the sensor has this colour.
     TargetIs(Colour),
-    /// A target is seen whose condition sequence is not known (not in L_ks).
     TargetUnknown,
-    /// A query is pending (this robot asked and no answer came yet).
     Querying,
-    /// A heard query asks for knowledge this robot has, and this robot is free.
     QueryHeard,
-    /// An answer addressed to this robot arrived.
     AnswerReceived,
-    /// Responses to other robots were overheard this tick.
     Overheard,
-    /// The eavesdrop buffer holds at least one message.
     BufferNotEmpty,
-    /// QRA: an answer for the target at hand is held (not merged).
     AnswerHeld,
 }
 
 /// Actions of the registry: routines of the action manager.
+/// What each does is written once, in `Act::doc` (the registry table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Act {
-    /// Stop for this tick (the robot is waiting).
     Wait,
-    /// Steer along the repulsion vector rotated by 70-79 degrees.
     Avoid,
-    /// Head for a random point, hold it 50-250 ticks.
     RandomWalk,
-    /// Pick up the target in the sensor.
     Pick,
-    /// Remember the zone the carried target goes to.
     SetDestination(Colour),
-    /// Head for the destination zone.
     MoveToDestination,
-    /// Put the carried target down here.
     Place,
-    /// Broadcast a query for the unknown condition sequence.
     Query,
-    /// Answer every pending query this robot can answer.
     Respond,
-    /// Merge the answer addressed to this robot (query-response-update).
     Update,
-    /// QRA: execute the held answer for the target at hand without merging it.
     UseAnswer,
-    /// Record overheard responses into the buffer (eavesdrop).
     Eavesdrop,
-    /// Algorithm 1: merge every unknown buffered item, clear the buffer.
     EavesdropUpdate,
-    /// Algorithm 2: merge the buffered item for the faced condition sequence.
     BufferUpdate,
 }
 
@@ -376,7 +351,106 @@ impl Node {
     }
 }
 
+/// What a leaf is about: where its meaning lives in the agent
+/// (`robot-agent/src/leaves/<concern>.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Concern {
+    /// Waiting and collision avoidance (T_C).
+    Safety,
+    /// Where the robot goes.
+    Motion,
+    /// Targets: seeing, picking, carrying, placing.
+    Targets,
+    /// Queries and answers on the radio.
+    Radio,
+    /// Knowledge: T_NK, L_buffer, held answers.
+    Knowledge,
+}
+
+impl Concern {
+    /// Every concern, in the order of the node list.
+    pub const ALL: [Concern; 5] =
+        [Concern::Safety, Concern::Motion, Concern::Targets, Concern::Radio, Concern::Knowledge];
+
+    /// Its name (also the agent's module name).
+    pub fn name(self) -> &'static str {
+        match self {
+            Concern::Safety => "safety",
+            Concern::Motion => "motion",
+            Concern::Targets => "targets",
+            Concern::Radio => "radio",
+            Concern::Knowledge => "knowledge",
+        }
+    }
+}
+
+/// One row of the registry table.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LeafInfo {
+    /// `condition` or `action`.
+    pub kind: &'static str,
+    /// The registry name (`target_is_<colour>` for the colour family).
+    pub name: String,
+    pub concern: Concern,
+    pub doc: &'static str,
+}
+
+/// The registry, one row per leaf (a colour family once): the source of the
+/// BehaviorTree.CPP TreeNodesModel descriptions, `ikt bt nodes` and the
+/// README's node list.
+pub fn registry() -> Vec<LeafInfo> {
+    let mut v = vec![];
+    for c in Cond::all().into_iter().filter(|c| !matches!(c, Cond::TargetIs(x) if *x != Colour::Red)) {
+        let name = if matches!(c, Cond::TargetIs(_)) { "target_is_<colour>".to_string() } else { c.name() };
+        v.push(LeafInfo { kind: "condition", name, concern: c.concern(), doc: c.doc() });
+    }
+    for a in Act::all().into_iter().filter(|a| !matches!(a, Act::SetDestination(x) if *x != Colour::Red)) {
+        let name = if matches!(a, Act::SetDestination(_)) { "dest_<colour>".to_string() } else { a.name() };
+        v.push(LeafInfo { kind: "action", name, concern: a.concern(), doc: a.doc() });
+    }
+    v.sort_by_key(|l| (l.concern, l.kind == "action"));
+    v
+}
+
+/// The registry as a Markdown table (what `ikt bt nodes` prints and the README shows).
+pub fn registry_markdown() -> String {
+    let mut s = String::from("| leaf | kind | concern | meaning |\n|---|---|---|---|\n");
+    for l in registry() {
+        s.push_str(&format!("| `{}` | {} | {} | {} |\n", l.name, l.kind, l.concern.name(), l.doc));
+    }
+    s
+}
+
 impl Cond {
+    /// What the condition asks (the registry table).
+    pub fn doc(self) -> &'static str {
+        match self {
+            Cond::ObstacleNear => "something is within collision range ahead (within 90° of the heading), or an avoidance episode is under way",
+            Cond::Waiting => "a wait timer runs (after a delivery or teaching), or a query of this robot is pending",
+            Cond::Carrying => "the robot carries a target",
+            Cond::AtDestination => "the robot carries a target and is inside the zone it is destined for",
+            Cond::TargetSeen => "a free target is in the target sensor and the robot is looking for targets",
+            Cond::TargetIs(_) => "the target in the sensor has this colour",
+            Cond::TargetUnknown => "not waiting, and the target in the sensor has a condition sequence that is neither known (L_ks) nor held (QRA)",
+            Cond::Querying => "a query of this robot waits for its answer",
+            Cond::QueryHeard => "the robot is free and a query heard this tick asks for knowledge it has",
+            Cond::AnswerReceived => "the answer to this robot's query arrived this tick",
+            Cond::Overheard => "answers to other robots were overheard this tick",
+            Cond::BufferNotEmpty => "L_buffer holds at least one message",
+            Cond::AnswerHeld => "QRA: an answer for the target at hand is held (not merged)",
+        }
+    }
+
+    /// What the condition is about.
+    pub fn concern(self) -> Concern {
+        match self {
+            Cond::ObstacleNear | Cond::Waiting => Concern::Safety,
+            Cond::Carrying | Cond::AtDestination | Cond::TargetSeen | Cond::TargetIs(_) => Concern::Targets,
+            Cond::Querying | Cond::QueryHeard | Cond::AnswerReceived | Cond::Overheard => Concern::Radio,
+            Cond::TargetUnknown | Cond::BufferNotEmpty | Cond::AnswerHeld => Concern::Knowledge,
+        }
+    }
+
     /// Every condition of the registry (colour-parameterised ones once per colour).
     pub fn all() -> Vec<Cond> {
         let mut v = vec![
@@ -425,6 +499,39 @@ impl Cond {
 }
 
 impl Act {
+    /// What the action does, and its status (the registry table).
+    pub fn doc(self) -> &'static str {
+        match self {
+            Act::Wait => "stop for this tick (Running)",
+            Act::Avoid => "hold one heading away from what the collision sensors see, the repulsion rotated by 70-79°, until the robot has moved clear (Running)",
+            Act::RandomWalk => "head for a random point, renewed after 50-250 ticks or on arrival (Running)",
+            Act::Pick => "pick up the target in the sensor (Success); Failure if there is none to look at",
+            Act::SetDestination(_) => "the carried target goes to this colour's zone (Success)",
+            Act::MoveToDestination => "head for the destination zone (Running); Failure without a destination",
+            Act::Place => "put the carried target down here and stop (Success)",
+            Act::Query => "broadcast a query for the faced unknown condition sequence, stop and wait `query_wait` (Success); Failure if nothing unknown is faced",
+            Act::Respond => "answer every heard query this robot knows, then pause to teach (Success); Failure if not free or nothing to answer",
+            Act::Update => "merge the answer addressed to this robot in front of T_NK (Success); Failure without one",
+            Act::UseAnswer => "QRA: tick the held answer's subtree for the target at hand without merging it (its status)",
+            Act::Eavesdrop => "record overheard answers this robot does not know into L_buffer (Success if any)",
+            Act::EavesdropUpdate => "algorithm 1: merge every unknown buffered item, clear the buffer",
+            Act::BufferUpdate => "algorithm 2: merge the buffered item for the faced condition sequence; Failure if it is not there",
+        }
+    }
+
+    /// What the action is about.
+    pub fn concern(self) -> Concern {
+        match self {
+            Act::Wait | Act::Avoid => Concern::Safety,
+            Act::RandomWalk | Act::MoveToDestination => Concern::Motion,
+            Act::Pick | Act::SetDestination(_) | Act::Place => Concern::Targets,
+            Act::Query | Act::Respond => Concern::Radio,
+            Act::Update | Act::UseAnswer | Act::Eavesdrop | Act::EavesdropUpdate | Act::BufferUpdate => {
+                Concern::Knowledge
+            }
+        }
+    }
+
     /// Every action of the registry (colour-parameterised ones once per colour).
     pub fn all() -> Vec<Act> {
         let mut v = vec![

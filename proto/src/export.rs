@@ -32,11 +32,16 @@ pub fn to_btcpp(root: &Node, main_id: &str) -> String {
         let _ = writeln!(out, "  </BehaviorTree>");
     }
     let _ = writeln!(out, "  <TreeNodesModel>");
+    // Each leaf's meaning from the registry table, as BehaviorTree.CPP v4 metadata.
+    let meta = |doc: &str| {
+        let doc = doc.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;");
+        format!("<MetadataFields><Metadata description=\"{doc}\"/></MetadataFields>")
+    };
     for c in &conds {
-        let _ = writeln!(out, "    <Condition ID=\"{}\"/>", Cond::name(*c));
+        let _ = writeln!(out, "    <Condition ID=\"{}\">{}</Condition>", Cond::name(*c), meta(c.doc()));
     }
     for a in &acts {
-        let _ = writeln!(out, "    <Action ID=\"{}\"/>", Act::name(*a));
+        let _ = writeln!(out, "    <Action ID=\"{}\">{}</Action>", Act::name(*a), meta(a.doc()));
     }
     let _ = writeln!(out, "  </TreeNodesModel>");
     let _ = writeln!(out, "</root>");

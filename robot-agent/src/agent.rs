@@ -6,32 +6,24 @@
 //! this robot hears, handle them in (sender, seq) order, tick T_ikt once,
 //! publish this tick's radio messages, then the action.
 
-use crate::blackboard::{AvoidEpisode, Blackboard, Held, PendingQuery, Provisional, MAX_RECENT_QUERIES};
-use crate::knowledge::{self, s_q_for, Buffer, Item, Knowledge, Merge};
+use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
+use crate::knowledge::{self, Buffer, Item, Knowledge};
+use crate::leaves::Ctx;
 use crate::trees::initial_tree;
-use ikt_proto::bt::{Act, Cond, Leaves, Status};
 use ikt_proto::cells::{Cell, CellGrid};
 use ikt_proto::codec::{decode, encode};
 use ikt_proto::keys::{Key, RadioKind};
-use ikt_proto::model::{Eavesdrop, QraKeep, QueryMode, Responders};
+use ikt_proto::model::{Eavesdrop, QraKeep, QueryMode};
 use ikt_proto::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, MAX_RADIO_PER_TICK,
 };
-use ikt_proto::{stringbt, Colour, Modality, RobotId};
-use rand::{Rng, SeedableRng};
+use ikt_proto::{Modality, RobotId};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
 
-/// An avoidance episode ends after this many ticks of movement...
-const AVOID_STEPS: u32 = 15;
-/// ...or after this many ticks in all.
-const AVOID_MAX_TICKS: u64 = 120;
-
-/// Collision sensors within 90 degrees of the heading (sensor 0 is ahead).
-const FRONT_SENSORS: [usize; 5] = [6, 7, 0, 1, 2];
-
 /// Angle in (-pi, pi].
-fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     let a = a.rem_euclid(t);
     if a > std::f64::consts::PI {
@@ -551,285 +543,6 @@ impl Agent {
     }
 }
 
-/// The registry's leaf semantics over one agent's parts.
-struct Ctx<'a> {
-    setup: &'a AgentSetup,
-    bb: &'a mut Blackboard,
-    kn: &'a mut Knowledge,
-    buffer: &'a mut Buffer,
-    rng: &'a mut ChaCha8Rng,
-    report: &'a mut Report,
-    outgoing: &'a mut Vec<RadioBody>,
-    id: RobotId,
-}
-
-impl Ctx<'_> {
-    /// The sum of vectors away from what the collision sensors see, as a heading.
-    fn repulsion(&self) -> Option<f64> {
-        let p = self.bb.pose;
-        let range = self.setup.collision_range;
-        let n = self.bb.collision.len() as f64;
-        let (mut vx, mut vy) = (0.0f64, 0.0f64);
-        for (i, g) in self.bb.collision.iter().enumerate() {
-            let g = *g as f64;
-            if g.is_finite() {
-                let a = p.heading + i as f64 * std::f64::consts::TAU / n;
-                let w = (range - g.max(0.0)).max(0.0) / range + 1e-3;
-                vx -= a.cos() * w;
-                vy -= a.sin() * w;
-            }
-        }
-        (vx != 0.0 || vy != 0.0).then(|| vy.atan2(vx))
-    }
-
-    fn head_to(&mut self, x: f64, y: f64) {
-        let p = self.bb.pose;
-        self.bb.motion = Some(Motion::Heading((y - p.y).atan2(x - p.x)));
-    }
-
-    /// Merge received knowledge; a refused item is counted and logged, and the robot goes on.
-    fn merge(&mut self, item: &Item) -> bool {
-        match self.kn.merge(item) {
-            Merge::Merged => true,
-            Merge::Known => false,
-            Merge::Refused(why) => {
-                self.report.rejected_knowledge += 1;
-                tracing::debug!(robot = %self.id, "refused knowledge: {why}");
-                false
-            }
-        }
-    }
-
-    fn free(&self) -> bool {
-        !self.bb.waiting()
-    }
-
-    fn held_covers(&self, c: Colour) -> bool {
-        self.bb.held.as_ref().is_some_and(|h| h.item.colour() == Some(c))
-    }
-
-    fn faced_unknown(&self) -> Option<Colour> {
-        let c = self.bb.faced()?;
-        (!self.kn.knows(&s_q_for(c)) && !self.held_covers(c)).then_some(c)
-    }
-}
-
-impl Leaves for Ctx<'_> {
-    fn condition(&mut self, c: Cond) -> bool {
-        let bb = &*self.bb;
-        match c {
-            // Only what lies ahead (within 90 degrees of the heading) is in the way;
-            // reacting to what is behind kept robots in avoidance along walls.
-            Cond::ObstacleNear => bb.avoid.is_some() || FRONT_SENSORS.iter().any(|i| bb.collision[*i].is_finite()),
-            Cond::Waiting => bb.waiting(),
-            Cond::Carrying => bb.carrying.is_some(),
-            Cond::AtDestination => bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest,
-            Cond::TargetSeen => bb.faced().is_some(),
-            Cond::TargetIs(col) => bb.faced() == Some(col),
-            Cond::TargetUnknown => !bb.waiting() && self.faced_unknown().is_some(),
-            Cond::Querying => bb.query.is_some(),
-            Cond::QueryHeard => self.free() && bb.heard_queries.iter().any(|(_, q)| self.kn.knows(q)),
-            Cond::AnswerReceived => bb.answer.is_some(),
-            Cond::Overheard => !bb.overheard.is_empty(),
-            Cond::BufferNotEmpty => !self.buffer.is_empty(),
-            Cond::AnswerHeld => bb.held.is_some(),
-        }
-    }
-
-    fn action(&mut self, a: Act) -> Status {
-        let setup = self.setup;
-        match a {
-            Act::Wait => {
-                self.bb.motion = Some(Motion::Stop);
-                Status::Running
-            }
-            Act::Avoid => {
-                // An avoidance episode keeps one heading until the robot has
-                // moved clear; re-deciding every tick livelocked robots at the
-                // edge of the front sensors.
-                let p = self.bb.pose;
-                let tick = self.bb.tick;
-                let moved = p.x != self.bb.prev_pose.x || p.y != self.bb.prev_pose.y;
-                let repulsion = self.repulsion();
-                let ep = match self.bb.avoid.take() {
-                    Some(mut ep) => {
-                        if moved {
-                            ep.moved += 1;
-                        } else if wrap(ep.heading - p.heading).abs() < 10f64.to_radians() {
-                            // Blocked while aligned (a corner, where every rotated
-                            // direction hits a wall): follow the plain repulsion.
-                            if let Some(r) = repulsion {
-                                ep.heading = r;
-                            }
-                        }
-                        ep
-                    }
-                    None => {
-                        let [lo, hi] = setup.avoid_turn_deg;
-                        let turn = self.rng.random_range(lo..=hi).to_radians();
-                        AvoidEpisode { heading: repulsion.map_or(p.heading, |r| r + turn), moved: 0, started: tick }
-                    }
-                };
-                self.bb.motion = Some(Motion::Heading(ep.heading));
-                self.bb.avoiding = true;
-                if ep.moved < AVOID_STEPS && tick - ep.started < AVOID_MAX_TICKS {
-                    self.bb.avoid = Some(ep);
-                }
-                Status::Running
-            }
-            Act::RandomWalk => {
-                let p = self.bb.pose;
-                let tick = self.bb.tick;
-                let renew = match self.bb.walk {
-                    None => true,
-                    Some((x, y, until)) => tick >= until || (x - p.x).hypot(y - p.y) < 10.0,
-                };
-                if renew {
-                    let [w, h] = setup.arena;
-                    // Keep walk points clear of the walls' sensor range.
-                    let m = (3.0 * setup.collision_range).min(w / 4.0).min(h / 4.0);
-                    let x = self.rng.random_range(m..=(w - m));
-                    let y = self.rng.random_range(m..=(h - m));
-                    let [lo, hi] = setup.walk_hold;
-                    let hold = self.rng.random_range(lo..=hi.max(lo));
-                    self.bb.walk = Some((x, y, tick + hold));
-                }
-                if let Some((x, y, _)) = self.bb.walk {
-                    self.head_to(x, y);
-                }
-                Status::Running
-            }
-            Act::Pick => match self.bb.target {
-                Some(t) if self.bb.looking() => {
-                    self.bb.pick = Some(t.id);
-                    Status::Success
-                }
-                _ => Status::Failure,
-            },
-            Act::SetDestination(c) => {
-                self.bb.dest = Some(c);
-                Status::Success
-            }
-            Act::MoveToDestination => match self.bb.dest.and_then(|d| setup.zones.iter().find(|z| z.colour == d)) {
-                Some(z) => {
-                    let (x, y) = (z.cx, z.cy);
-                    self.head_to(x, y);
-                    Status::Running
-                }
-                None => Status::Failure,
-            },
-            Act::Place => {
-                self.bb.place = true;
-                self.bb.placed_last_tick = true;
-                self.bb.motion = Some(Motion::Stop);
-                Status::Success
-            }
-            Act::Query => match self.faced_unknown() {
-                Some(c) => {
-                    let s_q = s_q_for(c);
-                    self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&s_q) });
-                    let (tick, target) = (self.bb.tick, self.bb.target.map(|t| t.id));
-                    self.bb.query = Some(PendingQuery { s_q, until: tick + setup.query_wait, target, sent: tick });
-                    self.bb.motion = Some(Motion::Stop);
-                    self.report.queries += 1;
-                    Status::Success
-                }
-                None => Status::Failure,
-            },
-            Act::Respond => {
-                if !self.free() {
-                    return Status::Failure;
-                }
-                let mut n = 0;
-                for (querier, q) in &self.bb.heard_queries {
-                    if let Some(t_ka) = self.kn.subtree_for(q) {
-                        self.outgoing.push(RadioBody::Response {
-                            querier: *querier,
-                            s_q: knowledge::s_q_text(q),
-                            subtree: stringbt::print(t_ka),
-                        });
-                        n += 1;
-                    }
-                }
-                if n == 0 {
-                    return Status::Failure;
-                }
-                self.report.responses += n;
-                let bb = &mut self.bb;
-                if setup.model.responders == Responders::First {
-                    let answered = bb
-                        .heard_queries
-                        .iter()
-                        .filter(|(_, q)| self.kn.knows(q))
-                        .map(|(who, q)| (*who, q.clone()))
-                        .collect();
-                    bb.provisional = Some(Provisional {
-                        tick: bb.tick,
-                        answered,
-                        before: (bb.wait_until, bb.teach_until, bb.no_look_until),
-                    });
-                }
-                bb.responded = true;
-                bb.wait_until = bb.wait_until.max(bb.tick + setup.delivery_wait);
-                bb.teach_until = bb.wait_until;
-                bb.no_look_until = bb.no_look_until.max(bb.wait_until + setup.no_look);
-                bb.motion = Some(Motion::Stop);
-                Status::Success
-            }
-            Act::Update => match self.bb.answer.take() {
-                Some(item) => {
-                    if self.merge(&item) {
-                        self.report.updates_query += 1;
-                    }
-                    Status::Success
-                }
-                None => Status::Failure,
-            },
-            Act::UseAnswer => {
-                let Some(h) = self.bb.held.clone() else { return Status::Failure };
-                let st = h.item.tree().tick(self);
-                if st == Status::Success && h.until.is_none() {
-                    self.bb.held = None;
-                }
-                st
-            }
-            Act::Eavesdrop => {
-                let items = std::mem::take(&mut self.bb.overheard);
-                for item in items {
-                    // Only what is news to this robot is worth remembering.
-                    if !self.kn.knows(&item.s_q) {
-                        if self.buffer.add(item, self.bb.tick, setup.buffer_ttl) {
-                            self.bb.eavesdropped = true;
-                        } else {
-                            self.report.rejected_knowledge += 1; // the buffer is full
-                        }
-                    }
-                }
-                if self.bb.eavesdropped {
-                    Status::Success
-                } else {
-                    Status::Failure
-                }
-            }
-            Act::EavesdropUpdate => {
-                let o = knowledge::eavesdrop_update(self.kn, self.buffer);
-                self.report.updates_eavesdrop += o.merged as u64;
-                self.report.rejected_knowledge += o.refused as u64;
-                o.status
-            }
-            Act::BufferUpdate => match self.faced_unknown() {
-                Some(c) => {
-                    let o = knowledge::buffer_update(self.kn, self.buffer, &s_q_for(c));
-                    self.report.updates_buffer += o.merged as u64;
-                    self.report.rejected_knowledge += o.refused as u64;
-                    o.status
-                }
-                None => Status::Failure,
-            },
-        }
-    }
-}
-
 impl std::fmt::Debug for Agent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Agent").field("id", &self.id).field("report", &self.report).finish()
@@ -840,7 +553,8 @@ impl std::fmt::Debug for Agent {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_proto::model::Model;
+    use crate::knowledge::s_q_for;
+    use ikt_proto::model::{Model, Responders};
     use ikt_proto::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
     use ikt_proto::{Colour, RobotType};
 

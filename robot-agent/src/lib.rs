@@ -5,6 +5,7 @@
 pub mod agent;
 pub mod blackboard;
 pub mod knowledge;
+mod leaves;
 pub mod runner;
 pub mod trees;
 

@@ -1,0 +1,71 @@
+//! Knowledge: T_NK merges, L_buffer, QRA's held answer. What each leaf means is written once in the registry
+//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+
+use super::*;
+
+pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
+    let bb = &*ctx.bb;
+    match c {
+        Cond::TargetUnknown => !bb.waiting() && ctx.faced_unknown().is_some(),
+        Cond::BufferNotEmpty => !ctx.buffer.is_empty(),
+        Cond::AnswerHeld => bb.held.is_some(),
+        _ => unreachable!("{c:?} is not a knowledge condition"),
+    }
+}
+
+pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
+    let setup = ctx.setup;
+    match a {
+        Act::Update => match ctx.bb.answer.take() {
+            Some(item) => {
+                if ctx.merge(&item) {
+                    ctx.report.updates_query += 1;
+                }
+                Status::Success
+            }
+            None => Status::Failure,
+        },
+        Act::UseAnswer => {
+            let Some(h) = ctx.bb.held.clone() else { return Status::Failure };
+            let st = h.item.tree().tick(ctx);
+            if st == Status::Success && h.until.is_none() {
+                ctx.bb.held = None;
+            }
+            st
+        }
+        Act::Eavesdrop => {
+            let items = std::mem::take(&mut ctx.bb.overheard);
+            for item in items {
+                // Only what is news to this robot is worth remembering.
+                if !ctx.kn.knows(&item.s_q) {
+                    if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
+                        ctx.bb.eavesdropped = true;
+                    } else {
+                        ctx.report.rejected_knowledge += 1; // the buffer is full
+                    }
+                }
+            }
+            if ctx.bb.eavesdropped {
+                Status::Success
+            } else {
+                Status::Failure
+            }
+        }
+        Act::EavesdropUpdate => {
+            let o = crate::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
+            ctx.report.updates_eavesdrop += o.merged as u64;
+            ctx.report.rejected_knowledge += o.refused as u64;
+            o.status
+        }
+        Act::BufferUpdate => match ctx.faced_unknown() {
+            Some(c) => {
+                let o = crate::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
+                ctx.report.updates_buffer += o.merged as u64;
+                ctx.report.rejected_knowledge += o.refused as u64;
+                o.status
+            }
+            None => Status::Failure,
+        },
+        _ => unreachable!("{a:?} is not a knowledge action"),
+    }
+}

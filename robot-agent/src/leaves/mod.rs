@@ -1,0 +1,114 @@
+//! The registry's leaf semantics over one agent's parts, by concern (as
+//! BehaviorTree.CPP keeps node folders): `safety`, `motion`, `targets`,
+//! `radio`, `knowledge`. `Leaves for Ctx` sends each leaf to the module of
+//! its concern (`Cond::concern` / `Act::concern`, from the registry table).
+
+mod knowledge;
+mod motion;
+mod radio;
+mod safety;
+mod targets;
+
+use crate::agent::wrap;
+use crate::blackboard::PendingQuery;
+use crate::blackboard::{AvoidEpisode, Blackboard, Provisional};
+use crate::knowledge::{s_q_for, Buffer, Item, Knowledge, Merge};
+use ikt_proto::bt::{Act, Concern, Cond, Leaves, Status};
+use ikt_proto::model::Responders;
+use ikt_proto::msg::{AgentSetup, Motion, RadioBody, Report};
+use ikt_proto::{stringbt, Colour, RobotId};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// An avoidance episode ends after this many ticks of movement...
+const AVOID_STEPS: u32 = 15;
+/// ...or after this many ticks in all.
+const AVOID_MAX_TICKS: u64 = 120;
+
+/// Collision sensors within 90 degrees of the heading (sensor 0 is ahead).
+const FRONT_SENSORS: [usize; 5] = [6, 7, 0, 1, 2];
+
+/// The registry's leaf semantics over one agent's parts.
+pub(crate) struct Ctx<'a> {
+    pub(crate) setup: &'a AgentSetup,
+    pub(crate) bb: &'a mut Blackboard,
+    pub(crate) kn: &'a mut Knowledge,
+    pub(crate) buffer: &'a mut Buffer,
+    pub(crate) rng: &'a mut ChaCha8Rng,
+    pub(crate) report: &'a mut Report,
+    pub(crate) outgoing: &'a mut Vec<RadioBody>,
+    pub(crate) id: RobotId,
+}
+
+impl Ctx<'_> {
+    /// The sum of vectors away from what the collision sensors see, as a heading.
+    pub(crate) fn repulsion(&self) -> Option<f64> {
+        let p = self.bb.pose;
+        let range = self.setup.collision_range;
+        let n = self.bb.collision.len() as f64;
+        let (mut vx, mut vy) = (0.0f64, 0.0f64);
+        for (i, g) in self.bb.collision.iter().enumerate() {
+            let g = *g as f64;
+            if g.is_finite() {
+                let a = p.heading + i as f64 * std::f64::consts::TAU / n;
+                let w = (range - g.max(0.0)).max(0.0) / range + 1e-3;
+                vx -= a.cos() * w;
+                vy -= a.sin() * w;
+            }
+        }
+        (vx != 0.0 || vy != 0.0).then(|| vy.atan2(vx))
+    }
+
+    pub(crate) fn head_to(&mut self, x: f64, y: f64) {
+        let p = self.bb.pose;
+        self.bb.motion = Some(Motion::Heading((y - p.y).atan2(x - p.x)));
+    }
+
+    /// Merge received knowledge; a refused item is counted and logged, and the robot goes on.
+    pub(crate) fn merge(&mut self, item: &Item) -> bool {
+        match self.kn.merge(item) {
+            Merge::Merged => true,
+            Merge::Known => false,
+            Merge::Refused(why) => {
+                self.report.rejected_knowledge += 1;
+                tracing::debug!(robot = %self.id, "refused knowledge: {why}");
+                false
+            }
+        }
+    }
+
+    pub(crate) fn free(&self) -> bool {
+        !self.bb.waiting()
+    }
+
+    pub(crate) fn held_covers(&self, c: Colour) -> bool {
+        self.bb.held.as_ref().is_some_and(|h| h.item.colour() == Some(c))
+    }
+
+    pub(crate) fn faced_unknown(&self) -> Option<Colour> {
+        let c = self.bb.faced()?;
+        (!self.kn.knows(&s_q_for(c)) && !self.held_covers(c)).then_some(c)
+    }
+}
+
+impl Leaves for Ctx<'_> {
+    fn condition(&mut self, c: Cond) -> bool {
+        match c.concern() {
+            Concern::Safety => safety::condition(self, c),
+            Concern::Motion => motion::condition(self, c),
+            Concern::Targets => targets::condition(self, c),
+            Concern::Radio => radio::condition(self, c),
+            Concern::Knowledge => knowledge::condition(self, c),
+        }
+    }
+
+    fn action(&mut self, a: Act) -> Status {
+        match a.concern() {
+            Concern::Safety => safety::action(self, a),
+            Concern::Motion => motion::action(self, a),
+            Concern::Targets => targets::action(self, a),
+            Concern::Radio => radio::action(self, a),
+            Concern::Knowledge => knowledge::action(self, a),
+        }
+    }
+}
