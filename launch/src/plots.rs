@@ -138,9 +138,11 @@ fn values(r: &StudyResult, key: &str) -> Vec<String> {
     v
 }
 
-fn lookup(r: &StudyResult, x: (&str, &str), s: Option<(&str, &str)>) -> Option<usize> {
+/// The grid point at x (and series value s), among those the plot's `at` keeps.
+fn lookup(r: &StudyResult, spec: &PlotSpec, x: (&str, &str), s: Option<(&str, &str)>) -> Option<usize> {
     let mut want = vec![x];
     want.extend(s);
+    want.extend(spec.at.iter().map(|(k, v)| (k.as_str(), v.as_str())));
     r.find(&want)
 }
 
@@ -157,7 +159,7 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
             .enumerate()
             .filter_map(|(i, x)| {
                 let sk = spec.series.as_deref().map(|k| (k, s.as_str()));
-                lookup(r, (xk, x), sk).map(|p| (i, r.estimate(p, m)))
+                lookup(r, spec, (xk, x), sk).map(|p| (i, r.estimate(p, m)))
             })
             .collect();
         ymax = pts.iter().map(|(_, e)| e.hi()).fold(ymax, f64::max);
@@ -212,7 +214,7 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
     for (xi, x) in xs.iter().enumerate() {
         for (si, s) in ss.iter().enumerate() {
             let sk = spec.series.as_deref().map(|k| (k, s.as_str()));
-            let Some(p) = lookup(r, (xk, x), sk) else { continue };
+            let Some(p) = lookup(r, spec, (xk, x), sk) else { continue };
             let parts: Vec<f64> = spec.y.iter().map(|m| r.estimate(p, m).mean).collect();
             ymax = ymax.max(parts.iter().sum());
             let x0 = xi as f64 - 0.4 + si as f64 * width;

@@ -39,6 +39,9 @@ pub struct PlotSpec {
     pub ylabel: String,
     #[serde(default)]
     pub xlabel: String,
+    /// Only the grid points with these values (other grid keys fixed), e.g. { modality = "EU" }.
+    #[serde(default)]
+    pub at: std::collections::BTreeMap<String, String>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
