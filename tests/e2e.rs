@@ -3,30 +3,11 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const IKT: &str = env!("CARGO_BIN_EXE_ikt");
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-fn scenario(name: &str) -> PathBuf {
-    root().join("scenarios").join(name)
-}
-
-/// Kills its children when dropped, so a failing test leaves no process behind.
-struct Kids(Vec<Child>);
-
-impl Drop for Kids {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
+mod common;
+use common::{root, scenario, Kids, IKT};
 
 fn ikt(args: &[&str]) -> std::process::Output {
     Command::new(IKT).args(args).stdin(Stdio::null()).output().expect("run ikt")

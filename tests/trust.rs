@@ -10,28 +10,17 @@ use ikt_proto::zenoh_transport::ZenohTransport;
 use ikt_proto::RobotId;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-const IKT: &str = env!("CARGO_BIN_EXE_ikt");
+mod common;
+use common::{scenario, Kids, IKT};
 
 fn smoke() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("scenarios/smoke.toml")
-}
-
-/// Kills its children when dropped, so a failing test leaves no process behind.
-struct Kids(Vec<Child>);
-
-impl Drop for Kids {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+    scenario("smoke.toml")
 }
 
 fn write_certs(dir: &Path, robots: u16) -> TlsDir {

@@ -277,17 +277,23 @@ fn within(r: &StudyResult, a: &str, b: &str, keep: impl Fn(&Point) -> bool, out:
     }
 }
 
+/// The points of context `c` along a numeric grid key: (value, point), by value.
+fn along(r: &StudyResult, c: &Point, key: &str) -> Vec<(f64, usize)> {
+    let mut pts: Vec<(f64, usize)> = r
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| c.0.iter().all(|(k, v)| p.get(k) == Some(v)))
+        .filter_map(|(i, p)| num(p, key).map(|x| (x, i)))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts
+}
+
 /// The slope of a metric against a numeric grid key, fitted to every trial, per context.
 fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
     for c in contexts(r, key).into_iter().filter(|c| keep(c)) {
-        let mut pts: Vec<(f64, usize)> = r
-            .points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| c.0.iter().all(|(k, v)| p.get(k) == Some(v)))
-            .filter_map(|(i, p)| num(p, key).map(|x| (x, i)))
-            .collect();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let pts = along(r, &c, key);
         if pts.len() < 2 {
             continue;
         }
@@ -328,14 +334,7 @@ fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Poi
 /// The lowest against the highest value of a numeric grid key, per context.
 fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, out: &mut Vec<Test>) {
     for c in contexts(r, key) {
-        let mut pts: Vec<(f64, usize)> = r
-            .points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| c.0.iter().all(|(k, v)| p.get(k) == Some(v)))
-            .filter_map(|(i, p)| num(p, key).map(|x| (x, i)))
-            .collect();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let pts = along(r, &c, key);
         let (Some(lo), Some(hi)) = (pts.first(), pts.last()) else { continue };
         if lo.1 == hi.1 {
             continue;

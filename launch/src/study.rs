@@ -79,6 +79,17 @@ fn twenty() -> u32 {
 }
 
 impl Study {
+    /// What serde cannot check: every plot's `at` names a grid key.
+    pub fn check(&self) -> Result<(), String> {
+        let is_key = |k: &str| self.grid.contains_key(k) || (k == "model" && !self.variants.is_empty());
+        for p in &self.plot {
+            if let Some(k) = p.at.keys().find(|k| !is_key(k)) {
+                return Err(format!("plot {}: at.{k} is not a grid key", p.file));
+            }
+        }
+        Ok(())
+    }
+
     /// The first seed: given, or derived from the name (FNV-1a), so that two
     /// studies share no trial unless they say so.
     pub fn seed_base(&self) -> u64 {
@@ -312,5 +323,19 @@ impl StudyResult {
                 (tick, estimate(&xs))
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plot_fixing_an_unknown_key_is_refused_by_name() {
+        let text = "name = \"s\"\nscenario = \"x.toml\"\n[grid]\ncomm_range = [200]\n[[plot]]\nkind = \"lines\"\nfile = \"a.png\"\nat = { comm_rnage = \"200\" }\n";
+        let s: Study = toml::from_str(text).unwrap();
+        assert_eq!(s.check().unwrap_err(), "plot a.png: at.comm_rnage is not a grid key");
+        let ok: Study = toml::from_str(&text.replace("comm_rnage", "comm_range")).unwrap();
+        assert!(ok.check().is_ok());
     }
 }

@@ -70,6 +70,7 @@ fn parse_shard(s: &str) -> Result<Shard, String> {
 fn load_study(path: &Path) -> Result<(Study, Scenario, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let study: Study = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    study.check().map_err(|e| format!("{}: {e}", path.display()))?;
     let base = path.parent().unwrap_or(Path::new(".")).join(&study.scenario);
     let base_text = std::fs::read_to_string(&base).map_err(|e| format!("{}: {e}", base.display()))?;
     let sc = Scenario::from_toml(&base_text, &[]).map_err(|e| format!("{}: {e}", base.display()))?;

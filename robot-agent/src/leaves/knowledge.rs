@@ -9,7 +9,10 @@ pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
         Cond::TargetUnknown => !bb.waiting() && ctx.faced_unknown().is_some(),
         Cond::BufferNotEmpty => !ctx.buffer.is_empty(),
         Cond::AnswerHeld => bb.held.is_some(),
-        _ => unreachable!("{c:?} is not a knowledge condition"),
+        _ => {
+            debug_assert!(false, "{c:?} is not a knowledge condition");
+            false
+        }
     }
 }
 
@@ -66,6 +69,9 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             }
             None => Status::Failure,
         },
-        _ => unreachable!("{a:?} is not a knowledge action"),
+        _ => {
+            debug_assert!(false, "{a:?} is not a knowledge action");
+            Status::Failure
+        }
     }
 }

@@ -41,6 +41,9 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             }
             None => Status::Failure,
         },
-        _ => unreachable!("{a:?} is not a motion action"),
+        _ => {
+            debug_assert!(false, "{a:?} is not a motion action");
+            Status::Failure
+        }
     }
 }

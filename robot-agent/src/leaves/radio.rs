@@ -10,7 +10,10 @@ pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
         Cond::QueryHeard => ctx.free() && bb.heard_queries.iter().any(|(_, q)| ctx.kn.knows(q)),
         Cond::AnswerReceived => bb.answer.is_some(),
         Cond::Overheard => !bb.overheard.is_empty(),
-        _ => unreachable!("{c:?} is not a radio condition"),
+        _ => {
+            debug_assert!(false, "{c:?} is not a radio condition");
+            false
+        }
     }
 }
 
@@ -33,7 +36,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             if !ctx.free() {
                 return Status::Failure;
             }
-            let mut n = 0;
+            let mut answered = Vec::new();
             for (querier, q) in &ctx.bb.heard_queries {
                 if let Some(t_ka) = ctx.kn.subtree_for(q) {
                     ctx.outgoing.push(RadioBody::Response {
@@ -41,21 +44,15 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
                         s_q: crate::knowledge::s_q_text(q),
                         subtree: stringbt::print(t_ka),
                     });
-                    n += 1;
+                    answered.push((*querier, q.clone()));
                 }
             }
-            if n == 0 {
+            if answered.is_empty() {
                 return Status::Failure;
             }
-            ctx.report.responses += n;
+            ctx.report.responses += answered.len() as u64;
             let bb = &mut ctx.bb;
             if setup.model.responders == Responders::First {
-                let answered = bb
-                    .heard_queries
-                    .iter()
-                    .filter(|(_, q)| ctx.kn.knows(q))
-                    .map(|(who, q)| (*who, q.clone()))
-                    .collect();
                 bb.provisional = Some(Provisional {
                     tick: bb.tick,
                     answered,
@@ -69,6 +66,9 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             bb.motion = Some(Motion::Stop);
             Status::Success
         }
-        _ => unreachable!("{a:?} is not a radio action"),
+        _ => {
+            debug_assert!(false, "{a:?} is not a radio action");
+            Status::Failure
+        }
     }
 }

@@ -10,7 +10,10 @@ pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
         // reacting to what is behind kept robots in avoidance along walls.
         Cond::ObstacleNear => bb.avoid.is_some() || FRONT_SENSORS.iter().any(|i| bb.collision[*i].is_finite()),
         Cond::Waiting => bb.waiting(),
-        _ => unreachable!("{c:?} is not a safety condition"),
+        _ => {
+            debug_assert!(false, "{c:?} is not a safety condition");
+            false
+        }
     }
 }
 
@@ -55,6 +58,9 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             }
             Status::Running
         }
-        _ => unreachable!("{a:?} is not a safety action"),
+        _ => {
+            debug_assert!(false, "{a:?} is not a safety action");
+            Status::Failure
+        }
     }
 }

@@ -10,7 +10,10 @@ pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
         Cond::AtDestination => bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest,
         Cond::TargetSeen => bb.faced().is_some(),
         Cond::TargetIs(col) => bb.faced() == Some(col),
-        _ => unreachable!("{c:?} is not a targets condition"),
+        _ => {
+            debug_assert!(false, "{c:?} is not a targets condition");
+            false
+        }
     }
 }
 
@@ -33,6 +36,9 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             ctx.bb.motion = Some(Motion::Stop);
             Status::Success
         }
-        _ => unreachable!("{a:?} is not a targets action"),
+        _ => {
+            debug_assert!(false, "{a:?} is not a targets action");
+            Status::Failure
+        }
     }
 }
