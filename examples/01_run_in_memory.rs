@@ -13,7 +13,10 @@ fn main() {
     let s = &a.summary;
     println!("{} robots, modality {:?}, seed {}", sc.robots.total(), sc.modality, sc.seed);
     println!("ticks run {} · collected {}/{}", s.ticks_run, s.collected.total, sc.targets.total());
-    println!("queries {} · responses {} · updates {}", s.queries, s.responses, s.updates.total);
+    println!(
+        "queries {} · responses {} · updates {}",
+        s.counters.queries, s.counters.responses, s.counters.updates_total
+    );
     println!("time-series rows {} · knowledge levels {:?}", a.rows.len(), s.knowledge_levels);
     let b = run_mem(sc, "example-01b", |_| {}).expect("a second run");
     let same = ikt_world::metrics::comparable(serde_json::to_value(&a.summary).expect("json"))

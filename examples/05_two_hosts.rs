@@ -53,7 +53,7 @@ fn main() {
     let json = |s| ikt_world::metrics::comparable(serde_json::to_value(s).expect("json"));
     println!(
         "ticks {} · collected {} · queries {} · updates {}",
-        r.summary.ticks_run, r.summary.collected.total, r.summary.queries, r.summary.updates.total
+        r.summary.ticks_run, r.summary.collected.total, r.summary.counters.queries, r.summary.counters.updates_total
     );
     let same = json(&r.summary) == json(&mem.summary);
     println!("same numbers as the in-memory run: {}", if same { "yes" } else { "NO" });

@@ -518,6 +518,16 @@ fn a_sweep_in_shards_reports_what_one_sweep_does() {
 }
 
 #[test]
+fn the_readme_metric_list_is_the_counter_table() {
+    let metrics = ok(&["metrics"]);
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    assert!(readme.contains(&metrics), "README's metric list differs from `ikt metrics`; paste its output:\n{metrics}");
+    for c in ikt_proto::counters::Counters::ALL {
+        assert!(metrics.contains(&format!("`{}`", c.name)), "{}", c.name);
+    }
+}
+
+#[test]
 fn the_readme_node_list_is_the_registry_and_the_export_describes_each_leaf() {
     let nodes = ok(&["bt", "nodes"]);
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();

@@ -70,7 +70,6 @@ impl Script {
         let ep = free_loopback_endpoint().unwrap();
         let t = open(&keys, Role::Router, &ep);
         let n = types.len();
-        t.prepare(&(0..n).map(|i| Key::Sense(RobotId(i as u16))).collect::<Vec<_>>()).unwrap();
         let (tx, acts) = mpsc::channel();
         let mut subs = Vec::new();
         for i in 0..n {
@@ -239,14 +238,14 @@ fn a_knower_in_range_answers_and_one_out_of_range_does_not() {
     let mut w = Script::new("qr", Modality::Qru, &[Ignorant, Multi, Multi]);
     let a = w.step(&[seeing(1000.0, 1000.0, Colour::Red), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
     assert_eq!(a[0].radio_sent, 1, "the ignorant robot queries");
-    assert_eq!(w.report(0).queries, 1);
+    assert_eq!(w.report(0).counters.queries, 1);
     let a = w.step(&[at(1000.0, 1000.0), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
     assert_eq!(a[1].radio_sent, 1, "the knower in range answers");
     assert_eq!(a[2].radio_sent, 0, "the knower out of range heard nothing");
-    assert_eq!(w.report(2).heard, 0);
+    assert_eq!(w.report(2).counters.radio_heard, 0);
     w.step(&[at(1000.0, 1000.0), at(1150.0, 1000.0), at(1350.0, 1000.0)]);
     let r = w.report(0);
-    assert_eq!((r.effective_queries, r.updates_query), (1, 1), "answered and merged");
+    assert_eq!((r.counters.effective_queries, r.counters.updates_query), (1, 1), "answered and merged");
     assert!(r.known.contains(Colour::Red));
 }
 
@@ -263,17 +262,20 @@ fn eavesdroppers_in_range_learn_under_eu_and_buffer_under_ebu() {
         w.step(&say(None));
         w.step(&say(None));
         let (near, far) = (w.report(2), w.report(3));
-        assert_eq!(near.heard, 1, "{m}: the eavesdropper heard the response (and not the query, 250 away)");
-        assert_eq!(far.heard, 0, "{m}: the far robot heard nothing");
+        assert_eq!(
+            near.counters.radio_heard, 1,
+            "{m}: the eavesdropper heard the response (and not the query, 250 away)"
+        );
+        assert_eq!(far.counters.radio_heard, 0, "{m}: the far robot heard nothing");
         assert!(far.known.is_empty() && w.buffered(3) == 0);
         match m {
             Modality::Eu => {
-                assert_eq!(near.updates_eavesdrop, 1);
+                assert_eq!(near.counters.updates_eavesdrop, 1);
                 assert!(near.known.contains(Colour::Green), "EU learns at once");
                 assert_eq!(w.buffered(2), 0, "EU clears its buffer");
             }
             _ => {
-                assert_eq!(near.updates_eavesdrop + near.updates_buffer, 0, "EBU does not learn yet");
+                assert_eq!(near.counters.updates_eavesdrop + near.counters.updates_buffer, 0, "EBU does not learn yet");
                 assert_eq!(w.buffered(2), 1, "EBU buffers");
                 // Facing green later: merged from the buffer, no query.
                 let mut s = say(None);
@@ -281,7 +283,7 @@ fn eavesdroppers_in_range_learn_under_eu_and_buffer_under_ebu() {
                 let a = w.step(&s);
                 assert_eq!(a[2].radio_sent, 0, "no query");
                 let r = w.report(2);
-                assert_eq!((r.updates_buffer, r.queries), (1, 0));
+                assert_eq!((r.counters.updates_buffer, r.counters.queries), (1, 0));
                 assert!(r.known.contains(Colour::Green));
             }
         }
@@ -318,7 +320,7 @@ fn qra_queries_again_for_a_colour_met_before_and_qru_does_not() {
             let picked = a[0].pick.is_some()
                 || w.step(&[seeing(1000.0, 1000.0, Colour::Yellow), at(1100.0, 1000.0)])[0].pick.is_some();
             assert!(picked, "{m}: the answer is used");
-            assert_eq!(w.report(0).queries, 1, "{m}: one query for one target");
+            assert_eq!(w.report(0).counters.queries, 1, "{m}: one query for one target");
             // Walk away from it for a while (the no-look window of 20 ticks).
             for _ in 0..25 {
                 w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
@@ -334,13 +336,13 @@ fn meet_second(w: &mut Script, m: Modality) {
     match m {
         Modality::Qra => {
             assert_eq!(a[0].radio_sent, 1, "QRA asks again");
-            assert_eq!(w.report(0).queries, 2);
+            assert_eq!(w.report(0).counters.queries, 2);
             assert!(w.report(0).known.is_empty(), "QRA never keeps knowledge");
         }
         _ => {
             assert_eq!(a[0].radio_sent, 0, "QRU remembers");
             assert!(a[0].pick.is_some());
-            assert_eq!(w.report(0).queries, 1);
+            assert_eq!(w.report(0).counters.queries, 1);
         }
     }
 }
@@ -362,9 +364,9 @@ fn a_response_naming_an_unknown_action_is_rejected_and_counted() {
     );
     w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
     let r = w.report(0);
-    assert_eq!(r.rejected_knowledge, 1);
+    assert_eq!(r.counters.rejected_knowledge, 1);
     assert!(r.known.is_empty(), "nothing merged");
-    assert_eq!(r.updates_eavesdrop, 0);
+    assert_eq!(r.counters.updates_eavesdrop, 0);
 }
 
 #[test]
@@ -381,7 +383,70 @@ fn malformed_radio_payloads_are_counted_and_dropped() {
     w.t.publish(q, b"not a message".to_vec());
     w.t.publish(r, vec![b'I', b'K', 99, 0, 0]);
     w.step(&[at(1000.0, 1000.0), at(1100.0, 1000.0)]);
-    assert_eq!(w.report(0).decode_errors, 2);
+    assert_eq!(w.report(0).counters.decode_errors, 2);
+}
+
+/// The real world-server with robots 0 and 1 real agents and robot 2 played
+/// by `script`, which gets robot 2's samples and returns what it publishes.
+struct WithFake {
+    world: ikt_world::server::WorldHandle,
+    hub: Arc<ZenohTransport>,
+    agents: Vec<(Arc<ZenohTransport>, AgentHandle)>,
+    fake: Arc<ZenohTransport>,
+    fake_parts: Option<(Subscription, ikt_proto::transport::Token)>,
+}
+
+impl WithFake {
+    fn start(
+        tag: &str,
+        sc: Scenario,
+        script: impl Fn(&SensorSample) -> Vec<(Key, Vec<u8>)> + Send + Sync + 'static,
+    ) -> WithFake {
+        let name = run_name(tag);
+        let keys = Keys::new(RunName::new(&name).unwrap());
+        let ep = free_loopback_endpoint().unwrap();
+        let hub = open(&keys, Role::Router, &ep);
+        let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
+        let world = ikt_world::server::start(hub.clone(), sc, opts, true).unwrap();
+        let agents = (0..2)
+            .map(|i| {
+                let t = open(&keys, Role::Client, &ep);
+                let h = runner::start(t.clone(), RobotId(i), true).unwrap();
+                (t, h)
+            })
+            .collect();
+        let fake = open(&keys, Role::Client, &ep);
+        let f2 = fake.clone();
+        let sub = fake
+            .subscribe(
+                Pattern::Exact(Key::Sense(RobotId(2))),
+                Box::new(move |_, p| {
+                    let Ok(s) = decode::<SensorSample>(p) else { return };
+                    for (k, m) in script(&s) {
+                        f2.publish(k, m);
+                    }
+                }),
+            )
+            .unwrap();
+        let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
+        WithFake { world, hub, agents, fake, fake_parts: Some((sub, tok)) }
+    }
+
+    /// Robot 2's session goes away (as when its process dies).
+    fn kill_fake(&mut self) {
+        drop(self.fake_parts.take());
+        self.fake.close();
+    }
+
+    fn close(mut self) {
+        self.kill_fake();
+        for (t, h) in std::mem::take(&mut self.agents) {
+            drop(h);
+            t.close();
+        }
+        drop(self.world);
+        self.hub.close();
+    }
 }
 
 /// The real world-server with two real agents and one scripted robot that
@@ -389,60 +454,35 @@ fn malformed_radio_payloads_are_counted_and_dropped() {
 /// then closes its session (recorded dead); the others go on.
 #[test]
 fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
-    let name = run_name("dead");
-    let keys = Keys::new(RunName::new(&name).unwrap());
-    let ep = free_loopback_endpoint().unwrap();
     let mut sc = Scenario::from_toml("", &[]).unwrap();
     sc.robots.ignorant = 2;
     sc.robots.multi = 1;
     sc.ticks = 300;
     sc.timing.deadline_ms = 300;
-    let tw = open(&keys, Role::Router, &ep);
-    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
-    let world = ikt_world::server::start(tw.clone(), sc, opts, true).unwrap();
-    let a0 = open(&keys, Role::Client, &ep);
-    let a1 = open(&keys, Role::Client, &ep);
-    let h0 = runner::start(a0.clone(), RobotId(0), true).unwrap();
-    let h1 = runner::start(a1.clone(), RobotId(1), true).unwrap();
     // The scripted robot 2: answers ticks below 50, then nothing.
-    let fake = open(&keys, Role::Client, &ep);
-    fake.prepare(&[Key::Act(RobotId(2))]).unwrap();
-    let f2 = fake.clone();
-    let sub = fake
-        .subscribe(
-            Pattern::Exact(Key::Sense(RobotId(2))),
-            Box::new(move |_, p| {
-                let s: SensorSample = decode(p).unwrap();
-                if s.tick < 50 {
-                    let a = Action::idle(s.tick, RobotState::Waiting);
-                    f2.publish(Key::Act(RobotId(2)), encode(&a));
-                }
-            }),
-        )
-        .unwrap();
-    let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
+    let mut w = WithFake::start("dead", sc, |s| {
+        if s.tick < 50 {
+            vec![(Key::Act(RobotId(2)), encode(&Action::idle(s.tick, RobotState::Waiting)))]
+        } else {
+            vec![]
+        }
+    });
     // Silent from tick 50: the world waits one deadline per tick.
     let end = Instant::now() + LIMIT;
-    while world.progress.tick.load(Ordering::Relaxed) < 53 {
+    while w.world.progress.tick.load(Ordering::Relaxed) < 53 {
         assert!(Instant::now() < end, "the world went on past the silent robot's deadline");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let misses = world.with(|w| w.deadline_misses);
+    let misses = w.world.with(|w| w.own.deadline_misses);
     assert!(misses >= 3, "deadline misses recorded: {misses}");
     // Its session closes: recorded dead at once, the others finish the run.
-    drop(sub);
-    drop(tok);
-    fake.close();
-    let r = world.wait(LIMIT).expect("the run finished").unwrap();
+    w.kill_fake();
+    let r = w.world.wait(LIMIT).expect("the run finished").unwrap();
     assert_eq!(r.summary.dead_robots, vec![2]);
     assert_eq!(r.summary.ticks_run, 300);
     assert_eq!(r.rows.last().unwrap().tick, 300);
     assert!(r.trees[0].is_some() && r.trees[1].is_some() && r.trees[2].is_none());
-    drop((h0, h1));
-    a0.close();
-    a1.close();
-    drop(world);
-    tw.close();
+    w.close();
 }
 
 /// The real world and a real agent on the in-memory bus: a red robot that
@@ -454,7 +494,7 @@ fn a_robot_carries_a_target_to_its_zone() {
     let r = ikt_launch::inproc::run_mem(sc, "carry", |_| {}).unwrap();
     assert_eq!(r.summary.collected.red, 1, "delivered: {:?}", r.summary);
     assert!(r.summary.completed_tick.unwrap() < 20000);
-    assert_eq!(r.summary.queries, 0, "a red robot knows red");
+    assert_eq!(r.summary.counters.queries, 0, "a red robot knows red");
 }
 
 /// Many robots in a small arena for a long time: bodies never overlap.
@@ -504,12 +544,12 @@ fn an_answer_nested_to_the_limit_is_refused_and_the_agent_goes_on() {
     w.last[1].1 = w.inject(1, response(9, RED_SQ, &deep), 1100.0, 1000.0);
     w.step(&here);
     let r = w.report(0);
-    assert_eq!((r.rejected_knowledge, r.updates_eavesdrop), (1, 0));
+    assert_eq!((r.counters.rejected_knowledge, r.counters.updates_eavesdrop), (1, 0));
     assert!(r.known.is_empty());
     w.last[1].1 = w.inject(1, response(9, RED_SQ, "<sq><a>(pick)<a>(dest_red)<e>"), 1100.0, 1000.0);
     w.step(&here);
     let r = w.report(0);
-    assert_eq!((r.rejected_knowledge, r.updates_eavesdrop), (1, 1), "the good answer is merged");
+    assert_eq!((r.counters.rejected_knowledge, r.counters.updates_eavesdrop), (1, 1), "the good answer is merged");
     assert!(r.known.contains(Colour::Red));
 }
 
@@ -536,9 +576,9 @@ fn a_flood_of_distinct_valid_answers_stops_at_the_cap() {
         w.step(&here);
     }
     let r = w.report(0);
-    assert!(r.updates_eavesdrop as usize <= MAX_ITEMS, "{} merged", r.updates_eavesdrop);
-    assert!(r.rejected_knowledge > 0, "the rest is refused: {r:?}");
-    assert_eq!(r.missing_radio, 0);
+    assert!(r.counters.updates_eavesdrop as usize <= MAX_ITEMS, "{} merged", r.counters.updates_eavesdrop);
+    assert!(r.counters.rejected_knowledge > 0, "the rest is refused: {r:?}");
+    assert_eq!(r.counters.missing_radio, 0);
     let text = w.agents[0].with(|a| a.knowledge().unwrap().text().to_string());
     ikt_proto::stringbt::parse(&text).expect("the tree after the flood is valid stringBT");
     let a = w.step(&here);
@@ -564,9 +604,9 @@ fn forged_and_untimely_radio_is_counted_and_dropped() {
     w.step(&here);
     w.step(&here);
     let r = w.report(0);
-    assert_eq!(r.decode_errors, 1, "the claim of another sender");
-    assert_eq!(r.dropped_radio, 2, "the far future and the sequence number out of bounds");
-    assert!(r.known.is_empty() && r.heard == 0);
+    assert_eq!(r.counters.decode_errors, 1, "the claim of another sender");
+    assert_eq!(r.counters.radio_dropped, 2, "the far future and the sequence number out of bounds");
+    assert!(r.known.is_empty() && r.counters.radio_heard == 0);
 }
 
 /// A payload far over the protocol's limit, sent by a stranger on a robot's
@@ -588,7 +628,7 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
         w.step(&here);
     }
     let r = w.report(0);
-    assert_eq!(r.missing_radio, 0);
+    assert_eq!(r.counters.missing_radio, 0);
     assert_eq!(w.step(&here)[0].tick, 4, "the agent answers every tick");
     stranger.close();
 }
@@ -677,55 +717,24 @@ fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
 /// nobody waits (the run takes seconds, not 5 s a tick), and the wrong cell is refused.
 #[test]
 fn an_over_announcing_robot_delays_nobody() {
-    let name = run_name("liar");
-    let keys = Keys::new(RunName::new(&name).unwrap());
-    let ep = free_loopback_endpoint().unwrap();
     let mut sc = Scenario::from_toml("", &[]).unwrap();
     sc.robots.ignorant = 2;
     sc.robots.multi = 1;
     sc.ticks = 200;
     sc.comm_range = 2000.0; // everyone hears everyone
-    let tw = open(&keys, Role::Router, &ep);
-    let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
-    let world = ikt_world::server::start(tw.clone(), sc, opts, true).unwrap();
-    let a0 = open(&keys, Role::Client, &ep);
-    let a1 = open(&keys, Role::Client, &ep);
-    let h0 = runner::start(a0.clone(), RobotId(0), true).unwrap();
-    let h1 = runner::start(a1.clone(), RobotId(1), true).unwrap();
-    let fake = open(&keys, Role::Client, &ep);
-    fake.prepare(&[Key::Act(RobotId(2))]).unwrap();
-    let f2 = fake.clone();
-    let sub = fake
-        .subscribe(
-            Pattern::Exact(Key::Sense(RobotId(2))),
-            Box::new(move |_, p| {
-                let Ok(s) = decode::<SensorSample>(p) else { return };
-                let wrong = Key::Radio {
-                    kind: RadioKind::Query,
-                    cell: ikt_proto::cells::Cell { x: 999, y: 999 },
-                    sender: RobotId(2),
-                };
-                let q =
-                    Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
-                f2.publish(wrong, encode(&q));
-                let a = Action { radio_sent: 5, ..Action::idle(s.tick, RobotState::Querying) };
-                f2.publish(Key::Act(RobotId(2)), encode(&a));
-            }),
-        )
-        .unwrap();
-    let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
+    let w = WithFake::start("liar", sc, |s| {
+        let wrong =
+            Key::Radio { kind: RadioKind::Query, cell: ikt_proto::cells::Cell { x: 999, y: 999 }, sender: RobotId(2) };
+        let q = Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
+        let a = Action { radio_sent: 5, ..Action::idle(s.tick, RobotState::Querying) };
+        vec![(wrong, encode(&q)), (Key::Act(RobotId(2)), encode(&a))]
+    });
     let started = Instant::now();
-    let r = world.wait(LIMIT).expect("the run finished in time").unwrap();
+    let r = w.world.wait(LIMIT).expect("the run finished in time").unwrap();
     assert!(started.elapsed() < Duration::from_secs(15), "took {:?}", started.elapsed());
     assert_eq!(r.summary.ticks_run, 200);
-    assert_eq!(r.summary.missing_radio, 0, "nobody waited for what was never sent");
-    assert_eq!(r.summary.radio.rejected, 200, "the wrong cell, every tick");
+    assert_eq!(r.summary.counters.missing_radio, 0, "nobody waited for what was never sent");
+    assert_eq!(r.summary.counters.radio_rejected, 200, "the wrong cell, every tick");
     assert_eq!(r.summary.dead_robots, Vec::<u16>::new());
-    drop((sub, tok));
-    drop((h0, h1));
-    for t in [&fake, &a0, &a1] {
-        t.close();
-    }
-    drop(world);
-    tw.close();
+    w.close();
 }

@@ -8,7 +8,7 @@ use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
 use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
 use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
-use ikt_proto::transport::Transport;
+use ikt_proto::transport::{Publisher, Transport};
 use ikt_proto::zenoh_transport::ZenohTransport;
 use ikt_proto::RobotId;
 use indicatif::ProgressBar;
@@ -75,10 +75,9 @@ pub fn echo(a: &EchoArgs) -> i32 {
         );
         let id = RobotId(a.id);
         let done = Arc::new((Mutex::new(false), Condvar::new()));
-        t.prepare(&[Key::Act(id)]).map_err(|e| e.to_string())?;
-        let t2 = t.clone();
+        let act = t.publisher(Key::Act(id)).map_err(|e| e.to_string())?;
         let _s = t
-            .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| t2.publish(Key::Act(id), p.to_vec())))
+            .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| act.put(p.to_vec())))
             .map_err(|e| e.to_string())?;
         let d2 = done.clone();
         let _w = t
@@ -132,14 +131,16 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
         }))
         .map_err(|e| e.to_string())?;
     let _tok = t.declare_presence(Presence::World).map_err(|e| e.to_string())?;
-    t.prepare(&(0..n).map(|i| Key::Sense(RobotId(i))).collect::<Vec<_>>()).map_err(|e| e.to_string())?;
+    let sense: Arc<Vec<Publisher>> = Arc::new(
+        (0..n).map(|i| t.publisher(Key::Sense(RobotId(i)))).collect::<Result<_, _>>().map_err(|e| e.to_string())?,
+    );
     let replies = Arc::new(AtomicUsize::new(0));
     let tick = Arc::new(AtomicU64::new(0));
     let end = Arc::new((Mutex::new(None::<Instant>), Condvar::new()));
     let sample = vec![0x5au8; 100];
     let mut subs = Vec::new();
     for i in 0..n {
-        let (t2, r2, k2, e2, s2) = (t.clone(), replies.clone(), tick.clone(), end.clone(), sample.clone());
+        let (p2, r2, k2, e2, s2) = (sense.clone(), replies.clone(), tick.clone(), end.clone(), sample.clone());
         subs.push(
             t.subscribe(
                 Pattern::Exact(Key::Act(RobotId(i))),
@@ -151,8 +152,8 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
                             *e2.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
                             e2.1.notify_all();
                         } else {
-                            for j in 0..n {
-                                t2.publish(Key::Sense(RobotId(j)), s2.clone());
+                            for p in p2.iter() {
+                                p.put(s2.clone());
                             }
                         }
                     }
@@ -175,8 +176,8 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
         std::thread::sleep(Duration::from_millis(10));
     }
     let start = Instant::now();
-    for j in 0..n {
-        t.publish(Key::Sense(RobotId(j)), sample.clone());
+    for p in sense.iter() {
+        p.put(sample.clone());
     }
     let mut g = end.0.lock().unwrap_or_else(|e| e.into_inner());
     while g.is_none() {

@@ -11,6 +11,7 @@ use ikt_proto::zenoh_transport::ZenohTransport;
 use ikt_proto::RobotId;
 use ikt_world::scenario::Scenario;
 use ikt_world::server::{self, Progress, RunResult, ServerOptions};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -33,23 +34,32 @@ pub fn run_mem_recorded(
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
-    let agents: Vec<AgentHandle> = (0..n)
-        .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
-    loop {
-        let delivered = bus.pump();
-        if ikt_world::signals::interrupted() {
-            world.stop("interrupted");
+    let started = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        // The bus delivers on this thread, inside the call that declares the
+        // last robot's presence; Ctrl-C is watched from beside it.
+        s.spawn(|| {
+            while !started.load(Ordering::Relaxed) {
+                if ikt_world::signals::interrupted() {
+                    world.stop("interrupted");
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        });
+        let agents: Result<Vec<AgentHandle>, String> = (0..n)
+            .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
+            .collect::<Result<_, _>>()
+            .map_err(|e| e.to_string());
+        started.store(true, Ordering::Relaxed);
+        let agents = agents?;
+        let r = world.try_result();
+        drop(agents);
+        match r {
+            Some(r) => r.map_err(|e| e.to_string()),
+            None => Err("the in-memory run stalled (no messages in flight and the world is not done)".into()),
         }
-        if let Some(r) = world.try_result() {
-            drop(agents);
-            return r.map_err(|e| e.to_string());
-        }
-        if delivered == 0 {
-            return Err("the in-memory run stalled (no messages in flight and the world is not done)".into());
-        }
-    }
+    })
 }
 
 /// Run a trial with the world and every agent in this process, each on its

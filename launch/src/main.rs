@@ -25,6 +25,8 @@ enum Cmd {
         #[command(subcommand)]
         cmd: BtCmd,
     },
+    /// Print every metric: the run's counters and the derived metrics (Markdown)
+    Metrics,
     /// Measure the simulator against a bare zenoh lockstep, in one run
     Bench(bench::BenchArgs),
     /// A bare zenoh router (a stand-in for zenohd), for routed multi-host set-ups
@@ -94,6 +96,10 @@ fn main() {
         },
         Cmd::Bt { cmd: BtCmd::Nodes } => {
             print!("{}", ikt_proto::bt::registry_markdown());
+            0
+        }
+        Cmd::Metrics => {
+            print!("{}", ikt_launch::study::metrics_markdown());
             0
         }
         Cmd::Sweep(a) => sweep::main(&a, &exe),

@@ -1,7 +1,7 @@
 //! PNG plots of a study (plotters), each with the CSV of what it shows.
 
 use crate::stats::Estimate;
-use crate::study::{PlotKind, PlotSpec, StudyResult, METRICS};
+use crate::study::{column, is_metric, label, PlotKind, PlotSpec, StudyResult};
 use plotters::prelude::*;
 
 const COLOURS: [RGBColor; 8] = [
@@ -38,34 +38,17 @@ pub fn draw_all(r: &StudyResult) -> Result<(), String> {
     Ok(())
 }
 
-fn pretty(m: &str) -> String {
-    match m {
-        "collection_ticks" => "ticks to collect every target".into(),
-        "collected_over_time" => "targets collected, mean over the run".into(),
-        "eq_percent" => "effective queries (%)".into(),
-        "updates_query" => "updates: query (Q)".into(),
-        "updates_eavesdrop" => "updates: eavesdrop (EU)".into(),
-        "updates_buffer" => "updates: buffer (EBU)".into(),
-        "updates_total" => "updates, total".into(),
-        m if m.starts_with("level") => format!("robots at knowledge level {}", &m[5..]),
-        m => m.replace('_', " "),
-    }
-}
-
 fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(), E> {
     let field = spec.y.first().map(String::as_str).unwrap_or("collected");
-    let f: fn(&ikt_world::metrics::Row) -> f64 = match field {
-        "updates" => |row| row.updates_total as f64,
-        "queries" => |row| row.queries as f64,
-        _ => |row| row.total as f64,
-    };
+    let col = column(field);
+    let f = |row: &ikt_world::metrics::Row| row.value(col).unwrap_or(0.0);
     let series: Vec<(String, Vec<(u64, Estimate)>)> =
         (0..r.points.len()).map(|p| (r.points[p].label(), r.series(p, f))).collect();
     let xmax = series.iter().flat_map(|(_, s)| s.last().map(|x| x.0)).max().unwrap_or(1).max(1) as f64;
     // The band is clipped to what can be collected at most.
-    let cap = match field {
-        "updates" | "queries" => f64::INFINITY,
-        _ => r.trials.iter().map(|t| t.summary.targets as f64).fold(1.0f64, f64::max),
+    let cap = match col {
+        "total" => r.trials.iter().map(|t| t.summary.targets as f64).fold(1.0f64, f64::max),
+        _ => f64::INFINITY,
     };
     let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max).min(cap) * 1.05;
     let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
@@ -174,7 +157,7 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
         .x_labels(xs.len() * 2 + 1)
         .x_label_formatter(&fmt)
         .x_desc(if spec.xlabel.is_empty() { xk } else { &spec.xlabel })
-        .y_desc(if spec.ylabel.is_empty() { pretty(m) } else { spec.ylabel.clone() })
+        .y_desc(if spec.ylabel.is_empty() { label(m) } else { spec.ylabel.clone() })
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(err)?;
@@ -184,7 +167,7 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
         chart
             .draw_series(LineSeries::new(pts.iter().map(|(x, e)| (*x as f64 + shift, e.mean)), c.stroke_width(2)))
             .map_err(err)?
-            .label(if name.is_empty() { pretty(m) } else { name.clone() })
+            .label(if name.is_empty() { label(m) } else { name.clone() })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
         chart
             .draw_series(
@@ -249,7 +232,7 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
         chart
             .draw_series(rects)
             .map_err(err)?
-            .label(pretty(m))
+            .label(label(m))
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
     }
     if spec.series.is_some() {
@@ -276,7 +259,7 @@ pub fn write_plot_csv(r: &StudyResult, spec: &PlotSpec) -> Result<(), String> {
     let file = r.dir.join(spec.file.replace(".png", ".csv"));
     let mut w = csv::Writer::from_path(file).map_err(|e| e.to_string())?;
     let keys = r.keys();
-    let ys: Vec<&str> = spec.y.iter().map(String::as_str).filter(|m| METRICS.contains(m)).collect();
+    let ys: Vec<&str> = spec.y.iter().map(String::as_str).filter(|m| is_metric(m)).collect();
     let mut head = keys.clone();
     for m in &ys {
         head.push(format!("{m}_mean"));

@@ -492,6 +492,7 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
     };
     let dead = if s.dead_robots.is_empty() { "none".to_string() } else { format!("{:?}", s.dead_robots) };
     let c = &s.collected;
+    let n = &s.counters;
     let l = s.knowledge_levels;
     println!("IKT-BT run {:?} · {} · seed {} · {} robots · {layout}", s.name, s.modality, s.seed, s.robots);
     println!("  ticks run         {} {done}", s.ticks_run);
@@ -501,17 +502,17 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
     );
     println!(
         "  queries           {} · responses {} · effective {} (EQ {:.1} %)",
-        s.queries, s.responses, s.effective_queries, s.eq_percent
+        n.queries, n.responses, n.effective_queries, s.eq_percent
     );
     println!(
         "  updates           query {} · eavesdrop {} · buffer {} · total {}",
-        s.updates.query, s.updates.eavesdrop, s.updates.buffer, s.updates.total
+        n.updates_query, n.updates_eavesdrop, n.updates_buffer, n.updates_total
     );
     println!("  knowledge levels  0:{} 1:{} 2:{} 3:{} 4:{}", l[0], l[1], l[2], l[3], l[4]);
-    println!("  radio             sent {} · heard {} · {} bytes", s.radio.sent, s.radio.heard, s.radio.bytes);
+    println!("  radio             sent {} · heard {} · {} bytes", n.radio_sent, n.radio_heard, n.radio_bytes);
     println!(
         "  faults            dead robots {dead} · missed deadlines {} · missing radio {} · decode errors {} · rejected knowledge {}",
-        s.deadline_misses, s.missing_radio, s.decode_errors, s.rejected_knowledge
+        n.deadline_misses, n.missing_radio, n.decode_errors, n.rejected_knowledge
     );
     println!(
         "  speed             {:.0} ticks/s ({:.2} s of ticks, {wall:.2} s in all)",

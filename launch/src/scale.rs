@@ -78,8 +78,8 @@ pub fn point(a: &PointArgs) -> i32 {
             robot_steps_per_second: s.ticks_per_second * a.robots as f64,
             peak_rss_kib: peak,
             kib_per_robot: peak.saturating_sub(base) as f64 / a.robots as f64,
-            radio_heard: s.radio.heard,
-            radio_delivered: s.radio.delivered,
+            radio_heard: s.counters.radio_heard,
+            radio_delivered: s.counters.radio_delivered,
         })
     };
     match run() {

@@ -70,10 +70,7 @@ pub fn draw(t: &Telemetry, out: &Path, size: u32, range_of: Option<u16>) -> Resu
     let total: u32 = t.collected.iter().sum();
     let caption = format!(
         "{} · tick {} · collected {total} · queries {} · updates {}",
-        t.run,
-        t.tick,
-        t.queries,
-        t.updates.iter().sum::<u64>()
+        t.run, t.tick, t.counters.queries, t.counters.updates_total
     );
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 20))

@@ -4,6 +4,7 @@
 
 use crate::claims::Claim;
 use crate::stats::{estimate, Estimate};
+use ikt_proto::counters::Counters;
 use ikt_world::metrics::{Row, Summary};
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -32,7 +33,8 @@ pub struct PlotSpec {
     /// Grid key whose values are the lines or the bars of a group.
     #[serde(default)]
     pub series: Option<String>,
-    /// Metrics (see `study::METRICS`); for timeseries one of collected, updates, queries.
+    /// Metrics (see `study::metrics`, or `ikt metrics`); for a timeseries, one
+    /// `timeseries.csv` column (`collected` and `updates` stand for `total` and `updates_total`).
     #[serde(default)]
     pub y: Vec<String>,
     #[serde(default)]
@@ -86,6 +88,13 @@ impl Study {
             if let Some(k) = p.at.keys().find(|k| !is_key(k)) {
                 return Err(format!("plot {}: at.{k} is not a grid key", p.file));
             }
+            let known = |m: &str| match p.kind {
+                PlotKind::Timeseries => Row::default().value(column(m)).is_some(),
+                _ => is_metric(m),
+            };
+            if let Some(m) = p.y.iter().find(|m| !known(m)) {
+                return Err(format!("plot {}: y = {m:?} is not a metric (`ikt metrics` lists them)", p.file));
+            }
         }
         Ok(())
     }
@@ -98,6 +107,15 @@ impl Study {
                 self.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
             1 + (h % 1_000_000) * 1000
         })
+    }
+}
+
+/// The `timeseries.csv` column a time-series plot's `y` names.
+pub fn column(y: &str) -> &str {
+    match y {
+        "collected" => "total",
+        "updates" => "updates_total",
+        c => c,
     }
 }
 
@@ -202,69 +220,157 @@ pub struct StudyResult {
     pub reused: usize,
 }
 
-/// The metrics every trial yields, by name (used by plots and claims).
-pub const METRICS: [&str; 19] = [
-    "collection_ticks",
-    "collected_over_time",
-    "collected",
-    "queries",
-    "responses",
-    "effective_queries",
-    "eq_percent",
-    "updates_query",
-    "updates_eavesdrop",
-    "updates_buffer",
-    "updates_total",
-    "level0",
-    "level1",
-    "level2",
-    "level3",
-    "level4",
-    "mean_level",
-    "share_query",
-    "radio_sent",
+/// A metric of a trial that is not one of the run's counters: derived here
+/// from the summary (the counters themselves are metrics by their own name).
+struct Derived {
+    name: &'static str,
+    label: &'static str,
+    /// Where it comes from in summary.json, and its timeseries.csv column, for `ikt metrics`.
+    from: &'static str,
+    column: &'static str,
+    get: fn(&Summary) -> f64,
+}
+
+fn ratio(a: f64, b: f64) -> f64 {
+    if b == 0.0 {
+        0.0
+    } else {
+        a / b
+    }
+}
+
+const DERIVED: [Derived; 11] = [
+    // A trial that did not collect every target is counted at its cap.
+    Derived {
+        name: "collection_ticks",
+        label: "ticks to collect every target",
+        from: "`completed_tick`, else `ticks_run`",
+        column: "",
+        get: |s| s.completed_tick.unwrap_or(s.ticks_run) as f64,
+    },
+    Derived {
+        name: "collected_over_time",
+        label: "targets collected, mean over the run",
+        from: "`collected_over_time`",
+        column: "",
+        get: |s| s.collected_over_time,
+    },
+    Derived {
+        name: "collected",
+        label: "targets collected",
+        from: "`collected.total`",
+        column: "`total`",
+        get: |s| s.collected.total as f64,
+    },
+    Derived {
+        name: "eq_percent",
+        label: "effective queries (%)",
+        from: "`eq_percent` = 100 × effective_queries / queries",
+        column: "",
+        get: |s| s.eq_percent,
+    },
+    Derived {
+        name: "level0",
+        label: "robots at knowledge level 0",
+        from: "`knowledge_levels[0]`",
+        column: "`level0`",
+        get: |s| s.knowledge_levels[0] as f64,
+    },
+    Derived {
+        name: "level1",
+        label: "robots at knowledge level 1",
+        from: "`knowledge_levels[1]`",
+        column: "`level1`",
+        get: |s| s.knowledge_levels[1] as f64,
+    },
+    Derived {
+        name: "level2",
+        label: "robots at knowledge level 2",
+        from: "`knowledge_levels[2]`",
+        column: "`level2`",
+        get: |s| s.knowledge_levels[2] as f64,
+    },
+    Derived {
+        name: "level3",
+        label: "robots at knowledge level 3",
+        from: "`knowledge_levels[3]`",
+        column: "`level3`",
+        get: |s| s.knowledge_levels[3] as f64,
+    },
+    Derived {
+        name: "level4",
+        label: "robots at knowledge level 4",
+        from: "`knowledge_levels[4]`",
+        column: "`level4`",
+        get: |s| s.knowledge_levels[4] as f64,
+    },
+    // Colours known, averaged over the robots (0..4).
+    Derived {
+        name: "mean_level",
+        label: "colours known per robot",
+        from: "mean of `knowledge_levels`",
+        column: "",
+        get: |s| {
+            let l = &s.knowledge_levels;
+            ratio(l.iter().enumerate().map(|(i, c)| (i as u32 * c) as f64).sum(), l.iter().sum::<u32>() as f64)
+        },
+    },
+    // The share of updates that came from the robot's own queries (0..1).
+    Derived {
+        name: "share_query",
+        label: "share of updates from own queries",
+        from: "`updates.query` / `updates.total`",
+        column: "",
+        get: |s| ratio(s.counters.updates_query as f64, s.counters.updates_total as f64),
+    },
 ];
 
+/// Every metric a trial yields, by name, with its label: the derived ones,
+/// then every counter that does not depend on the layout.
+pub fn metrics() -> impl Iterator<Item = (&'static str, &'static str)> {
+    DERIVED
+        .iter()
+        .map(|d| (d.name, d.label))
+        .chain(Counters::ALL.iter().filter(|c| !c.layout_dependent).map(|c| (c.name, c.label)))
+}
+
+/// The value of metric `name` in a trial's summary.
 pub fn metric(s: &Summary, name: &str) -> Option<f64> {
-    Some(match name {
-        // Ticks to collect every target; a trial that did not is counted at its cap.
-        "collection_ticks" => s.completed_tick.unwrap_or(s.ticks_run) as f64,
-        "collected" => s.collected.total as f64,
-        "collected_over_time" => s.collected_over_time,
-        "queries" => s.queries as f64,
-        "responses" => s.responses as f64,
-        "effective_queries" => s.effective_queries as f64,
-        "eq_percent" => s.eq_percent,
-        "updates_query" => s.updates.query as f64,
-        "updates_eavesdrop" => s.updates.eavesdrop as f64,
-        "updates_buffer" => s.updates.buffer as f64,
-        "updates_total" => s.updates.total as f64,
-        "level0" => s.knowledge_levels[0] as f64,
-        "level1" => s.knowledge_levels[1] as f64,
-        "level2" => s.knowledge_levels[2] as f64,
-        "level3" => s.knowledge_levels[3] as f64,
-        "level4" => s.knowledge_levels[4] as f64,
-        // Colours known, averaged over the robots (0..4).
-        "mean_level" => {
-            let n: u32 = s.knowledge_levels.iter().sum();
-            let k: u32 = s.knowledge_levels.iter().enumerate().map(|(i, c)| i as u32 * c).sum();
-            if n == 0 {
-                0.0
-            } else {
-                k as f64 / n as f64
-            }
-        }
-        // The share of updates that came from the robot's own queries.
-        "share_query" => {
-            if s.updates.total == 0 {
-                0.0
-            } else {
-                s.updates.query as f64 / s.updates.total as f64
-            }
-        }
-        "radio_sent" => s.radio.sent as f64,
-        _ => return None,
-    })
+    if let Some(d) = DERIVED.iter().find(|d| d.name == name) {
+        return Some((d.get)(s));
+    }
+    s.counters.get(name).map(|v| v as f64)
+}
+
+/// A metric's label (its name if it is not one).
+pub fn label(name: &str) -> String {
+    metrics().find(|(n, _)| *n == name).map_or_else(|| name.replace('_', " "), |(_, l)| l.to_string())
+}
+
+/// Every metric as a Markdown table (`ikt metrics`; the README's list is this).
+pub fn metrics_markdown() -> String {
+    use ikt_proto::counters::CountedBy;
+    let mut s =
+        String::from("| metric | summary.json | timeseries.csv | counted by | meaning |\n|---|---|---|---|---|\n");
+    for d in &DERIVED {
+        s += &format!("| `{}` | {} | {} | derived | {} |\n", d.name, d.from, d.column, d.label);
+    }
+    for c in Counters::ALL {
+        let by = match c.counted_by {
+            CountedBy::Agent => "agents",
+            CountedBy::World => "world",
+            CountedBy::Both => "agents + world",
+        };
+        let (col, note) =
+            if c.layout_dependent { (String::new(), " Depends on the layout.") } else { (format!("`{}`", c.name), "") };
+        s += &format!("| `{}` | `{}` | {col} | {by} | {}{note} |\n", c.name, c.path.replace('/', "."), c.doc);
+    }
+    s
+}
+
+/// Whether `name` is a metric.
+pub fn is_metric(name: &str) -> bool {
+    metrics().any(|(n, _)| n == name)
 }
 
 impl StudyResult {
@@ -313,13 +419,13 @@ impl StudyResult {
 
     /// Mean and CI of a row field at every recorded tick (a trial that
     /// finished early keeps its last values).
-    pub fn series(&self, p: usize, field: fn(&Row) -> f64) -> Vec<(u64, Estimate)> {
+    pub fn series(&self, p: usize, field: impl Fn(&Row) -> f64) -> Vec<(u64, Estimate)> {
         let ts: Vec<&Trial> = self.of_point(p).collect();
         let len = ts.iter().map(|t| t.rows.len()).max().unwrap_or(0);
         (0..len)
             .map(|i| {
                 let tick = ts.iter().filter_map(|t| t.rows.get(i)).map(|r| r.tick).max().unwrap_or(0);
-                let xs: Vec<f64> = ts.iter().filter_map(|t| t.rows.get(i).or(t.rows.last())).map(field).collect();
+                let xs: Vec<f64> = ts.iter().filter_map(|t| t.rows.get(i).or(t.rows.last())).map(&field).collect();
                 (tick, estimate(&xs))
             })
             .collect()

@@ -8,7 +8,7 @@
 use crate::plots;
 use crate::report;
 use crate::runcmd::{self, Layout, RunArgs};
-use crate::study::{points, value_text, PlotKind, Study, StudyResult, Trial, METRICS};
+use crate::study::{column, metrics, points, value_text, PlotKind, Study, StudyResult, Trial};
 use ikt_world::metrics::{Row, Summary};
 use ikt_world::scenario::Scenario;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -82,8 +82,7 @@ fn read_trial(dir: &Path) -> Option<(Summary, Vec<Row>)> {
     if !s.complete {
         return None; // stopped early (Ctrl-C): run again, never counted
     }
-    let mut r = csv::Reader::from_path(dir.join("timeseries.csv")).ok()?;
-    let rows: Vec<Row> = r.deserialize().collect::<Result<_, _>>().ok()?;
+    let rows = Row::read_csv(std::fs::File::open(dir.join("timeseries.csv")).ok()?).ok()?;
     Some((s, rows))
 }
 
@@ -288,7 +287,7 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
     let mut w = csv::Writer::from_path(r.dir.join("aggregate.csv")).map_err(|e| e.to_string())?;
     let mut head: Vec<String> = keys.clone();
     head.push("trials".into());
-    for m in METRICS {
+    for (m, _) in metrics() {
         head.push(format!("{m}_mean"));
         head.push(format!("{m}_ci95"));
     }
@@ -296,7 +295,7 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
     for (pi, p) in r.points.iter().enumerate() {
         let mut rec: Vec<String> = p.0.iter().map(|(_, v)| v.clone()).collect();
         rec.push(r.of_point(pi).count().to_string());
-        for m in METRICS {
+        for (m, _) in metrics() {
             let e = r.estimate(pi, m);
             rec.push(format!("{:.4}", e.mean));
             rec.push(format!("{:.4}", e.ci));
@@ -304,21 +303,36 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
         w.write_record(&rec).map_err(|e| e.to_string())?;
     }
     w.flush().map_err(|e| e.to_string())?;
+    // Collected, updates and queries over time, and whatever a time-series plot of the study shows.
+    let mut cols: Vec<&str> = vec!["collected", "updates", "queries"];
+    for spec in r.study.plot.iter().filter(|p| p.kind == PlotKind::Timeseries) {
+        for y in &spec.y {
+            if !cols.contains(&y.as_str()) {
+                cols.push(y);
+            }
+        }
+    }
     let mut w = csv::Writer::from_path(r.dir.join("timeseries.csv")).map_err(|e| e.to_string())?;
     let mut head = keys.clone();
-    head.extend(
-        ["tick", "collected_mean", "collected_ci95", "updates_mean", "updates_ci95", "queries_mean", "queries_ci95"]
-            .map(String::from),
-    );
+    head.push("tick".into());
+    for c in &cols {
+        head.push(format!("{c}_mean"));
+        head.push(format!("{c}_ci95"));
+    }
     w.write_record(&head).map_err(|e| e.to_string())?;
     for (pi, p) in r.points.iter().enumerate() {
-        let c = r.series(pi, |row| row.total as f64);
-        let u = r.series(pi, |row| row.updates_total as f64);
-        let q = r.series(pi, |row| row.queries as f64);
-        for ((tc, ec), ((_, eu), (_, eq))) in c.iter().zip(u.iter().zip(q.iter())) {
+        let series: Vec<_> = cols
+            .iter()
+            .map(|c| {
+                let col = column(c);
+                r.series(pi, |row| row.value(col).unwrap_or(0.0))
+            })
+            .collect();
+        for (i, (tick, _)) in series[0].iter().enumerate() {
             let mut rec: Vec<String> = p.0.iter().map(|(_, v)| v.clone()).collect();
-            rec.push(tc.to_string());
-            for e in [ec, eu, eq] {
+            rec.push(tick.to_string());
+            for s in &series {
+                let e = s[i].1;
                 rec.push(format!("{:.3}", e.mean));
                 rec.push(format!("{:.3}", e.ci));
             }

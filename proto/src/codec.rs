@@ -5,7 +5,7 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt;
 
 pub const MAGIC: [u8; 2] = *b"IK";
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;
@@ -68,6 +68,7 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::counters::Counters;
     use crate::msg::*;
     use crate::types::*;
     use proptest::prelude::*;
@@ -144,36 +145,25 @@ mod tests {
             any::<bool>(),
             any::<u16>(),
             proptest::sample::select(RobotState::ALL.to_vec()),
-            any::<[u64; 12]>(),
-            (any::<u32>(), any::<u32>(), any::<u8>()),
+            proptest::collection::vec(any::<u64>(), Counters::ALL.len()),
+            any::<u8>(),
             proptest::option::of(".{0,40}"),
         )
-            .prop_map(|(tick, motion, pick, place, radio_sent, state, c, (bl, bb, k), tree)| Action {
-                tick,
-                motion,
-                pick,
-                place,
-                radio_sent,
-                state,
-                report: Some(Report {
-                    queries: c[0],
-                    responses: c[1],
-                    effective_queries: c[2],
-                    updates_query: c[3],
-                    updates_eavesdrop: c[4],
-                    updates_buffer: c[5],
-                    rejected_knowledge: c[6],
-                    decode_errors: c[7],
-                    missing_radio: c[8],
-                    heard: c[9],
-                    sent: c[10],
-                    bytes_sent: c[11],
-                    buffer_len: bl,
-                    buffer_bytes: bb,
-                    known: ColourSet(k),
-                    ..Report::default()
-                }),
-                tree,
+            .prop_map(|(tick, motion, pick, place, radio_sent, state, c, k, tree)| {
+                let mut counters = Counters::default();
+                for (e, v) in Counters::ALL.iter().zip(c) {
+                    (e.set)(&mut counters, v);
+                }
+                Action {
+                    tick,
+                    motion,
+                    pick,
+                    place,
+                    radio_sent,
+                    state,
+                    report: Some(Report { counters, known: ColourSet(k) }),
+                    tree,
+                }
             })
     }
     fn radio() -> impl Strategy<Value = Radio> {

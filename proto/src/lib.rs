@@ -9,6 +9,7 @@ pub mod bt;
 pub mod cells;
 pub mod codec;
 pub mod config;
+pub mod counters;
 pub mod export;
 pub mod keys;
 pub mod mem;

@@ -1,17 +1,21 @@
 //! An in-memory `Transport` for fast sweeps: one bus, one thread, a FIFO queue.
 //!
-//! `publish` only enqueues; `MemBus::pump` delivers until the queue is empty.
-//! Subscribing and unsubscribing take effect as soon as the callback that
-//! asked for them returns (before the next event), which is never later than
-//! a zenoh declaration on its link would. Delivery order is the
+//! The bus drives itself: whatever enqueues an event (a publish, a presence
+//! token, a subscription change) also delivers the queue until it is empty,
+//! unless a delivery is already under way further up the stack or on another
+//! thread (then that one delivers it). Inside a callback, publishing only
+//! enqueues. Subscribing and unsubscribing take effect as soon as the callback
+//! that asked for them returns (before the next event), which is never later
+//! than a zenoh declaration on its link would. Delivery order is the
 //! publication order, so a run is a pure function of its inputs, like a zenoh
 //! run in which no robot died. Callbacks run under a read lock of the
 //! subscription table, by reference: no per-message allocation or refcount.
 
 use crate::cells::Cell;
 use crate::keys::{Key, Pattern, Presence};
-use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
+use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
 use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
 enum Event {
@@ -142,6 +146,8 @@ impl Subs {
 pub struct MemBus {
     queue: Mutex<Queue>,
     subs: RwLock<Subs>,
+    /// Someone is delivering (see `drive`).
+    delivering: AtomicBool,
 }
 
 impl MemBus {
@@ -156,14 +162,30 @@ impl MemBus {
 
     fn push(&self, e: Event) {
         self.queue().events.push_back(e);
+        self.drive();
     }
 
-    /// Deliver queued events until none is left; returns how many messages and
-    /// presence changes were delivered (subscription changes are not counted).
-    /// Callbacks may publish, subscribe and unsubscribe (all queued); they
-    /// must not call `watch_presence`.
-    pub fn pump(&self) -> usize {
-        let mut n = 0;
+    fn pending(&self) -> bool {
+        let q = self.queue();
+        !q.events.is_empty() || !q.changes.is_empty()
+    }
+
+    /// Deliver until the queue is empty, unless someone already is. The check
+    /// after letting go catches an event enqueued by another thread just as
+    /// the delivering one found the queue empty.
+    fn drive(&self) {
+        while self.delivering.compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed).is_ok() {
+            self.pump();
+            self.delivering.store(false, Ordering::Release);
+            if !self.pending() {
+                return;
+            }
+        }
+    }
+
+    /// Deliver queued events until none is left. Callbacks may publish,
+    /// subscribe and unsubscribe (all queued); they must not call `watch_presence`.
+    fn pump(&self) {
         loop {
             let (ev, changes) = {
                 let mut q = self.queue();
@@ -179,8 +201,8 @@ impl MemBus {
                 }
             }
             let Some(ev) = ev else {
-                if self.queue().changes.is_empty() && self.queue().events.is_empty() {
-                    return n;
+                if !self.pending() {
+                    return;
                 }
                 continue;
             };
@@ -189,7 +211,6 @@ impl MemBus {
                 Event::Msg(k, p) => subs.deliver(k, &p),
                 Event::Presence(who, alive) => subs.watchers.iter().for_each(|(_, cb)| cb(who, alive)),
             }
-            n += 1;
         }
     }
 
@@ -221,6 +242,7 @@ struct Unsub {
 impl Drop for Unsub {
     fn drop(&mut self) {
         self.bus.queue().changes.push(Change::Unsubscribe(self.id));
+        self.bus.drive();
     }
 }
 
@@ -235,6 +257,8 @@ impl Drop for Withdraw {
         if q.tokens.remove(&self.who) {
             q.events.push_back(Event::Presence(self.who, false));
         }
+        drop(q);
+        self.bus.drive();
     }
 }
 
@@ -243,9 +267,15 @@ impl Transport for MemTransport {
         self.bus.push(Event::Msg(key, payload));
     }
 
+    fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
+        let bus = self.bus.clone();
+        Ok(Publisher::new(move |payload| bus.push(Event::Msg(key, payload))))
+    }
+
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
         let id = self.bus.next_id();
         self.bus.queue().changes.push(Change::Subscribe(id, pattern, cb));
+        self.bus.drive();
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 
@@ -255,6 +285,8 @@ impl Transport for MemTransport {
             return Err(TransportError(format!("presence {who:?} declared twice")));
         }
         q.events.push_back(Event::Presence(who, true));
+        drop(q);
+        self.bus.drive();
         Ok(Token(Box::new(Withdraw { bus: self.bus.clone(), who })))
     }
 
@@ -273,10 +305,6 @@ impl Transport for MemTransport {
         self.bus.subs.write().unwrap_or_else(|e| e.into_inner()).watchers.push((id, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
-
-    fn foreign_messages(&self) -> u64 {
-        0
-    }
 }
 
 #[cfg(test)]
@@ -284,7 +312,7 @@ mod tests {
     use super::*;
     use crate::keys::RadioKind;
     use crate::types::RobotId;
-    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::atomic::AtomicUsize;
 
     #[test]
     fn delivers_in_order_to_matching_subscribers_only() {
@@ -308,13 +336,43 @@ mod tests {
         t.publish(Key::Sense(RobotId(1)), vec![2]);
         t.publish(Key::Sense(RobotId(3)), vec![3]);
         t.publish(r, vec![4]);
-        assert_eq!(bus.pump(), 4);
+        // Delivered as published: nobody was delivering.
         assert_eq!(*got.lock().unwrap(), vec![(q, vec![1]), (r, vec![4])]);
         assert_eq!(n.load(Ordering::SeqCst), 1);
         drop(s2);
         t.publish(Key::Sense(RobotId(1)), vec![2]);
-        bus.pump();
         assert_eq!(n.load(Ordering::SeqCst), 1, "dropped subscription hears nothing");
+    }
+
+    #[test]
+    fn a_callbacks_publish_is_delivered_after_it_returns_in_order() {
+        let bus = MemBus::new();
+        let t = Arc::new(MemTransport::new(&bus));
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let (l1, t1) = (log.clone(), t.clone());
+        let _a = t
+            .subscribe(
+                Pattern::Exact(Key::Sense(RobotId(0))),
+                Box::new(move |_, p| {
+                    l1.lock().unwrap().push(format!("sense {}", p[0]));
+                    t1.publish(Key::Act(RobotId(0)), vec![p[0]]);
+                    l1.lock().unwrap().push(format!("sense {} returns", p[0]));
+                }),
+            )
+            .unwrap();
+        let l2 = log.clone();
+        let _b = t
+            .subscribe(
+                Pattern::Exact(Key::Act(RobotId(0))),
+                Box::new(move |_, p| l2.lock().unwrap().push(format!("act {}", p[0]))),
+            )
+            .unwrap();
+        t.publish(Key::Sense(RobotId(0)), vec![1]);
+        assert_eq!(*log.lock().unwrap(), ["sense 1", "sense 1 returns", "act 1"]);
+        // From another thread: delivered there (nobody else is delivering).
+        let t2 = t.clone();
+        std::thread::spawn(move || t2.publish(Key::Sense(RobotId(0)), vec![2])).join().unwrap();
+        assert_eq!(log.lock().unwrap().len(), 6);
     }
 
     #[test]
@@ -337,15 +395,12 @@ mod tests {
         let sa = sub(a);
         t.publish(key(a), vec![]);
         t.publish(key(b), vec![]);
-        bus.pump();
         assert_eq!(n.load(Ordering::SeqCst), 1, "only the subscribed cell");
         let _sb = sub(b);
         drop(sa);
         t.publish(key(a), vec![]);
         t.publish(key(b), vec![]);
-        bus.pump();
         assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
-        bus.pump();
         assert_eq!(bus.subs.read().unwrap().routes.len(), 1, "the dropped subscription is gone from the index");
     }
 
@@ -354,12 +409,10 @@ mod tests {
         let bus = MemBus::new();
         let t = MemTransport::new(&bus);
         let tok = t.declare_presence(Presence::Robot(RobotId(3))).unwrap();
-        bus.pump();
         let seen = Arc::new(Mutex::new(Vec::new()));
         let s2 = seen.clone();
         let _w = t.watch_presence(Box::new(move |p, a| s2.lock().unwrap().push((p, a)))).unwrap();
         drop(tok);
-        bus.pump();
         assert_eq!(
             *seen.lock().unwrap(),
             vec![(Presence::Robot(RobotId(3)), true), (Presence::Robot(RobotId(3)), false)]

@@ -1,6 +1,7 @@
 //! Message types of the wire. World <-> agent messages travel on `world/...`
 //! keys, robot <-> robot messages on `radio/...` keys, telemetry as JSON.
 
+use crate::counters::Counters;
 use crate::types::{Colour, ColourSet, Modality, RobotId, RobotType};
 use serde::{Deserialize, Serialize};
 
@@ -143,27 +144,12 @@ impl RobotState {
     }
 }
 
-/// An agent's cumulative counters, sent with every action.
+/// What an agent reports with its actions: its counters and the colours it knows.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Report {
-    pub queries: u64,
-    pub responses: u64,
-    pub effective_queries: u64,
-    pub updates_query: u64,
-    pub updates_eavesdrop: u64,
-    pub updates_buffer: u64,
-    pub rejected_knowledge: u64,
-    pub decode_errors: u64,
-    pub missing_radio: u64,
-    /// Radio messages the transport handed to this agent (its own excluded).
-    pub delivered: u64,
-    /// Radio messages dropped unread: outside the ticks that can matter, or past the inbox bound.
-    pub dropped_radio: u64,
-    pub heard: u64,
-    pub sent: u64,
-    pub bytes_sent: u64,
-    pub buffer_len: u32,
-    pub buffer_bytes: u32,
+    /// The agent's counters (see `counters`; the world keeps only the agent-counted ones).
+    pub counters: Counters,
+    /// The colours whose behaviour this robot knows (its knowledge level is their number).
     pub known: ColourSet,
 }
 
@@ -224,9 +210,8 @@ pub struct Telemetry {
     pub robots: Vec<RobotView>,
     pub targets: Vec<TargetView>,
     pub collected: [u32; 4],
-    pub queries: u64,
-    pub responses: u64,
-    pub updates: [u64; 3],
+    /// Every counter of the run so far, by name (see `counters`).
+    pub counters: Counters,
     pub finished: bool,
     /// The stringBT trees that changed since the previous frame.
     #[serde(default)]

@@ -2,20 +2,17 @@
 
 use crate::config::{zenoh_config, ConfigError, Endpoints, Role, Security};
 use crate::keys::{Key, Keys, Pattern, Presence};
-use crate::transport::{Callback, PresenceCallback, Subscription, Token, Transport, TransportError};
-use std::collections::HashMap;
+use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, RwLock};
-use zenoh::pubsub::Publisher;
+use std::sync::Arc;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
 pub struct ZenohTransport {
     session: Session,
     keys: Arc<Keys>,
-    publishers: RwLock<HashMap<Key, Publisher<'static>>>,
     foreign: Arc<AtomicU64>,
-    publish_errors: AtomicU64,
+    publish_errors: Arc<AtomicU64>,
 }
 
 impl From<ConfigError> for TransportError {
@@ -37,9 +34,8 @@ impl ZenohTransport {
         Ok(ZenohTransport {
             session,
             keys: Arc::new(keys),
-            publishers: RwLock::new(HashMap::new()),
             foreign: Arc::new(AtomicU64::new(0)),
-            publish_errors: AtomicU64::new(0),
+            publish_errors: Arc::new(AtomicU64::new(0)),
         })
     }
 
@@ -51,56 +47,36 @@ impl ZenohTransport {
         self.publish_errors.load(Ordering::Relaxed)
     }
 
+    /// Close the session (publishers and subscriptions still held become inert).
     pub fn close(&self) {
-        self.publishers.write().unwrap_or_else(|e| e.into_inner()).clear();
         let _ = self.session.close().wait();
     }
 }
 
 impl Transport for ZenohTransport {
-    fn prepare(&self, keys: &[Key]) -> Result<(), TransportError> {
-        let mut pubs = self.publishers.write().unwrap_or_else(|e| e.into_inner());
-        for k in keys {
-            if let std::collections::hash_map::Entry::Vacant(v) = pubs.entry(*k) {
-                let p = self
-                    .session
-                    .declare_publisher(self.keys.key(*k))
-                    .wait()
-                    .map_err(|e| TransportError(format!("declare publisher {k:?}: {e}")))?;
-                v.insert(p);
-            }
+    fn publish(&self, key: Key, payload: Vec<u8>) {
+        // A one-off put declares nothing, so it is safe from inside a callback.
+        if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
+            self.publish_errors.fetch_add(1, Ordering::Relaxed);
+            tracing::warn!("put {key:?}: {e}");
         }
-        Ok(())
     }
 
-    fn publish(&self, key: Key, payload: Vec<u8>) {
-        if let Key::Radio { .. } = key {
-            // Radio keys change with the sender's cell: a put on the session
-            // needs no declared publisher (and declares nothing from a callback).
-            if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
-                self.publish_errors.fetch_add(1, Ordering::Relaxed);
+    fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
+        // Declared from outside zenoh's callbacks: declaring from inside one
+        // stalls the one-thread runtime the project runs zenoh on.
+        let p = self
+            .session
+            .declare_publisher(self.keys.key(key))
+            .wait()
+            .map_err(|e| TransportError(format!("declare publisher {key:?}: {e}")))?;
+        let errors = self.publish_errors.clone();
+        Ok(Publisher::new(move |payload| {
+            if let Err(e) = p.put(payload).wait() {
+                errors.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!("put {key:?}: {e}");
             }
-            return;
-        }
-        // A read lock while putting: zenoh may deliver to this session's own
-        // subscribers from inside `put`, and their callbacks may publish too.
-        {
-            let pubs = self.publishers.read().unwrap_or_else(|e| e.into_inner());
-            if let Some(p) = pubs.get(&key) {
-                if let Err(e) = p.put(payload).wait() {
-                    self.publish_errors.fetch_add(1, Ordering::Relaxed);
-                    tracing::warn!("put {key:?}: {e}");
-                }
-                return;
-            }
-        }
-        if let Err(e) = self.prepare(&[key]) {
-            self.publish_errors.fetch_add(1, Ordering::Relaxed);
-            tracing::warn!("{e}");
-            return;
-        }
-        self.publish(key, payload);
+        }))
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {

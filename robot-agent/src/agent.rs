@@ -169,7 +169,7 @@ impl Agent {
         let mut sample: SensorSample = match decode(payload) {
             Ok(s) => s,
             Err(e) => {
-                self.report.decode_errors += 1;
+                self.report.counters.decode_errors += 1;
                 tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
                 return;
             }
@@ -187,7 +187,7 @@ impl Agent {
                 return;
             }
             // The world moved on without us (its deadline passed): drop the old tick.
-            self.report.missing_radio += 1;
+            self.report.counters.missing_radio += 1;
         }
         self.pending = Some((sample, None));
         self.try_process(out, false);
@@ -202,11 +202,11 @@ impl Agent {
         if sender == self.id {
             return; // our own, delivered back by our own cell subscription
         }
-        self.report.delivered += 1;
+        self.report.counters.radio_delivered += 1;
         let msg: Radio = match decode(payload) {
             Ok(m) => m,
             Err(_) => {
-                self.report.decode_errors += 1;
+                self.report.counters.decode_errors += 1;
                 return;
             }
         };
@@ -215,7 +215,7 @@ impl Agent {
             RadioBody::Response { .. } => kind == RadioKind::Response,
         };
         if !consistent || msg.sender != sender {
-            self.report.decode_errors += 1;
+            self.report.counters.decode_errors += 1;
             return;
         }
         let lo = self.last_done.unwrap_or(0);
@@ -230,7 +230,7 @@ impl Agent {
             || self.inbox.len() >= MAX_INBOX
             || self.inbox_bytes + bytes > MAX_INBOX_BYTES
         {
-            self.report.dropped_radio += 1;
+            self.report.counters.radio_dropped += 1;
             return;
         }
         self.inbox_bytes += bytes;
@@ -281,7 +281,7 @@ impl Agent {
         if missing > 0 && !force {
             return;
         }
-        self.report.missing_radio += missing;
+        self.report.counters.missing_radio += missing;
         let Some((sample, _)) = self.pending.take() else { return };
         let mut heard: Vec<Radio> = Vec::new();
         let inbox = std::mem::take(&mut self.inbox);
@@ -375,8 +375,8 @@ impl Agent {
             };
             let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, body };
             let bytes = encode(&m);
-            self.report.sent += 1;
-            self.report.bytes_sent += bytes.len() as u64;
+            self.report.counters.radio_sent += 1;
+            self.report.counters.radio_bytes += bytes.len() as u64;
             out.push(Effect::Publish(Key::Radio { kind, cell, sender: self.id }, bytes));
         }
         let Some(kn) = self.kn.as_ref() else {
@@ -384,8 +384,8 @@ impl Agent {
             return;
         };
         self.report.known = kn.known_colours();
-        self.report.buffer_len = self.buffer.len() as u32;
-        self.report.buffer_bytes = self.buffer.bytes() as u32;
+        self.report.counters.buffer_messages = self.buffer.len() as u64;
+        self.report.counters.buffer_bytes = self.buffer.bytes() as u64;
         let bb = &self.bb;
         let state = if bb.query.is_some() {
             RobotState::Querying
@@ -435,7 +435,7 @@ impl Agent {
         // Queries first, so that `eavesdrop = "both"` does not depend on order.
         let mut responses = Vec::new();
         for m in heard {
-            self.report.heard += 1;
+            self.report.counters.radio_heard += 1;
             match m.body {
                 RadioBody::Query { s_q } => match knowledge::parse_s_q(&s_q) {
                     Ok(q) => {
@@ -445,7 +445,7 @@ impl Agent {
                         }
                         bb.heard_queries.push((m.sender, q));
                     }
-                    Err(_) => self.report.rejected_knowledge += 1,
+                    Err(_) => self.report.counters.rejected_knowledge += 1,
                 },
                 RadioBody::Response { querier, s_q, subtree } => {
                     responses.push((m.sender, m.tick, querier, s_q, subtree))
@@ -464,7 +464,7 @@ impl Agent {
             let item = match Item::from_wire(&s_q, &subtree) {
                 Ok(i) => i,
                 Err(e) => {
-                    self.report.rejected_knowledge += 1;
+                    self.report.counters.rejected_knowledge += 1;
                     tracing::debug!(robot = %self.id, from = %sender, "rejected knowledge: {e}");
                     continue;
                 }
@@ -476,7 +476,7 @@ impl Agent {
             if mine {
                 let target = bb.query.as_ref().and_then(|q| q.target);
                 bb.query = None;
-                self.report.effective_queries += 1;
+                self.report.counters.effective_queries += 1;
                 if setup.modality == Modality::Qra {
                     let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
                     bb.held = Some(Held { item, until, target });
@@ -676,7 +676,7 @@ mod tests {
             b.step(None);
             let sent: usize = (0..10).map(|_| queries(&b.step(Some(RED)))).sum();
             assert_eq!(sent, want, "{mode:?}");
-            assert_eq!(b.agent.report().queries, 1, "repeats are not new queries");
+            assert_eq!(b.agent.report().counters.queries, 1, "repeats are not new queries");
             assert!(b.agent.blackboard().query.is_some());
         }
     }

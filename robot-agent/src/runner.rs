@@ -4,7 +4,7 @@
 use crate::agent::{Agent, Effect, Outbox};
 use ikt_proto::cells::Cell;
 use ikt_proto::keys::{Key, Pattern, Presence};
-use ikt_proto::transport::{Subscription, Token, Transport, TransportError};
+use ikt_proto::transport::{Outlet, Subscription, Token, Transport, TransportError};
 use ikt_proto::RobotId;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -59,10 +59,10 @@ pub struct AgentHandle {
 
 /// Carry out the agent's effects in order, outside the agent's lock (zenoh
 /// delivers our own radio messages to our own subscriber from inside `put`).
-fn apply(sh: &Arc<Shared>, t: &Arc<dyn Transport>, out: &mut Outbox) {
+fn apply(sh: &Arc<Shared>, t: &Arc<Outlet>, out: &mut Outbox) {
     for e in out.drain(..) {
         match e {
-            Effect::Publish(k, p) => t.publish(k, p),
+            Effect::Publish(k, p) => t.put(k, p),
             Effect::Listen(c) => match subscribe_radio(sh, t, Pattern::RadioCell(c)) {
                 Ok(s) => {
                     sh.radio.lock().unwrap_or_else(|e| e.into_inner()).cells.insert(c, s);
@@ -81,10 +81,10 @@ fn apply(sh: &Arc<Shared>, t: &Arc<dyn Transport>, out: &mut Outbox) {
     }
 }
 
-fn subscribe_radio(sh: &Arc<Shared>, t: &Arc<dyn Transport>, p: Pattern) -> Result<Subscription, TransportError> {
+fn subscribe_radio(sh: &Arc<Shared>, t: &Arc<Outlet>, p: Pattern) -> Result<Subscription, TransportError> {
     // Weak: the subscription lives inside `Shared`, which must not keep itself alive.
     let (w, t2) = (Arc::downgrade(sh), t.clone());
-    t.subscribe(
+    t.transport().subscribe(
         p,
         Box::new(move |key, payload| {
             let Some(sh) = w.upgrade() else { return };
@@ -109,10 +109,10 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         stop: AtomicBool::new(false),
         world_gone: AtomicBool::new(false),
     });
-    transport.prepare(&[Key::Act(id)])?;
+    let outlet = Arc::new(Outlet::new(transport.clone(), [Key::Act(id)])?);
     let mut subs = Vec::new();
     {
-        let (sh, t) = (shared.clone(), transport.clone());
+        let (sh, t) = (shared.clone(), outlet.clone());
         subs.push(transport.subscribe(
             Pattern::Exact(Key::Sense(id)),
             Box::new(move |_, payload| {
@@ -130,7 +130,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
             }),
         )?);
     }
-    let all = subscribe_radio(&shared, &transport, Pattern::AllRadio)?;
+    let all = subscribe_radio(&shared, &outlet, Pattern::AllRadio)?;
     shared.radio.lock().unwrap_or_else(|e| e.into_inner()).all = Some(all);
     {
         let sh = shared.clone();
@@ -145,7 +145,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
     }
     let token = transport.declare_presence(Presence::Robot(id))?;
     let timer = timer.then(|| {
-        let (sh, t) = (shared.clone(), transport.clone());
+        let (sh, t) = (shared.clone(), outlet.clone());
         std::thread::spawn(move || {
             while !sh.stop.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(50));

@@ -1,94 +1,137 @@
 //! Metrics of a trial: a time-series row every 100 ticks and the summary,
-//! aggregated from the world's own counts and the agents' reports.
+//! aggregated from the world's own counts and the agents' reports. The
+//! counters themselves are declared once, in `ikt_proto::counters`; this file
+//! adds what the world alone knows (collected targets, knowledge levels,
+//! states) and lays both out as `timeseries.csv` and `summary.json`.
 
-use ikt_proto::msg::{Report, RobotState};
+use ikt_proto::counters::Counters;
+use ikt_proto::msg::RobotState;
 use serde::{Deserialize, Serialize};
 
 /// One row of `timeseries.csv`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Row {
+    /// The tick the row was recorded at.
     pub tick: u64,
-    pub red: u32,
-    pub green: u32,
-    pub yellow: u32,
-    pub blue: u32,
-    pub total: u32,
-    pub queries: u64,
-    pub responses: u64,
-    pub effective_queries: u64,
-    pub updates_query: u64,
-    pub updates_eavesdrop: u64,
-    pub updates_buffer: u64,
-    pub updates_total: u64,
-    pub level0: u32,
-    pub level1: u32,
-    pub level2: u32,
-    pub level3: u32,
-    pub level4: u32,
-    pub random_walk: u32,
-    pub querying: u32,
-    pub responding: u32,
-    pub eavesdropping: u32,
-    pub carrying: u32,
-    pub waiting: u32,
-    pub avoiding: u32,
-    pub buffer_messages: u64,
-    pub buffer_bytes: u64,
-    pub radio_sent: u64,
-    pub radio_heard: u64,
-    pub radio_bytes: u64,
-    pub decode_errors: u64,
-    pub dead: u32,
-}
-
-/// Sums of the agents' cumulative reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Totals {
-    pub queries: u64,
-    pub responses: u64,
-    pub effective_queries: u64,
-    pub updates_query: u64,
-    pub updates_eavesdrop: u64,
-    pub updates_buffer: u64,
-    pub rejected_knowledge: u64,
-    pub decode_errors: u64,
-    pub missing_radio: u64,
-    pub delivered: u64,
-    pub dropped_radio: u64,
-    pub heard: u64,
-    pub sent: u64,
-    pub bytes_sent: u64,
-    pub buffer_len: u64,
-    pub buffer_bytes: u64,
+    /// Targets collected per colour (red, green, yellow, blue).
+    pub collected: [u32; 4],
+    /// Robots knowing 0, 1, .. 4 colours.
     pub levels: [u32; 5],
+    /// Robots per state, in `RobotState::ALL` order.
+    pub states: [u32; 7],
+    /// Robots the world has declared dead.
+    pub dead: u32,
+    /// Every counter so far (the layout-dependent ones are not written).
+    pub counters: Counters,
 }
 
-impl Totals {
-    pub fn add(&mut self, r: &Report) {
-        self.queries += r.queries;
-        self.responses += r.responses;
-        self.effective_queries += r.effective_queries;
-        self.updates_query += r.updates_query;
-        self.updates_eavesdrop += r.updates_eavesdrop;
-        self.updates_buffer += r.updates_buffer;
-        self.rejected_knowledge += r.rejected_knowledge;
-        self.decode_errors += r.decode_errors;
-        self.missing_radio += r.missing_radio;
-        self.delivered += r.delivered;
-        self.dropped_radio += r.dropped_radio;
-        self.heard += r.heard;
-        self.sent += r.sent;
-        self.bytes_sent += r.bytes_sent;
-        self.buffer_len += r.buffer_len as u64;
-        self.buffer_bytes += r.buffer_bytes as u64;
-        self.levels[r.known.len().min(4)] += 1;
+const COLOURS: [&str; 4] = ["red", "green", "yellow", "blue"];
+const LEVELS: [&str; 5] = ["level0", "level1", "level2", "level3", "level4"];
+
+impl Row {
+    /// Targets collected, all colours.
+    pub fn total(&self) -> u32 {
+        self.collected.iter().sum()
     }
 
-    pub fn updates(&self) -> u64 {
-        self.updates_query + self.updates_eavesdrop + self.updates_buffer
+    /// The counters written to `timeseries.csv`: those the determinism contract covers.
+    fn written() -> impl Iterator<Item = &'static ikt_proto::counters::Counter> {
+        Counters::ALL.iter().filter(|c| !c.layout_dependent)
+    }
+
+    /// The column names, in order.
+    pub fn header() -> Vec<&'static str> {
+        let mut h = vec!["tick"];
+        h.extend(COLOURS);
+        h.push("total");
+        h.extend(LEVELS);
+        h.extend(RobotState::ALL.iter().map(|s| s.name()));
+        h.push("dead");
+        h.extend(Row::written().map(|c| c.name));
+        h
+    }
+
+    /// The values, in `header` order.
+    pub fn record(&self) -> Vec<String> {
+        let mut v = vec![self.tick.to_string()];
+        v.extend(self.collected.iter().map(u32::to_string));
+        v.push(self.total().to_string());
+        v.extend(self.levels.iter().map(u32::to_string));
+        v.extend(self.states.iter().map(u32::to_string));
+        v.push(self.dead.to_string());
+        v.extend(Row::written().map(|c| (c.get)(&self.counters).to_string()));
+        v
+    }
+
+    /// The value of a column by name (plots and tests).
+    pub fn value(&self, column: &str) -> Option<f64> {
+        let pos = |names: &[&str]| names.iter().position(|n| *n == column);
+        Some(match column {
+            "tick" => self.tick as f64,
+            "total" => self.total() as f64,
+            "dead" => self.dead as f64,
+            _ => {
+                if let Some(i) = pos(&COLOURS) {
+                    self.collected[i] as f64
+                } else if let Some(i) = pos(&LEVELS) {
+                    self.levels[i] as f64
+                } else if let Some(i) = RobotState::ALL.iter().position(|s| s.name() == column) {
+                    self.states[i] as f64
+                } else {
+                    self.counters.get(column)? as f64
+                }
+            }
+        })
+    }
+
+    /// Write rows (with the header if `header`).
+    pub fn write_csv<W: std::io::Write>(w: &mut csv::Writer<W>, rows: &[Row], header: bool) -> csv::Result<()> {
+        if header {
+            w.write_record(Row::header())?;
+        }
+        for r in rows {
+            w.write_record(r.record())?;
+        }
+        Ok(())
+    }
+
+    /// Read `timeseries.csv`, columns by name: a column missing from an older
+    /// file reads as 0, an unknown column is ignored, a bad number is an error.
+    pub fn read_csv<R: std::io::Read>(r: R) -> Result<Vec<Row>, String> {
+        let mut rd = csv::Reader::from_reader(r);
+        let header: Vec<String> = rd.headers().map_err(|e| e.to_string())?.iter().map(str::to_string).collect();
+        let mut rows = Vec::new();
+        for rec in rd.records() {
+            let rec = rec.map_err(|e| e.to_string())?;
+            let mut row = Row::default();
+            for (name, v) in header.iter().zip(rec.iter()) {
+                let n: u64 = v.parse().map_err(|_| format!("timeseries.csv: column {name}: {v:?} is not a count"))?;
+                let small = u32::try_from(n).unwrap_or(u32::MAX);
+                let pos = |names: &[&str]| names.iter().position(|x| x == name);
+                match name.as_str() {
+                    "tick" => row.tick = n,
+                    "total" | "" => {}
+                    "dead" => row.dead = small,
+                    _ => {
+                        if let Some(i) = pos(&COLOURS) {
+                            row.collected[i] = small;
+                        } else if let Some(i) = pos(&LEVELS) {
+                            row.levels[i] = small;
+                        } else if let Some(i) = RobotState::ALL.iter().position(|s| s.name() == name) {
+                            row.states[i] = small;
+                        } else if let Some(c) = Counters::find(name) {
+                            (c.set)(&mut row.counters, n);
+                        }
+                    }
+                }
+            }
+            rows.push(row);
+        }
+        Ok(rows)
     }
 }
 
+/// Robots per state, in `RobotState::ALL` order.
 pub fn state_counts(states: impl Iterator<Item = RobotState>) -> [u32; 7] {
     let mut c = [0u32; 7];
     for s in states {
@@ -98,6 +141,7 @@ pub fn state_counts(states: impl Iterator<Item = RobotState>) -> [u32; 7] {
     c
 }
 
+/// Targets collected, per colour and in all.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Collected {
     pub red: u32,
@@ -107,31 +151,11 @@ pub struct Collected {
     pub total: u32,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Updates {
-    pub query: u64,
-    pub eavesdrop: u64,
-    pub buffer: u64,
-    pub total: u64,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RadioStats {
-    /// Messages the agents sent.
-    pub sent: u64,
-    /// Messages the agents handled as heard (the world's radio model said so).
-    pub heard: u64,
-    /// Bytes sent.
-    pub bytes: u64,
-    /// Messages the transport handed to agents (counted at the receivers):
-    /// what the cell subscriptions cost. Depends on when a transport applies a
-    /// subscription change, so it is not compared across layouts.
-    pub delivered: u64,
-    /// Messages the world refused: a key that names another sender or a cell the
-    /// sender is not in, the wrong tick, a sequence number out of bounds.
-    pub rejected: u64,
-    /// Messages agents dropped unread (outside the ticks that matter, or past the inbox bound).
-    pub dropped: u64,
+impl Collected {
+    /// From the per-colour counts.
+    pub fn of(c: [u32; 4]) -> Collected {
+        Collected { red: c[0], green: c[1], yellow: c[2], blue: c[3], total: c.iter().sum() }
+    }
 }
 
 /// `summary.json`.
@@ -156,34 +180,114 @@ pub struct Summary {
     /// trial counts all its targets to the end): higher means faster.
     pub collected_over_time: f64,
     pub collected: Collected,
-    pub queries: u64,
-    pub responses: u64,
-    pub effective_queries: u64,
+    /// Effective queries over queries, in percent (0 without queries).
     pub eq_percent: f64,
-    pub updates: Updates,
     pub knowledge_levels: [u32; 5],
-    pub radio: RadioStats,
-    pub decode_errors: u64,
-    pub rejected_knowledge: u64,
-    pub missing_radio: u64,
-    pub deadline_misses: u64,
-    pub foreign_messages: u64,
     pub dead_robots: Vec<u16>,
     pub wall_seconds: f64,
     pub ticks_per_second: f64,
+    /// Every counter, nested as each counter's path says (`updates/query` is
+    /// `"updates": {"query": ..}`).
+    #[serde(flatten, with = "ikt_proto::counters::nested")]
+    pub counters: Counters,
 }
 
 /// Summary fields that depend on the machine or the transport, not on the
 /// scenario and seed (JSON pointers into summary.json).
-pub const LAYOUT_DEPENDENT_FIELDS: [&str; 3] = ["/wall_seconds", "/ticks_per_second", "/radio/delivered"];
+pub fn layout_dependent_fields() -> Vec<String> {
+    let mut v = vec!["/wall_seconds".to_string(), "/ticks_per_second".to_string()];
+    v.extend(Counters::ALL.iter().filter(|c| c.layout_dependent).map(|c| format!("/{}", c.path)));
+    v
+}
 
 /// summary.json without the fields that may differ between layouts of one run.
 pub fn comparable(mut summary: serde_json::Value) -> serde_json::Value {
-    for p in LAYOUT_DEPENDENT_FIELDS {
-        let (parent, leaf) = p.rsplit_once('/').unwrap_or(("", p));
+    for p in layout_dependent_fields() {
+        let (parent, leaf) = p.rsplit_once('/').unwrap_or(("", &p));
         if let Some(serde_json::Value::Object(o)) = summary.pointer_mut(parent) {
             o.remove(leaf);
         }
     }
     summary
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_through_csv_by_column_name() {
+        let mut c = Counters::default();
+        for (i, e) in Counters::ALL.iter().enumerate() {
+            (e.set)(&mut c, 100 + i as u64);
+        }
+        c.radio_delivered = 0; // layout-dependent: not written
+        let row = Row {
+            tick: 300,
+            collected: [1, 2, 3, 4],
+            levels: [5, 6, 7, 8, 9],
+            states: [1, 0, 2, 0, 3, 0, 4],
+            dead: 1,
+            counters: c,
+        };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        Row::write_csv(&mut w, &[row.clone(), row.clone()], true).unwrap();
+        let bytes = w.into_inner().unwrap();
+        assert_eq!(Row::read_csv(&bytes[..]).unwrap(), vec![row.clone(), row.clone()]);
+        assert_eq!(row.value("updates_query"), Some(c.updates_query as f64));
+        assert_eq!(row.value("carrying"), Some(3.0));
+        assert_eq!(row.value("total"), Some(10.0));
+        assert_eq!(row.value("bogus"), None);
+        let text = String::from_utf8(bytes).unwrap();
+        assert!(!text.lines().next().unwrap().contains("radio_delivered"));
+    }
+
+    #[test]
+    fn an_older_file_reads_and_a_bad_number_is_named() {
+        let old = "tick,red,queries,future_column\n100,2,7,1\n";
+        let r = Row::read_csv(old.as_bytes()).unwrap();
+        assert_eq!((r[0].tick, r[0].collected[0], r[0].counters.queries), (100, 2, 7));
+        let bad = "tick,queries\n100,x\n";
+        assert!(Row::read_csv(bad.as_bytes()).unwrap_err().contains("column queries"));
+    }
+
+    #[test]
+    fn the_summary_keeps_its_documented_layout() {
+        let s = Summary {
+            name: "n".into(),
+            modality: "EU".into(),
+            seed: 1,
+            robots: 2,
+            targets: 4,
+            ticks_limit: 10,
+            complete: true,
+            stopped: None,
+            ticks_run: 10,
+            completed_tick: None,
+            collected_over_time: 0.5,
+            collected: Collected::of([1, 0, 0, 0]),
+            eq_percent: 50.0,
+            knowledge_levels: [1, 1, 0, 0, 0],
+            dead_robots: vec![],
+            wall_seconds: 1.0,
+            ticks_per_second: 10.0,
+            counters: Counters {
+                queries: 2,
+                updates_total: 3,
+                radio_sent: 4,
+                radio_delivered: 5,
+                ..Counters::default()
+            },
+        };
+        let j = serde_json::to_value(&s).unwrap();
+        assert_eq!(j["queries"], 2);
+        assert_eq!(j["updates"]["total"], 3);
+        assert_eq!(j["radio"]["sent"], 4);
+        assert_eq!(j["collected"]["total"], 1);
+        let back: Summary = serde_json::from_value(j.clone()).unwrap();
+        assert_eq!(back, s);
+        let c = comparable(j);
+        assert!(c.get("wall_seconds").is_none() && c["radio"].get("delivered").is_none());
+        assert_eq!(c["radio"]["sent"], 4);
+    }
 }

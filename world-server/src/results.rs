@@ -19,10 +19,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 pub fn timeseries_csv(r: &RunResult) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    for row in &r.rows {
-        w.serialize(row).expect("row serializes");
-    }
-    w.into_inner().expect("in-memory csv")
+    // Writing to memory cannot fail.
+    let _ = crate::metrics::Row::write_csv(&mut w, &r.rows, true);
+    w.into_inner().unwrap_or_default()
 }
 
 /// A trial folder written as the run goes: `scenario.toml` first, then the
@@ -34,7 +33,7 @@ pub struct TrialWriter {
 }
 
 impl TrialWriter {
-    /// Start the folder: `scenario.toml` as run, an empty `timeseries.csv`,
+    /// Start the folder: `scenario.toml` as run, `timeseries.csv` with its header only,
     /// and no `summary.json` (an old one could pass for this run).
     pub fn create(dir: &Path, scenario: &crate::scenario::Scenario) -> std::io::Result<TrialWriter> {
         std::fs::create_dir_all(dir)?;
@@ -43,15 +42,15 @@ impl TrialWriter {
             _ => {}
         }
         write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
-        let csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
+        let mut csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
+        crate::metrics::Row::write_csv(&mut csv, &[], true).map_err(std::io::Error::other)?;
+        csv.flush()?;
         Ok(TrialWriter { dir: dir.to_path_buf(), csv })
     }
 
     /// Append rows and flush them to the file.
     pub fn rows(&mut self, rows: &[crate::metrics::Row]) -> std::io::Result<()> {
-        for r in rows {
-            self.csv.serialize(r).map_err(std::io::Error::other)?;
-        }
+        crate::metrics::Row::write_csv(&mut self.csv, rows, false).map_err(std::io::Error::other)?;
         self.csv.flush()
     }
 

@@ -14,7 +14,7 @@ use crate::world::World;
 use ikt_proto::codec::{decode, encode};
 use ikt_proto::keys::{Key, Pattern, Presence};
 use ikt_proto::msg::Action;
-use ikt_proto::transport::{Subscription, Token, Transport, TransportError};
+use ikt_proto::transport::{Outlet, Subscription, Token, Transport, TransportError};
 use ikt_proto::RobotId;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -260,7 +260,7 @@ impl Barrier {
         let a: Action = match decode(payload) {
             Ok(a) => a,
             Err(e) => {
-                self.world.decode_errors += 1;
+                self.world.own.decode_errors += 1;
                 tracing::warn!(robot = %id, "bad action: {e}");
                 return;
             }
@@ -273,12 +273,12 @@ impl Barrier {
             return;
         }
         if a.tree.as_ref().is_some_and(|t| t.len() > ikt_proto::stringbt::MAX_BYTES) {
-            self.world.decode_errors += 1;
+            self.world.own.decode_errors += 1;
             return; // no honest tree is that large
         }
         if a.tick != self.world.tick || self.actions[i].is_some() {
             if a.tick > self.world.tick {
-                self.world.decode_errors += 1;
+                self.world.own.decode_errors += 1;
             }
             return; // late, duplicate, or from the future
         }
@@ -352,8 +352,7 @@ impl Barrier {
                 p.tick.store(self.world.tick, Ordering::Relaxed);
                 p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);
                 if self.world.tick.is_multiple_of(50) {
-                    let t = self.world.totals();
-                    for (l, v) in p.levels.iter().zip(t.levels) {
+                    for (l, v) in p.levels.iter().zip(self.world.levels()) {
                         l.store(v, Ordering::Relaxed);
                     }
                 }
@@ -369,7 +368,7 @@ impl Barrier {
                 for (i, a) in self.actions.iter_mut().enumerate() {
                     if let Some(a) = a.take() {
                         if let Some(r) = a.report {
-                            self.world.slots[i].report = r;
+                            self.world.take_report(i, r);
                         }
                         if let Some(t) = a.tree.filter(|t| t.len() <= ikt_proto::stringbt::MAX_BYTES) {
                             self.world.slots[i].tree = Some(t);
@@ -384,7 +383,7 @@ impl Barrier {
 
     /// Write up the result (complete or not) and end the run.
     fn conclude(&mut self) {
-        self.world.foreign_messages = self.transport_foreign;
+        self.world.own.foreign_messages = self.transport_foreign;
         self.world.finish_rows();
         let summary = self.world.summary(self.wall);
         self.result = Some(Ok(RunResult {
@@ -397,8 +396,7 @@ impl Barrier {
         if let Some(r) = self.recorder.take() {
             r.close();
         }
-        let t = self.world.totals();
-        for (l, v) in self.progress.levels.iter().zip(t.levels) {
+        for (l, v) in self.progress.levels.iter().zip(self.world.levels()) {
             l.store(v, Ordering::Relaxed);
         }
         self.progress.done.store(true, Ordering::Relaxed);
@@ -425,9 +423,9 @@ pub struct WorldHandle {
     pub progress: Arc<Progress>,
 }
 
-fn flush(t: &dyn Transport, out: &mut Out) {
+fn flush(t: &Outlet, out: &mut Out) {
     for (k, p) in out.drain(..) {
-        t.publish(k, p);
+        t.put(k, p);
     }
 }
 
@@ -455,14 +453,13 @@ pub fn start(
             sh.cv.notify_all();
         }
     };
-    let mut keys: Vec<Key> = (0..n).map(|i| Key::Sense(RobotId(i as u16))).collect();
-    keys.push(Key::Telemetry);
-    transport.prepare(&keys)?;
+    let keys = (0..n).map(|i| Key::Sense(RobotId(i as u16))).chain([Key::Telemetry]);
+    let outlet = Arc::new(Outlet::new(transport.clone(), keys)?);
     let mut subs = Vec::with_capacity(n + 1);
     // One subscriber per robot key: zenoh routes exact keys without
     // re-matching a wildcard for every message.
     for i in 0..n {
-        let (sh, t) = (shared.clone(), transport.clone());
+        let (sh, t) = (shared.clone(), outlet.clone());
         subs.push(transport.subscribe(
             Pattern::Exact(Key::Act(RobotId(i as u16))),
             Box::new(move |_, payload| {
@@ -470,7 +467,7 @@ pub fn start(
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
                 b.on_act(RobotId(i as u16), payload, &mut out);
                 notify(&sh, b);
-                flush(&*t, &mut out);
+                flush(&t, &mut out);
             }),
         )?);
     }
@@ -485,27 +482,27 @@ pub fn start(
         )?);
     }
     {
-        let (sh, t) = (shared.clone(), transport.clone());
+        let (sh, t) = (shared.clone(), outlet.clone());
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
             let mut out = Out::new();
             let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
             b.on_presence(who, alive, &mut out);
             notify(&sh, b);
-            flush(&*t, &mut out);
+            flush(&t, &mut out);
         }))?);
     }
     let token = transport.declare_presence(Presence::World)?;
     let timer = timer.then(|| {
-        let (sh, t) = (shared.clone(), transport.clone());
+        let (sh, t) = (shared.clone(), outlet.clone());
         std::thread::spawn(move || {
             while !sh.stop.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(20));
                 let mut out = Out::new();
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
-                b.set_foreign(t.foreign_messages());
+                b.set_foreign(t.transport().foreign_messages());
                 b.on_timer(Instant::now(), &mut out);
                 notify(&sh, b);
-                flush(&*t, &mut out);
+                flush(&t, &mut out);
             }
         })
     });
@@ -654,7 +651,7 @@ mod tests {
         b.on_act(RobotId(1), b"garbage", &mut out); // counted
         b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), &mut out); // no such robot
         assert!(samples(&out).is_empty(), "robots 1 and 2 have not acted");
-        assert_eq!(b.world().decode_errors, 2);
+        assert_eq!(b.world().own.decode_errors, 2);
         act(&mut b, 1, 0, &mut out);
         act(&mut b, 2, 0, &mut out);
         assert_eq!(samples(&out).len(), N);

@@ -1,12 +1,13 @@
 //! The world: physics, radio and metrics advanced one tick at a time from
 //! the robots' actions. Pure: no I/O, no clock.
 
-use crate::metrics::{state_counts, Collected, RadioStats, Row, Summary, Totals, Updates};
+use crate::metrics::{state_counts, Collected, Row, Summary};
 use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::Scenario;
 use ikt_proto::cells::CellGrid;
 use ikt_proto::codec::decode;
+use ikt_proto::counters::Counters;
 use ikt_proto::keys::{Key, RadioKind};
 use ikt_proto::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
@@ -47,14 +48,12 @@ pub struct World {
     /// reached the world (bit i = seq i): only what arrived is ever expected.
     arrived: Vec<u64>,
     grid: CellGrid,
-    /// Radio messages refused (see `on_radio`).
-    pub radio_rejected: u64,
+    /// What the world counts itself (radio refused, decode errors, deadline
+    /// misses, foreign messages); added to the agents' sum.
+    pub own: Counters,
     pub rows: Vec<Row>,
     pub completed_tick: Option<u64>,
-    pub deadline_misses: u64,
     pub dead_robots: Vec<u16>,
-    pub foreign_messages: u64,
-    pub decode_errors: u64,
     /// Why the run ended before its end, if it did.
     pub stopped: Option<String>,
     /// Robots whose tree changed since the last telemetry frame.
@@ -110,13 +109,10 @@ impl World {
             sent: vec![0; n],
             arrived: vec![0; n],
             grid: CellGrid::new(scenario_cell),
-            radio_rejected: 0,
+            own: Counters::default(),
             rows: Vec::new(),
             completed_tick: None,
-            deadline_misses: 0,
             dead_robots: Vec::new(),
-            foreign_messages: 0,
-            decode_errors: 0,
             stopped: None,
             trees_changed: Vec::new(),
         };
@@ -162,7 +158,7 @@ impl World {
         let m: Radio = match decode(payload) {
             Ok(m) => m,
             Err(_) => {
-                self.decode_errors += 1;
+                self.own.decode_errors += 1;
                 return false;
             }
         };
@@ -181,7 +177,7 @@ impl World {
         if ok {
             self.arrived[i] |= 1u64 << m.seq;
         } else {
-            self.radio_rejected += 1;
+            self.own.radio_rejected += 1;
         }
         ok
     }
@@ -201,6 +197,12 @@ impl World {
             setup: (self.tick == 0).then(|| Box::new(self.setup_for(i))),
             finish,
         }
+    }
+
+    /// Keep robot `i`'s latest report; what only the world measures is not
+    /// the robot's to report, so those fields are zeroed.
+    pub fn take_report(&mut self, i: usize, r: Report) {
+        self.slots[i].report = Report { counters: r.counters.counted_by_agent(), known: r.known };
     }
 
     pub fn kill(&mut self, i: usize) {
@@ -229,11 +231,11 @@ impl World {
                 let arrived = (!self.arrived[i]).trailing_zeros() as u16;
                 self.sent[i] = arrived.min(a.radio_sent);
                 if let Some(r) = a.report {
-                    self.slots[i].report = r;
+                    self.take_report(i, r);
                 }
                 self.slots[i].state = a.state;
             } else if self.slots[i].alive {
-                self.deadline_misses += 1;
+                self.own.deadline_misses += 1;
             }
         }
         self.arrived.iter_mut().for_each(|a| *a = 0);
@@ -281,51 +283,32 @@ impl World {
         self.tick >= self.scenario.ticks || (self.scenario.stop_when_collected && self.all_collected())
     }
 
-    pub fn totals(&self) -> Totals {
-        let mut t = Totals::default();
+    /// Every counter of the run: the agents' reports summed, plus the world's own.
+    pub fn totals(&self) -> Counters {
+        let mut t = self.own;
         for s in &self.slots {
-            t.add(&s.report);
+            t.add(&s.report.counters);
         }
         t
     }
 
+    /// Robots knowing 0, 1, .. 4 colours.
+    pub fn levels(&self) -> [u32; 5] {
+        let mut l = [0u32; 5];
+        for s in &self.slots {
+            l[s.report.known.len().min(4)] += 1;
+        }
+        l
+    }
+
     fn row(&self) -> Row {
-        let t = self.totals();
-        let c = self.collected();
-        let st = state_counts(self.slots.iter().map(|s| s.state));
         Row {
             tick: self.tick,
-            red: c[0],
-            green: c[1],
-            yellow: c[2],
-            blue: c[3],
-            total: c.iter().sum(),
-            queries: t.queries,
-            responses: t.responses,
-            effective_queries: t.effective_queries,
-            updates_query: t.updates_query,
-            updates_eavesdrop: t.updates_eavesdrop,
-            updates_buffer: t.updates_buffer,
-            updates_total: t.updates(),
-            level0: t.levels[0],
-            level1: t.levels[1],
-            level2: t.levels[2],
-            level3: t.levels[3],
-            level4: t.levels[4],
-            random_walk: st[0],
-            querying: st[1],
-            responding: st[2],
-            eavesdropping: st[3],
-            carrying: st[4],
-            waiting: st[5],
-            avoiding: st[6],
-            buffer_messages: t.buffer_len,
-            buffer_bytes: t.buffer_bytes,
-            radio_sent: t.sent,
-            radio_heard: t.heard,
-            radio_bytes: t.bytes_sent,
-            decode_errors: t.decode_errors + self.decode_errors,
+            collected: self.collected(),
+            levels: self.levels(),
+            states: state_counts(self.slots.iter().map(|s| s.state)),
             dead: self.dead_robots.len() as u32,
+            counters: self.totals(),
         }
     }
 
@@ -353,7 +336,7 @@ impl World {
             if let Some((t, c)) = prev {
                 area += c as f64 * (r.tick - t) as f64;
             }
-            prev = Some((r.tick, r.total));
+            prev = Some((r.tick, r.total()));
         }
         if let Some((t, c)) = prev {
             area += c as f64 * (self.scenario.ticks.saturating_sub(t)) as f64;
@@ -363,7 +346,6 @@ impl World {
 
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let t = self.totals();
-        let c = self.collected();
         let mut dead = self.dead_robots.clone();
         dead.sort_unstable();
         Summary {
@@ -378,34 +360,13 @@ impl World {
             ticks_run: self.tick,
             completed_tick: self.completed_tick,
             collected_over_time: self.collected_over_time(),
-            collected: Collected { red: c[0], green: c[1], yellow: c[2], blue: c[3], total: c.iter().sum() },
-            queries: t.queries,
-            responses: t.responses,
-            effective_queries: t.effective_queries,
+            collected: Collected::of(self.collected()),
             eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
-            updates: Updates {
-                query: t.updates_query,
-                eavesdrop: t.updates_eavesdrop,
-                buffer: t.updates_buffer,
-                total: t.updates(),
-            },
-            knowledge_levels: t.levels,
-            radio: RadioStats {
-                sent: t.sent,
-                heard: t.heard,
-                bytes: t.bytes_sent,
-                delivered: t.delivered,
-                rejected: self.radio_rejected,
-                dropped: t.dropped_radio,
-            },
-            decode_errors: t.decode_errors + self.decode_errors,
-            rejected_knowledge: t.rejected_knowledge,
-            missing_radio: t.missing_radio,
-            deadline_misses: self.deadline_misses,
-            foreign_messages: self.foreign_messages,
+            knowledge_levels: self.levels(),
             dead_robots: dead,
             wall_seconds,
             ticks_per_second: if wall_seconds > 0.0 { self.tick as f64 / wall_seconds } else { 0.0 },
+            counters: t,
         }
     }
 
@@ -452,9 +413,7 @@ impl World {
                 .map(|t| TargetView { x: round(t.x, 100.0), y: round(t.y, 100.0), colour: t.colour })
                 .collect(),
             collected: self.collected(),
-            queries: t.queries,
-            responses: t.responses,
-            updates: [t.updates_query, t.updates_eavesdrop, t.updates_buffer],
+            counters: t,
             finished,
             trees: vec![],
         }

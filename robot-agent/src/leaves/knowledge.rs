@@ -2,6 +2,7 @@
 //! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
+use ikt_proto::counters::Source;
 
 pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
     let bb = &*ctx.bb;
@@ -22,7 +23,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
         Act::Update => match ctx.bb.answer.take() {
             Some(item) => {
                 if ctx.merge(&item) {
-                    ctx.report.updates_query += 1;
+                    ctx.report.counters.learned(Source::Query, 1);
                 }
                 Status::Success
             }
@@ -44,7 +45,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
                     if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
                         ctx.bb.eavesdropped = true;
                     } else {
-                        ctx.report.rejected_knowledge += 1; // the buffer is full
+                        ctx.report.counters.rejected_knowledge += 1; // the buffer is full
                     }
                 }
             }
@@ -56,15 +57,15 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
         }
         Act::EavesdropUpdate => {
             let o = crate::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
-            ctx.report.updates_eavesdrop += o.merged as u64;
-            ctx.report.rejected_knowledge += o.refused as u64;
+            ctx.report.counters.learned(Source::Eavesdrop, o.merged as u64);
+            ctx.report.counters.rejected_knowledge += o.refused as u64;
             o.status
         }
         Act::BufferUpdate => match ctx.faced_unknown() {
             Some(c) => {
                 let o = crate::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
-                ctx.report.updates_buffer += o.merged as u64;
-                ctx.report.rejected_knowledge += o.refused as u64;
+                ctx.report.counters.learned(Source::Buffer, o.merged as u64);
+                ctx.report.counters.rejected_knowledge += o.refused as u64;
                 o.status
             }
             None => Status::Failure,

@@ -70,7 +70,7 @@ impl Ctx<'_> {
             Merge::Merged => true,
             Merge::Known => false,
             Merge::Refused(why) => {
-                self.report.rejected_knowledge += 1;
+                self.report.counters.rejected_knowledge += 1;
                 tracing::debug!(robot = %self.id, "refused knowledge: {why}");
                 false
             }

@@ -27,7 +27,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
                 let (tick, target) = (ctx.bb.tick, ctx.bb.target.map(|t| t.id));
                 ctx.bb.query = Some(PendingQuery { s_q, until: tick + setup.query_wait, target, sent: tick });
                 ctx.bb.motion = Some(Motion::Stop);
-                ctx.report.queries += 1;
+                ctx.report.counters.queries += 1;
                 Status::Success
             }
             None => Status::Failure,
@@ -50,7 +50,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             if answered.is_empty() {
                 return Status::Failure;
             }
-            ctx.report.responses += answered.len() as u64;
+            ctx.report.counters.responses += answered.len() as u64;
             let bb = &mut ctx.bb;
             if setup.model.responders == Responders::First {
                 bb.provisional = Some(Provisional {
