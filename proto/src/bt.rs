@@ -16,8 +16,11 @@ use serde::{Deserialize, Serialize};
 /// Result of ticking a node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Status {
+    /// Not done yet: tick again.
     Running,
+    /// Done, and it worked.
     Success,
+    /// Done, and it did not work.
     Failure,
 }
 
@@ -25,18 +28,31 @@ pub enum Status {
 /// What each means is written once, in `Cond::doc` (the registry table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Cond {
+    /// `obstacle_near`.
     ObstacleNear,
+    /// `waiting`.
     Waiting,
+    /// `carrying`.
     Carrying,
+    /// `at_destination`.
     AtDestination,
+    /// `target_seen`.
     TargetSeen,
+    /// `target_is_<colour>`.
     TargetIs(Colour),
+    /// `target_unknown`.
     TargetUnknown,
+    /// `querying`.
     Querying,
+    /// `query_heard`.
     QueryHeard,
+    /// `answer_received`.
     AnswerReceived,
+    /// `overheard`.
     Overheard,
+    /// `buffer_not_empty`.
     BufferNotEmpty,
+    /// `answer_held`.
     AnswerHeld,
 }
 
@@ -44,19 +60,33 @@ pub enum Cond {
 /// What each does is written once, in `Act::doc` (the registry table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Act {
+    /// `wait`.
     Wait,
+    /// `avoid`.
     Avoid,
+    /// `random_walk`.
     RandomWalk,
+    /// `pick`.
     Pick,
+    /// `set_destination_<colour>`.
     SetDestination(Colour),
+    /// `move_to_destination`.
     MoveToDestination,
+    /// `place`.
     Place,
+    /// `query`.
     Query,
+    /// `respond`.
     Respond,
+    /// `update`.
     Update,
+    /// `use_answer`.
     UseAnswer,
+    /// `eavesdrop`.
     Eavesdrop,
+    /// `eavesdrop_update`.
     EavesdropUpdate,
+    /// `buffer_update`.
     BufferUpdate,
 }
 
@@ -92,7 +122,12 @@ pub enum Node {
     Sequence(Vec<Node>),
     /// Ticks every child; Success when at least `threshold` succeed, Failure
     /// when that can no longer happen, Running otherwise.
-    Parallel { threshold: u16, children: Vec<Node> },
+    Parallel {
+        /// Successes needed.
+        threshold: u16,
+        /// The children, ticked left to right.
+        children: Vec<Node>,
+    },
     /// Swaps Success and Failure; Running stays Running.
     Inverter(Box<Node>),
     /// A leaf asking the blackboard.
@@ -100,7 +135,12 @@ pub enum Node {
     /// A leaf running an action.
     Action(Act),
     /// A named sub-tree (a slot of the IKT-BT layout): ticks its one child.
-    Subtree { label: Label, child: Box<Node> },
+    Subtree {
+        /// Which slot.
+        label: Label,
+        /// What it holds.
+        child: Box<Node>,
+    },
 }
 
 /// A tree compiled for ticking: its nodes in pre-order in one array, each
@@ -242,7 +282,9 @@ impl Flat {
 
 /// What the engine needs from the agent: the registry's leaf semantics.
 pub trait Leaves {
+    /// Answer condition `c` on the current blackboard.
     fn condition(&mut self, c: Cond) -> bool;
+    /// Run action `a` for this tick.
     fn action(&mut self, a: Act) -> Status;
 }
 
@@ -346,6 +388,7 @@ impl Node {
         }
     }
 
+    /// A named slot holding `child`.
     pub fn subtree(label: Label, child: Node) -> Node {
         Node::Subtree { label, child: Box::new(child) }
     }
@@ -391,7 +434,9 @@ pub struct LeafInfo {
     pub kind: &'static str,
     /// The registry name (`target_is_<colour>` for the colour family).
     pub name: String,
+    /// What it is about (the module of the agent that gives it meaning).
     pub concern: Concern,
+    /// What it means (one sentence).
     pub doc: &'static str,
 }
 
@@ -490,6 +535,7 @@ impl Cond {
         }
     }
 
+    /// The condition with this registry name.
     pub fn from_name(s: &str) -> Option<Cond> {
         if let Some(c) = s.strip_prefix("target_is_") {
             return Colour::from_name(c).map(Cond::TargetIs);
@@ -553,6 +599,7 @@ impl Act {
         v
     }
 
+    /// The registry name.
     pub fn name(self) -> String {
         match self {
             Act::Wait => "wait".into(),
@@ -572,6 +619,7 @@ impl Act {
         }
     }
 
+    /// The action with this registry name.
     pub fn from_name(s: &str) -> Option<Act> {
         if let Some(c) = s.strip_prefix("dest_") {
             return Colour::from_name(c).map(Act::SetDestination);
@@ -581,6 +629,7 @@ impl Act {
 }
 
 impl Label {
+    /// Every slot of the IKT-BT layout.
     pub const ALL: [Label; 9] = [
         Label::Ikt,
         Label::Control,
@@ -593,6 +642,7 @@ impl Label {
         Label::Item,
     ];
 
+    /// The label as stringBT writes it.
     pub fn name(self) -> &'static str {
         match self {
             Label::Ikt => "T_ikt",
@@ -607,6 +657,7 @@ impl Label {
         }
     }
 
+    /// The slot with this stringBT label.
     pub fn from_name(s: &str) -> Option<Label> {
         Label::ALL.into_iter().find(|l| l.name() == s)
     }

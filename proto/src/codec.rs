@@ -4,7 +4,9 @@
 use serde::{de::DeserializeOwned, Serialize};
 use std::fmt;
 
+/// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"IK";
+/// The third byte: bumped whenever a message's layout changes.
 pub const PROTOCOL_VERSION: u8 = 4;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
@@ -12,13 +14,34 @@ pub const MAX_PAYLOAD: usize = 160 * 1024;
 const HEADER: usize = 3;
 
 #[derive(Clone, Debug, PartialEq, Eq)]
+/// Why received bytes were not a message.
 pub enum DecodeError {
-    TooShort { len: usize },
-    TooLong { len: usize },
+    /// Fewer bytes than the header.
+    TooShort {
+        /// Bytes received.
+        len: usize,
+    },
+    /// More bytes than any message may have.
+    TooLong {
+        /// Bytes received.
+        len: usize,
+    },
+    /// The first two bytes are not [`MAGIC`].
     BadMagic([u8; 2]),
-    WrongVersion { got: u8, want: u8 },
+    /// Another protocol version.
+    WrongVersion {
+        /// The version received.
+        got: u8,
+        /// [`PROTOCOL_VERSION`].
+        want: u8,
+    },
+    /// The body does not decode as the expected message (postcard's reason).
     Body(String),
-    Trailing { bytes: usize },
+    /// Bytes left after the message.
+    Trailing {
+        /// How many.
+        bytes: usize,
+    },
 }
 
 impl fmt::Display for DecodeError {
@@ -36,6 +59,7 @@ impl fmt::Display for DecodeError {
 
 impl std::error::Error for DecodeError {}
 
+/// The bytes of a message: header, then postcard.
 pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
     // Room for a sensor sample without growing.
     let mut out = Vec::with_capacity(160);
@@ -45,6 +69,7 @@ pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
     postcard::to_extend(msg, out).expect("postcard serialization of a wire type")
 }
 
+/// A message from received bytes: header, size and body checked, nothing trailing.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() < HEADER {
         return Err(DecodeError::TooShort { len: bytes.len() });

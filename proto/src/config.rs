@@ -28,11 +28,14 @@ pub enum Role {
 /// `tcp/127.0.0.1:7447`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Endpoints {
+    /// Endpoints to listen on (`tcp/127.0.0.1:7447`, `tls/...`).
     pub listen: Vec<String>,
+    /// Endpoints to connect to.
     pub connect: Vec<String>,
 }
 
 #[derive(Debug)]
+/// A configuration that cannot be built, with the reason.
 pub struct ConfigError(pub String);
 
 impl fmt::Display for ConfigError {

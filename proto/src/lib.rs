@@ -5,6 +5,8 @@
 //! Nothing here knows about physics or agent logic; `world-server` and
 //! `robot-agent` meet only through the types of this crate.
 
+#![warn(missing_docs)]
+
 pub mod bt;
 pub mod cells;
 pub mod codec;

@@ -8,17 +8,24 @@ use serde::{Deserialize, Serialize};
 /// Position and heading (radians, 0 = +x, counter-clockwise) in arena units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct Pose {
+    /// Position, arena units.
     pub x: f64,
+    /// Position, arena units.
     pub y: f64,
+    /// Heading, radians.
     pub heading: f64,
 }
 
 /// The nearest free target in the target sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SeenTarget {
+    /// The target's id (what `Action::pick` names).
     pub id: u32,
+    /// Its colour.
     pub colour: Colour,
+    /// Position.
     pub x: f64,
+    /// Position.
     pub y: f64,
 }
 
@@ -32,20 +39,27 @@ pub const COLLISION_SENSORS: usize = 8;
 /// Radio messages sent by `sender` in the previous tick that this robot hears.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Expect {
+    /// Who sent it.
     pub sender: RobotId,
+    /// How many messages of that sender this robot hears.
     pub count: u16,
 }
 
 /// A collection zone: an axis-aligned square.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Zone {
+    /// The colour delivered here.
     pub colour: Colour,
+    /// Centre.
     pub cx: f64,
+    /// Centre.
     pub cy: f64,
+    /// Half the side of the square.
     pub half: f64,
 }
 
 impl Zone {
+    /// Whether (x, y) lies inside the zone.
     pub fn contains(&self, x: f64, y: f64) -> bool {
         (x - self.cx).abs() <= self.half && (y - self.cy).abs() <= self.half
     }
@@ -55,20 +69,35 @@ impl Zone {
 /// so a robot process needs only its run name, its id and an endpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentSetup {
+    /// What the robot knows at the start.
     pub robot_type: RobotType,
+    /// The knowledge-transfer modality.
     pub modality: Modality,
+    /// The scenario seed (the robot seeds its generator from it and its id).
     pub seed: u64,
+    /// How many robots the run has.
     pub robots: u16,
+    /// Arena width and height.
     pub arena: [f64; 2],
+    /// The destination zones.
     pub zones: Vec<Zone>,
+    /// Radio range.
     pub comm_range: f64,
+    /// Range of the collision sensors.
     pub collision_range: f64,
+    /// Ticks a querier waits for a response.
     pub query_wait: u64,
+    /// Ticks a robot waits after a delivery or after teaching.
     pub delivery_wait: u64,
+    /// Ticks it then does not look for targets (also after an unanswered query).
     pub no_look: u64,
+    /// t_m: ticks an eavesdropped item stays in the buffer.
     pub buffer_ttl: u64,
+    /// QRA: ticks a received answer is kept (0: forgotten once used).
     pub qra_memory: u64,
+    /// Random walk: the range of ticks a heading is held.
     pub walk_hold: [u64; 2],
+    /// Obstacle avoidance: the range of the turn, degrees.
     pub avoid_turn_deg: [f64; 2],
     /// Radio messages expected but missing are waited for this long.
     pub radio_wait_ms: u64,
@@ -84,13 +113,17 @@ pub struct AgentSetup {
 /// World -> agent, once per tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SensorSample {
+    /// The tick this sample is for.
     pub tick: u64,
+    /// Where the robot is.
     pub pose: Pose,
+    /// The target in sensor range, if any.
     pub target: Option<SeenTarget>,
     /// Gap to the nearest obstacle (robot, wall, obstacle) per sensor; infinite when clear.
     pub collision: [f32; COLLISION_SENSORS],
     /// The zone the robot's centre is in.
     pub zone: Option<Colour>,
+    /// The colour of the target the robot carries, if any.
     pub carrying: Option<Colour>,
     /// Radio messages of tick-1 this robot is in range of, by sender.
     pub expect: Vec<Expect>,
@@ -103,6 +136,7 @@ pub struct SensorSample {
 /// How the robot wants to move this tick.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Motion {
+    /// Stand still.
     Stop,
     /// Turn toward this heading (radians) and move when aligned.
     Heading(f64),
@@ -112,16 +146,24 @@ pub enum Motion {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RobotState {
+    /// Looking for targets.
     RandomWalk,
+    /// Waiting for a response to its query.
     Querying,
+    /// Answering another robot's query.
     Responding,
+    /// Learning from an overheard response.
     Eavesdropping,
+    /// Taking a target to its zone.
     Carrying,
+    /// Holding still (after a delivery or teaching).
     Waiting,
+    /// Turning away from an obstacle.
     Avoiding,
 }
 
 impl RobotState {
+    /// Every state, in the order of the time-series columns.
     pub const ALL: [RobotState; 7] = [
         RobotState::RandomWalk,
         RobotState::Querying,
@@ -131,6 +173,7 @@ impl RobotState {
         RobotState::Waiting,
         RobotState::Avoiding,
     ];
+    /// The name in telemetry and `timeseries.csv`.
     pub fn name(self) -> &'static str {
         match self {
             RobotState::RandomWalk => "random_walk",
@@ -156,12 +199,17 @@ pub struct Report {
 /// Agent -> world, once per tick, after the radio messages of the tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Action {
+    /// The tick it answers.
     pub tick: u64,
+    /// Where to go.
     pub motion: Motion,
+    /// The id of a target to pick up.
     pub pick: Option<u32>,
+    /// Put the carried target down.
     pub place: bool,
     /// How many radio messages this robot sent in this tick.
     pub radio_sent: u16,
+    /// What the robot is doing (for the counts per state).
     pub state: RobotState,
     /// The cumulative counters, sent only when they changed since the last
     /// action (and always with the final one); the world keeps the last.
@@ -183,6 +231,7 @@ impl Action {
 pub struct Radio {
     /// The tick in which it was sent.
     pub tick: u64,
+    /// Who sent it (must match the key).
     pub sender: RobotId,
     /// Index among the sender's messages of that tick (0, 1, ...).
     pub seq: u16,
@@ -192,26 +241,46 @@ pub struct Radio {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// What a radio message says.
 pub enum RadioBody {
     /// s_q: the unknown condition sequence, as stringBT (a Sequence of conditions).
-    Query { s_q: String },
+    Query {
+        /// The condition sequence it asks about.
+        s_q: String,
+    },
     /// The answer to `querier`: its s_q and the action sub-tree T_ka*, as stringBT.
-    Response { querier: RobotId, s_q: String, subtree: String },
+    Response {
+        /// Who asked.
+        querier: RobotId,
+        /// What it asked.
+        s_q: String,
+        /// The action sub-tree that answers it.
+        subtree: String,
+    },
 }
 
 /// Telemetry snapshot (JSON on `world/telemetry`), documented in the README.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
+    /// The run name.
     pub run: String,
+    /// The tick of the frame.
     pub tick: u64,
+    /// Arena width and height.
     pub arena: [f64; 2],
+    /// Radio range.
     pub comm_range: f64,
+    /// The destination zones.
     pub zones: Vec<Zone>,
+    /// Every robot.
     pub robots: Vec<RobotView>,
+    /// The targets not yet picked up.
     pub targets: Vec<TargetView>,
+    /// Targets delivered per colour.
     pub collected: [u32; 4],
     /// Every counter of the run so far, by name (see `counters`).
     pub counters: Counters,
+    /// The last frame of the run.
     pub finished: bool,
     /// The stringBT trees that changed since the previous frame.
     #[serde(default)]
@@ -219,26 +288,42 @@ pub struct Telemetry {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A robot's current tree.
 pub struct TreeView {
+    /// The robot.
     pub id: u16,
+    /// Its T_ikt in stringBT.
     pub stringbt: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A robot in a telemetry frame.
 pub struct RobotView {
+    /// Its id.
     pub id: u16,
+    /// Position.
     pub x: f64,
+    /// Position.
     pub y: f64,
+    /// Heading, radians.
     pub heading: f64,
+    /// What it is doing.
     pub state: RobotState,
+    /// The colour it carries, if any.
     pub carrying: Option<Colour>,
+    /// The colours it knows.
     pub known: Vec<Colour>,
+    /// False once the world has recorded it dead.
     pub alive: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A free target in a telemetry frame.
 pub struct TargetView {
+    /// Position.
     pub x: f64,
+    /// Position.
     pub y: f64,
+    /// Its colour.
     pub colour: Colour,
 }

@@ -21,37 +21,56 @@
 use crate::bt::{Act, Cond, Label, Node};
 use std::fmt::{self, Write};
 
+/// The largest stringBT text accepted.
 pub const MAX_BYTES: usize = 64 * 1024;
+/// The deepest tree accepted.
 pub const MAX_DEPTH: usize = 64;
+/// The most nodes a tree may have.
 pub const MAX_NODES: usize = 4096;
 
 /// Why a stringBT text was rejected.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Reason {
+    /// Over [`MAX_BYTES`].
     TooLarge {
+        /// The text's length.
         bytes: usize,
     },
+    /// Deeper than [`MAX_DEPTH`].
     TooDeep,
+    /// More than [`MAX_NODES`] nodes.
     TooManyNodes,
+    /// The text ends inside a node.
     UnexpectedEnd,
+    /// Something else was expected here.
     Expected(&'static str),
+    /// Not a tag stringBT knows.
     UnknownTag,
+    /// A slot label that is not one of [`crate::bt::Label`].
     UnknownLabel(String),
+    /// A condition name not in the registry.
     UnknownCondition(String),
+    /// An action name not in the registry.
     UnknownAction(String),
+    /// A Parallel threshold that is not a number from 1 to the number of children.
     BadThreshold,
     /// Inverter and sub-tree take exactly one child.
     Arity {
+        /// Children it takes.
         expected: usize,
+        /// Children it has.
         found: usize,
     },
+    /// Text after the tree.
     TrailingInput,
 }
 
 /// A stringBT error: where and why.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ParseError {
+    /// Byte offset into the text.
     pub offset: usize,
+    /// What is wrong there.
     pub reason: Reason,
 }
 

@@ -14,6 +14,7 @@ pub type Callback = Box<dyn Fn(Key, &[u8]) + Send + Sync>;
 pub type PresenceCallback = Box<dyn Fn(Presence, bool) + Send + Sync>;
 
 #[derive(Debug)]
+/// A transport operation that failed, with the reason.
 pub struct TransportError(pub String);
 
 impl fmt::Display for TransportError {

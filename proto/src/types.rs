@@ -18,19 +18,26 @@ impl fmt::Display for RobotId {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Colour {
+    /// Red.
     Red,
+    /// Green.
     Green,
+    /// Yellow.
     Yellow,
+    /// Blue.
     Blue,
 }
 
 impl Colour {
+    /// Every colour, in index order.
     pub const ALL: [Colour; 4] = [Colour::Red, Colour::Green, Colour::Yellow, Colour::Blue];
 
+    /// 0 to 3, in [`Colour::ALL`] order.
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// The name in scenario files and leaf names.
     pub fn name(self) -> &'static str {
         match self {
             Colour::Red => "red",
@@ -40,6 +47,7 @@ impl Colour {
         }
     }
 
+    /// The colour with this name.
     pub fn from_name(s: &str) -> Option<Colour> {
         Colour::ALL.into_iter().find(|c| c.name() == s)
     }
@@ -56,18 +64,23 @@ impl fmt::Display for Colour {
 pub struct ColourSet(pub u8);
 
 impl ColourSet {
+    /// Whether `c` is in the set.
     pub fn contains(self, c: Colour) -> bool {
         self.0 & (1 << c.index()) != 0
     }
+    /// Add `c`.
     pub fn insert(&mut self, c: Colour) {
         self.0 |= 1 << c.index();
     }
+    /// How many colours (the knowledge level).
     pub fn len(self) -> usize {
         (self.0 & 0x0f).count_ones() as usize
     }
+    /// No colour at all.
     pub fn is_empty(self) -> bool {
         self.len() == 0
     }
+    /// The colours, in index order.
     pub fn iter(self) -> impl Iterator<Item = Colour> {
         Colour::ALL.into_iter().filter(move |c| self.contains(*c))
     }
@@ -91,7 +104,9 @@ pub enum Modality {
 }
 
 impl Modality {
+    /// Every modality, in the paper's order.
     pub const ALL: [Modality; 4] = [Modality::Qra, Modality::Qru, Modality::Eu, Modality::Ebu];
+    /// The name in scenario files (`QRA`, `QRU`, `EU`, `EBU`).
     pub fn name(self) -> &'static str {
         match self {
             Modality::Qra => "QRA",
@@ -122,18 +137,26 @@ impl FromStr for Modality {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RobotType {
+    /// Knows no colour.
     Ignorant,
+    /// Knows every colour.
     Multi,
+    /// Knows red.
     Red,
+    /// Knows green.
     Green,
+    /// Knows yellow.
     Yellow,
+    /// Knows blue.
     Blue,
 }
 
 impl RobotType {
+    /// Every type, in the order robot ids are given out.
     pub const ALL: [RobotType; 6] =
         [RobotType::Ignorant, RobotType::Multi, RobotType::Red, RobotType::Green, RobotType::Yellow, RobotType::Blue];
 
+    /// The name in scenario files.
     pub fn name(self) -> &'static str {
         match self {
             RobotType::Ignorant => "ignorant",

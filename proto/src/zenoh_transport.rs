@@ -8,6 +8,7 @@ use std::sync::Arc;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
+/// A [`Transport`] over one zenoh session.
 pub struct ZenohTransport {
     session: Session,
     keys: Arc<Keys>,
@@ -39,10 +40,12 @@ impl ZenohTransport {
         })
     }
 
+    /// The session underneath (tests, the router).
     pub fn session(&self) -> &Session {
         &self.session
     }
 
+    /// Puts that failed so far.
     pub fn publish_errors(&self) -> u64 {
         self.publish_errors.load(Ordering::Relaxed)
     }

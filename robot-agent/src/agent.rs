@@ -73,6 +73,7 @@ pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(s)
 }
 
+/// One robot's controller: blackboard, knowledge, buffer and T_ikt, stepped by samples and radio messages (no I/O).
 pub struct Agent {
     id: RobotId,
     setup: Option<AgentSetup>,
@@ -99,6 +100,7 @@ pub struct Agent {
 }
 
 impl Agent {
+    /// A robot that has not yet received its setup (that comes with tick 0).
     pub fn new(id: RobotId) -> Agent {
         Agent {
             id,
@@ -121,26 +123,32 @@ impl Agent {
         }
     }
 
+    /// Its id.
     pub fn id(&self) -> RobotId {
         self.id
     }
 
+    /// True once the world's final sample was answered.
     pub fn finished(&self) -> bool {
         self.finished
     }
 
+    /// Its counters and known colours so far.
     pub fn report(&self) -> &Report {
         &self.report
     }
 
+    /// Its knowledge (None before the setup).
     pub fn knowledge(&self) -> Option<&Knowledge> {
         self.kn.as_ref()
     }
 
+    /// Its eavesdrop buffer.
     pub fn buffer(&self) -> &Buffer {
         &self.buffer
     }
 
+    /// Its blackboard.
     pub fn blackboard(&self) -> &Blackboard {
         &self.bb
     }

@@ -8,7 +8,9 @@ use ikt_proto::{Colour, RobotId};
 /// A query this robot launched and waits an answer for.
 #[derive(Clone, Debug)]
 pub struct PendingQuery {
+    /// The unknown condition sequence asked about.
     pub s_q: CondSeq,
+    /// The tick the wait for an answer ends.
     pub until: u64,
     /// The target faced when asking (QRA `per_target` forgets the answer with it).
     pub target: Option<u32>,
@@ -34,6 +36,7 @@ pub const MAX_RECENT_QUERIES: usize = 64;
 /// QRA: an answer held for the target at hand, not merged.
 #[derive(Clone, Debug)]
 pub struct Held {
+    /// The answer.
     pub item: Item,
     /// Tick after which it is forgotten (the original's memory variant);
     /// `None` = forgotten once used.
@@ -45,31 +48,47 @@ pub struct Held {
 /// Collision avoidance in progress: one heading, held until clear.
 #[derive(Clone, Copy, Debug)]
 pub struct AvoidEpisode {
+    /// The heading taken.
     pub heading: f64,
+    /// Ticks moved so far.
     pub moved: u32,
+    /// The tick it began.
     pub started: u64,
 }
 
 #[derive(Clone, Debug, Default)]
+/// What the tree reads and the actions write, one per robot.
 pub struct Blackboard {
+    /// The current tick.
     pub tick: u64,
+    /// Where the robot is.
     pub pose: Pose,
     /// Pose at the previous tick: where this robot was when the radio
     /// messages it handles now were sent.
     pub prev_pose: Pose,
+    /// The target in sensor range, if any.
     pub target: Option<SeenTarget>,
+    /// Collision sensor readings (distance to the nearest obstacle per direction).
     pub collision: [f32; COLLISION_SENSORS],
+    /// The zone the robot is in, if any.
     pub zone: Option<Colour>,
+    /// The colour of what it carries.
     pub carrying: Option<Colour>,
+    /// Where it is taking what it carries.
     pub dest: Option<Colour>,
+    /// Waiting (after a delivery or teaching) until this tick.
     pub wait_until: u64,
+    /// Not looking for targets until this tick.
     pub no_look_until: u64,
+    /// Teaching (responding) until this tick.
     pub teach_until: u64,
+    /// The query this robot waits an answer for.
     pub query: Option<PendingQuery>,
     /// Queries heard this tick: (querier, s_q).
     pub heard_queries: Vec<(RobotId, CondSeq)>,
     /// The answer addressed to this robot, received this tick.
     pub answer: Option<Item>,
+    /// QRA: the answer held for the target at hand.
     pub held: Option<Held>,
     /// Answers sent last tick whose pause may still be lifted (`responders = "first"`).
     pub provisional: Option<Provisional>,
@@ -77,23 +96,34 @@ pub struct Blackboard {
     pub recent_queries: Vec<(RobotId, CondSeq, u64)>,
     /// Responses to others overheard this tick.
     pub overheard: Vec<Item>,
+    /// Random walk: the waypoint and the tick it is renewed.
     pub walk: Option<(f64, f64, u64)>,
+    /// The collision avoidance in progress.
     pub avoid: Option<AvoidEpisode>,
+    /// This robot placed a target last tick (a delivery, if it no longer carries).
     pub placed_last_tick: bool,
     // Outputs of this tick.
+    /// Output: where to go this tick.
     pub motion: Option<Motion>,
+    /// Output: the target to pick up.
     pub pick: Option<u32>,
+    /// Output: put the carried target down.
     pub place: bool,
+    /// Output: answered a query this tick.
     pub responded: bool,
+    /// Output: learned from an overheard response this tick.
     pub eavesdropped: bool,
+    /// Output: avoided an obstacle this tick.
     pub avoiding: bool,
 }
 
 impl Blackboard {
+    /// A wait timer runs or a query is pending.
     pub fn waiting(&self) -> bool {
         self.tick < self.wait_until || self.query.is_some()
     }
 
+    /// Free to look for targets: carrying nothing, no no-look timer.
     pub fn looking(&self) -> bool {
         self.carrying.is_none() && self.tick >= self.no_look_until
     }
@@ -108,6 +138,7 @@ impl Blackboard {
         }
     }
 
+    /// Reset the outputs before a tick.
     pub fn clear_outputs(&mut self) {
         self.motion = None;
         self.pick = None;

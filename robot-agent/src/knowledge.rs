@@ -12,7 +12,9 @@ pub type CondSeq = Vec<Cond>;
 /// One knowledge item: Sequence(s_q, T_ka*).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Item {
+    /// s_q: the condition sequence (when to use it).
     pub s_q: CondSeq,
+    /// T_ka*: the action sub-tree (what to do).
     pub t_ka: Node,
 }
 
@@ -52,10 +54,12 @@ impl Item {
         Node::subtree(Label::Item, Node::Sequence(v))
     }
 
+    /// s_q as stringBT.
     pub fn s_q_text(&self) -> String {
         s_q_text(&self.s_q)
     }
 
+    /// T_ka* as stringBT.
     pub fn t_ka_text(&self) -> String {
         stringbt::print(&self.t_ka)
     }
@@ -78,10 +82,12 @@ impl Item {
     }
 }
 
+/// The s_q of the item for colour `c`.
 pub fn s_q_for(c: Colour) -> CondSeq {
     vec![Cond::TargetSeen, Cond::TargetIs(c)]
 }
 
+/// The colour an s_q is about, if it is one of ours.
 pub fn colour_of(s_q: &[Cond]) -> Option<Colour> {
     s_q.iter().find_map(|c| match c {
         Cond::TargetIs(c) => Some(*c),
@@ -89,10 +95,12 @@ pub fn colour_of(s_q: &[Cond]) -> Option<Colour> {
     })
 }
 
+/// An s_q as stringBT (a Sequence of its conditions).
 pub fn s_q_text(s_q: &[Cond]) -> String {
     stringbt::print(&Node::Sequence(s_q.iter().map(|c| Node::Condition(*c)).collect()))
 }
 
+/// An s_q from received stringBT: a Sequence of known conditions, within bounds.
 pub fn parse_s_q(text: &str) -> Result<CondSeq, Rejected> {
     match stringbt::parse(text).map_err(Rejected::Parse)? {
         Node::Sequence(v) if !v.is_empty() => v
@@ -237,10 +245,12 @@ impl Knowledge {
         }
     }
 
+    /// The tree as stringBT.
     pub fn text(&self) -> &str {
         &self.text
     }
 
+    /// The tree as parsed from that text.
     pub fn live(&self) -> &Node {
         &self.live
     }
@@ -278,8 +288,11 @@ impl Knowledge {
 /// m_eve = <s_q, T_ka*, t_m>: one eavesdropped message in L_buffer.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Buffered {
+    /// The overheard item.
     pub item: Item,
+    /// The tick it was buffered.
     pub added: u64,
+    /// Ticks it stays (t_m).
     pub ttl: u64,
     /// Size of the item as stringBT, computed once.
     pub bytes: usize,
@@ -288,6 +301,7 @@ pub struct Buffered {
 /// L_buffer: eavesdropped messages, each discarded `ttl` ticks after it was added.
 #[derive(Clone, Debug, Default)]
 pub struct Buffer {
+    /// Oldest first.
     pub items: Vec<Buffered>,
 }
 
@@ -315,6 +329,7 @@ impl Buffer {
         self.items.retain(|b| now < b.added.saturating_add(b.ttl));
     }
 
+    /// Items held.
     pub fn len(&self) -> usize {
         self.items.len()
     }
@@ -324,14 +339,17 @@ impl Buffer {
         self.items.iter().any(|b| b.item.s_q == *s_q)
     }
 
+    /// Nothing held.
     pub fn is_empty(&self) -> bool {
         self.items.is_empty()
     }
 
+    /// Bytes held (stringBT text).
     pub fn bytes(&self) -> usize {
         self.items.iter().map(|b| b.bytes).sum()
     }
 
+    /// Forget everything.
     pub fn clear(&mut self) {
         self.items.clear();
     }

@@ -2,6 +2,8 @@
 //! (L_ks, L_ka, buffer) and the four modalities. `agent::Agent` is a pure state
 //! machine; `runner` drives it over any transport; the binary is a thin main.
 
+#![warn(missing_docs)]
+
 pub mod agent;
 pub mod blackboard;
 pub mod knowledge;

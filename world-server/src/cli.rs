@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 #[derive(clap::Args, Debug, Clone)]
+/// The world-server's command line.
 pub struct WorldArgs {
     /// Scenario file (TOML)
     pub scenario: PathBuf,
@@ -20,6 +21,7 @@ pub struct WorldArgs {
     #[arg(long, default_value = "run")]
     pub run: String,
     #[arg(long)]
+    /// Override the scenario's seed.
     pub seed: Option<u64>,
     /// Scenario overrides, key=value with dotted keys
     #[arg(long = "set")]

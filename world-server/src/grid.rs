@@ -2,6 +2,7 @@
 //! O(neighbours) and a tick O(N).
 
 #[derive(Clone, Debug)]
+/// A uniform grid of ids by cell, for neighbour look-ups in O(1).
 pub struct Grid {
     cell: f64,
     cols: usize,
@@ -10,6 +11,7 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// A grid over a width × height arena with square cells of side `cell`.
     pub fn new(width: f64, height: f64, cell: f64) -> Grid {
         let cols = ((width / cell).ceil() as usize).max(1);
         let rows = ((height / cell).ceil() as usize).max(1);
@@ -22,17 +24,20 @@ impl Grid {
         r * self.cols + c
     }
 
+    /// Empty every cell.
     pub fn clear(&mut self) {
         for c in &mut self.cells {
             c.clear();
         }
     }
 
+    /// Put `id` in the cell of (x, y).
     pub fn insert(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
         self.cells[i].push(id);
     }
 
+    /// Take `id` out of the cell of (x, y).
     pub fn remove(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
         if let Some(p) = self.cells[i].iter().position(|v| *v == id) {

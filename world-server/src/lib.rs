@@ -2,6 +2,8 @@
 //! barrier, metrics and result files. `world::World` is pure; `server`
 //! drives it over any transport; the binary is a thin main.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod grid;
 pub mod metrics;

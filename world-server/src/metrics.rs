@@ -144,10 +144,15 @@ pub fn state_counts(states: impl Iterator<Item = RobotState>) -> [u32; 7] {
 /// Targets collected, per colour and in all.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Collected {
+    /// Red targets.
     pub red: u32,
+    /// Green targets.
     pub green: u32,
+    /// Yellow targets.
     pub yellow: u32,
+    /// Blue targets.
     pub blue: u32,
+    /// All colours.
     pub total: u32,
 }
 
@@ -161,10 +166,15 @@ impl Collected {
 /// `summary.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// The scenario's name.
     pub name: String,
+    /// QRA, QRU, EU or EBU.
     pub modality: String,
+    /// The seed it ran with.
     pub seed: u64,
+    /// How many robots.
     pub robots: usize,
+    /// Targets in the arena at the start.
     pub targets: u32,
     /// The scenario's tick cap.
     pub ticks_limit: u64,
@@ -174,17 +184,24 @@ pub struct Summary {
     /// Why it stopped early, if it did.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stopped: Option<String>,
+    /// Ticks run.
     pub ticks_run: u64,
+    /// The tick every target was collected by (null if not).
     pub completed_tick: Option<u64>,
     /// Targets collected, averaged over the ticks up to the cap (a finished
     /// trial counts all its targets to the end): higher means faster.
     pub collected_over_time: f64,
+    /// Targets collected.
     pub collected: Collected,
     /// Effective queries over queries, in percent (0 without queries).
     pub eq_percent: f64,
+    /// Robots knowing 0, 1, .. 4 colours at the end.
     pub knowledge_levels: [u32; 5],
+    /// Robots recorded dead, by id.
     pub dead_robots: Vec<u16>,
+    /// Seconds from tick 0 to the end.
     pub wall_seconds: f64,
+    /// Ticks per second of wall time.
     pub ticks_per_second: f64,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).

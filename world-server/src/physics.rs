@@ -12,41 +12,65 @@ use rand_chacha::ChaCha8Rng;
 use std::f64::consts::{PI, TAU};
 
 #[derive(Clone, Debug, PartialEq)]
+/// A robot's body.
 pub struct Robot {
+    /// Position.
     pub x: f64,
+    /// Position.
     pub y: f64,
+    /// Heading, radians.
     pub heading: f64,
+    /// The target it carries, by index.
     pub carrying: Option<u32>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Where a target is in its life.
 pub enum TargetState {
+    /// Lying in the arena.
     Free,
+    /// Carried by this robot.
     Carried(u16),
+    /// Placed in its zone.
     Delivered,
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// A target.
 pub struct Target {
+    /// Position.
     pub x: f64,
+    /// Position.
     pub y: f64,
+    /// Its colour.
     pub colour: Colour,
+    /// Free, carried or delivered.
     pub state: TargetState,
 }
 
 #[derive(Clone, Debug)]
+/// The physical constants of a run (from the scenario).
 pub struct Params {
+    /// Arena width.
     pub width: f64,
+    /// Arena height.
     pub height: f64,
+    /// Robot radius.
     pub radius: f64,
+    /// Target sensor range.
     pub target_sensor: f64,
+    /// Collision sensor range.
     pub collision_sensor: f64,
+    /// Distance per tick.
     pub speed: f64,
+    /// Largest turn per tick, radians.
     pub turn_rate: f64,
+    /// A robot moves only when its heading error is below this, radians.
     pub align: f64,
 }
 
 impl Params {
+    /// The constants of scenario `s`.
     pub fn from(s: &Scenario) -> Params {
         Params {
             width: s.arena.width,
@@ -64,19 +88,29 @@ impl Params {
 /// What one robot senses at the start of a tick.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Senses {
+    /// The free target in sensor range, if any.
     pub target: Option<SeenTarget>,
+    /// Collision sensor readings.
     pub collision: [f32; COLLISION_SENSORS],
+    /// The zone the robot's centre is in.
     pub zone: Option<Colour>,
 }
 
+/// The arena's bodies and what happens to them in a tick.
 pub struct Physics {
+    /// The constants.
     pub p: Params,
+    /// Every robot, by id.
     pub robots: Vec<Robot>,
+    /// Every target.
     pub targets: Vec<Target>,
+    /// The destination zones.
     pub zones: Vec<Zone>,
+    /// The obstacles.
     pub obstacles: Vec<Obstacle>,
     robot_grid: Grid,
     target_grid: Grid,
+    /// Targets delivered per colour.
     pub delivered: [u32; 4],
 }
 
@@ -92,6 +126,7 @@ pub fn wrap(a: f64) -> f64 {
 }
 
 impl Physics {
+    /// An arena with these bodies.
     pub fn new(
         p: Params,
         zones: Vec<Zone>,
@@ -164,6 +199,7 @@ impl Physics {
         }
     }
 
+    /// The zone at (x, y), if any.
     pub fn zone_at(&self, x: f64, y: f64) -> Option<Colour> {
         self.zones.iter().find(|z| z.contains(x, y)).map(|z| z.colour)
     }
@@ -318,10 +354,12 @@ impl Physics {
         }
     }
 
+    /// The colour robot `i` carries.
     pub fn carried_colour(&self, i: usize) -> Option<Colour> {
         self.robots[i].carrying.map(|t| self.targets[t as usize].colour)
     }
 
+    /// The targets lying in the arena.
     pub fn free_targets(&self) -> impl Iterator<Item = &Target> {
         self.targets.iter().filter(|t| t.state == TargetState::Free)
     }

@@ -9,8 +9,11 @@ use ikt_proto::RobotId;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+/// Who hears what: range, seeded loss, the living.
 pub struct RadioModel {
+    /// Radio range.
     pub range: f64,
+    /// Probability a message is lost to a receiver.
     pub loss: f64,
     rng: ChaCha8Rng,
     grid: Grid,
@@ -18,6 +21,7 @@ pub struct RadioModel {
 }
 
 impl RadioModel {
+    /// A radio model for an arena of this size, drawing loss from `rng`.
     pub fn new(range: f64, loss: f64, width: f64, height: f64, rng: ChaCha8Rng) -> RadioModel {
         let cell = range.max(width.max(height) / 128.0);
         RadioModel { range, loss, rng, grid: Grid::new(width, height, cell), scratch: Vec::new() }

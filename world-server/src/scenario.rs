@@ -10,14 +10,17 @@ use std::fmt;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// A scenario file: everything a trial depends on.
 pub struct Scenario {
     /// A label for reports.
     pub name: String,
+    /// The seed of every generator of the run.
     pub seed: u64,
     /// Ticks to run at most (the paper: 100 000).
     pub ticks: u64,
     /// End the trial when every target is collected.
     pub stop_when_collected: bool,
+    /// The knowledge-transfer modality.
     pub modality: Modality,
     /// Communication range (paper units).
     pub comm_range: f64,
@@ -30,10 +33,15 @@ pub struct Scenario {
     pub buffer_ttl: u64,
     /// Publish telemetry every this many ticks (0 = never).
     pub telemetry_every: u64,
+    /// How many robots of each type.
     pub robots: Robots,
+    /// How many targets of each colour.
     pub targets: Targets,
+    /// The arena.
     pub arena: Arena,
+    /// The robots' bodies and sensors.
     pub body: Body,
+    /// Timers of the behaviour and of the barrier.
     pub timing: Timing,
     /// The modelling choices the paper leaves open (see `ikt_proto::model`).
     pub model: Model,
@@ -41,53 +49,81 @@ pub struct Scenario {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// Robots per type (ids are given out in this order).
 pub struct Robots {
+    /// Knowing no colour.
     pub ignorant: u16,
+    /// Knowing every colour.
     pub multi: u16,
+    /// Knowing red.
     pub red: u16,
+    /// Knowing green.
     pub green: u16,
+    /// Knowing yellow.
     pub yellow: u16,
+    /// Knowing blue.
     pub blue: u16,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// Targets per colour.
 pub struct Targets {
+    /// Red.
     pub red: u32,
+    /// Green.
     pub green: u32,
+    /// Yellow.
     pub yellow: u32,
+    /// Blue.
     pub blue: u32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A rectangular obstacle.
 pub struct Obstacle {
+    /// Lowest x (the rectangle spans x .. x + w).
     pub x: f64,
+    /// Lowest y (the rectangle spans y .. y + h).
     pub y: f64,
+    /// Width.
     pub w: f64,
+    /// Height.
     pub h: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// The arena.
 pub struct Arena {
+    /// Width.
     pub width: f64,
+    /// Height.
     pub height: f64,
     /// Robots and targets spawn uniformly in the central square of this side.
     pub spawn_side: f64,
+    /// Side of each square destination zone.
     pub zone_side: f64,
     /// Zone centres lie this far from the arena centre along both axes.
     pub zone_offset: f64,
+    /// Obstacles.
     pub obstacles: Vec<Obstacle>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// The robots' bodies and sensors.
 pub struct Body {
+    /// Radius.
     pub radius: f64,
+    /// Target sensor range.
     pub target_sensor: f64,
+    /// Collision sensor range.
     pub collision_sensor: f64,
+    /// Distance per tick.
     pub speed: f64,
+    /// Largest turn per tick, degrees.
     pub turn_rate_deg: f64,
     /// Move only when the heading error is under this.
     pub align_deg: f64,
@@ -95,6 +131,7 @@ pub struct Body {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// Timers, in ticks unless named otherwise.
 pub struct Timing {
     /// A querier waits this long for an answer.
     pub query_wait: u64,
@@ -104,9 +141,13 @@ pub struct Timing {
     pub no_look: u64,
     /// QRA: keep a received answer this many ticks (0 = forget once used).
     pub qra_memory: u64,
+    /// Random walk: fewest ticks a waypoint is held.
     pub walk_hold_min: u64,
+    /// Random walk: most ticks a waypoint is held.
     pub walk_hold_max: u64,
+    /// Obstacle avoidance: smallest turn, degrees.
     pub avoid_turn_min_deg: f64,
+    /// Obstacle avoidance: largest turn, degrees.
     pub avoid_turn_max_deg: f64,
     /// A robot silent this long in a tick does nothing that tick (faults only).
     pub deadline_ms: u64,
@@ -195,7 +236,9 @@ impl Default for Timing {
 /// A scenario error that names the key (dotted path) and the reason.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScenarioError {
+    /// The dotted key (`robots.ignorant`, `timing.query_wait`).
     pub key: String,
+    /// What is wrong with it.
     pub reason: String,
 }
 
@@ -216,12 +259,14 @@ fn err(key: &str, reason: impl Into<String>) -> ScenarioError {
 }
 
 impl Robots {
+    /// All robots.
     pub fn total(&self) -> usize {
         [self.ignorant, self.multi, self.red, self.green, self.yellow, self.blue].iter().map(|n| *n as usize).sum()
     }
 }
 
 impl Targets {
+    /// Targets of colour `c`.
     pub fn get(&self, c: Colour) -> u32 {
         match c {
             Colour::Red => self.red,
@@ -230,6 +275,7 @@ impl Targets {
             Colour::Blue => self.blue,
         }
     }
+    /// All targets.
     pub fn total(&self) -> u32 {
         Colour::ALL.iter().map(|c| self.get(*c)).sum()
     }
@@ -249,6 +295,7 @@ impl Scenario {
         Ok(sc)
     }
 
+    /// The scenario as TOML (written as run, seed included).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("scenario serializes")
     }
@@ -279,6 +326,7 @@ impl Scenario {
         2.0 * self.body.speed
     }
 
+    /// Check every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let pos = |k: &str, v: f64| {
             if v.is_finite() && v > 0.0 {

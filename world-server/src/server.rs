@@ -23,30 +23,44 @@ use std::time::{Duration, Instant};
 /// Live counters for progress bars, readable from any thread.
 #[derive(Default)]
 pub struct Progress {
+    /// The world's tick.
     pub tick: AtomicU64,
+    /// Targets collected.
     pub collected: AtomicU32,
+    /// Targets in all.
     pub targets: AtomicU32,
+    /// Robots per knowledge level.
     pub levels: [AtomicU32; 5],
+    /// Robots recorded dead.
     pub dead: AtomicU32,
+    /// Tick 0 has been sent.
     pub started: AtomicBool,
+    /// The run is over.
     pub done: AtomicBool,
 }
 
 /// Everything a finished trial produced.
 #[derive(Clone, Debug)]
 pub struct RunResult {
+    /// The scenario as run.
     pub scenario: Scenario,
+    /// `summary.json`.
     pub summary: Summary,
+    /// `timeseries.csv`.
     pub rows: Vec<Row>,
+    /// Each robot's last tree (stringBT), by id.
     pub trees: Vec<Option<String>>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// Why a run could not be carried out.
 pub enum RunError {
     /// Some robots never showed up.
     Handshake {
+        /// Their ids.
         missing: Vec<u16>,
     },
+    /// The transport failed.
     Transport(String),
 }
 
@@ -70,7 +84,9 @@ impl From<TransportError> for RunError {
 }
 
 #[derive(Clone, Debug)]
+/// How the world-server runs a trial.
 pub struct ServerOptions {
+    /// The run name (the key prefix).
     pub run: String,
     /// How long to wait for every robot before giving up.
     pub handshake_timeout: Duration,
@@ -156,6 +172,7 @@ pub struct Barrier {
 type Out = Vec<(Key, Vec<u8>)>;
 
 impl Barrier {
+    /// A barrier waiting for the robots of `scenario`.
     pub fn new(scenario: Scenario, opts: ServerOptions, progress: Arc<Progress>) -> Barrier {
         let world = World::new(scenario);
         let n = world.robots();
@@ -213,14 +230,17 @@ impl Barrier {
         self.conclude();
     }
 
+    /// The world it drives.
     pub fn world(&self) -> &World {
         &self.world
     }
 
+    /// The run is over (finished or stopped).
     pub fn done(&self) -> bool {
         self.phase == Phase::Done
     }
 
+    /// A presence token came or went.
     pub fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Out) {
         let Presence::Robot(RobotId(i)) = who else { return };
         let i = i as usize;
@@ -256,6 +276,7 @@ impl Barrier {
         }
     }
 
+    /// An action arrived from robot `id` (any bytes: decoded and checked here).
     pub fn on_act(&mut self, id: RobotId, payload: &[u8], out: &mut Out) {
         let a: Action = match decode(payload) {
             Ok(a) => a,
@@ -307,6 +328,7 @@ impl Barrier {
         }
     }
 
+    /// The transport's count of foreign messages so far.
     pub fn set_foreign(&mut self, n: u64) {
         self.transport_foreign = n;
     }
@@ -402,6 +424,7 @@ impl Barrier {
         self.progress.done.store(true, Ordering::Relaxed);
     }
 
+    /// The result, once (None until the run is over).
     pub fn take_result(&mut self) -> Option<Result<RunResult, RunError>> {
         self.result.take()
     }
@@ -420,6 +443,7 @@ pub struct WorldHandle {
     timer: Option<std::thread::JoinHandle<()>>,
     _subs: Vec<Subscription>,
     _token: Token,
+    /// Live counters for a progress bar.
     pub progress: Arc<Progress>,
 }
 
@@ -557,6 +581,7 @@ impl WorldHandle {
         }
     }
 
+    /// Look at the world (tests).
     pub fn with<R>(&self, f: impl FnOnce(&World) -> R) -> R {
         f(self.lock().world())
     }

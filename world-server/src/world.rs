@@ -26,19 +26,30 @@ fn round(v: f64, scale: f64) -> f64 {
 pub const ROW_EVERY: u64 = 100;
 
 #[derive(Clone, Debug)]
+/// What the world keeps of one robot.
 pub struct Slot {
+    /// Its type.
     pub robot_type: RobotType,
+    /// False once recorded dead.
     pub alive: bool,
+    /// What it said it was doing.
     pub state: RobotState,
+    /// Its last report.
     pub report: Report,
+    /// Its last tree (stringBT).
     pub tree: Option<String>,
 }
 
+/// The arena and every robot's record, advanced one tick at a time.
 pub struct World {
+    /// The scenario.
     pub scenario: Scenario,
+    /// The bodies.
     pub phys: Physics,
     radio: RadioModel,
+    /// The current tick.
     pub tick: u64,
+    /// One per robot, by id.
     pub slots: Vec<Slot>,
     expect: Vec<Vec<Expect>>,
     pos: Vec<(f64, f64)>,
@@ -51,8 +62,11 @@ pub struct World {
     /// What the world counts itself (radio refused, decode errors, deadline
     /// misses, foreign messages); added to the agents' sum.
     pub own: Counters,
+    /// The time series so far.
     pub rows: Vec<Row>,
+    /// The tick every target was collected by.
     pub completed_tick: Option<u64>,
+    /// Robots recorded dead, in the order they died.
     pub dead_robots: Vec<u16>,
     /// Why the run ended before its end, if it did.
     pub stopped: Option<String>,
@@ -78,6 +92,7 @@ pub fn robot_types(s: &Scenario) -> Vec<RobotType> {
 }
 
 impl World {
+    /// The world at tick 0 (bodies placed by the seed).
     pub fn new(scenario: Scenario) -> World {
         let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
         let phys = Physics::spawn(&scenario, &mut rng);
@@ -120,10 +135,12 @@ impl World {
         w
     }
 
+    /// How many robots.
     pub fn robots(&self) -> usize {
         self.slots.len()
     }
 
+    /// What robot `i` needs to know, sent with tick 0.
     pub fn setup_for(&self, i: usize) -> AgentSetup {
         let s = &self.scenario;
         AgentSetup {
@@ -205,6 +222,7 @@ impl World {
         self.slots[i].report = Report { counters: r.counters.counted_by_agent(), known: r.known };
     }
 
+    /// Record robot `i` dead; what it carried drops where it is.
     pub fn kill(&mut self, i: usize) {
         if self.slots[i].alive {
             self.slots[i].alive = false;
@@ -271,14 +289,17 @@ impl World {
         }
     }
 
+    /// Targets delivered per colour.
     pub fn collected(&self) -> [u32; 4] {
         self.phys.delivered
     }
 
+    /// Every target delivered.
     pub fn all_collected(&self) -> bool {
         self.collected().iter().sum::<u32>() == self.scenario.targets.total()
     }
 
+    /// The tick cap is reached, or every target collected (if the scenario stops then).
     pub fn done(&self) -> bool {
         self.tick >= self.scenario.ticks || (self.scenario.stop_when_collected && self.all_collected())
     }
@@ -344,6 +365,7 @@ impl World {
         area / cap
     }
 
+    /// `summary.json` as of now.
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let t = self.totals();
         let mut dead = self.dead_robots.clone();
@@ -382,6 +404,7 @@ impl World {
             .collect()
     }
 
+    /// A telemetry frame as of now.
     pub fn telemetry(&self, run: &str, finished: bool) -> Telemetry {
         let t = self.totals();
         Telemetry {
