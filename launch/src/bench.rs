@@ -18,6 +18,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt bench`: the simulator against a bare zenoh lockstep, measured in one run.
 pub struct BenchArgs {
     /// Robots (processes) in both measurements
     #[arg(long, default_value_t = 40)]
@@ -51,12 +52,16 @@ pub struct BenchArgs {
 }
 
 #[derive(clap::Args, Debug, Clone)]
+/// A bare lockstep echo robot (internal, spawned by `ikt bench`).
 pub struct EchoArgs {
     #[arg(long)]
+    /// Run name
     pub run: String,
     #[arg(long)]
+    /// Robot id
     pub id: u16,
     #[arg(long)]
+    /// Endpoint of the bench's world
     pub connect: String,
 }
 
@@ -208,6 +213,7 @@ fn bench_scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String
     Ok(p)
 }
 
+/// `ikt bench`: print the figures; exit status 0 on success.
 pub fn main(a: &BenchArgs, exe: &Path) -> i32 {
     match bench(a, exe) {
         Ok(()) => 0,

@@ -6,22 +6,29 @@ use ikt_proto::bt::{Label, Node};
 use ikt_proto::{export, stringbt, Modality, RobotType};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+/// How `ikt bt export` prints a tree.
 pub enum Format {
+    /// stringBT, as on the wire
     Stringbt,
     /// stringBT, one node per line
     Pretty,
+    /// BehaviorTree.CPP v4 XML, with the TreeNodesModel
     Btcpp,
+    /// Graphviz DOT
     Dot,
 }
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt bt export`: a robot type's initial tree, or a given stringBT tree.
 pub struct ExportArgs {
     /// Robot type whose initial tree to print
     #[arg(long, value_parser = parse_type, default_value = "ignorant")]
     pub robot_type: RobotType,
     #[arg(long, value_parser = parse_modality, default_value = "EU")]
+    /// Modality whose T_Mod the tree carries
     pub modality: Modality,
     #[arg(long, value_enum, default_value = "stringbt")]
+    /// Output format
     pub format: Format,
     /// Only T_Control (the paper's control tree) instead of all of T_ikt
     #[arg(long)]
@@ -40,6 +47,7 @@ fn parse_modality(s: &str) -> Result<Modality, String> {
     s.parse()
 }
 
+/// The tree `a` asks for, rendered.
 pub fn export(a: &ExportArgs) -> Result<String, String> {
     let (text, name) = match &a.tree {
         Some(t) => {
@@ -58,6 +66,7 @@ pub fn export(a: &ExportArgs) -> Result<String, String> {
     Ok(render(&tree, a.format, &name))
 }
 
+/// `tree` in format `f` (`name` is the BehaviorTree.CPP tree id).
 pub fn render(tree: &Node, f: Format, name: &str) -> String {
     match f {
         Format::Stringbt => stringbt::print(tree) + "\n",

@@ -5,26 +5,47 @@ use serde::Deserialize;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// A claim of the paper's section 5 that a study tests (titles and quotes below).
 pub enum Claim {
+    /// QRA collects slowest.
     QraSlowest,
+    /// EU and EBU collect faster than QRU.
     IndirectFasterThanQru,
+    /// EU is slightly ahead of EBU.
     EuAheadOfEbu,
+    /// EQ% is lowest for QRA.
     EqLowestForQra,
+    /// EQ% in the order EBU < QRU < EU.
     EqOrderEbuQruEu,
+    /// EU and EBU update more than QRU.
     IndirectUpdatesAboveQru,
+    /// EU ahead at low range, similar at high range.
     EuAheadAtLowRangeSimilarAtHigh,
+    /// EBU: more query updates than buffer updates at low range.
     EbuQueryUpdatesAboveBufferAtLowRange,
+    /// Buffer updates grow with range.
     BufferUpdatesGrowWithRange,
+    /// Updates grow linearly with opportunities.
     UpdatesLinearInOpportunities,
+    /// About half of EU's updates come from queries.
     EuQueryShareHalf,
+    /// With few opportunities EU and EBU update more than QRU.
     IndirectMoreUpdatesAtFewOpportunities,
+    /// Knowledge levels grow with opportunities.
     LevelsGrowWithOpportunities,
+    /// EU and EBU reach higher knowledge levels than QRU.
     IndirectHigherKnowledgeLevels,
+    /// A longer t_m moves updates from queries to the buffer.
     LongerTmMovesUpdatesToBuffer,
+    /// t_m leaves the total of updates unchanged.
     BufferTotalUpdatesConstant,
+    /// A longer t_m speeds EBU up.
     LongerTmSpeedsEbu,
+    /// t_m leaves knowledge levels unchanged.
     BufferLevelsUnchanged,
+    /// n_q(QRA) > n_q(QRU) ≥ n_q(EU or EBU).
     Proposition1,
+    /// n_u(EBU) ≤ n_u(EU).
     Proposition2,
 }
 

@@ -1,6 +1,8 @@
 //! The `ikt` launcher: runs (processes, tasks, in-memory), sweeps, benchmarks
 //! and tree exports, composed from the world and agent libraries.
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod btexport;
 pub mod certs;

@@ -25,6 +25,7 @@ fn err<T: std::fmt::Display>(e: T) -> E {
     e.to_string()
 }
 
+/// Draw every plot of the study's `[[plot]]` list into its folder.
 pub fn draw_all(r: &StudyResult) -> Result<(), String> {
     for spec in &r.study.plot {
         let path = r.dir.join(&spec.file);

@@ -13,6 +13,7 @@ pub use ikt_world::signals::{install as install_signal_handlers, interrupted};
 pub const ZENOH_RUNTIME: &str =
     "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
 
+/// This executable as a child: zenoh on one thread (unless `ZENOH_RUNTIME` is set), killed with the launcher, in its own process group.
 pub fn command(exe: &std::path::Path) -> Command {
     let mut c = Command::new(exe);
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
@@ -34,12 +35,16 @@ pub fn command(exe: &std::path::Path) -> Command {
 
 /// A supervised child.
 pub struct Proc {
+    /// What it is, for messages.
     pub label: String,
+    /// The process.
     pub child: Child,
+    /// Its exit status, once reaped.
     pub status: Option<ExitStatus>,
 }
 
 impl Proc {
+    /// Start `cmd` (stdin closed; stdout piped if `stdout`, else discarded).
     pub fn spawn(label: String, mut cmd: Command, stdout: bool) -> std::io::Result<Proc> {
         cmd.stdin(Stdio::null());
         if stdout {
@@ -61,6 +66,7 @@ impl Proc {
         }
     }
 
+    /// Its process id.
     pub fn pid(&self) -> u32 {
         self.child.id()
     }
@@ -75,6 +81,7 @@ impl Proc {
         self.status
     }
 
+    /// Kill it (SIGKILL) and reap it.
     pub fn kill(&mut self) {
         if self.poll().is_none() {
             let _ = self.child.kill();
@@ -82,6 +89,7 @@ impl Proc {
         }
     }
 
+    /// Its piped stdout, once.
     pub fn take_stdout(&mut self) -> Option<ChildStdout> {
         self.child.stdout.take()
     }
@@ -90,10 +98,12 @@ impl Proc {
 /// A group of children that are all killed and reaped on drop.
 #[derive(Default)]
 pub struct Group {
+    /// The children.
     pub procs: Vec<Proc>,
 }
 
 impl Group {
+    /// Kill and reap every child.
     pub fn kill_all(&mut self) {
         for p in &mut self.procs {
             p.kill();

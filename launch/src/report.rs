@@ -25,13 +25,18 @@ pub const MARGIN: f64 = 0.10;
 pub const SHARE_MARGIN: f64 = 0.10;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What the data say about a claim.
 pub enum Verdict {
+    /// Significant in the claimed direction.
     Holds,
+    /// Significant against it.
     Contradicted,
+    /// Neither.
     NotSignificant,
 }
 
 impl Verdict {
+    /// The verdict as the report writes it.
     pub fn text(self) -> &'static str {
         match self {
             Verdict::Holds => "**holds**",
@@ -71,15 +76,20 @@ pub enum Assert {
 /// One comparison of a claim, with its raw and adjusted p-values.
 #[derive(Clone, Debug)]
 pub struct Test {
+    /// Where it was measured (the other grid keys).
     pub context: String,
+    /// What is compared.
     pub label: String,
+    /// What the claim says of it.
     pub assert: Assert,
     /// a - b (or the slope).
     pub diff: f64,
+    /// The equivalence or non-inferiority margin.
     pub margin: f64,
     /// The p of a difference (two-sided), and for AtLeast/Same/Near the p of
     /// non-inferiority/equivalence.
     pub p: Vec<f64>,
+    /// The p-values after Holm–Bonferroni, in `p`'s order.
     pub adj: Vec<f64>,
     /// R² of the means (Linear).
     pub r2: f64,
@@ -161,13 +171,18 @@ impl Test {
 /// The comparisons of one claim in one study.
 #[derive(Clone, Debug)]
 pub struct Evaluated {
+    /// Which claim.
     pub claim: Claim,
+    /// The study it was tested in.
     pub study: String,
+    /// How it was tested, in a sentence.
     pub intro: String,
+    /// Its comparisons.
     pub tests: Vec<Test>,
 }
 
 impl Evaluated {
+    /// Holds only if every comparison holds; contradicted if any is contradicted.
     pub fn verdict(&self) -> Verdict {
         Verdict::all(&self.tests.iter().map(Test::verdict).collect::<Vec<_>>())
     }
@@ -554,6 +569,7 @@ fn header(rs: &[&StudyResult]) -> String {
     s
 }
 
+/// `report.md` of one study.
 pub fn study_report(r: &StudyResult) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Study: {} — {}\n", r.study.name, r.study.title);
@@ -569,6 +585,7 @@ pub fn study_report(r: &StudyResult) -> String {
     s
 }
 
+/// `REPORT.md` of several studies: every claim, one Holm family, the command that made it.
 pub fn combined(rs: &[StudyResult], command: &str) -> String {
     // A study of model variants has its own table (its report.md).
     let refs: Vec<&StudyResult> = rs.iter().filter(|r| r.study.variants.is_empty()).collect();

@@ -18,6 +18,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+/// Where the world and the robots run.
 pub enum Layout {
     /// The world-server and one OS process per robot
     Processes,
@@ -26,6 +27,7 @@ pub enum Layout {
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+/// What carries the messages.
 pub enum TransportKind {
     /// zenoh over TCP
     Zenoh,
@@ -34,10 +36,12 @@ pub enum TransportKind {
 }
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt run`: one trial.
 pub struct RunArgs {
     /// Scenario file (TOML)
     pub scenario: PathBuf,
     #[arg(long)]
+    /// Seed (default: the scenario's)
     pub seed: Option<u64>,
     /// Scenario overrides, key=value with dotted keys (e.g. robots.ignorant=39)
     #[arg(long = "set")]
@@ -46,8 +50,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "processes")]
+    /// Where the world and the robots run
     pub layout: Layout,
     #[arg(long, value_enum, default_value = "zenoh")]
+    /// What carries the messages
     pub transport: TransportKind,
     /// Endpoint the world-server listens on (default: a free port on 127.0.0.1)
     #[arg(long)]
@@ -57,8 +63,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub connect: Option<String>,
     #[arg(long)]
+    /// With --connect: the first robot id started here
     pub robots_from: Option<u16>,
     #[arg(long)]
+    /// With --connect: the last robot id started here
     pub robots_to: Option<u16>,
     /// Run name (key prefix); must match across hosts
     #[arg(long)]
@@ -106,6 +114,7 @@ impl RunArgs {
     }
 }
 
+/// A scenario file with the seed and `--set` overrides applied (errors name the file and key).
 pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut sets = sets.to_vec();
@@ -222,6 +231,7 @@ pub fn run_in_process(scenario: Scenario, run: &str, t: TransportKind, pb: &Prog
     run_in_process_recorded(scenario, run, t, None, pb)
 }
 
+/// `run_in_process`, recording the telemetry into `record` if given.
 pub fn run_in_process_recorded(
     scenario: Scenario,
     run: &str,
@@ -273,6 +283,7 @@ fn check_tls(dir: Option<&Path>, who: impl Iterator<Item = Identity>) -> Result<
 /// Resources of the robot processes of a run.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ProcStats {
+    /// How many robot processes.
     pub robots: usize,
     /// Largest resident set of any robot process (sampled every 0.5 s), KiB.
     pub max_rss_kib: u64,
@@ -287,6 +298,7 @@ fn rss_kib(pid: u32) -> Option<u64> {
     s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok())
 }
 
+/// CPU seconds used by this process's reaped children.
 pub fn children_cpu_seconds() -> f64 {
     // SAFETY: getrusage writes into the struct we pass.
     unsafe {
@@ -297,6 +309,7 @@ pub fn children_cpu_seconds() -> f64 {
     }
 }
 
+/// A trial as the world-server process and one process per robot.
 pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Summary, ProcStats), String> {
     let cpu_before = children_cpu_seconds();
     let sc = &load_scenario(&args.scenario, args.seed, &args.sets)?;
@@ -485,6 +498,7 @@ fn robots_only(args: &RunArgs, exe: &Path, sc: &Scenario, run: &str, connect: &s
     Ok(if failed == 0 { 0 } else { 1 })
 }
 
+/// The summary printed at the end of `ikt run`.
 pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
     let done = match s.completed_tick {
         Some(t) => format!("(all collected at tick {t})"),

@@ -35,22 +35,32 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> Result<Scenario, String> {
 /// One size of the fast layout, as printed by `ikt scale-point` (JSON).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FastPoint {
+    /// Robots.
     pub robots: u32,
+    /// Ticks run.
     pub ticks: u64,
+    /// Ticks per second.
     pub ticks_per_second: f64,
+    /// Robot steps (robots × ticks) per second.
     pub robot_steps_per_second: f64,
     /// Peak resident memory of the process, and what it adds per robot over an empty process.
     pub peak_rss_kib: u64,
+    /// KiB per robot over an empty run.
     pub kib_per_robot: f64,
+    /// Radio messages heard.
     pub radio_heard: u64,
+    /// Radio messages the bus handed out.
     pub radio_delivered: u64,
 }
 
 #[derive(clap::Args, Debug, Clone)]
+/// One fast-layout measurement (internal, run by `ikt bench --scale`).
 pub struct PointArgs {
     #[arg(long)]
+    /// Robots
     pub robots: u32,
     #[arg(long)]
+    /// Ticks
     pub ticks: u64,
 }
 
@@ -97,10 +107,15 @@ pub fn point(a: &PointArgs) -> i32 {
 /// One process-count of the zenoh comparison.
 #[derive(Clone, Debug, Serialize)]
 pub struct ProcPoint {
+    /// Robot processes.
     pub robots: u32,
+    /// Ticks run.
     pub ticks: u64,
+    /// The simulator's ticks per second.
     pub simulator_ticks_per_second: f64,
+    /// The bare lockstep's ticks per second.
     pub bare_ticks_per_second: f64,
+    /// Simulator over bare.
     pub ratio: f64,
 }
 
@@ -113,6 +128,7 @@ fn proc_ticks(n: u32) -> u64 {
     (200_000 / n as u64).clamp(500, 5_000)
 }
 
+/// `ikt bench --scale`: measure every size, write the CSVs and the plot into `out`.
 pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -9,6 +9,7 @@ use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt snapshot`: one recorded frame as PNG.
 pub struct SnapshotArgs {
     /// A result folder with telemetry.jsonl (`ikt run --record`), or the file itself
     pub dir: PathBuf,
@@ -16,6 +17,7 @@ pub struct SnapshotArgs {
     #[arg(long)]
     pub tick: Option<u64>,
     #[arg(long, default_value = "frame.png")]
+    /// Output PNG
     pub out: PathBuf,
     /// Draw this robot's communication range
     #[arg(long)]
@@ -25,6 +27,7 @@ pub struct SnapshotArgs {
     pub size: u32,
 }
 
+/// The colour a target colour is drawn in.
 pub fn colour(c: Colour) -> RGBColor {
     match c {
         Colour::Red => RGBColor(220, 40, 40),
@@ -34,6 +37,7 @@ pub fn colour(c: Colour) -> RGBColor {
     }
 }
 
+/// The colour a robot state is drawn in.
 pub fn state_colour(s: RobotState) -> RGBColor {
     match s {
         RobotState::RandomWalk => RGBColor(120, 120, 120),
@@ -63,6 +67,7 @@ pub fn load_frame(path: &Path, tick: Option<u64>) -> Result<Telemetry, String> {
     best.ok_or_else(|| format!("{}: no frame at or before that tick", file.display()))
 }
 
+/// Draw frame `t` into `out` (`size` pixels a side, optionally one robot's radio range).
 pub fn draw(t: &Telemetry, out: &Path, size: u32, range_of: Option<u16>) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
     let root = BitMapBackend::new(out, (size, size + 60)).into_drawing_area();
@@ -138,6 +143,7 @@ pub fn draw(t: &Telemetry, out: &Path, size: u32, range_of: Option<u16>) -> Resu
     root.present().map_err(|x| e(&x))
 }
 
+/// `ikt snapshot`.
 pub fn main(a: &SnapshotArgs) -> i32 {
     match load_frame(&a.dir, a.tick).and_then(|t| draw(&t, &a.out, a.size, a.range_of).map(|_| t.tick)) {
         Ok(tick) => {

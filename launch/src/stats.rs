@@ -13,22 +13,28 @@ const T975: [f64; 30] = [
 ];
 
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
+/// A mean with its 95% confidence interval.
 pub struct Estimate {
+    /// Sample size.
     pub n: usize,
+    /// Mean.
     pub mean: f64,
     /// Half-width of the 95% confidence interval of the mean (0 for n < 2).
     pub ci: f64,
 }
 
 impl Estimate {
+    /// Lower end of the interval.
     pub fn lo(&self) -> f64 {
         self.mean - self.ci
     }
+    /// Upper end of the interval.
     pub fn hi(&self) -> f64 {
         self.mean + self.ci
     }
 }
 
+/// Mean and 95% CI (Student's t) of `xs`.
 pub fn estimate(xs: &[f64]) -> Estimate {
     let n = xs.len();
     if n == 0 {
@@ -96,7 +102,9 @@ fn t_of(d: f64, se: f64) -> f64 {
 pub struct Diff {
     /// mean(a) - mean(b).
     pub d: f64,
+    /// Its standard error.
     pub se: f64,
+    /// Degrees of freedom.
     pub df: f64,
 }
 

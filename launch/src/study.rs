@@ -11,6 +11,7 @@ use std::path::PathBuf;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
+/// What a plot shows.
 pub enum PlotKind {
     /// A row field over ticks, one line (with its 95% CI band) per grid point.
     Timeseries,
@@ -22,10 +23,14 @@ pub enum PlotKind {
 
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// One `[[plot]]` of a study file.
 pub struct PlotSpec {
+    /// Its kind.
     pub kind: PlotKind,
+    /// PNG file name (the CSV beside it shares the name).
     pub file: String,
     #[serde(default)]
+    /// Title above the plot.
     pub title: String,
     /// Grid key on the x axis (lines, stacked).
     #[serde(default)]
@@ -38,8 +43,10 @@ pub struct PlotSpec {
     #[serde(default)]
     pub y: Vec<String>,
     #[serde(default)]
+    /// Label of the y axis (default: the metric's).
     pub ylabel: String,
     #[serde(default)]
+    /// Label of the x axis (default: the grid key).
     pub xlabel: String,
     /// Only the grid points with these values (other grid keys fixed), e.g. { modality = "EU" }.
     #[serde(default)]
@@ -48,13 +55,17 @@ pub struct PlotSpec {
 
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A study file: a base scenario, a grid of parameters, trials, plots and claims.
 pub struct Study {
+    /// Its name (the folder of its results).
     pub name: String,
     #[serde(default)]
+    /// Title for the report.
     pub title: String,
     /// The base scenario, relative to the study file.
     pub scenario: PathBuf,
     #[serde(default = "twenty")]
+    /// Trials per grid point.
     pub trials: u32,
     /// Seeds are first_seed, first_seed + 1, ... Each study has its own (by
     /// default derived from its name), so studies are independent replications.
@@ -66,6 +77,7 @@ pub struct Study {
     /// `targets.each` sets all four colours at once.
     pub grid: toml::Table,
     #[serde(default)]
+    /// Plots to draw.
     pub plot: Vec<PlotSpec>,
     /// Claims of the paper this study tests (see `report`).
     #[serde(default)]
@@ -124,12 +136,15 @@ pub fn column(y: &str) -> &str {
 pub struct Point(pub Vec<(String, String)>);
 
 impl Point {
+    /// The value of grid key `k`.
     pub fn get(&self, k: &str) -> Option<&str> {
         self.0.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str())
     }
+    /// `key=value, ...` for legends.
     pub fn label(&self) -> String {
         self.0.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ")
     }
+    /// The folder name of its trials.
     pub fn dir(&self) -> String {
         let s: Vec<String> = self.0.iter().map(|(k, v)| format!("{}-{}", k.replace('.', "_"), v)).collect();
         if s.is_empty() {
@@ -138,6 +153,7 @@ impl Point {
             s.join("_")
         }
     }
+    /// Its values as `--set` overrides (a variant expands to its keys).
     pub fn sets(&self, variants: &toml::Table) -> Vec<String> {
         let mut v = vec![];
         for (k, val) in &self.0 {
@@ -157,6 +173,7 @@ impl Point {
     }
 }
 
+/// A TOML value as an override's text.
 pub fn value_text(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
@@ -164,6 +181,7 @@ pub fn value_text(v: &toml::Value) -> String {
     }
 }
 
+/// The cartesian product of the grid (and the variants, as grid key `model`).
 pub fn points(grid: &toml::Table, variants: &toml::Table) -> Result<Vec<Point>, String> {
     let mut pts = vec![Point(vec![])];
     let mut dims: Vec<(String, Vec<toml::Value>)> = vec![];
@@ -202,19 +220,29 @@ pub fn points(grid: &toml::Table, variants: &toml::Table) -> Result<Vec<Point>, 
 /// One finished trial.
 #[derive(Clone, Debug)]
 pub struct Trial {
+    /// Its grid point (index into the points).
     pub point: usize,
+    /// Its seed.
     pub seed: u64,
+    /// Its summary.
     pub summary: Summary,
+    /// Its time series.
     pub rows: Vec<Row>,
 }
 
 /// A study's results, aggregated.
 pub struct StudyResult {
+    /// The study.
     pub study: Study,
+    /// Its grid points.
     pub points: Vec<Point>,
+    /// Every finished trial.
     pub trials: Vec<Trial>,
+    /// Trials that failed, with why.
     pub failures: Vec<String>,
+    /// Its result folder.
     pub dir: PathBuf,
+    /// Wall seconds of this invocation.
     pub wall: f64,
     /// Trials found finished from an earlier invocation (not run again).
     pub reused: usize,
@@ -374,10 +402,12 @@ pub fn is_metric(name: &str) -> bool {
 }
 
 impl StudyResult {
+    /// The trials of grid point `p`.
     pub fn of_point(&self, p: usize) -> impl Iterator<Item = &Trial> {
         self.trials.iter().filter(move |t| t.point == p)
     }
 
+    /// Mean and CI of metric `m` at point `p`.
     pub fn estimate(&self, p: usize, m: &str) -> Estimate {
         estimate(&self.values(p, m))
     }

@@ -17,6 +17,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt sweep`: run one or more studies.
 pub struct SweepArgs {
     /// Study file(s) (TOML); several make one combined report
     #[arg(required = true)]
@@ -40,6 +41,7 @@ pub struct SweepArgs {
     #[arg(long, value_enum, default_value = "tasks")]
     pub layout: Layout,
     #[arg(long)]
+    /// No progress bar
     pub quiet: bool,
     /// Run only the I-th of N slices of the trials (1-based, e.g. 3/8), for a
     /// batch array on many hosts writing into one shared --out; no report
@@ -54,7 +56,9 @@ pub struct SweepArgs {
 /// One slice of a sweep: trials whose index modulo `of` is `index - 1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
+    /// Which slice (1-based).
     pub index: u32,
+    /// How many slices.
     pub of: u32,
 }
 
@@ -93,6 +97,7 @@ struct Job {
     scenario: Scenario,
 }
 
+/// `ikt sweep`: exit status 0 when every trial finished and the report was written.
 pub fn main(a: &SweepArgs, exe: &Path) -> i32 {
     match sweep(a, exe) {
         Ok(failed) => i32::from(failed > 0),

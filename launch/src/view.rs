@@ -22,6 +22,7 @@ use tokio::sync::broadcast;
 const PAGE: &str = include_str!("view/index.html");
 
 #[derive(clap::Args, Debug, Clone)]
+/// `ikt view`: watch a run in a browser, or replay a recording.
 pub struct ViewArgs {
     /// Run name to watch live
     #[arg(long)]
@@ -33,6 +34,7 @@ pub struct ViewArgs {
     #[arg(long)]
     pub replay: Option<PathBuf>,
     #[arg(long, default_value_t = 8000)]
+    /// Port of the page on 127.0.0.1
     pub port: u16,
     /// Certificate folder of a secured run (the viewer shows the observer certificate)
     #[arg(long)]
@@ -91,6 +93,7 @@ pub struct Viewer {
     rt: Option<tokio::runtime::Runtime>,
     _sub: Option<Subscription>,
     _transport: Option<Arc<ZenohTransport>>,
+    /// The page's address.
     pub url: String,
 }
 
@@ -269,6 +272,7 @@ async fn client(socket: WebSocket, hub: Arc<Hub>) {
     commands.abort();
 }
 
+/// `ikt view`.
 pub fn main(a: &ViewArgs) -> i32 {
     let security = Security::from_option(a.tls.as_deref(), Identity::Observer, None);
     match start(a.run.as_deref(), a.connect.as_deref(), a.replay.as_deref(), a.port, &security) {

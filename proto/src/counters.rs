@@ -232,6 +232,7 @@ pub mod nested {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::Value;
 
     #[test]
     fn names_are_unique_and_paths_do_not_clash() {
@@ -265,16 +266,18 @@ mod tests {
             (e.set)(&mut c, 10 + i as u64);
         }
         let j = Value::Object(nested::to_json(&c));
-        assert_eq!(j["updates"]["query"], 13);
-        assert_eq!(j["radio"]["sent"], 19);
-        assert_eq!(j["queries"], 10);
+        assert_eq!(j["updates"]["query"], c.updates_query);
+        assert_eq!(j["radio"]["sent"], c.radio_sent);
+        assert_eq!(j["queries"], c.queries);
+        for e in Counters::ALL {
+            assert_eq!(j.pointer(&format!("/{}", e.path)).and_then(Value::as_u64), Some((e.get)(&c)), "{}", e.name);
+        }
         assert_eq!(nested::from_json(&j), c);
         // An older file without some counters reads them as 0.
         let old = serde_json::json!({ "queries": 5, "updates": { "total": 2 } });
         let o = nested::from_json(&old);
         assert_eq!((o.queries, o.updates_total, o.radio_sent), (5, 2, 0));
     }
-    use serde_json::Value;
 
     #[test]
     fn a_robot_cannot_report_what_only_the_world_counts() {

@@ -236,9 +236,9 @@ mod tests {
     fn rows_round_trip_through_csv_by_column_name() {
         let mut c = Counters::default();
         for (i, e) in Counters::ALL.iter().enumerate() {
-            (e.set)(&mut c, 100 + i as u64);
+            // Layout-dependent counters are not written, so they read back as 0.
+            (e.set)(&mut c, if e.layout_dependent { 0 } else { 100 + i as u64 });
         }
-        c.radio_delivered = 0; // layout-dependent: not written
         let row = Row {
             tick: 300,
             collected: [1, 2, 3, 4],
@@ -256,7 +256,10 @@ mod tests {
         assert_eq!(row.value("total"), Some(10.0));
         assert_eq!(row.value("bogus"), None);
         let text = String::from_utf8(bytes).unwrap();
-        assert!(!text.lines().next().unwrap().contains("radio_delivered"));
+        let header = text.lines().next().unwrap();
+        for e in Counters::ALL {
+            assert_eq!(header.split(',').any(|h| h == e.name), !e.layout_dependent, "{}", e.name);
+        }
     }
 
     #[test]
