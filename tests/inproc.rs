@@ -123,27 +123,15 @@ impl Script {
     }
 
     fn setup(&self, i: usize) -> AgentSetup {
-        let s = Scenario::default();
         AgentSetup {
-            robot_type: self.types[i],
-            modality: self.modality,
-            seed: 1,
-            robots: self.types.len() as u16,
-            arena: [2667.0, 2667.0],
-            zones: s.zones(),
+            zones: Scenario::default().zones(),
             comm_range: self.range,
-            collision_range: 25.0,
-            query_wait: 50,
+            radio_cell: self.range,
             delivery_wait: 20,
             no_look: 20,
             buffer_ttl: self.buffer_ttl,
-            qra_memory: 0,
-            walk_hold: [50, 250],
-            avoid_turn_deg: [70.0, 79.0],
             radio_wait_ms: 5000,
-            radio_cell: self.range,
-            hearing_margin: 4.0,
-            model: Default::default(),
+            ..ikt_agent::fixtures::setup(self.types[i], self.modality, self.types.len() as u16)
         }
     }
 

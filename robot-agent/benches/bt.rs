@@ -62,25 +62,10 @@ fn tick_control_tree(b: Bencher) {
 
 fn setup() -> AgentSetup {
     AgentSetup {
-        robot_type: RobotType::Multi,
-        modality: Modality::Ebu,
-        seed: 1,
-        robots: 40,
-        arena: [2667.0, 2667.0],
-        zones: vec![],
-        comm_range: 200.0,
-        collision_range: 25.0,
         query_wait: 500,
         delivery_wait: 500,
         no_look: 500,
-        buffer_ttl: 5000,
-        qra_memory: 0,
-        walk_hold: [50, 250],
-        avoid_turn_deg: [70.0, 79.0],
-        radio_wait_ms: 1000,
-        radio_cell: 200.0,
-        hearing_margin: 4.0,
-        model: Default::default(),
+        ..ikt_agent::fixtures::setup(RobotType::Multi, Modality::Ebu, 40)
     }
 }
 

@@ -567,27 +567,7 @@ mod tests {
     use ikt_proto::{Colour, RobotType};
 
     fn setup(robot_type: RobotType, modality: Modality, model: Model) -> AgentSetup {
-        AgentSetup {
-            robot_type,
-            modality,
-            seed: 1,
-            robots: 10,
-            arena: [2667.0, 2667.0],
-            zones: vec![],
-            comm_range: 200.0,
-            collision_range: 25.0,
-            query_wait: 50,
-            delivery_wait: 30,
-            no_look: 30,
-            buffer_ttl: 5000,
-            qra_memory: 0,
-            walk_hold: [50, 250],
-            avoid_turn_deg: [70.0, 79.0],
-            radio_wait_ms: 1000,
-            radio_cell: 200.0,
-            hearing_margin: 4.0,
-            model,
-        }
+        AgentSetup { model, ..crate::fixtures::setup(robot_type, modality, 10) }
     }
 
     const RED: SeenTarget = SeenTarget { id: 7, colour: Colour::Red, x: 1000.0, y: 1000.0 };

@@ -6,6 +6,7 @@
 
 pub mod agent;
 pub mod blackboard;
+pub mod fixtures;
 pub mod knowledge;
 mod leaves;
 pub mod runner;

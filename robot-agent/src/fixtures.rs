@@ -1,0 +1,34 @@
+//! A setup for tests, benches and examples that drive an agent without a
+//! world: the paper's arena and timers, short waits so that a test sees a
+//! whole query round in a few ticks. Not what any scenario sends (a world
+//! derives its setups from the scenario, `World::setup_for`).
+
+use ikt_proto::model::Model;
+use ikt_proto::msg::AgentSetup;
+use ikt_proto::{Modality, RobotType};
+
+/// An agent setup for `robot_type` under `modality` in a run of `robots`,
+/// radio range 200, no zones, waits of 50 ticks, the default model.
+pub fn setup(robot_type: RobotType, modality: Modality, robots: u16) -> AgentSetup {
+    AgentSetup {
+        robot_type,
+        modality,
+        seed: 1,
+        robots,
+        arena: [2667.0, 2667.0],
+        zones: vec![],
+        comm_range: 200.0,
+        collision_range: 25.0,
+        query_wait: 50,
+        delivery_wait: 30,
+        no_look: 30,
+        buffer_ttl: 5000,
+        qra_memory: 0,
+        walk_hold: [50, 250],
+        avoid_turn_deg: [70.0, 79.0],
+        radio_wait_ms: 1000,
+        radio_cell: 200.0,
+        hearing_margin: 4.0,
+        model: Model::default(),
+    }
+}
