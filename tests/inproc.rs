@@ -377,6 +377,7 @@ fn malformed_radio_payloads_are_counted_and_dropped() {
 /// The real world-server with robots 0 and 1 real agents and robot 2 played
 /// by `script`, which gets robot 2's samples and returns what it publishes.
 struct WithFake {
+    run: String,
     world: ikt_world::server::WorldHandle,
     hub: Arc<ZenohTransport>,
     agents: Vec<(Arc<ZenohTransport>, AgentHandle)>,
@@ -417,7 +418,7 @@ impl WithFake {
             )
             .unwrap();
         let tok = fake.declare_presence(Presence::Robot(RobotId(2))).unwrap();
-        WithFake { world, hub, agents, fake, fake_parts: Some((sub, tok)) }
+        WithFake { run: name, world, hub, agents, fake, fake_parts: Some((sub, tok)) }
     }
 
     /// Robot 2's session goes away (as when its process dies).
@@ -470,6 +471,37 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
     assert_eq!(r.summary.ticks_run, 300);
     assert_eq!(r.rows.last().unwrap().tick, 300);
     assert!(r.trees[0].is_some() && r.trees[1].is_some() && r.trees[2].is_none());
+    w.close();
+}
+
+/// Puts on keys under the run's prefix that are no keys of the run (a radio
+/// key of the wrong shape, a non-canonical cell, a presence token that names
+/// nobody), sent through zenoh by another session: the world counts each as
+/// foreign, drops it, and the run goes on to its end.
+#[test]
+fn foreign_keys_under_the_run_prefix_are_counted_and_dropped() {
+    use zenoh::Wait;
+    let mut sc = Scenario::from_toml("", &[]).unwrap();
+    sc.robots.ignorant = 2;
+    sc.robots.multi = 1;
+    sc.ticks = 300;
+    sc.stop_when_collected = false;
+    let w = WithFake::start("foreign", sc, |s| {
+        vec![(Key::Act(RobotId(2)), encode(&Action::idle(s.tick, RobotState::RandomWalk)))]
+    });
+    let session = w.fake.session().clone();
+    let p = format!("ikt/{}/", w.run);
+    let puts = [format!("{p}radio/0/0/query"), format!("{p}radio/00/0/query/1"), format!("{p}radio/0/0/gossip/1")];
+    for k in &puts {
+        session.put(k.as_str(), vec![1, 2, 3]).wait().unwrap();
+    }
+    let token = session.liveliness().declare_token(format!("{p}alive/nobody")).wait().unwrap();
+    let r = w.world.wait(LIMIT).expect("the run finished").unwrap();
+    assert!(r.summary.counters.foreign_messages >= 4, "counted: {}", r.summary.counters.foreign_messages);
+    assert_eq!(r.summary.counters.decode_errors, 0);
+    assert_eq!(r.summary.ticks_run, 300);
+    assert!(r.summary.dead_robots.is_empty());
+    drop(token);
     w.close();
 }
 

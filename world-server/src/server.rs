@@ -439,7 +439,6 @@ struct Shared {
 /// A running world-server on a transport.
 pub struct WorldHandle {
     shared: Arc<Shared>,
-    transport: Arc<dyn Transport>,
     timer: Option<std::thread::JoinHandle<()>>,
     _subs: Vec<Subscription>,
     _token: Token,
@@ -489,6 +488,9 @@ pub fn start(
             Box::new(move |_, payload| {
                 let mut out = Out::new();
                 let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
+                // The transport's count as of this action, so the final
+                // tick's summary holds every foreign message before it.
+                b.set_foreign(t.transport().foreign_messages());
                 b.on_act(RobotId(i as u16), payload, &mut out);
                 notify(&sh, b);
                 flush(&t, &mut out);
@@ -530,7 +532,7 @@ pub fn start(
             }
         })
     });
-    Ok(WorldHandle { shared, transport, timer, _subs: subs, _token: token, progress })
+    Ok(WorldHandle { shared, timer, _subs: subs, _token: token, progress })
 }
 
 impl WorldHandle {
@@ -555,7 +557,6 @@ impl WorldHandle {
         let mut b = self.lock();
         loop {
             if b.done() {
-                b.set_foreign(self.transport.foreign_messages());
                 return b.take_result();
             }
             let now = Instant::now();
