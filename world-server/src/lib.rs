@@ -4,11 +4,13 @@
 
 #![warn(missing_docs)]
 
+pub mod barrier;
 pub mod cli;
 pub mod grid;
 pub mod metrics;
 pub mod physics;
 pub mod radio;
+mod record;
 pub mod results;
 pub mod scenario;
 pub mod server;

@@ -1,0 +1,605 @@
+//! The tick barrier as a state machine: events in (presence, actions, radio,
+//! the driver's clock), messages to publish and telemetry frames to record
+//! out. No I/O and no clock of its own, so every transition is unit-tested
+//! below; `server` drives it over a transport.
+//!
+//! Handshake: wait until every robot's presence token is seen (a robot
+//! declares it after its subscriptions, so they are known too), then tick 0.
+//! Each tick: publish one sample per live robot; when every live robot's
+//! action for the tick is in (or the deadline passed) apply them in id order
+//! and start the next tick. A robot whose token goes is recorded dead and the
+//! world goes on without it. At the end a final sample asks every robot for
+//! its last report and its tree.
+
+use crate::metrics::{Row, Summary};
+use crate::scenario::Scenario;
+use crate::world::World;
+use ikt_proto::codec::{decode, encode};
+use ikt_proto::keys::{Key, Presence};
+use ikt_proto::msg::Action;
+use ikt_proto::transport::TransportError;
+use ikt_proto::RobotId;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Live counters for progress bars, readable from any thread.
+#[derive(Default)]
+pub struct Progress {
+    /// The world's tick.
+    pub tick: AtomicU64,
+    /// Targets collected.
+    pub collected: AtomicU32,
+    /// Targets in all.
+    pub targets: AtomicU32,
+    /// Robots per knowledge level.
+    pub levels: [AtomicU32; 5],
+    /// Robots recorded dead.
+    pub dead: AtomicU32,
+    /// Tick 0 has been sent.
+    pub started: AtomicBool,
+    /// The run is over.
+    pub done: AtomicBool,
+}
+
+/// Everything a finished trial produced.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// The scenario as run.
+    pub scenario: Scenario,
+    /// `summary.json`.
+    pub summary: Summary,
+    /// `timeseries.csv`.
+    pub rows: Vec<Row>,
+    /// Each robot's last tree (stringBT), by id.
+    pub trees: Vec<Option<String>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+/// Why a run could not be carried out.
+pub enum RunError {
+    /// Some robots never showed up.
+    Handshake {
+        /// Their ids.
+        missing: Vec<u16>,
+    },
+    /// The transport failed.
+    Transport(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Handshake { missing } => {
+                write!(f, "{} robot(s) never appeared: {:?}", missing.len(), &missing[..missing.len().min(10)])
+            }
+            RunError::Transport(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+impl From<TransportError> for RunError {
+    fn from(e: TransportError) -> Self {
+        RunError::Transport(e.to_string())
+    }
+}
+
+#[derive(Clone, Debug)]
+/// How the world-server runs a trial.
+pub struct ServerOptions {
+    /// The run name (the key prefix).
+    pub run: String,
+    /// How long to wait for every robot before giving up.
+    pub handshake_timeout: Duration,
+    /// Record the telemetry stream (JSON lines) into this file.
+    pub record: Option<std::path::PathBuf>,
+}
+
+/// What the barrier asks its driver to do, in order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Output {
+    /// Publish this message.
+    Publish(Key, Vec<u8>),
+    /// Append this telemetry frame to the recording (`last`: the run's final frame).
+    Record {
+        /// The frame, JSON.
+        frame: Vec<u8>,
+        /// The run's final frame.
+        last: bool,
+    },
+}
+
+/// The outputs of one event.
+pub type Out = Vec<Output>;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Handshake,
+    Running,
+    Finishing,
+    Done,
+}
+
+/// The barrier as a state machine; the driver feeds it events.
+pub struct Barrier {
+    world: World,
+    opts: ServerOptions,
+    phase: Phase,
+    present: Vec<bool>,
+    actions: Vec<Option<Action>>,
+    pending: usize,
+    created: Instant,
+    tick_started: Instant,
+    run_started: Option<Instant>,
+    wall: f64,
+    progress: Arc<Progress>,
+    result: Option<Result<RunResult, RunError>>,
+    transport_foreign: u64,
+    /// Emit telemetry frames to record.
+    record: bool,
+    /// Rows already handed to `take_new_rows`.
+    rows_taken: usize,
+}
+
+impl Barrier {
+    /// A barrier waiting for the robots of `scenario`.
+    pub fn new(scenario: Scenario, opts: ServerOptions, progress: Arc<Progress>, now: Instant) -> Barrier {
+        let world = World::new(scenario);
+        let n = world.robots();
+        progress.targets.store(world.scenario.targets.total(), Ordering::Relaxed);
+        Barrier {
+            world,
+            phase: Phase::Handshake,
+            present: vec![false; n],
+            actions: vec![None; n],
+            pending: 0,
+            created: now,
+            tick_started: now,
+            run_started: None,
+            wall: 0.0,
+            progress,
+            result: None,
+            transport_foreign: 0,
+            record: opts.record.is_some(),
+            opts,
+            rows_taken: 0,
+        }
+    }
+
+    /// A radio message reached the world: counted for the next tick's samples
+    /// if the world accepts it (see `World::on_radio`).
+    pub fn on_radio(&mut self, key: Key, payload: &[u8]) {
+        if self.phase == Phase::Running {
+            self.world.on_radio(key, payload);
+        }
+    }
+
+    /// The time-series rows recorded since the last call, for writing as the run goes.
+    pub fn take_new_rows(&mut self) -> Vec<crate::metrics::Row> {
+        let rows = self.world.rows.get(self.rows_taken..).unwrap_or_default().to_vec();
+        self.rows_taken = self.world.rows.len();
+        rows
+    }
+
+    /// End the run now (Ctrl-C, SIGTERM): the result holds what was measured
+    /// up to the current tick, marked incomplete. Nothing happens once done.
+    pub fn stop(&mut self, why: &str, now: Instant) {
+        if self.phase == Phase::Done {
+            return;
+        }
+        tracing::warn!(tick = self.world.tick, "run stopped: {why}");
+        self.wall = self.since_start(now);
+        self.world.stopped = Some(why.to_string());
+        self.conclude();
+    }
+
+    /// The world it drives.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The run is over (finished or stopped).
+    pub fn done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    /// A presence token came or went.
+    pub fn on_presence(&mut self, who: Presence, alive: bool, now: Instant, out: &mut Out) {
+        let Presence::Robot(RobotId(i)) = who else { return };
+        let i = i as usize;
+        if i >= self.present.len() {
+            return;
+        }
+        match (self.phase, alive) {
+            (Phase::Handshake, true) => {
+                self.present[i] = true;
+                if self.present.iter().all(|p| *p) {
+                    self.phase = Phase::Running;
+                    self.run_started = Some(now);
+                    self.progress.started.store(true, Ordering::Relaxed);
+                    self.start_tick(out, false, now);
+                }
+            }
+            (Phase::Handshake, false) => self.present[i] = false,
+            // After the final sample robots leave by themselves: not a death.
+            (Phase::Finishing, false) if self.world.slots[i].alive && self.actions[i].is_none() => {
+                self.pending = self.pending.saturating_sub(1);
+                self.maybe_advance(out, now);
+            }
+            (Phase::Running, false) if self.world.slots[i].alive => {
+                tracing::warn!(robot = i, tick = self.world.tick, "robot died");
+                self.world.kill(i);
+                self.progress.dead.fetch_add(1, Ordering::Relaxed);
+                if self.actions[i].is_none() {
+                    self.pending -= 1;
+                }
+                self.maybe_advance(out, now);
+            }
+            _ => {}
+        }
+    }
+
+    /// An action arrived from robot `id` (any bytes: decoded and checked here).
+    pub fn on_act(&mut self, id: RobotId, payload: &[u8], now: Instant, out: &mut Out) {
+        let a: Action = match decode(payload) {
+            Ok(a) => a,
+            Err(e) => {
+                self.world.own.decode_errors += 1;
+                tracing::warn!(robot = %id, "bad action: {e}");
+                return;
+            }
+        };
+        let i = id.0 as usize;
+        if !matches!(self.phase, Phase::Running | Phase::Finishing)
+            || i >= self.actions.len()
+            || !self.world.slots[i].alive
+        {
+            return;
+        }
+        if a.tree.as_ref().is_some_and(|t| t.len() > ikt_proto::stringbt::MAX_BYTES) {
+            self.world.own.decode_errors += 1;
+            return; // no honest tree is that large
+        }
+        if a.tick != self.world.tick || self.actions[i].is_some() {
+            if a.tick > self.world.tick {
+                self.world.own.decode_errors += 1;
+            }
+            return; // late, duplicate, or from the future
+        }
+        self.actions[i] = Some(a);
+        self.pending -= 1;
+        self.maybe_advance(out, now);
+    }
+
+    /// Deadlines (faults only): a robot silent past the deadline does nothing
+    /// this tick. `now` is the driver's clock (tests pass any instant).
+    pub fn on_timer(&mut self, now: Instant, out: &mut Out) {
+        let deadline = Duration::from_millis(self.world.scenario.timing.deadline_ms);
+        match self.phase {
+            Phase::Handshake if now.saturating_duration_since(self.created) > self.opts.handshake_timeout => {
+                let missing = (0..self.present.len()).filter(|i| !self.present[*i]).map(|i| i as u16).collect();
+                self.phase = Phase::Done;
+                self.result = Some(Err(RunError::Handshake { missing }));
+                self.progress.done.store(true, Ordering::Relaxed);
+            }
+            Phase::Running | Phase::Finishing if now.saturating_duration_since(self.tick_started) > deadline => {
+                tracing::warn!(tick = self.world.tick, silent = self.pending, "tick deadline passed");
+                self.pending = 0;
+                self.maybe_advance(out, now);
+            }
+            _ => {}
+        }
+    }
+
+    /// The transport's count of foreign messages so far.
+    pub fn set_foreign(&mut self, n: u64) {
+        self.transport_foreign = n;
+    }
+
+    fn start_tick(&mut self, out: &mut Out, finish: bool, now: Instant) {
+        self.tick_started = now;
+        self.pending = 0;
+        for i in 0..self.actions.len() {
+            self.actions[i] = None;
+            if self.world.slots[i].alive {
+                self.pending += 1;
+                out.push(Output::Publish(Key::Sense(RobotId(i as u16)), encode(&self.world.sample(i, finish))));
+            }
+        }
+        let every = self.world.scenario.telemetry_every;
+        let rec_every = if every > 0 { every } else { 10 };
+        let publish = every > 0 && (finish || self.world.tick.is_multiple_of(every));
+        let record = self.record && (finish || self.world.tick.is_multiple_of(rec_every));
+        if publish || record {
+            let mut t = self.world.telemetry(&self.opts.run, finish);
+            t.trees = self.world.take_changed_trees();
+            let json = serde_json::to_vec(&t).expect("telemetry serializes");
+            match (record, publish) {
+                (true, true) => {
+                    out.push(Output::Record { frame: json.clone(), last: finish });
+                    out.push(Output::Publish(Key::Telemetry, json));
+                }
+                (true, false) => out.push(Output::Record { frame: json, last: finish }),
+                _ => out.push(Output::Publish(Key::Telemetry, json)),
+            }
+        }
+        if self.pending == 0 {
+            self.maybe_advance(out, now);
+        }
+    }
+
+    fn maybe_advance(&mut self, out: &mut Out, now: Instant) {
+        if self.pending > 0 {
+            return;
+        }
+        match self.phase {
+            Phase::Running => {
+                self.world.apply(&self.actions);
+                let p = &self.progress;
+                p.tick.store(self.world.tick, Ordering::Relaxed);
+                p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);
+                if self.world.tick.is_multiple_of(50) {
+                    for (l, v) in p.levels.iter().zip(self.world.levels()) {
+                        l.store(v, Ordering::Relaxed);
+                    }
+                }
+                if self.world.done() {
+                    self.wall = self.since_start(now);
+                    self.phase = Phase::Finishing;
+                    self.start_tick(out, true, now);
+                } else {
+                    self.start_tick(out, false, now);
+                }
+            }
+            Phase::Finishing => {
+                for (i, a) in self.actions.iter_mut().enumerate() {
+                    if let Some(a) = a.take() {
+                        if let Some(r) = a.report {
+                            self.world.take_report(i, r);
+                        }
+                        if let Some(t) = a.tree.filter(|t| t.len() <= ikt_proto::stringbt::MAX_BYTES) {
+                            self.world.slots[i].tree = Some(t);
+                        }
+                    }
+                }
+                self.conclude();
+            }
+            _ => {}
+        }
+    }
+
+    /// Seconds from tick 0 to `now` (0 before the start).
+    fn since_start(&self, now: Instant) -> f64 {
+        self.run_started.map_or(0.0, |s| now.saturating_duration_since(s).as_secs_f64())
+    }
+
+    /// Write up the result (complete or not) and end the run.
+    fn conclude(&mut self) {
+        self.world.own.foreign_messages = self.transport_foreign;
+        self.world.finish_rows();
+        let summary = self.world.summary(self.wall);
+        self.result = Some(Ok(RunResult {
+            scenario: self.world.scenario.clone(),
+            summary,
+            rows: self.world.rows.clone(),
+            trees: self.world.slots.iter().map(|s| s.tree.clone()).collect(),
+        }));
+        self.phase = Phase::Done;
+        for (l, v) in self.progress.levels.iter().zip(self.world.levels()) {
+            l.store(v, Ordering::Relaxed);
+        }
+        self.progress.done.store(true, Ordering::Relaxed);
+    }
+
+    /// The result, once (None until the run is over).
+    pub fn take_result(&mut self) -> Option<Result<RunResult, RunError>> {
+        self.result.take()
+    }
+}
+
+/// The barrier without any transport: events in, messages out.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_proto::msg::{RobotState, SensorSample};
+
+    const N: usize = 3;
+
+    fn barrier(ticks: u64) -> Barrier {
+        let mut s = Scenario::default();
+        s.robots.ignorant = (N - 1) as u16;
+        s.robots.multi = 1;
+        s.ticks = ticks;
+        s.stop_when_collected = false;
+        s.validate().unwrap();
+        let opts = ServerOptions { run: "t".into(), handshake_timeout: Duration::from_secs(60), record: None };
+        Barrier::new(s, opts, Arc::new(Progress::default()), Instant::now())
+    }
+
+    /// The samples in `out`, by robot.
+    fn samples(out: &Out) -> Vec<(u16, SensorSample)> {
+        out.iter()
+            .filter_map(|o| match o {
+                Output::Publish(Key::Sense(r), p) => Some((r.0, decode(p).unwrap())),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn act(b: &mut Barrier, robot: u16, tick: u64, out: &mut Out) {
+        b.on_act(RobotId(robot), &encode(&Action::idle(tick, RobotState::Waiting)), Instant::now(), out);
+    }
+
+    fn started() -> (Barrier, Out) {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, Instant::now(), &mut out);
+        }
+        (b, out)
+    }
+
+    #[test]
+    fn tick_zero_starts_when_every_robot_is_present_with_its_setup() {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        b.on_presence(Presence::Robot(RobotId(0)), true, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), false, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), true, Instant::now(), &mut out);
+        assert!(out.is_empty(), "robot 1 left again: no start");
+        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N);
+        assert!(s.iter().all(|(_, x)| x.tick == 0 && x.setup.is_some() && !x.finish));
+    }
+
+    #[test]
+    fn the_next_tick_starts_when_every_action_is_in_and_not_before() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 1, 0, &mut out);
+        assert!(samples(&out).is_empty());
+        act(&mut b, 2, 0, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N);
+        assert!(s.iter().all(|(_, x)| x.tick == 1 && x.setup.is_none()));
+    }
+
+    #[test]
+    fn late_duplicate_future_and_garbage_actions_change_nothing() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 0, 0, &mut out); // duplicate
+        act(&mut b, 1, 7, &mut out); // from the future: counted
+        b.on_act(RobotId(1), b"garbage", Instant::now(), &mut out); // counted
+        b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), Instant::now(), &mut out); // no such robot
+        assert!(samples(&out).is_empty(), "robots 1 and 2 have not acted");
+        assert_eq!(b.world().own.decode_errors, 2);
+        act(&mut b, 1, 0, &mut out);
+        act(&mut b, 2, 0, &mut out);
+        assert_eq!(samples(&out).len(), N);
+        act(&mut b, 2, 0, &mut out); // late now
+        assert_eq!(samples(&out).len(), N);
+    }
+
+    #[test]
+    fn a_dead_robot_is_not_waited_for_and_gets_no_more_samples() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        act(&mut b, 1, 0, &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), false, Instant::now(), &mut out);
+        let s = samples(&out);
+        assert_eq!(s.iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![0, 1], "tick 1 without robot 2");
+        assert!(!b.world().slots[2].alive);
+    }
+
+    #[test]
+    fn the_deadline_moves_a_tick_on_without_the_silent_robot() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        act(&mut b, 0, 0, &mut out);
+        b.on_timer(Instant::now(), &mut out);
+        assert!(samples(&out).is_empty(), "not yet");
+        let later = Instant::now() + Duration::from_millis(b.world().scenario.timing.deadline_ms + 1);
+        b.on_timer(later, &mut out);
+        let s = samples(&out);
+        assert_eq!(s.len(), N, "every robot is still alive: it only missed a tick");
+        assert!(s.iter().all(|(_, x)| x.tick == 1));
+    }
+
+    #[test]
+    fn robots_that_never_appear_end_the_handshake_with_their_ids() {
+        let mut b = barrier(5);
+        let mut out = Out::new();
+        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
+        b.on_timer(Instant::now() + Duration::from_secs(61), &mut out);
+        assert!(b.done());
+        assert!(matches!(b.take_result(), Some(Err(RunError::Handshake { missing })) if missing == vec![0, 2]));
+    }
+
+    #[test]
+    fn the_final_tick_asks_for_reports_and_trees_then_the_run_is_done() {
+        let (mut b, _) = started();
+        for tick in 0..5 {
+            let mut out = Out::new();
+            for r in 0..N as u16 {
+                act(&mut b, r, tick, &mut out);
+            }
+            let s = samples(&out);
+            assert_eq!(s.len(), N);
+            assert_eq!(s[0].1.finish, tick == 4, "tick {tick}");
+        }
+        assert!(!b.done());
+        let mut out = Out::new();
+        for r in 0..N as u16 {
+            let a = Action { tree: Some(format!("<a>(wait)<e>{r}")), ..Action::idle(5, RobotState::Waiting) };
+            b.on_act(RobotId(r), &encode(&a), Instant::now(), &mut out);
+        }
+        assert!(b.done() && samples(&out).is_empty());
+        let r = b.take_result().unwrap().unwrap();
+        assert_eq!(r.summary.ticks_run, 5);
+        assert!(r.summary.complete);
+        assert_eq!(r.trees[2].as_deref(), Some("<a>(wait)<e>2"));
+    }
+
+    #[test]
+    fn time_is_an_input_and_frames_to_record_are_outputs() {
+        let mut s = Scenario::default();
+        s.robots.ignorant = (N - 1) as u16;
+        s.robots.multi = 1;
+        s.ticks = 25;
+        s.stop_when_collected = false;
+        let opts = ServerOptions {
+            run: "t".into(),
+            handshake_timeout: Duration::from_secs(60),
+            record: Some("never-opened-by-the-barrier.jsonl".into()),
+        };
+        let t0 = Instant::now();
+        let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, t0, &mut out);
+        }
+        let mut frames = vec![];
+        let mut tick = 0;
+        while !b.done() {
+            frames.extend(out.iter().filter_map(|o| match o {
+                Output::Record { last, .. } => Some((tick, *last)),
+                _ => None,
+            }));
+            out.clear();
+            for r in 0..N as u16 {
+                // The run's clock: one second per tick.
+                let at = t0 + Duration::from_secs(tick + 1);
+                b.on_act(RobotId(r), &encode(&Action::idle(tick, RobotState::Waiting)), at, &mut out);
+            }
+            tick += 1;
+        }
+        // Every 10 ticks (telemetry is off), and the final sample's frame.
+        assert_eq!(frames, vec![(0, false), (10, false), (20, false), (25, true)]);
+        let r = b.take_result().unwrap().unwrap();
+        assert_eq!(r.summary.wall_seconds, 25.0, "wall time is the driver's clock from tick 0 to the last tick");
+        assert!(!std::path::Path::new("never-opened-by-the-barrier.jsonl").exists());
+    }
+
+    #[test]
+    fn a_stop_keeps_what_was_measured_and_marks_it_incomplete() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        for r in 0..N as u16 {
+            act(&mut b, r, 0, &mut out);
+        }
+        b.stop("interrupted", Instant::now());
+        let r = b.take_result().unwrap().unwrap();
+        assert!(!r.summary.complete);
+        assert_eq!(r.summary.ticks_run, 1);
+        b.stop("again", Instant::now()); // nothing happens once done
+        assert!(b.take_result().is_none());
+    }
+}
