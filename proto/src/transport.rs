@@ -41,7 +41,7 @@ impl Publisher {
         Publisher(Box::new(put))
     }
 
-    /// Publish one message (failures are logged and counted by the transport).
+    /// Publish one message (a failure is logged by the transport, never fatal).
     pub fn put(&self, payload: Vec<u8>) {
         (self.0)(payload)
     }
@@ -51,8 +51,8 @@ impl Publisher {
 /// presence. Implemented by zenoh (`zenoh_transport`) and the in-memory bus
 /// (`mem`); a third transport implements this trait and nothing else.
 pub trait Transport: Send + Sync {
-    /// Publish one message. Failures are logged and counted, never fatal:
-    /// a lost message is the fault the barrier's deadline exists for.
+    /// Publish one message. A failure is logged, never fatal: a lost message
+    /// is the fault the barrier's deadline exists for.
     fn publish(&self, key: Key, payload: Vec<u8>);
     /// Declare a publisher for a key published every tick.
     fn publisher(&self, key: Key) -> Result<Publisher, TransportError>;

@@ -13,7 +13,6 @@ pub struct ZenohTransport {
     session: Session,
     keys: Arc<Keys>,
     foreign: Arc<AtomicU64>,
-    publish_errors: Arc<AtomicU64>,
 }
 
 impl From<ConfigError> for TransportError {
@@ -36,18 +35,12 @@ impl ZenohTransport {
             session,
             keys: Arc::new(keys),
             foreign: Arc::new(AtomicU64::new(0)),
-            publish_errors: Arc::new(AtomicU64::new(0)),
         })
     }
 
     /// The session underneath (tests, the router).
     pub fn session(&self) -> &Session {
         &self.session
-    }
-
-    /// Puts that failed so far.
-    pub fn publish_errors(&self) -> u64 {
-        self.publish_errors.load(Ordering::Relaxed)
     }
 
     /// Close the session (publishers and subscriptions still held become inert).
@@ -60,7 +53,6 @@ impl Transport for ZenohTransport {
     fn publish(&self, key: Key, payload: Vec<u8>) {
         // A one-off put declares nothing, so it is safe from inside a callback.
         if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
-            self.publish_errors.fetch_add(1, Ordering::Relaxed);
             tracing::warn!("put {key:?}: {e}");
         }
     }
@@ -73,10 +65,8 @@ impl Transport for ZenohTransport {
             .declare_publisher(self.keys.key(key))
             .wait()
             .map_err(|e| TransportError(format!("declare publisher {key:?}: {e}")))?;
-        let errors = self.publish_errors.clone();
         Ok(Publisher::new(move |payload| {
             if let Err(e) = p.put(payload).wait() {
-                errors.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!("put {key:?}: {e}");
             }
         }))
