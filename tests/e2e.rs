@@ -340,6 +340,45 @@ fn children_of(pid: u32) -> Vec<u32> {
     v
 }
 
+/// Ctrl-C in the one-process layouts: the world stops itself (the in-memory
+/// bus has no thread that could), and what was measured is written.
+#[test]
+fn ctrl_c_stops_a_run_in_one_process_and_keeps_what_it_measured() {
+    for transport in ["mem", "zenoh"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("x");
+        let mut run = Command::new(IKT)
+            .args(["run", scenario("smoke.toml").to_str().unwrap(), "--layout", "tasks", "--transport", transport])
+            .args(["--set", "ticks=10000000", "--set", "stop_when_collected=false", "--quiet", "--out"])
+            .arg(&out)
+            .stdin(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Let it run a while (this layout writes its files at the end only).
+        std::thread::sleep(Duration::from_millis(1500));
+        // SAFETY: plain kill(2) on our own child.
+        assert_eq!(unsafe { libc::kill(run.id() as i32, libc::SIGINT) }, 0);
+        let end = Instant::now() + Duration::from_secs(30);
+        let status = loop {
+            if let Some(s) = run.try_wait().unwrap() {
+                break s;
+            }
+            if Instant::now() > end {
+                let _ = run.kill();
+                panic!("{transport}: ikt run did not end after SIGINT");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        assert!(!status.success(), "{transport}: an interrupted run says so");
+        let s = summary(&out);
+        assert_eq!((s["complete"].as_bool(), s["stopped"].as_str()), (Some(false), Some("interrupted")), "{transport}");
+        assert!(s["ticks_run"].as_u64().unwrap() > 0, "{transport}");
+        let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap().lines().count();
+        assert!(rows >= 2, "{transport}: the rows up to the stop are written");
+    }
+}
+
 #[test]
 fn ctrl_c_ends_every_child_process() {
     let tmp = tempfile::tempdir().unwrap();

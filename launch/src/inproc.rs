@@ -11,9 +11,8 @@ use ikt_proto::zenoh_transport::ZenohTransport;
 use ikt_proto::RobotId;
 use ikt_world::scenario::Scenario;
 use ikt_world::server::{self, Progress, RunResult, ServerOptions};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Run a trial on the in-memory bus, single-threaded. `on_start` gets the
 /// world's progress counters (for a progress bar on another thread).
@@ -34,32 +33,19 @@ pub fn run_mem_recorded(
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
-    let started = AtomicBool::new(false);
-    std::thread::scope(|s| {
-        // The bus delivers on this thread, inside the call that declares the
-        // last robot's presence; Ctrl-C is watched from beside it.
-        s.spawn(|| {
-            while !started.load(Ordering::Relaxed) {
-                if ikt_world::signals::interrupted() {
-                    world.stop("interrupted");
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        });
-        let agents: Result<Vec<AgentHandle>, String> = (0..n)
-            .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
-            .collect::<Result<_, _>>()
-            .map_err(|e| e.to_string());
-        started.store(true, Ordering::Relaxed);
-        let agents = agents?;
-        let r = world.try_result();
-        drop(agents);
-        match r {
-            Some(r) => r.map_err(|e| e.to_string()),
-            None => Err("the in-memory run stalled (no messages in flight and the world is not done)".into()),
-        }
-    })
+    // The bus delivers on this thread, inside the call that declares the
+    // last robot's presence; the world itself stops on Ctrl-C. No other
+    // thread: a single-threaded process keeps glibc's malloc on its fast path.
+    let agents: Vec<AgentHandle> = (0..n)
+        .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    let r = world.try_result();
+    drop(agents);
+    match r {
+        Some(r) => r.map_err(|e| e.to_string()),
+        None => Err("the in-memory run stalled (no messages in flight and the world is not done)".into()),
+    }
 }
 
 /// Run a trial with the world and every agent in this process, each on its
@@ -108,8 +94,13 @@ pub fn run_tasks(
             break r;
         }
     };
-    for a in &agents {
-        a.wait(Duration::from_secs(5));
+    // A finished run: let the agents see the end (5 s in all, not each). A
+    // stopped one sent no final sample, so there is nothing to wait for.
+    if r.as_ref().is_ok_and(|r| r.summary.complete) {
+        let end = Instant::now() + Duration::from_secs(5);
+        for a in &agents {
+            a.wait(end.saturating_duration_since(Instant::now()));
+        }
     }
     drop(agents);
     for s in &sessions {

@@ -72,6 +72,12 @@ macro_rules! counters {
                 }, )*
             ];
 
+            /// The counters as a robot may report them: world-only fields zeroed.
+            pub fn counted_by_agent(mut self) -> Counters {
+                $( if matches!(CountedBy::$by, CountedBy::World) { self.$name = 0; } )*
+                self
+            }
+
             /// Add `other` field by field (saturating: a lying robot cannot wrap a sum).
             pub fn add(&mut self, other: &Counters) {
                 $( self.$name = self.$name.saturating_add(other.$name); )*
@@ -134,16 +140,6 @@ impl Counters {
     /// The value of the counter named `name`.
     pub fn get(&self, name: &str) -> Option<u64> {
         Counters::find(name).map(|c| (c.get)(self))
-    }
-
-    /// The counters as a robot may report them: world-only fields zeroed.
-    pub fn counted_by_agent(mut self) -> Counters {
-        for c in Counters::ALL {
-            if c.counted_by == CountedBy::World {
-                (c.set)(&mut self, 0);
-            }
-        }
-        self
     }
 
     /// Record `n` sub-trees learned from `source` (and in the total).

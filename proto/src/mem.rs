@@ -174,6 +174,11 @@ impl MemBus {
     /// after letting go catches an event enqueued by another thread just as
     /// the delivering one found the queue empty.
     fn drive(&self) {
+        // Inside a callback someone is delivering: a plain load says so
+        // without the locked instruction of the exchange below.
+        if self.delivering.load(Ordering::Relaxed) {
+            return;
+        }
         while self.delivering.compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed).is_ok() {
             self.pump();
             self.delivering.store(false, Ordering::Release);

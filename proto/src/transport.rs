@@ -4,7 +4,6 @@
 
 use crate::keys::{Key, Pattern, Presence};
 use std::any::Any;
-use std::collections::HashMap;
 use std::fmt;
 use std::sync::Arc;
 
@@ -75,22 +74,46 @@ pub trait Transport: Send + Sync {
 /// sender's cell).
 pub struct Outlet {
     transport: Arc<dyn Transport>,
-    declared: HashMap<Key, Publisher>,
+    /// Declared publishers of sense and action keys, by robot id (the bulk
+    /// of the traffic: found without hashing), and of any other key.
+    sense: Vec<Option<Publisher>>,
+    act: Vec<Option<Publisher>>,
+    other: Vec<(Key, Publisher)>,
 }
 
 impl Outlet {
     /// Declare publishers for `keys` on `transport`.
     pub fn new(transport: Arc<dyn Transport>, keys: impl IntoIterator<Item = Key>) -> Result<Outlet, TransportError> {
-        let mut declared = HashMap::new();
+        let mut o = Outlet { transport, sense: Vec::new(), act: Vec::new(), other: Vec::new() };
         for k in keys {
-            declared.insert(k, transport.publisher(k)?);
+            let p = o.transport.publisher(k)?;
+            let (v, r) = match k {
+                Key::Sense(r) => (&mut o.sense, r.0 as usize),
+                Key::Act(r) => (&mut o.act, r.0 as usize),
+                _ => {
+                    o.other.push((k, p));
+                    continue;
+                }
+            };
+            if v.len() <= r {
+                v.resize_with(r + 1, || None);
+            }
+            v[r] = Some(p);
         }
-        Ok(Outlet { transport, declared })
+        Ok(o)
+    }
+
+    fn declared(&self, key: Key) -> Option<&Publisher> {
+        match key {
+            Key::Sense(r) => self.sense.get(r.0 as usize)?.as_ref(),
+            Key::Act(r) => self.act.get(r.0 as usize)?.as_ref(),
+            _ => self.other.iter().find(|(k, _)| *k == key).map(|(_, p)| p),
+        }
     }
 
     /// Publish on `key`, through its publisher if it has one.
     pub fn put(&self, key: Key, payload: Vec<u8>) {
-        match self.declared.get(&key) {
+        match self.declared(key) {
             Some(p) => p.put(payload),
             None => self.transport.publish(key, payload),
         }
@@ -99,5 +122,54 @@ impl Outlet {
     /// The transport underneath.
     pub fn transport(&self) -> &Arc<dyn Transport> {
         &self.transport
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::types::RobotId;
+    use std::sync::Mutex;
+
+    /// Records which way each message left.
+    #[derive(Default)]
+    struct Log(Arc<Mutex<Vec<(Key, &'static str)>>>);
+
+    impl Transport for Log {
+        fn publish(&self, key: Key, _: Vec<u8>) {
+            self.0.lock().unwrap().push((key, "one-off"));
+        }
+        fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
+            let log = self.0.clone();
+            Ok(Publisher::new(move |_| log.lock().unwrap().push((key, "declared"))))
+        }
+        fn subscribe(&self, _: Pattern, _: Callback) -> Result<Subscription, TransportError> {
+            Ok(Subscription(Box::new(())))
+        }
+        fn declare_presence(&self, _: Presence) -> Result<Token, TransportError> {
+            Ok(Token(Box::new(())))
+        }
+        fn watch_presence(&self, _: PresenceCallback) -> Result<Subscription, TransportError> {
+            Ok(Subscription(Box::new(())))
+        }
+    }
+
+    #[test]
+    fn declared_keys_go_through_their_publisher_and_the_rest_one_off() {
+        let log = Log::default();
+        let seen = log.0.clone();
+        let o = Outlet::new(Arc::new(log), [Key::Sense(RobotId(3)), Key::Telemetry, Key::Act(RobotId(0))]).unwrap();
+        for k in [
+            Key::Sense(RobotId(3)),
+            Key::Sense(RobotId(2)),
+            Key::Sense(RobotId(9)),
+            Key::Telemetry,
+            Key::Act(RobotId(0)),
+            Key::Act(RobotId(3)),
+        ] {
+            o.put(k, vec![]);
+        }
+        let ways: Vec<&str> = seen.lock().unwrap().iter().map(|(_, w)| *w).collect();
+        assert_eq!(ways, ["declared", "one-off", "one-off", "declared", "declared", "one-off"]);
     }
 }

@@ -31,11 +31,7 @@ impl ZenohTransport {
     ) -> Result<ZenohTransport, TransportError> {
         let config = zenoh_config(role, endpoints, security)?;
         let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("open: {e}")))?;
-        Ok(ZenohTransport {
-            session,
-            keys: Arc::new(keys),
-            foreign: Arc::new(AtomicU64::new(0)),
-        })
+        Ok(ZenohTransport { session, keys: Arc::new(keys), foreign: Arc::new(AtomicU64::new(0)) })
     }
 
     /// The session underneath (tests, the router).

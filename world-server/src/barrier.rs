@@ -114,6 +114,10 @@ pub enum Output {
 /// The outputs of one event.
 pub type Out = Vec<Output>;
 
+/// The driver's clock, read only when a transition needs the time (a tick
+/// starts or the run ends), not on every message.
+pub type Clock<'a> = &'a dyn Fn() -> Instant;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Phase {
     Handshake,
@@ -206,7 +210,7 @@ impl Barrier {
     }
 
     /// A presence token came or went.
-    pub fn on_presence(&mut self, who: Presence, alive: bool, now: Instant, out: &mut Out) {
+    pub fn on_presence(&mut self, who: Presence, alive: bool, now: Clock, out: &mut Out) {
         let Presence::Robot(RobotId(i)) = who else { return };
         let i = i as usize;
         if i >= self.present.len() {
@@ -217,7 +221,7 @@ impl Barrier {
                 self.present[i] = true;
                 if self.present.iter().all(|p| *p) {
                     self.phase = Phase::Running;
-                    self.run_started = Some(now);
+                    self.run_started = Some(now());
                     self.progress.started.store(true, Ordering::Relaxed);
                     self.start_tick(out, false, now);
                 }
@@ -242,7 +246,7 @@ impl Barrier {
     }
 
     /// An action arrived from robot `id` (any bytes: decoded and checked here).
-    pub fn on_act(&mut self, id: RobotId, payload: &[u8], now: Instant, out: &mut Out) {
+    pub fn on_act(&mut self, id: RobotId, payload: &[u8], now: Clock, out: &mut Out) {
         let a: Action = match decode(payload) {
             Ok(a) => a,
             Err(e) => {
@@ -287,7 +291,7 @@ impl Barrier {
             Phase::Running | Phase::Finishing if now.saturating_duration_since(self.tick_started) > deadline => {
                 tracing::warn!(tick = self.world.tick, silent = self.pending, "tick deadline passed");
                 self.pending = 0;
-                self.maybe_advance(out, now);
+                self.maybe_advance(out, &|| now);
             }
             _ => {}
         }
@@ -298,8 +302,8 @@ impl Barrier {
         self.transport_foreign = n;
     }
 
-    fn start_tick(&mut self, out: &mut Out, finish: bool, now: Instant) {
-        self.tick_started = now;
+    fn start_tick(&mut self, out: &mut Out, finish: bool, now: Clock) {
+        self.tick_started = now();
         self.pending = 0;
         for i in 0..self.actions.len() {
             self.actions[i] = None;
@@ -330,7 +334,7 @@ impl Barrier {
         }
     }
 
-    fn maybe_advance(&mut self, out: &mut Out, now: Instant) {
+    fn maybe_advance(&mut self, out: &mut Out, now: Clock) {
         if self.pending > 0 {
             return;
         }
@@ -346,7 +350,7 @@ impl Barrier {
                     }
                 }
                 if self.world.done() {
-                    self.wall = self.since_start(now);
+                    self.wall = self.since_start(now());
                     self.phase = Phase::Finishing;
                     self.start_tick(out, true, now);
                 } else {
@@ -429,14 +433,14 @@ mod tests {
     }
 
     fn act(b: &mut Barrier, robot: u16, tick: u64, out: &mut Out) {
-        b.on_act(RobotId(robot), &encode(&Action::idle(tick, RobotState::Waiting)), Instant::now(), out);
+        b.on_act(RobotId(robot), &encode(&Action::idle(tick, RobotState::Waiting)), &Instant::now, out);
     }
 
     fn started() -> (Barrier, Out) {
         let mut b = barrier(5);
         let mut out = Out::new();
         for i in 0..N as u16 {
-            b.on_presence(Presence::Robot(RobotId(i)), true, Instant::now(), &mut out);
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
         }
         (b, out)
     }
@@ -445,12 +449,12 @@ mod tests {
     fn tick_zero_starts_when_every_robot_is_present_with_its_setup() {
         let mut b = barrier(5);
         let mut out = Out::new();
-        b.on_presence(Presence::Robot(RobotId(0)), true, Instant::now(), &mut out);
-        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
-        b.on_presence(Presence::Robot(RobotId(1)), false, Instant::now(), &mut out);
-        b.on_presence(Presence::Robot(RobotId(2)), true, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(0)), true, &Instant::now, &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), true, &Instant::now, &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), false, &Instant::now, &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), true, &Instant::now, &mut out);
         assert!(out.is_empty(), "robot 1 left again: no start");
-        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), true, &Instant::now, &mut out);
         let s = samples(&out);
         assert_eq!(s.len(), N);
         assert!(s.iter().all(|(_, x)| x.tick == 0 && x.setup.is_some() && !x.finish));
@@ -476,8 +480,8 @@ mod tests {
         act(&mut b, 0, 0, &mut out);
         act(&mut b, 0, 0, &mut out); // duplicate
         act(&mut b, 1, 7, &mut out); // from the future: counted
-        b.on_act(RobotId(1), b"garbage", Instant::now(), &mut out); // counted
-        b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), Instant::now(), &mut out); // no such robot
+        b.on_act(RobotId(1), b"garbage", &Instant::now, &mut out); // counted
+        b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), &Instant::now, &mut out); // no such robot
         assert!(samples(&out).is_empty(), "robots 1 and 2 have not acted");
         assert_eq!(b.world().own.decode_errors, 2);
         act(&mut b, 1, 0, &mut out);
@@ -493,7 +497,7 @@ mod tests {
         let mut out = Out::new();
         act(&mut b, 0, 0, &mut out);
         act(&mut b, 1, 0, &mut out);
-        b.on_presence(Presence::Robot(RobotId(2)), false, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), false, &Instant::now, &mut out);
         let s = samples(&out);
         assert_eq!(s.iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![0, 1], "tick 1 without robot 2");
         assert!(!b.world().slots[2].alive);
@@ -517,7 +521,7 @@ mod tests {
     fn robots_that_never_appear_end_the_handshake_with_their_ids() {
         let mut b = barrier(5);
         let mut out = Out::new();
-        b.on_presence(Presence::Robot(RobotId(1)), true, Instant::now(), &mut out);
+        b.on_presence(Presence::Robot(RobotId(1)), true, &Instant::now, &mut out);
         b.on_timer(Instant::now() + Duration::from_secs(61), &mut out);
         assert!(b.done());
         assert!(matches!(b.take_result(), Some(Err(RunError::Handshake { missing })) if missing == vec![0, 2]));
@@ -539,7 +543,7 @@ mod tests {
         let mut out = Out::new();
         for r in 0..N as u16 {
             let a = Action { tree: Some(format!("<a>(wait)<e>{r}")), ..Action::idle(5, RobotState::Waiting) };
-            b.on_act(RobotId(r), &encode(&a), Instant::now(), &mut out);
+            b.on_act(RobotId(r), &encode(&a), &Instant::now, &mut out);
         }
         assert!(b.done() && samples(&out).is_empty());
         let r = b.take_result().unwrap().unwrap();
@@ -564,7 +568,7 @@ mod tests {
         let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);
         let mut out = Out::new();
         for i in 0..N as u16 {
-            b.on_presence(Presence::Robot(RobotId(i)), true, t0, &mut out);
+            b.on_presence(Presence::Robot(RobotId(i)), true, &|| t0, &mut out);
         }
         let mut frames = vec![];
         let mut tick = 0;
@@ -577,7 +581,7 @@ mod tests {
             for r in 0..N as u16 {
                 // The run's clock: one second per tick.
                 let at = t0 + Duration::from_secs(tick + 1);
-                b.on_act(RobotId(r), &encode(&Action::idle(tick, RobotState::Waiting)), at, &mut out);
+                b.on_act(RobotId(r), &encode(&Action::idle(tick, RobotState::Waiting)), &|| at, &mut out);
             }
             tick += 1;
         }

@@ -19,6 +19,8 @@ struct Shared {
     barrier: Mutex<Barrier>,
     /// The telemetry recording, if asked for (`ServerOptions::record`).
     recorder: Mutex<Option<Recorder>>,
+    /// Whether there is one (no lock taken per event when there is not).
+    recording: bool,
     cv: Condvar,
     stop: AtomicBool,
 }
@@ -28,6 +30,9 @@ impl Shared {
     /// once the run is over. Called under the barrier's lock, so the file is
     /// complete by the time anyone can take the result.
     fn record(&self, b: &Barrier, out: &Out) {
+        if !self.recording {
+            return;
+        }
         let mut r = self.recorder.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(rec) = r.as_mut() {
             for o in out {
@@ -82,6 +87,7 @@ pub fn start(
     });
     let shared = Arc::new(Shared {
         barrier: Mutex::new(Barrier::new(scenario, opts, progress.clone(), Instant::now())),
+        recording: recorder.is_some(),
         recorder: Mutex::new(recorder),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
@@ -111,7 +117,12 @@ pub fn start(
                 // The transport's count as of this action, so the final
                 // tick's summary holds every foreign message before it.
                 b.set_foreign(t.transport().foreign_messages());
-                b.on_act(RobotId(i as u16), payload, Instant::now(), &mut out);
+                if crate::signals::interrupted() {
+                    // Ctrl-C or SIGTERM: checked here too, so a driver with
+                    // no thread of its own (the in-memory bus) stops as well.
+                    b.stop("interrupted", Instant::now());
+                }
+                b.on_act(RobotId(i as u16), payload, &Instant::now, &mut out);
                 notify(&sh, b, &out);
                 flush(&t, &mut out);
             }),
@@ -132,7 +143,7 @@ pub fn start(
         subs.push(transport.watch_presence(Box::new(move |who, alive| {
             let mut out = Out::new();
             let mut b = sh.barrier.lock().unwrap_or_else(|e| e.into_inner());
-            b.on_presence(who, alive, Instant::now(), &mut out);
+            b.on_presence(who, alive, &Instant::now, &mut out);
             notify(&sh, b, &out);
             flush(&t, &mut out);
         }))?);
