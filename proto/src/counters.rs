@@ -91,6 +91,8 @@ macro_rules! counters {
 counters! {
     /// Queries broadcast (n_q).
     queries = "queries", "queries", Agent;
+    /// Repeats of a waiting query (`model.query = "open"`); not counted in `queries`.
+    queries_repeated = "queries_repeated", "queries repeated", Agent;
     /// Responses sent to other robots' queries.
     responses = "responses", "responses", Agent;
     /// Queries that got at least one response.

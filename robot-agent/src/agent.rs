@@ -523,6 +523,7 @@ impl Agent {
         }
         if model.query == QueryMode::Open && q.sent < self.bb.tick {
             self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&q.s_q) });
+            self.report.counters.queries_repeated += 1;
         }
     }
 
@@ -665,6 +666,7 @@ mod tests {
             let sent: usize = (0..10).map(|_| queries(&b.step(Some(RED)))).sum();
             assert_eq!(sent, want, "{mode:?}");
             assert_eq!(b.agent.report().counters.queries, 1, "repeats are not new queries");
+            assert_eq!(b.agent.report().counters.queries_repeated as usize, want - 1, "{mode:?}");
             assert!(b.agent.blackboard().query.is_some());
         }
     }
