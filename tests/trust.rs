@@ -40,6 +40,8 @@ fn try_join(mut cfg: zenoh::Config) -> Result<zenoh::Session, String> {
 
 #[test]
 fn only_a_certificate_of_the_run_ca_joins() {
+    // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
+    ikt_proto::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let dir = write_certs(&tmp.path().join("certs"), 4);
     let keys = Keys::new(RunName::new("trust-join").unwrap());
@@ -215,6 +217,8 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
 
 #[test]
 fn robot_3s_certificate_cannot_speak_or_listen_for_robot_4() {
+    // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
+    ikt_proto::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let clean = tmp.path().join("clean");
     let o = Command::new(IKT)
@@ -255,6 +259,8 @@ fn robot_3s_certificate_cannot_speak_or_listen_for_robot_4() {
 
 #[test]
 fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
+    // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
+    ikt_proto::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let certs = write_certs(&tmp.path().join("certs"), 10);
     let run = |name: &str, tls: Option<&Path>| {

@@ -225,10 +225,8 @@ pub fn main(a: &BenchArgs, exe: &Path) -> i32 {
 }
 
 fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
-    if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        // The same zenoh runtime as the child processes get (before any session opens).
-        std::env::set_var("ZENOH_RUNTIME", procs::ZENOH_RUNTIME);
-    }
+    // The same zenoh runtime as the child processes get (before any session opens).
+    ikt_proto::config::default_zenoh_runtime();
     if a.scale {
         return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes);
     }

@@ -121,7 +121,7 @@ impl Claim {
             Claim::BufferTotalUpdatesConstant => "However, there was no significant variation in the total number of updates observed",
             Claim::LongerTmSpeedsEbu => "Hence, a higher memory duration improves the performance of the EBU group.",
             Claim::BufferLevelsUnchanged => "the counts of robots at different knowledge levels at the end of trials (averaged) remained unchanged with increasing memory duration",
-            Claim::Proposition1 => "In an MRS group of size P, the number of cumulative queries is greater in direct transfer modalities than in indirect transfer modalities. (n_q(G_QRA/QRU) ≥ n_q(G_EU/EBU); DESIGN adds n_q(QRA) > n_q(QRU))",
+            Claim::Proposition1 => "In an MRS group of size P, the number of cumulative queries is greater in direct transfer modalities than in indirect transfer modalities. (n_q(G_QRA/QRU) ≥ n_q(G_EU/EBU); tested here also: n_q(QRA) > n_q(QRU))",
             Claim::Proposition2 => "In an indirect knowledge transfer, the number of updates in eavesdrop-buffer-update is never greater than that of the eavesdrop-update modality.",
         }
     }

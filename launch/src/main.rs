@@ -73,6 +73,7 @@ enum BtCmd {
 }
 
 fn main() {
+    ikt_proto::config::default_zenoh_runtime();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)

@@ -8,10 +8,7 @@ use std::time::{Duration, Instant};
 
 pub use ikt_world::signals::{install as install_signal_handlers, interrupted};
 
-/// The zenoh runtime that measured fastest here: all of zenoh's work on one
-/// thread per process (DESIGN.md). Used unless the user set ZENOH_RUNTIME.
-pub const ZENOH_RUNTIME: &str =
-    "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
+pub use ikt_proto::config::ZENOH_RUNTIME;
 
 /// This executable as a child: zenoh on one thread (unless `ZENOH_RUNTIME` is set), killed with the launcher, in its own process group.
 pub fn command(exe: &std::path::Path) -> Command {

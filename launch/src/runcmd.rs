@@ -46,7 +46,7 @@ pub struct RunArgs {
     /// Scenario overrides, key=value with dotted keys (e.g. robots.ignorant=39)
     #[arg(long = "set")]
     pub sets: Vec<String>,
-    /// Result folder (default: runs/<name>-seed<seed>)
+    /// Result folder (default: runs/NAME-seedSEED)
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "processes")]

@@ -34,7 +34,7 @@ pub struct SweepArgs {
     /// Trials at a time (default: every core)
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Result folder (default: sweeps/<study name>, or sweeps/paper for several)
+    /// Result folder (default: sweeps/STUDY, or sweeps/paper for several)
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// `processes` runs every trial the fully distributed way

@@ -12,6 +12,24 @@ const DEFAULT_HOST_PORT: &str = "127.0.0.1:7447";
 /// largest payload the protocol has, so an oversized one never gets buffered whole.
 pub const MAX_MESSAGE_SIZE: usize = crate::codec::MAX_PAYLOAD + 4096;
 
+/// The zenoh runtime every process of the project uses unless the user sets
+/// `ZENOH_RUNTIME`: all of zenoh's work on one thread. It measured fastest
+/// here (one lockstep message per robot per tick), and it keeps zenoh 1.10.2's
+/// TLS link from reading and writing one stream from two threads at once,
+/// which can corrupt memory (upstream issue eclipse-zenoh/zenoh#2557; seen
+/// here as a TLS hub aborting under a flood on the multi-thread runtime).
+pub const ZENOH_RUNTIME: &str =
+    "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
+
+/// Use [`ZENOH_RUNTIME`] in this process unless the user set their own. Call
+/// it first thing in `main` (zenoh reads the variable when its runtime starts;
+/// child processes inherit it).
+pub fn default_zenoh_runtime() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        std::env::set_var("ZENOH_RUNTIME", ZENOH_RUNTIME);
+    }
+}
+
 /// How a session takes part in the zenoh network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {

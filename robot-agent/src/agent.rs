@@ -2,7 +2,7 @@
 //! the same code runs in its own process over zenoh, as a task beside others,
 //! or on the in-memory bus, and gives the same numbers.
 //!
-//! Per tick (DESIGN.md): wait for exactly the radio messages the sample says
+//! Per tick (ARCHITECTURE.md, "A tick, step by step"): wait for exactly the radio messages the sample says
 //! this robot hears, handle them in (sender, seq) order, tick T_ikt once,
 //! publish this tick's radio messages, then the action.
 

@@ -14,7 +14,7 @@ use std::time::Duration;
 /// with tick 0, so only the run, the id and where the hub is are needed.
 #[derive(clap::Args, Debug, Clone)]
 pub struct AgentArgs {
-    /// Run name (key prefix ikt/<run>/)
+    /// Run name (key prefix ikt/RUN/)
     #[arg(long)]
     pub run: String,
     /// Robot id, 0-based (one process, one robot)
@@ -24,7 +24,7 @@ pub struct AgentArgs {
     /// (default: 127.0.0.1:7447, tcp/ or with --tls tls/)
     #[arg(long)]
     pub connect: Vec<String>,
-    /// Certificate folder (`ikt certs`): connect over tls/ with robot-<id>'s certificate
+    /// Certificate folder (`ikt certs`): connect over tls/ with robot-ID's certificate
     #[arg(long)]
     pub tls: Option<std::path::PathBuf>,
     /// Give up after this many seconds without the run ending

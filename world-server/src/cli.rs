@@ -17,7 +17,7 @@ use std::time::Duration;
 pub struct WorldArgs {
     /// Scenario file (TOML)
     pub scenario: PathBuf,
-    /// Run name (key prefix ikt/<run>/)
+    /// Run name (key prefix ikt/RUN/)
     #[arg(long, default_value = "run")]
     pub run: String,
     #[arg(long)]
@@ -41,7 +41,7 @@ pub struct WorldArgs {
     /// Print machine-readable progress lines on stdout
     #[arg(long)]
     pub progress: bool,
-    /// Record the telemetry stream into <out>/telemetry.jsonl (for replay and snapshots)
+    /// Record the telemetry stream into OUT/telemetry.jsonl (for replay and snapshots)
     #[arg(long)]
     pub record: bool,
     /// Certificate folder (`ikt certs`): tls/ endpoints, mutual authentication,

@@ -1,4 +1,4 @@
-//! Scenarios: every parameter of a trial, with the defaults of DESIGN.md
+//! Scenarios: every parameter of a trial, with its default
 //! (the original simulator's, divided by 3), read from TOML, overridden with
 //! `--set key=value`, and validated with errors that name the key.
 
