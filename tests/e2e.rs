@@ -340,6 +340,23 @@ fn children_of(pid: u32) -> Vec<u32> {
     v
 }
 
+/// Send SIGINT to `run` and wait (bounded) for it to end.
+fn interrupt(run: &mut std::process::Child, what: &str) -> std::process::ExitStatus {
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(run.id() as i32, libc::SIGINT) }, 0);
+    let end = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Some(s) = run.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() > end {
+            let _ = run.kill();
+            panic!("{what}: ikt run did not end after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Ctrl-C in the one-process layouts: the world stops itself (the in-memory
 /// bus has no thread that could), and what was measured is written.
 #[test]
@@ -357,19 +374,7 @@ fn ctrl_c_stops_a_run_in_one_process_and_keeps_what_it_measured() {
             .unwrap();
         // Let it run a while (this layout writes its files at the end only).
         std::thread::sleep(Duration::from_millis(1500));
-        // SAFETY: plain kill(2) on our own child.
-        assert_eq!(unsafe { libc::kill(run.id() as i32, libc::SIGINT) }, 0);
-        let end = Instant::now() + Duration::from_secs(30);
-        let status = loop {
-            if let Some(s) = run.try_wait().unwrap() {
-                break s;
-            }
-            if Instant::now() > end {
-                let _ = run.kill();
-                panic!("{transport}: ikt run did not end after SIGINT");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
+        let status = interrupt(&mut run, transport);
         assert!(!status.success(), "{transport}: an interrupted run says so");
         let s = summary(&out);
         assert_eq!((s["complete"].as_bool(), s["stopped"].as_str()), (Some(false), Some("interrupted")), "{transport}");
@@ -408,19 +413,7 @@ fn ctrl_c_ends_every_child_process() {
         std::thread::sleep(Duration::from_millis(50));
     };
     std::thread::sleep(Duration::from_millis(500));
-    // SAFETY: plain kill(2) on our own child.
-    assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGINT) }, 0);
-    let end = Instant::now() + Duration::from_secs(30);
-    let status = loop {
-        if let Some(s) = run.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > end {
-            let _ = run.kill();
-            panic!("ikt run did not end after SIGINT");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = interrupt(&mut run, "processes");
     assert!(!status.success(), "an interrupted run says so");
     for k in kids {
         assert!(!Path::new(&format!("/proc/{k}")).exists(), "child {k} outlived the launcher");

@@ -374,6 +374,15 @@ fn malformed_radio_payloads_are_counted_and_dropped() {
     assert_eq!(w.report(0).counters.decode_errors, 2);
 }
 
+/// The scenario of `WithFake`: robots 0 and 1 Ignorant, robot 2 Multi.
+fn two_and_a_fake(ticks: u64) -> Scenario {
+    let mut sc = Scenario::from_toml("", &[]).unwrap();
+    sc.robots.ignorant = 2;
+    sc.robots.multi = 1;
+    sc.ticks = ticks;
+    sc
+}
+
 /// The real world-server with robots 0 and 1 real agents and robot 2 played
 /// by `script`, which gets robot 2's samples and returns what it publishes.
 struct WithFake {
@@ -443,10 +452,7 @@ impl WithFake {
 /// then closes its session (recorded dead); the others go on.
 #[test]
 fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
-    let mut sc = Scenario::from_toml("", &[]).unwrap();
-    sc.robots.ignorant = 2;
-    sc.robots.multi = 1;
-    sc.ticks = 300;
+    let mut sc = two_and_a_fake(300);
     sc.timing.deadline_ms = 300;
     // The scripted robot 2: answers ticks below 50, then nothing.
     let mut w = WithFake::start("dead", sc, |s| {
@@ -481,10 +487,7 @@ fn a_silent_robot_is_stalled_then_recorded_dead_and_the_world_goes_on() {
 #[test]
 fn foreign_keys_under_the_run_prefix_are_counted_and_dropped() {
     use zenoh::Wait;
-    let mut sc = Scenario::from_toml("", &[]).unwrap();
-    sc.robots.ignorant = 2;
-    sc.robots.multi = 1;
-    sc.ticks = 300;
+    let mut sc = two_and_a_fake(300);
     sc.stop_when_collected = false;
     let w = WithFake::start("foreign", sc, |s| {
         vec![(Key::Act(RobotId(2)), encode(&Action::idle(s.tick, RobotState::RandomWalk)))]
@@ -737,10 +740,7 @@ fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
 /// nobody waits (the run takes seconds, not 5 s a tick), and the wrong cell is refused.
 #[test]
 fn an_over_announcing_robot_delays_nobody() {
-    let mut sc = Scenario::from_toml("", &[]).unwrap();
-    sc.robots.ignorant = 2;
-    sc.robots.multi = 1;
-    sc.ticks = 200;
+    let mut sc = two_and_a_fake(200);
     sc.comm_range = 2000.0; // everyone hears everyone
     let w = WithFake::start("liar", sc, |s| {
         let wrong =
