@@ -76,37 +76,58 @@ pub struct Outlet {
     transport: Arc<dyn Transport>,
     /// Declared publishers of sense and action keys, by robot id (the bulk
     /// of the traffic: found without hashing), and of any other key.
-    sense: Vec<Option<Publisher>>,
-    act: Vec<Option<Publisher>>,
+    sense: ById,
+    act: ById,
     other: Vec<(Key, Publisher)>,
+}
+
+/// Publishers by robot id, stored from the lowest id declared: an agent's one
+/// action key is one slot, whatever its id; the world's sense keys are dense.
+#[derive(Default)]
+struct ById {
+    first: usize,
+    slots: Vec<Option<Publisher>>,
+}
+
+impl ById {
+    fn insert(&mut self, r: usize, p: Publisher) {
+        if self.slots.is_empty() {
+            self.first = r;
+        } else if r < self.first {
+            self.slots.splice(0..0, (r..self.first).map(|_| None));
+            self.first = r;
+        }
+        let i = r - self.first;
+        if self.slots.len() <= i {
+            self.slots.resize_with(i + 1, || None);
+        }
+        self.slots[i] = Some(p);
+    }
+
+    fn get(&self, r: usize) -> Option<&Publisher> {
+        self.slots.get(r.checked_sub(self.first)?)?.as_ref()
+    }
 }
 
 impl Outlet {
     /// Declare publishers for `keys` on `transport`.
     pub fn new(transport: Arc<dyn Transport>, keys: impl IntoIterator<Item = Key>) -> Result<Outlet, TransportError> {
-        let mut o = Outlet { transport, sense: Vec::new(), act: Vec::new(), other: Vec::new() };
+        let mut o = Outlet { transport, sense: ById::default(), act: ById::default(), other: Vec::new() };
         for k in keys {
             let p = o.transport.publisher(k)?;
-            let (v, r) = match k {
-                Key::Sense(r) => (&mut o.sense, r.0 as usize),
-                Key::Act(r) => (&mut o.act, r.0 as usize),
-                _ => {
-                    o.other.push((k, p));
-                    continue;
-                }
-            };
-            if v.len() <= r {
-                v.resize_with(r + 1, || None);
+            match k {
+                Key::Sense(r) => o.sense.insert(r.0 as usize, p),
+                Key::Act(r) => o.act.insert(r.0 as usize, p),
+                _ => o.other.push((k, p)),
             }
-            v[r] = Some(p);
         }
         Ok(o)
     }
 
     fn declared(&self, key: Key) -> Option<&Publisher> {
         match key {
-            Key::Sense(r) => self.sense.get(r.0 as usize)?.as_ref(),
-            Key::Act(r) => self.act.get(r.0 as usize)?.as_ref(),
+            Key::Sense(r) => self.sense.get(r.0 as usize),
+            Key::Act(r) => self.act.get(r.0 as usize),
             _ => self.other.iter().find(|(k, _)| *k == key).map(|(_, p)| p),
         }
     }
@@ -171,5 +192,12 @@ mod tests {
         }
         let ways: Vec<&str> = seen.lock().unwrap().iter().map(|(_, w)| *w).collect();
         assert_eq!(ways, ["declared", "one-off", "one-off", "declared", "declared", "one-off"]);
+        // An agent's one action key takes one slot, whatever its id; ids below the first come in front.
+        let o = Outlet::new(Arc::new(Log::default()), [Key::Act(RobotId(9999))]).unwrap();
+        assert_eq!(o.act.slots.len(), 1);
+        let o = Outlet::new(Arc::new(Log::default()), [Key::Sense(RobotId(7)), Key::Sense(RobotId(4))]).unwrap();
+        assert_eq!((o.sense.first, o.sense.slots.len()), (4, 4));
+        assert!(o.declared(Key::Sense(RobotId(4))).is_some() && o.declared(Key::Sense(RobotId(7))).is_some());
+        assert!(o.declared(Key::Sense(RobotId(5))).is_none() && o.declared(Key::Sense(RobotId(3))).is_none());
     }
 }
