@@ -388,6 +388,16 @@ impl Node {
         }
     }
 
+    /// The first leaf (depth first) that is not part of the control task, by
+    /// its registry name; None when every leaf is (see `Concern::is_control`).
+    pub fn first_non_control(&self) -> Option<String> {
+        match self {
+            Node::Condition(c) => (!c.concern().is_control()).then(|| c.name()),
+            Node::Action(a) => (!a.concern().is_control()).then(|| a.name()),
+            _ => self.children().iter().find_map(|c| c.first_non_control()),
+        }
+    }
+
     /// A named slot holding `child`.
     pub fn subtree(label: Label, child: Node) -> Node {
         Node::Subtree { label, child: Box::new(child) }
@@ -414,6 +424,15 @@ impl Concern {
     /// Every concern, in the order of the node list.
     pub const ALL: [Concern; 5] =
         [Concern::Safety, Concern::Motion, Concern::Targets, Concern::Radio, Concern::Knowledge];
+
+    /// Part of the control task (T_Control: safety, motion, targets and
+    /// their zones), as opposed to the modality's radio and knowledge leaves.
+    /// Received knowledge may hold control leaves only: a subtree that could
+    /// query, answer, merge or tick a held answer would let a peer steer the
+    /// receiver's modality (or make a held answer tick itself).
+    pub fn is_control(self) -> bool {
+        matches!(self, Concern::Safety | Concern::Motion | Concern::Targets)
+    }
 
     /// Its name (also the agent's module name).
     pub fn name(self) -> &'static str {

@@ -25,6 +25,20 @@ pub struct CellGrid {
 /// to the cells nearest its centre (a scenario validates against this).
 pub const MAX_CELLS_PER_DISC: usize = 64;
 
+/// Whether a hearing disc of radius `reach` over cells of side `side` fits
+/// within [`MAX_CELLS_PER_DISC`] by its bounding box (the rule scenarios and
+/// agent setups are validated by).
+pub fn disc_fits(side: f64, reach: f64) -> bool {
+    let per_axis = (2.0 * reach / side).ceil() + 1.0;
+    side.is_finite() && side > 0.0 && per_axis * per_axis <= MAX_CELLS_PER_DISC as f64
+}
+
+/// A disc is enumerated only within this many cells of its centre's cell on
+/// each axis. Every disc that fits (`disc_fits`) spans at most 8 cells per
+/// axis, so this never clips one; it bounds the work for one that does not
+/// (a huge radius over tiny cells would otherwise walk billions of cells).
+const WINDOW: u32 = 8;
+
 impl CellGrid {
     /// A grid of cells of this side; a side that is not a positive finite
     /// number is replaced by 1 (scenarios validate it; this keeps the type total).
@@ -59,8 +73,11 @@ impl CellGrid {
     pub fn cells_near(&self, x: f64, y: f64, r: f64, out: &mut Vec<Cell>) {
         out.clear();
         let r = if r.is_finite() && r >= 0.0 { r } else { 0.0 };
-        let (x0, x1) = (self.index(x - r), self.index(x + r));
-        let (y0, y1) = (self.index(y - r), self.index(y + r));
+        let (cx, cy) = (self.index(x), self.index(y));
+        let x0 = self.index(x - r).max(cx.saturating_sub(WINDOW));
+        let x1 = self.index(x + r).min(cx.saturating_add(WINDOW));
+        let y0 = self.index(y - r).max(cy.saturating_sub(WINDOW));
+        let y1 = self.index(y + r).min(cy.saturating_add(WINDOW));
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 let near = |c: u32, v: f64| {

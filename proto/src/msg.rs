@@ -110,6 +110,166 @@ pub struct AgentSetup {
     pub model: crate::model::Model,
 }
 
+/// The latest tick a sample may name: far beyond any run (about 8900 years
+/// at 1000 ticks/s), and low enough that a tick plus two timers cannot overflow.
+pub const MAX_TICK: u64 = 1 << 48;
+/// The longest timer of a setup, in ticks (`query_wait`, `delivery_wait`,
+/// `no_look`, `buffer_ttl`, `qra_memory`, `walk_hold`).
+pub const MAX_TIMER_TICKS: u64 = 1 << 40;
+/// The longest an agent may be told to wait for missing radio messages.
+pub const MAX_RADIO_WAIT_MS: u64 = 3_600_000;
+
+/// A field of [`AgentSetup`], as named in errors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SetupField {
+    /// `robots`.
+    Robots,
+    /// `arena`.
+    Arena,
+    /// `zones`.
+    Zones,
+    /// `comm_range`.
+    CommRange,
+    /// `collision_range`.
+    CollisionRange,
+    /// `query_wait`.
+    QueryWait,
+    /// `delivery_wait`.
+    DeliveryWait,
+    /// `no_look`.
+    NoLook,
+    /// `buffer_ttl`.
+    BufferTtl,
+    /// `qra_memory`.
+    QraMemory,
+    /// `walk_hold`.
+    WalkHold,
+    /// `avoid_turn_deg`.
+    AvoidTurnDeg,
+    /// `radio_wait_ms`.
+    RadioWaitMs,
+    /// `radio_cell`.
+    RadioCell,
+    /// `hearing_margin`.
+    HearingMargin,
+}
+
+impl SetupField {
+    /// The field's name in [`AgentSetup`].
+    pub fn name(self) -> &'static str {
+        match self {
+            SetupField::Robots => "robots",
+            SetupField::Arena => "arena",
+            SetupField::Zones => "zones",
+            SetupField::CommRange => "comm_range",
+            SetupField::CollisionRange => "collision_range",
+            SetupField::QueryWait => "query_wait",
+            SetupField::DeliveryWait => "delivery_wait",
+            SetupField::NoLook => "no_look",
+            SetupField::BufferTtl => "buffer_ttl",
+            SetupField::QraMemory => "qra_memory",
+            SetupField::WalkHold => "walk_hold",
+            SetupField::AvoidTurnDeg => "avoid_turn_deg",
+            SetupField::RadioWaitMs => "radio_wait_ms",
+            SetupField::RadioCell => "radio_cell",
+            SetupField::HearingMargin => "hearing_margin",
+        }
+    }
+}
+
+/// Why an agent refused its setup: the field and the reason.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SetupError {
+    /// The field at fault.
+    pub field: SetupField,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+impl std::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "bad setup field `{}`: {}", self.field.name(), self.reason)
+    }
+}
+
+impl std::error::Error for SetupError {}
+
+impl AgentSetup {
+    /// Check everything the agent relies on before it uses any of it: ranges
+    /// ordered and finite, sizes positive, timers short enough that no tick
+    /// sum overflows, and a hearing disc that touches few enough radio cells
+    /// to be listened to whole. The world validates its scenario to the same
+    /// rules, so only a forged sample can fail here.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        use SetupField as F;
+        let bad = |field, reason: String| Err(SetupError { field, reason });
+        let positive = |field, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                bad(field, format!("must be a positive finite number, got {v}"))
+            }
+        };
+        let non_negative = |field, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                bad(field, format!("must be a finite number >= 0, got {v}"))
+            }
+        };
+        let timer = |field, v: u64| {
+            if v <= MAX_TIMER_TICKS {
+                Ok(())
+            } else {
+                bad(field, format!("{v} ticks, at most {MAX_TIMER_TICKS}"))
+            }
+        };
+        if self.robots == 0 {
+            return bad(F::Robots, "must be at least 1".into());
+        }
+        positive(F::Arena, self.arena[0])?;
+        positive(F::Arena, self.arena[1])?;
+        for z in &self.zones {
+            if !(z.cx.is_finite() && z.cy.is_finite() && z.half.is_finite() && z.half >= 0.0) {
+                return bad(F::Zones, format!("the {} zone needs a finite centre and side", z.colour));
+            }
+        }
+        non_negative(F::CommRange, self.comm_range)?;
+        non_negative(F::CollisionRange, self.collision_range)?;
+        timer(F::QueryWait, self.query_wait)?;
+        timer(F::DeliveryWait, self.delivery_wait)?;
+        timer(F::NoLook, self.no_look)?;
+        timer(F::BufferTtl, self.buffer_ttl)?;
+        timer(F::QraMemory, self.qra_memory)?;
+        let [lo, hi] = self.walk_hold;
+        if lo > hi {
+            return bad(F::WalkHold, format!("[{lo}, {hi}] is not ordered"));
+        }
+        timer(F::WalkHold, hi)?;
+        let [lo, hi] = self.avoid_turn_deg;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo.abs() <= 360.0 && hi.abs() <= 360.0) {
+            return bad(F::AvoidTurnDeg, format!("[{lo}, {hi}] must be an ordered range within [-360, 360]"));
+        }
+        if self.radio_wait_ms > MAX_RADIO_WAIT_MS {
+            return bad(F::RadioWaitMs, format!("{} ms, at most {MAX_RADIO_WAIT_MS}", self.radio_wait_ms));
+        }
+        positive(F::RadioCell, self.radio_cell)?;
+        non_negative(F::HearingMargin, self.hearing_margin)?;
+        let reach = self.comm_range + self.hearing_margin;
+        if !crate::cells::disc_fits(self.radio_cell, reach) {
+            return bad(
+                F::RadioCell,
+                format!(
+                    "cells of side {} are too small for a hearing disc of radius {reach}: more than {} cells",
+                    self.radio_cell,
+                    crate::cells::MAX_CELLS_PER_DISC
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// World -> agent, once per tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SensorSample {

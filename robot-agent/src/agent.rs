@@ -15,7 +15,8 @@ use ikt_proto::codec::{decode, encode};
 use ikt_proto::keys::{Key, RadioKind};
 use ikt_proto::model::{Eavesdrop, QraKeep, QueryMode};
 use ikt_proto::msg::{
-    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, MAX_RADIO_PER_TICK,
+    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, MAX_RADIO_PER_TICK,
+    MAX_TICK,
 };
 use ikt_proto::{Modality, RobotId};
 use rand::SeedableRng;
@@ -97,6 +98,10 @@ pub struct Agent {
     listening_all: bool,
     last_done: Option<u64>,
     finished: bool,
+    /// The setup was refused: the agent does nothing more.
+    fault: Option<SetupError>,
+    /// Leaves evaluated in the last tick of the tree.
+    leaf_calls: u32,
 }
 
 impl Agent {
@@ -120,6 +125,8 @@ impl Agent {
             listening_all: true,
             last_done: None,
             finished: false,
+            fault: None,
+            leaf_calls: 0,
         }
     }
 
@@ -136,6 +143,19 @@ impl Agent {
     /// Its counters and known colours so far.
     pub fn report(&self) -> &Report {
         &self.report
+    }
+
+    /// Why the setup was refused, if it was: the agent then ignores every
+    /// message, and its driver ends it (its presence goes, so the world
+    /// records it dead).
+    pub fn fault(&self) -> Option<&SetupError> {
+        self.fault.as_ref()
+    }
+
+    /// Leaves evaluated by the last tick of the tree (a held answer's
+    /// included): bounded by the tree sizes, whatever the trees hold.
+    pub fn leaf_calls(&self) -> u32 {
+        self.leaf_calls
     }
 
     /// Its knowledge (None before the setup).
@@ -159,6 +179,11 @@ impl Agent {
     }
 
     fn init(&mut self, setup: AgentSetup) {
+        if let Err(e) = setup.validate() {
+            tracing::error!(robot = %self.id, "refusing the setup of tick 0: {e}");
+            self.fault = Some(e);
+            return;
+        }
         let (text, prior) = initial_tree(setup.robot_type, setup.modality);
         match Knowledge::new(text, prior) {
             Ok(k) => self.kn = Some(k),
@@ -174,8 +199,16 @@ impl Agent {
 
     /// A sensor sample arrived on `world/sense/<id>`.
     pub fn on_sense(&mut self, payload: &[u8], out: &mut Outbox) {
-        let mut sample: SensorSample = match decode(payload) {
-            Ok(s) => s,
+        if self.fault.is_some() {
+            return;
+        }
+        let mut sample: SensorSample = match decode::<SensorSample>(payload) {
+            Ok(s) if s.tick <= MAX_TICK => s,
+            Ok(s) => {
+                self.report.counters.decode_errors += 1;
+                tracing::warn!(robot = %self.id, "sensor sample for tick {} (at most {MAX_TICK})", s.tick);
+                return;
+            }
             Err(e) => {
                 self.report.counters.decode_errors += 1;
                 tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
@@ -207,7 +240,7 @@ impl Agent {
     /// decided by the sample's `expect` list alone (the world's radio model).
     pub fn on_radio(&mut self, key: Key, payload: &[u8], out: &mut Outbox) {
         let Key::Radio { kind, sender, .. } = key else { return };
-        if sender == self.id {
+        if sender == self.id || self.fault.is_some() {
             return; // our own, delivered back by our own cell subscription
         }
         self.report.counters.radio_delivered += 1;
@@ -228,7 +261,7 @@ impl Agent {
         }
         let lo = self.last_done.unwrap_or(0);
         let hi = self.last_done.map_or(0, |d| d + 1);
-        if msg.tick + 1 == lo {
+        if msg.tick.checked_add(1) == Some(lo) {
             return; // one tick late: a sender this robot did not need to hear
         }
         let bytes = radio_bytes(&msg);
@@ -540,8 +573,10 @@ impl Agent {
             report: &mut self.report,
             outgoing: &mut self.outgoing,
             id: self.id,
+            calls: 0,
         };
         tree.tick(&mut ctx);
+        self.leaf_calls = ctx.calls;
         if let Some(kn) = self.kn.as_mut() {
             kn.put_compiled(tree);
             kn.refresh();
@@ -562,6 +597,7 @@ impl std::fmt::Debug for Agent {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::blackboard::Held;
     use crate::knowledge::s_q_for;
     use ikt_proto::model::{Model, Responders};
     use ikt_proto::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
@@ -751,5 +787,168 @@ mod tests {
             b.step(None);
             assert_eq!(b.agent.blackboard().held.is_some(), kept, "{qra:?}");
         }
+    }
+
+    /// Subtrees a hostile answerer may send: each names a leaf outside the
+    /// control task (the first one calls the held answer from inside it).
+    const HOSTILE_SUBTREES: [&str; 8] = [
+        "<sq><a>(use_answer)<a>(pick)<a>(dest_red)<e>",
+        "<sl><sq><c>(answer_held)<a>(use_answer)<e><a>(pick)<e>",
+        "<sq><a>(pick)<a>(dest_red)<a>(respond)<e>",
+        "<sq><a>(query)<e>",
+        "<sq><a>(update)<a>(eavesdrop_update)<e>",
+        "<sq><a>(buffer_update)<a>(eavesdrop)<e>",
+        "<sq><c>(query_heard)<a>(pick)<e>",
+        "<st:T_NK><sl><a>(pick)<e><e>",
+    ];
+
+    #[test]
+    fn a_self_calling_or_modality_answer_is_refused_in_every_modality() {
+        for m in Modality::ALL {
+            for subtree in HOSTILE_SUBTREES {
+                let mut b = Bench::new(3, setup(RobotType::Ignorant, m, Model::default()));
+                b.step(None);
+                b.step(Some(RED));
+                assert!(b.agent.blackboard().query.is_some(), "{m}: asked for red");
+                // The answer to our own query, and the same overheard by us
+                // for robot 8 (eavesdropping): both refused, both counted.
+                let body = |querier| RadioBody::Response {
+                    querier: RobotId(querier),
+                    s_q: red_s_q(),
+                    subtree: subtree.into(),
+                };
+                b.hear(0, body(3));
+                b.hear(1, body(8));
+                for _ in 0..5 {
+                    b.step(Some(RED));
+                }
+                let r = b.agent.report().counters;
+                assert_eq!(r.rejected_knowledge, 2, "{m} {subtree}");
+                assert_eq!(r.effective_queries, 0, "{m} {subtree}: a refused answer answers nothing");
+                assert!(b.agent.blackboard().held.is_none(), "{m} {subtree}");
+                assert!(!b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))), "{m} {subtree}");
+                assert_eq!(b.agent.buffer().len(), 0, "{m} {subtree}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_query_for_a_modality_condition_is_refused() {
+        let mut b = Bench::new(5, setup(RobotType::Multi, Modality::Qru, Model::default()));
+        b.step(None);
+        b.hear(9, RadioBody::Query { s_q: "<sq><c>(answer_held)<e>".into() });
+        let o = b.step(None);
+        assert!(o.radio.is_empty(), "nothing answered");
+        assert_eq!(b.agent.report().counters.rejected_knowledge, 1);
+    }
+
+    #[test]
+    fn a_held_answer_that_calls_itself_is_ticked_with_control_leaves_only() {
+        // Past the wire check (as if a future code path built one): ticking
+        // it still cannot recurse, by the leaves it is ticked with.
+        let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qra, Model::default()));
+        b.step(None);
+        let t_ka = ikt_proto::stringbt::parse(HOSTILE_SUBTREES[0]).expect("parses");
+        // No s_q: the held tree reaches its own `use_answer` at once.
+        let item = Item { s_q: vec![], t_ka };
+        b.agent.bb.held = Some(Held { item, until: Some(1_000), target: Some(RED.id) });
+        for _ in 0..3 {
+            b.step(Some(RED));
+            assert!(b.agent.leaf_calls() < 200, "{} leaves in one tick", b.agent.leaf_calls());
+        }
+        assert!(b.agent.blackboard().held.is_some(), "use_answer failed inside, so it was not used up");
+    }
+
+    /// Drive one sample with this setup through a fresh agent.
+    fn with_setup(s: AgentSetup) -> (Agent, Outbox) {
+        let mut a = Agent::new(RobotId(1));
+        let sample = SensorSample {
+            tick: 0,
+            pose: Pose { x: 1000.0, y: 1000.0, heading: 0.0 },
+            target: Some(RED),
+            collision: [f32::INFINITY; COLLISION_SENSORS],
+            zone: None,
+            carrying: None,
+            expect: vec![],
+            setup: Some(Box::new(s)),
+            finish: false,
+        };
+        let mut out = Outbox::new();
+        a.on_sense(&encode(&sample), &mut out);
+        // A second, well-formed sample changes nothing once refused.
+        let again = SensorSample { tick: 1, setup: None, ..sample };
+        a.on_sense(&encode(&again), &mut out);
+        (a, out)
+    }
+
+    #[test]
+    fn every_bad_setup_field_is_refused_by_name_and_nothing_runs() {
+        use ikt_proto::msg::SetupField as F;
+        let ok = || setup(RobotType::Ignorant, Modality::Ebu, Model::default());
+        let zone = |cx| ikt_proto::msg::Zone { colour: Colour::Red, cx, cy: 10.0, half: 5.0 };
+        let cases: Vec<(F, AgentSetup)> = vec![
+            (F::Robots, AgentSetup { robots: 0, ..ok() }),
+            (F::Arena, AgentSetup { arena: [f64::NAN, 100.0], ..ok() }),
+            (F::Arena, AgentSetup { arena: [100.0, 0.0], ..ok() }),
+            (F::Arena, AgentSetup { arena: [f64::INFINITY, 100.0], ..ok() }),
+            (F::Zones, AgentSetup { zones: vec![zone(f64::NAN)], ..ok() }),
+            (F::CommRange, AgentSetup { comm_range: f64::NAN, ..ok() }),
+            (F::CommRange, AgentSetup { comm_range: -1.0, ..ok() }),
+            (F::CollisionRange, AgentSetup { collision_range: f64::INFINITY, ..ok() }),
+            (F::QueryWait, AgentSetup { query_wait: u64::MAX, ..ok() }),
+            (F::DeliveryWait, AgentSetup { delivery_wait: u64::MAX, ..ok() }),
+            (F::NoLook, AgentSetup { no_look: u64::MAX, ..ok() }),
+            (F::BufferTtl, AgentSetup { buffer_ttl: u64::MAX, ..ok() }),
+            (F::QraMemory, AgentSetup { qra_memory: u64::MAX, ..ok() }),
+            (F::WalkHold, AgentSetup { walk_hold: [250, 50], ..ok() }),
+            (F::WalkHold, AgentSetup { walk_hold: [0, u64::MAX], ..ok() }),
+            (F::AvoidTurnDeg, AgentSetup { avoid_turn_deg: [79.0, 70.0], ..ok() }),
+            (F::AvoidTurnDeg, AgentSetup { avoid_turn_deg: [f64::NAN, 70.0], ..ok() }),
+            (F::AvoidTurnDeg, AgentSetup { avoid_turn_deg: [-1e308, 1e308], ..ok() }),
+            (F::RadioWaitMs, AgentSetup { radio_wait_ms: u64::MAX, ..ok() }),
+            (F::RadioCell, AgentSetup { radio_cell: 0.0, ..ok() }),
+            (F::RadioCell, AgentSetup { radio_cell: f64::NAN, ..ok() }),
+            // A huge hearing disc over tiny cells: billions of cells.
+            (F::RadioCell, AgentSetup { comm_range: 1e12, radio_cell: 1.0, ..ok() }),
+            (F::HearingMargin, AgentSetup { hearing_margin: f64::NAN, ..ok() }),
+        ];
+        for (field, s) in cases {
+            let (a, out) = with_setup(s.clone());
+            let e = a.fault().unwrap_or_else(|| panic!("{field:?} accepted: {s:?}"));
+            assert_eq!(e.field, field, "{e}");
+            assert!(e.to_string().contains(field.name()), "{e}");
+            assert!(out.is_empty(), "{field:?}: a refused setup does nothing, got {out:?}");
+            assert!(a.knowledge().is_none());
+        }
+        let (a, out) = with_setup(ok());
+        assert!(a.fault().is_none() && out.iter().any(|e| matches!(e, Effect::Publish(Key::Act(_), _))));
+    }
+
+    #[test]
+    fn ticks_past_the_bound_are_refused_and_none_overflows() {
+        let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Ebu, Model::default()));
+        b.step(None);
+        let mut out = Outbox::new();
+        for tick in [MAX_TICK + 1, u64::MAX] {
+            let m = Radio { tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: red_s_q() } };
+            let key = Key::Radio { kind: RadioKind::Query, cell: Cell { x: 5, y: 5 }, sender: RobotId(2) };
+            b.agent.on_radio(key, &encode(&m), &mut out);
+            let sample = SensorSample {
+                tick,
+                pose: Pose::default(),
+                target: None,
+                collision: [f32::INFINITY; COLLISION_SENSORS],
+                zone: None,
+                carrying: None,
+                expect: vec![],
+                setup: None,
+                finish: false,
+            };
+            b.agent.on_sense(&encode(&sample), &mut out);
+        }
+        assert!(out.is_empty(), "{out:?}");
+        let c = b.agent.report().counters;
+        assert_eq!((c.decode_errors, c.radio_dropped), (2, 2));
+        b.step(None);
     }
 }

@@ -32,7 +32,8 @@ pub struct AgentArgs {
     pub max_seconds: u64,
 }
 
-/// Exit codes: 0 run finished, 2 error, 3 the world went away, 4 timed out.
+/// Exit codes: 0 run finished, 2 error, 3 the world went away, 4 timed out,
+/// 5 the setup of tick 0 was refused.
 pub fn main(args: &AgentArgs) -> i32 {
     match run(args) {
         Ok(Outcome::Finished) => 0,
@@ -43,6 +44,10 @@ pub fn main(args: &AgentArgs) -> i32 {
         Ok(Outcome::TimedOut) => {
             eprintln!("robot {}: no end of run within {} s", args.id, args.max_seconds);
             4
+        }
+        Ok(Outcome::BadSetup(e)) => {
+            eprintln!("robot {}: {e}; leaving the run", args.id);
+            5
         }
         Err(e) => {
             eprintln!("robot {}: {e}", args.id);

@@ -25,6 +25,12 @@ pub enum Rejected {
     Parse(ParseError),
     /// s_q must be a Sequence of Conditions, at least one.
     NotAConditionSequence,
+    /// Received knowledge is control knowledge only: this leaf (a modality,
+    /// radio or knowledge leaf) may not appear in it.
+    NotControl(String),
+    /// A slot of the IKT-BT layout inside received knowledge: the layout is
+    /// the receiver's own.
+    Slot,
 }
 
 impl std::fmt::Display for Rejected {
@@ -32,6 +38,8 @@ impl std::fmt::Display for Rejected {
         match self {
             Rejected::Parse(e) => write!(f, "{e}"),
             Rejected::NotAConditionSequence => write!(f, "s_q is not a sequence of conditions"),
+            Rejected::NotControl(leaf) => write!(f, "`{leaf}` is not a leaf of the control task"),
+            Rejected::Slot => write!(f, "received knowledge may not hold a labelled sub-tree"),
         }
     }
 }
@@ -69,10 +77,13 @@ impl Item {
         self.s_q_text().len() + self.t_ka_text().len()
     }
 
-    /// Parse received knowledge; anything outside the registry or the limits is refused.
+    /// Parse received knowledge; anything outside the registry or the limits
+    /// is refused, and so is any leaf outside the control task (so that a
+    /// received subtree can never query, answer, merge or tick a held answer).
     pub fn from_wire(s_q: &str, t_ka: &str) -> Result<Item, Rejected> {
         let s_q = parse_s_q(s_q)?;
         let t_ka = stringbt::parse(t_ka).map_err(Rejected::Parse)?;
+        control_only(&t_ka)?;
         Ok(Item { s_q, t_ka })
     }
 
@@ -100,18 +111,34 @@ pub fn s_q_text(s_q: &[Cond]) -> String {
     stringbt::print(&Node::Sequence(s_q.iter().map(|c| Node::Condition(*c)).collect()))
 }
 
-/// An s_q from received stringBT: a Sequence of known conditions, within bounds.
+/// An s_q from received stringBT: a Sequence of known conditions of the
+/// control task, within bounds.
 pub fn parse_s_q(text: &str) -> Result<CondSeq, Rejected> {
     match stringbt::parse(text).map_err(Rejected::Parse)? {
         Node::Sequence(v) if !v.is_empty() => v
             .into_iter()
             .map(|n| match n {
-                Node::Condition(c) => Ok(c),
+                Node::Condition(c) if c.concern().is_control() => Ok(c),
+                Node::Condition(c) => Err(Rejected::NotControl(c.name())),
                 _ => Err(Rejected::NotAConditionSequence),
             })
             .collect(),
         _ => Err(Rejected::NotAConditionSequence),
     }
+}
+
+/// Received T_ka* holds control leaves only, and no slot of the layout.
+fn control_only(t: &Node) -> Result<(), Rejected> {
+    if let Some(leaf) = t.first_non_control() {
+        return Err(Rejected::NotControl(leaf));
+    }
+    fn has_slot(n: &Node) -> bool {
+        matches!(n, Node::Subtree { .. }) || n.children().iter().any(has_slot)
+    }
+    if has_slot(t) {
+        return Err(Rejected::Slot);
+    }
+    Ok(())
 }
 
 /// Where new knowledge goes in the stringBT text: right after T_NK's selector opens.

@@ -4,6 +4,7 @@
 use crate::agent::{Agent, Effect, Outbox};
 use ikt_proto::cells::Cell;
 use ikt_proto::keys::{Key, Pattern, Presence};
+use ikt_proto::msg::SetupError;
 use ikt_proto::transport::{Outlet, Subscription, Token, Transport, TransportError};
 use ikt_proto::RobotId;
 use std::collections::HashMap;
@@ -12,7 +13,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// How an agent's run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Outcome {
     /// The world sent the final sample and got the final report.
     Finished,
@@ -20,6 +21,10 @@ pub enum Outcome {
     WorldLost,
     /// Neither happened within the caller's time limit.
     TimedOut,
+    /// The setup of tick 0 was refused (a forged sample: the world's own
+    /// setups always pass). The agent withdrew its presence, so the world
+    /// records it dead and goes on.
+    BadSetup(SetupError),
 }
 
 struct Shared {
@@ -31,6 +36,8 @@ struct Shared {
     cv: Condvar,
     stop: AtomicBool,
     world_gone: AtomicBool,
+    /// The presence token, withdrawn when the agent ends itself (bad setup) or its handle goes.
+    token: Mutex<Option<Token>>,
 }
 
 impl Shared {
@@ -53,8 +60,7 @@ struct Radio {
 pub struct AgentHandle {
     shared: Arc<Shared>,
     timer: Option<std::thread::JoinHandle<()>>,
-    _subs: Vec<Subscription>,
-    _token: Token,
+    subs: Vec<Subscription>,
 }
 
 /// Carry out the agent's effects in order, outside the agent's lock (zenoh
@@ -108,6 +114,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
         world_gone: AtomicBool::new(false),
+        token: Mutex::new(None),
     });
     let outlet = Arc::new(Outlet::new(transport.clone(), [Key::Act(id)])?);
     let mut subs = Vec::new();
@@ -120,12 +127,20 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
                 let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
                 a.on_sense(payload, &mut out);
                 let finished = a.finished();
+                let fault = a.fault().cloned();
                 // Publish without the lock: zenoh delivers our own radio
                 // messages to our own subscriber from inside `put`.
                 drop(a);
                 apply(&sh, &t, &mut out);
                 if finished {
                     sh.finish(Outcome::Finished);
+                }
+                if let Some(e) = fault {
+                    // Leave the run: without our presence the world records
+                    // us dead instead of waiting for actions that never come.
+                    let token = sh.token.lock().unwrap_or_else(|e| e.into_inner()).take();
+                    drop(token);
+                    sh.finish(Outcome::BadSetup(e));
                 }
             }),
         )?);
@@ -144,6 +159,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         }))?);
     }
     let token = transport.declare_presence(Presence::Robot(id))?;
+    *shared.token.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
     let timer = timer.then(|| {
         let (sh, t) = (shared.clone(), outlet.clone());
         std::thread::spawn(move || {
@@ -155,7 +171,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
             }
         })
     });
-    Ok(AgentHandle { shared, timer, _subs: subs, _token: token })
+    Ok(AgentHandle { shared, timer, subs })
 }
 
 impl AgentHandle {
@@ -164,8 +180,8 @@ impl AgentHandle {
         let deadline = Instant::now() + limit;
         let mut d = self.shared.done.lock().unwrap_or_else(|e| e.into_inner());
         loop {
-            if let Some(o) = *d {
-                return o;
+            if let Some(o) = &*d {
+                return o.clone();
             }
             let now = Instant::now();
             if now >= deadline {
@@ -196,8 +212,12 @@ impl Drop for AgentHandle {
         if let Some(t) = self.timer.take() {
             let _ = t.join();
         }
-        // Undeclare the radio subscriptions with the agent.
+        // Undeclare the radio subscriptions with the agent, then the
+        // others, then withdraw the presence (the order the fields had).
         let r = std::mem::take(&mut *self.shared.radio.lock().unwrap_or_else(|e| e.into_inner()));
         drop(r);
+        drop(std::mem::take(&mut self.subs));
+        let token = self.shared.token.lock().unwrap_or_else(|e| e.into_inner()).take();
+        drop(token);
     }
 }

@@ -3,8 +3,8 @@
 //! `--set key=value`, and validated with errors that name the key.
 
 use ikt_proto::model::Model;
-use ikt_proto::msg::Zone;
-use ikt_proto::{Colour, Modality};
+use ikt_proto::msg::{AgentSetup, SetupField, Zone, MAX_TICK};
+use ikt_proto::{Colour, Modality, RobotType};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -326,6 +326,32 @@ impl Scenario {
         2.0 * self.body.speed
     }
 
+    /// What a robot of this type is told with tick 0.
+    pub fn agent_setup(&self, robot_type: RobotType) -> AgentSetup {
+        let s = self;
+        AgentSetup {
+            robot_type,
+            modality: s.modality,
+            seed: s.seed,
+            robots: s.robots.total().min(u16::MAX as usize) as u16,
+            arena: [s.arena.width, s.arena.height],
+            zones: s.zones(),
+            comm_range: s.comm_range,
+            collision_range: s.body.collision_sensor,
+            query_wait: s.timing.query_wait,
+            delivery_wait: s.timing.delivery_wait,
+            no_look: s.timing.no_look,
+            buffer_ttl: s.buffer_ttl,
+            qra_memory: s.timing.qra_memory,
+            walk_hold: [s.timing.walk_hold_min, s.timing.walk_hold_max],
+            avoid_turn_deg: [s.timing.avoid_turn_min_deg, s.timing.avoid_turn_max_deg],
+            radio_wait_ms: s.timing.radio_wait_ms,
+            radio_cell: s.cell_side(),
+            hearing_margin: s.hearing_margin(),
+            model: s.model,
+        }
+    }
+
     /// Check every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let pos = |k: &str, v: f64| {
@@ -354,8 +380,7 @@ impl Scenario {
         }
         // A hearing disc must touch few enough cells to be listened to whole.
         let reach = self.comm_range + self.hearing_margin();
-        let per_axis = (2.0 * reach / self.cell_side()).ceil() + 1.0;
-        if per_axis * per_axis > ikt_proto::cells::MAX_CELLS_PER_DISC as f64 {
+        if !ikt_proto::cells::disc_fits(self.cell_side(), reach) {
             return Err(err(
                 "radio_cell",
                 format!(
@@ -432,7 +457,36 @@ impl Scenario {
         if tm.deadline_ms == 0 {
             return Err(err("timing.deadline_ms", "must be at least 1"));
         }
+        if self.ticks > MAX_TICK {
+            return Err(err("ticks", format!("at most {MAX_TICK}")));
+        }
+        // The robots check their setup too (a forged one must not crash
+        // them): a scenario the world accepts gives a setup they accept.
+        if let Err(e) = self.agent_setup(RobotType::Ignorant).validate() {
+            return Err(err(setup_key(e.field), e.reason));
+        }
         Ok(())
+    }
+}
+
+/// The scenario key an agent-setup field comes from.
+fn setup_key(f: SetupField) -> &'static str {
+    match f {
+        SetupField::Robots => "robots",
+        SetupField::Arena => "arena.width",
+        SetupField::Zones => "arena.zone_offset",
+        SetupField::CommRange => "comm_range",
+        SetupField::CollisionRange => "body.collision_sensor",
+        SetupField::QueryWait => "timing.query_wait",
+        SetupField::DeliveryWait => "timing.delivery_wait",
+        SetupField::NoLook => "timing.no_look",
+        SetupField::BufferTtl => "buffer_ttl",
+        SetupField::QraMemory => "timing.qra_memory",
+        SetupField::WalkHold => "timing.walk_hold_max",
+        SetupField::AvoidTurnDeg => "timing.avoid_turn_min_deg",
+        SetupField::RadioWaitMs => "timing.radio_wait_ms",
+        SetupField::RadioCell => "radio_cell",
+        SetupField::HearingMargin => "body.speed",
     }
 }
 

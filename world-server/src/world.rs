@@ -142,28 +142,7 @@ impl World {
 
     /// What robot `i` needs to know, sent with tick 0.
     pub fn setup_for(&self, i: usize) -> AgentSetup {
-        let s = &self.scenario;
-        AgentSetup {
-            robot_type: self.slots[i].robot_type,
-            modality: s.modality,
-            seed: s.seed,
-            robots: self.slots.len() as u16,
-            arena: [s.arena.width, s.arena.height],
-            zones: s.zones(),
-            comm_range: s.comm_range,
-            collision_range: s.body.collision_sensor,
-            query_wait: s.timing.query_wait,
-            delivery_wait: s.timing.delivery_wait,
-            no_look: s.timing.no_look,
-            buffer_ttl: s.buffer_ttl,
-            qra_memory: s.timing.qra_memory,
-            walk_hold: [s.timing.walk_hold_min, s.timing.walk_hold_max],
-            avoid_turn_deg: [s.timing.avoid_turn_min_deg, s.timing.avoid_turn_max_deg],
-            radio_wait_ms: s.timing.radio_wait_ms,
-            radio_cell: s.cell_side(),
-            hearing_margin: s.hearing_margin(),
-            model: s.model,
-        }
+        self.scenario.agent_setup(self.slots[i].robot_type)
     }
 
     /// A radio message reached the world (it hears every cell). It counts only

@@ -31,7 +31,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
         },
         Act::UseAnswer => {
             let Some(h) = ctx.bb.held.clone() else { return Status::Failure };
-            let st = h.item.tree().tick(ctx);
+            let st = h.item.tree().tick(&mut super::ControlOnly(ctx));
             if st == Status::Success && h.until.is_none() {
                 ctx.bb.held = None;
             }

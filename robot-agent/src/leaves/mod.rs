@@ -38,6 +38,8 @@ pub(crate) struct Ctx<'a> {
     pub(crate) report: &'a mut Report,
     pub(crate) outgoing: &'a mut Vec<RadioBody>,
     pub(crate) id: RobotId,
+    /// Leaves evaluated this tick (the work bound the fuzz harnesses check).
+    pub(crate) calls: u32,
 }
 
 impl Ctx<'_> {
@@ -91,8 +93,31 @@ impl Ctx<'_> {
     }
 }
 
+/// The leaves of the control task only: what received knowledge (a held QRA
+/// answer) is ticked with. Any other leaf fails here without running, so
+/// ticking a held answer can never reach `use_answer` again: the recursion is
+/// bounded by the held tree's depth (a stringBT limit) whatever it contains,
+/// even if an item were built past `Item::from_wire`'s check.
+pub(crate) struct ControlOnly<'c, 'a>(pub(crate) &'c mut Ctx<'a>);
+
+impl Leaves for ControlOnly<'_, '_> {
+    fn condition(&mut self, c: Cond) -> bool {
+        c.concern().is_control() && self.0.condition(c)
+    }
+
+    fn action(&mut self, a: Act) -> Status {
+        if a.concern().is_control() {
+            self.0.action(a)
+        } else {
+            self.0.calls += 1;
+            Status::Failure
+        }
+    }
+}
+
 impl Leaves for Ctx<'_> {
     fn condition(&mut self, c: Cond) -> bool {
+        self.calls += 1;
         match c.concern() {
             Concern::Safety => safety::condition(self, c),
             Concern::Motion => motion::condition(self, c),
@@ -103,6 +128,7 @@ impl Leaves for Ctx<'_> {
     }
 
     fn action(&mut self, a: Act) -> Status {
+        self.calls += 1;
         match a.concern() {
             Concern::Safety => safety::action(self, a),
             Concern::Motion => motion::action(self, a),
