@@ -65,6 +65,36 @@ fn radio_bytes(m: &Radio) -> usize {
     }
 }
 
+/// The sizes of an agent's network-fed queues, against their bounds:
+/// `MAX_INBOX`, `MAX_INBOX_BYTES`, `knowledge::MAX_BUFFERED`,
+/// `knowledge::MAX_BUFFERED_BYTES`, `blackboard::MAX_RECENT_QUERIES`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Queues {
+    /// Radio messages waiting for their tick.
+    pub inbox: usize,
+    /// Their bytes.
+    pub inbox_bytes: usize,
+    /// L_buffer's items.
+    pub buffer: usize,
+    /// L_buffer's bytes.
+    pub buffer_bytes: usize,
+    /// Queries remembered for `eavesdrop = "both"`.
+    pub recent_queries: usize,
+    /// Radio messages to send this tick (at most `MAX_RADIO_PER_TICK` are).
+    pub outgoing: usize,
+}
+
+impl Queues {
+    /// Every queue within its bound.
+    pub fn within_bounds(&self) -> bool {
+        self.inbox <= MAX_INBOX
+            && self.inbox_bytes <= MAX_INBOX_BYTES
+            && self.buffer <= knowledge::MAX_BUFFERED
+            && self.buffer_bytes <= knowledge::MAX_BUFFERED_BYTES
+            && self.recent_queries <= MAX_RECENT_QUERIES
+    }
+}
+
 /// The per-robot generator: ChaCha8 seeded from (seed, robot id).
 pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
     let mut s = [0u8; 32];
@@ -156,6 +186,18 @@ impl Agent {
     /// included): bounded by the tree sizes, whatever the trees hold.
     pub fn leaf_calls(&self) -> u32 {
         self.leaf_calls
+    }
+
+    /// How full each network-fed queue is now (each has a bound).
+    pub fn queues(&self) -> Queues {
+        Queues {
+            inbox: self.inbox.len(),
+            inbox_bytes: self.inbox_bytes,
+            buffer: self.buffer.len(),
+            buffer_bytes: self.buffer.bytes(),
+            recent_queries: self.bb.recent_queries.len(),
+            outgoing: self.outgoing.len(),
+        }
     }
 
     /// Its knowledge (None before the setup).

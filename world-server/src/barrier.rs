@@ -173,11 +173,9 @@ impl Barrier {
     }
 
     /// A radio message reached the world: counted for the next tick's samples
-    /// if the world accepts it (see `World::on_radio`).
-    pub fn on_radio(&mut self, key: Key, payload: &[u8]) {
-        if self.phase == Phase::Running {
-            self.world.on_radio(key, payload);
-        }
+    /// if the world accepts it (see `World::on_radio`). Returns whether it did.
+    pub fn on_radio(&mut self, key: Key, payload: &[u8]) -> bool {
+        self.phase == Phase::Running && self.world.on_radio(key, payload)
     }
 
     /// The time-series rows recorded since the last call, for writing as the run goes.
@@ -224,6 +222,7 @@ impl Barrier {
                     self.run_started = Some(now());
                     self.progress.started.store(true, Ordering::Relaxed);
                     self.start_tick(out, false, now);
+                    self.maybe_advance(out, now);
                 }
             }
             (Phase::Handshake, false) => self.present[i] = false,
@@ -329,15 +328,17 @@ impl Barrier {
                 _ => out.push(Output::Publish(Key::Telemetry, json)),
             }
         }
-        if self.pending == 0 {
-            self.maybe_advance(out, now);
-        }
     }
 
+    /// Apply the tick once every action is in, and go on while nothing is
+    /// awaited. A loop, not recursion: with every robot dead each tick
+    /// completes at once, and a run of 100 000 ticks recursed that deep.
     fn maybe_advance(&mut self, out: &mut Out, now: Clock) {
-        if self.pending > 0 {
-            return;
-        }
+        while self.pending == 0 && self.advance(out, now) {}
+    }
+
+    /// One step of `maybe_advance`; false when there is no next tick to wait for.
+    fn advance(&mut self, out: &mut Out, now: Clock) -> bool {
         match self.phase {
             Phase::Running => {
                 self.world.apply(&self.actions);
@@ -356,6 +357,7 @@ impl Barrier {
                 } else {
                     self.start_tick(out, false, now);
                 }
+                true
             }
             Phase::Finishing => {
                 for (i, a) in self.actions.iter_mut().enumerate() {
@@ -369,8 +371,9 @@ impl Barrier {
                     }
                 }
                 self.conclude();
+                false
             }
-            _ => {}
+            _ => false,
         }
     }
 
@@ -605,5 +608,21 @@ mod tests {
         assert_eq!(r.summary.ticks_run, 1);
         b.stop("again", Instant::now()); // nothing happens once done
         assert!(b.take_result().is_none());
+    }
+
+    #[test]
+    fn a_run_whose_robots_all_die_runs_out_its_ticks_without_recursing() {
+        let mut b = barrier(1_000_000);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
+        }
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), false, &Instant::now, &mut out);
+        }
+        assert!(b.done(), "every remaining tick completes at once");
+        let r = b.take_result().expect("a result").expect("a run");
+        assert_eq!(r.summary.ticks_run, 1_000_000);
+        assert_eq!(r.summary.dead_robots, vec![0, 1, 2]);
     }
 }
