@@ -68,7 +68,10 @@ fn every_harness_has_a_seed_corpus_and_a_cargo_fuzz_target() {
     for (name, _) in HARNESSES {
         assert!(corpus(name).is_dir(), "no corpus for {name}");
         let t = std::fs::read_to_string(targets.join(format!("{name}.rs"))).expect("a cargo-fuzz target");
-        assert!(t.contains("ikt_fuzz::HARNESSES") && t.contains(&format!("\"{name}\"")), "{name}.rs calls another harness");
+        assert!(
+            t.contains("ikt_fuzz::HARNESSES") && t.contains(&format!("\"{name}\"")),
+            "{name}.rs calls another harness"
+        );
     }
 }
 
