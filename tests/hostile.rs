@@ -1,0 +1,303 @@
+//! A hostile robot with a valid certificate, end to end over TLS: robot 0 is
+//! this test's own zenoh session (robot 0's certificate, so only its own keys
+//! under the access rules) and robots 1..=9 are real processes. Within its
+//! ACL robot 0 sends everything it can — answers whose subtree calls the held
+//! answer or a modality leaf (to robots that asked and to ones that never
+//! did), queries for modality conditions, floods at the per-tick bound,
+//! messages for the wrong cell, replays of old ticks, sequence numbers past
+//! the bound, undecodable bytes, duplicate, future and garbage actions —
+//! while its body stands still. The same run with robot 0 merely silent
+//! (standing still, sending nothing) must give every other robot the same
+//! numbers: the same collected targets, queries, responses, updates,
+//! knowledge levels, states and trees. Only the counters that count the
+//! hostile traffic itself may differ (what was heard, dropped, refused).
+
+use ikt_launch::certs::{self, CertsArgs};
+use ikt_proto::cells::CellGrid;
+use ikt_proto::codec::{decode, encode};
+use ikt_proto::config::{free_loopback, Endpoints, Role, Security, Tls};
+use ikt_proto::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
+use ikt_proto::msg::{Action, Motion, Radio, RadioBody, RobotState, SensorSample, MAX_RADIO_PER_TICK};
+use ikt_proto::tls::{Identity, TlsDir};
+use ikt_proto::transport::Transport;
+use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_proto::RobotId;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{scenario, Kids, IKT};
+
+const ME: RobotId = RobotId(0);
+const TICKS: &str = "ticks=1200";
+
+/// What robot 0 sent, by kind.
+#[derive(Default)]
+struct Sent {
+    answers: AtomicU64,
+    counted: AtomicU64,
+    uncounted: AtomicU64,
+    actions: AtomicU64,
+}
+
+/// Robot 0's reply to one sample: hostile radio and actions, or nothing but
+/// the action that keeps its body still.
+fn reply(
+    t: &ZenohTransport,
+    s: &SensorSample,
+    hostile: bool,
+    cell_side: f64,
+    past: &mut Vec<Radio>,
+    asked: Vec<(RobotId, String)>,
+    sent: &Sent,
+) {
+    let still = Action::idle(s.tick, RobotState::Waiting);
+    if !hostile {
+        t.publish(Key::Act(ME), encode(&still));
+        sent.actions.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    let grid = CellGrid::new(cell_side);
+    let cell = grid.cell_of(s.pose.x, s.pose.y);
+    let k = s.tick;
+    let red = "<sq><c>(target_seen)<c>(target_is_red)<e>".to_string();
+    let subtrees = [
+        "<sq><a>(use_answer)<a>(pick)<a>(dest_red)<e>",
+        "<sl><sq><c>(answer_held)<a>(use_answer)<e><a>(pick)<e>",
+        "<sq><a>(pick)<a>(respond)<e>",
+        "<sq><a>(update)<a>(query)<e>",
+        "<st:T_NK><sl><a>(pick)<e><e>",
+        "<sq><a>(pick",
+    ];
+    // A flood at the per-tick bound every tenth tick, a few messages otherwise.
+    let n = if k % 10 == 3 { MAX_RADIO_PER_TICK } else { 3 };
+    let mut mine = Vec::new();
+    // First, every query heard last tick gets an answer that calls the held
+    // answer from inside it (a QRA robot that took one recursed until its
+    // stack overflowed, before received knowledge was control-only).
+    for (querier, s_q) in asked.into_iter().take(16) {
+        let body = RadioBody::Response { querier, s_q, subtree: subtrees[0].into() };
+        mine.push(Radio { tick: k, sender: ME, seq: mine.len() as u16, body });
+    }
+    sent.answers.fetch_add(mine.len() as u64, Ordering::Relaxed);
+    let n = n.max(mine.len() as u16);
+    for seq in mine.len() as u16..n {
+        let body = if seq % 4 == 3 {
+            RadioBody::Query { s_q: "<sq><c>(answer_held)<e>".into() }
+        } else {
+            // To a robot that may have asked, or to one that never did.
+            let querier = RobotId((k as u16 + seq) % 10);
+            RadioBody::Response { querier, s_q: red.clone(), subtree: subtrees[(k as usize + seq as usize) % 6].into() }
+        };
+        mine.push(Radio { tick: k, sender: ME, seq, body });
+    }
+    let kind = |m: &Radio| match m.body {
+        RadioBody::Query { .. } => RadioKind::Query,
+        RadioBody::Response { .. } => RadioKind::Response,
+    };
+    for m in &mine {
+        t.publish(Key::Radio { kind: kind(m), cell, sender: ME }, encode(m));
+    }
+    sent.counted.fetch_add(mine.len() as u64, Ordering::Relaxed);
+    let mut extra = 0;
+    // The wrong cell, an old tick replayed, a sequence number past the bound, garbage.
+    if let Some(m) = mine.first() {
+        let wrong = ikt_proto::cells::Cell { x: cell.x + 1, y: cell.y };
+        t.publish(Key::Radio { kind: kind(m), cell: wrong, sender: ME }, encode(m));
+        let over = Radio { seq: MAX_RADIO_PER_TICK + 1, ..m.clone() };
+        t.publish(Key::Radio { kind: kind(m), cell, sender: ME }, encode(&over));
+        extra += 2;
+    }
+    if past.len() > 5 {
+        let old = past.remove(0);
+        t.publish(Key::Radio { kind: kind(&old), cell, sender: ME }, encode(&old));
+        extra += 1;
+    }
+    t.publish(Key::Radio { kind: RadioKind::Response, cell, sender: ME }, b"IK\x05\xff\xff\xff garbage".to_vec());
+    extra += 1;
+    sent.uncounted.fetch_add(extra, Ordering::Relaxed);
+    past.extend(mine.iter().take(1).cloned());
+    // The action that counts (the first one in), then a duplicate that would
+    // move (ignored: the first one in counts), one for the next tick, and
+    // bytes that are no action.
+    // It announces more than it sent: the world expects only what arrived.
+    t.publish(Key::Act(ME), encode(&Action { radio_sent: n + 7, ..still.clone() }));
+    let moving = Action { motion: Motion::Heading(1.0), pick: Some(0), place: true, ..still.clone() };
+    t.publish(Key::Act(ME), encode(&moving));
+    // (Still, since it may arrive after the world moved on and count for
+    // tick k+1: a robot may choose its next action early, and its body must
+    // do in both runs what it does in the silent one.)
+    t.publish(Key::Act(ME), encode(&Action { tick: k + 1, ..still.clone() }));
+    t.publish(Key::Act(ME), vec![0x49, 0x4b, 0x05, 0x00]);
+    sent.actions.fetch_add(4, Ordering::Relaxed);
+}
+
+struct Outcome {
+    summary: serde_json::Value,
+    rows: Vec<csv::StringRecord>,
+    header: csv::StringRecord,
+    trees: serde_json::Value,
+    sent: Arc<Sent>,
+}
+
+fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
+    let run = format!("hostile-{name}-{}", std::process::id());
+    let keys = Keys::new(RunName::new(&run).unwrap());
+    let world_sec = Security::Tls(Tls {
+        dir: certs.clone(),
+        me: Identity::World,
+        guard: Some(ikt_proto::tls::Guard { keys: keys.clone(), robots: 10 }),
+    });
+    let ep = free_loopback(&world_sec).unwrap();
+    let out = tmp.join(name);
+    let log = tmp.join(format!("{name}.log"));
+    let mut w = Command::new(IKT);
+    w.arg("world").arg(scenario("smoke.toml"));
+    w.args(["--run", &run, "--listen", &ep, "--seed", "3", "--set", TICKS, "--set", "modality=QRA", "--out"]);
+    w.arg(&out).arg("--tls").arg(certs.path());
+    let mut world =
+        w.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(std::fs::File::create(&log).unwrap()).spawn().unwrap();
+    let stdout = world.stdout.take().unwrap();
+    let mut kids = Kids(vec![world]);
+    let mut lines = BufReader::new(stdout).lines();
+    assert_eq!(lines.next().and_then(Result::ok).as_deref(), Some("READY"), "the world came up");
+
+    // Robot 0: this session, robot 0's certificate.
+    let sec = Security::Tls(Tls { dir: certs.clone(), me: Identity::Robot(ME), guard: None });
+    let t = Arc::new(
+        ZenohTransport::open(keys, Role::Client, &Endpoints { listen: vec![], connect: vec![ep.clone()] }, &sec)
+            .expect("robot 0's certificate joins"),
+    );
+    let sent = Arc::new(Sent::default());
+    let cell_side = Arc::new(Mutex::new(0.0f64));
+    let past = Arc::new(Mutex::new(Vec::new()));
+    let heard: Arc<Mutex<Vec<(u64, RobotId, String)>>> = Arc::default();
+    let (t2, s2, c2, h2) = (t.clone(), sent.clone(), cell_side.clone(), heard.clone());
+    let _sub = t
+        .subscribe(
+            Pattern::Exact(Key::Sense(ME)),
+            Box::new(move |_, payload| {
+                let Ok(s) = decode::<SensorSample>(payload) else { return };
+                let mut side = c2.lock().unwrap();
+                if let Some(setup) = &s.setup {
+                    *side = setup.radio_cell;
+                }
+                let asked: Vec<(RobotId, String)> = std::mem::take(&mut *h2.lock().unwrap())
+                    .into_iter()
+                    .filter(|(tick, _, _)| tick + 1 == s.tick)
+                    .map(|(_, who, s_q)| (who, s_q))
+                    .collect();
+                reply(&t2, &s, hostile, *side, &mut past.lock().unwrap(), asked, &s2);
+            }),
+        )
+        .unwrap();
+    // Robot 0 listens to every query (its own radio keys aside).
+    let h3 = heard.clone();
+    let _radio = t
+        .subscribe(
+            Pattern::AllRadio,
+            Box::new(move |key, payload| {
+                let (Key::Radio { sender, .. }, Ok(m)) = (key, decode::<Radio>(payload)) else { return };
+                if let (true, RadioBody::Query { s_q }) = (sender != ME, m.body) {
+                    h3.lock().unwrap().push((m.tick, sender, s_q));
+                }
+            }),
+        )
+        .unwrap();
+    let _token = t.declare_presence(Presence::Robot(ME)).unwrap();
+
+    let mut r = Command::new(IKT);
+    r.arg("run").arg(scenario("smoke.toml"));
+    r.args(["--connect", &ep, "--run", &run, "--robots-from", "1", "--robots-to", "9", "--quiet", "--tls"]);
+    r.arg(certs.path());
+    kids.0.push(r.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap());
+    let end = Instant::now() + Duration::from_secs(180);
+    loop {
+        if let Some(s) = kids.0[0].try_wait().unwrap() {
+            assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+            break;
+        }
+        assert!(Instant::now() < end, "the {name} run did not finish in 180 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let robots_end = Instant::now() + Duration::from_secs(30);
+    while kids.0[1].try_wait().unwrap().is_none() {
+        assert!(Instant::now() < robots_end, "robots 1..=9 did not end after the world");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(kids.0[1].try_wait().unwrap().is_some_and(|s| s.success()), "a robot process failed in the {name} run");
+    t.close();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let mut csv = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
+    let header = csv.headers().unwrap().clone();
+    let rows = csv.records().map(Result::unwrap).collect();
+    let trees = serde_json::from_str(&std::fs::read_to_string(out.join("trees.json")).unwrap()).unwrap();
+    Outcome { summary, rows, header, trees, sent }
+}
+
+/// Counters that count the hostile traffic itself: what was heard, handed
+/// over, dropped or refused. Everything else must not move.
+const TRAFFIC: [&str; 6] =
+    ["radio_heard", "radio_dropped", "radio_rejected", "decode_errors", "rejected_knowledge", "radio_delivered"];
+
+fn without_traffic(mut s: serde_json::Value) -> serde_json::Value {
+    for p in ["/radio/heard", "/radio/dropped", "/radio/rejected", "/radio/delivered"] {
+        let (parent, leaf) = p.rsplit_once('/').unwrap();
+        if let Some(serde_json::Value::Object(o)) = s.pointer_mut(parent) {
+            o.remove(leaf);
+        }
+    }
+    let o = s.as_object_mut().unwrap();
+    for k in ["decode_errors", "rejected_knowledge", "wall_seconds", "ticks_per_second"] {
+        o.remove(k);
+    }
+    s
+}
+
+#[test]
+fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
+    // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
+    ikt_proto::config::default_zenoh_runtime();
+    let tmp = tempfile::tempdir().unwrap();
+    let tmp = tmp.path();
+    let dir = tmp.join("certs");
+    certs::write(&CertsArgs { dir: dir.clone(), robots: 10, hosts: vec![] }).expect("certificates");
+    let certs = TlsDir::new(&dir);
+    let silent = run(tmp, &certs, "silent", false);
+    let hostile = run(tmp, &certs, "hostile", true);
+
+    // The attack happened and reached the others.
+    let h = &hostile.summary;
+    let (counted, uncounted) =
+        (hostile.sent.counted.load(Ordering::Relaxed), hostile.sent.uncounted.load(Ordering::Relaxed));
+    assert!(counted > 2000 && uncounted > 1000, "robot 0 sent {counted} counted and {uncounted} other messages");
+    let answers = hostile.sent.answers.load(Ordering::Relaxed);
+    assert!(answers >= 5, "robot 0 answered {answers} real queries with self-calling subtrees");
+    assert!(h["rejected_knowledge"].as_u64().unwrap() > 100, "the others heard and refused the answers: {h}");
+    assert!(h["radio"]["rejected"].as_u64().unwrap() > 100, "the world refused wrong cells, replays, bad seqs: {h}");
+    assert!(h["decode_errors"].as_u64().unwrap() > 100, "garbage radio and actions were counted: {h}");
+    assert!(h["radio"]["heard"].as_u64() > silent.summary["radio"]["heard"].as_u64());
+    assert_eq!(h["dead_robots"], serde_json::json!([]), "no one crashed");
+    assert_eq!(h["deadline_misses"], 0, "no one waited past the deadline");
+    assert_eq!(h["missing_radio"], 0, "no one waited for radio that never came");
+    assert!(silent.summary["queries"].as_u64().unwrap() > 0, "a run in which robots talk");
+
+    // Everyone else's numbers are those of the silent run.
+    assert_eq!(without_traffic(hostile.summary.clone()), without_traffic(silent.summary.clone()));
+    assert_eq!(hostile.trees, silent.trees, "every tree is the same");
+    assert_eq!(hostile.header, silent.header);
+    let skip: Vec<usize> =
+        hostile.header.iter().enumerate().filter(|(_, c)| TRAFFIC.contains(c)).map(|(i, _)| i).collect();
+    assert_eq!(hostile.rows.len(), silent.rows.len());
+    for (a, b) in hostile.rows.iter().zip(&silent.rows) {
+        let keep = |r: &csv::StringRecord| -> Vec<String> {
+            r.iter().enumerate().filter(|(i, _)| !skip.contains(i)).map(|(_, v)| v.to_string()).collect()
+        };
+        assert_eq!(keep(a), keep(b), "time series row at tick {}", &a[0]);
+    }
+}
