@@ -301,3 +301,68 @@ fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
         assert_eq!(keep(a), keep(b), "time series row at tick {}", &a[0]);
     }
 }
+
+/// A forged tick-0 sample through real zenoh to a real robot process: the
+/// robot refuses its setup naming the field, withdraws its presence (so a
+/// world would record it dead) and exits with code 5, at once.
+#[test]
+fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
+    ikt_proto::config::default_zenoh_runtime();
+    let run = format!("hostile-setup-{}", std::process::id());
+    let keys = Keys::new(RunName::new(&run).unwrap());
+    let ep = free_loopback(&Security::Plain).unwrap();
+    let hub = Arc::new(
+        ZenohTransport::open(
+            keys,
+            Role::Router,
+            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Security::Plain,
+        )
+        .expect("hub"),
+    );
+    let (tx, rx) = std::sync::mpsc::channel();
+    let _watch = hub
+        .watch_presence(Box::new(move |who, alive| {
+            if who == Presence::Robot(RobotId(4)) {
+                let _ = tx.send(alive);
+            }
+        }))
+        .unwrap();
+    let robot = Command::new(IKT)
+        .args(["agent", "--run", &run, "--id", "4", "--connect", &ep])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut kids = Kids(vec![robot]);
+    assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(true), "robot 4 joined");
+    let mut setup = ikt_agent::fixtures::setup(ikt_proto::RobotType::Ignorant, ikt_proto::Modality::Qra, 10);
+    setup.comm_range = f64::NAN;
+    let sample = SensorSample {
+        tick: 0,
+        pose: Default::default(),
+        target: None,
+        collision: [f32::INFINITY; ikt_proto::msg::COLLISION_SENSORS],
+        zone: None,
+        carrying: None,
+        expect: vec![],
+        setup: Some(Box::new(setup)),
+        finish: false,
+    };
+    hub.publish(Key::Sense(RobotId(4)), encode(&sample));
+    assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(false), "robot 4 withdrew its presence");
+    let end = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(s) = kids.0[0].try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "robot 4 did not exit");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut kids.0[0].stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(5), "{err}");
+    assert!(err.contains("bad setup field `comm_range`"), "{err}");
+    hub.close();
+}

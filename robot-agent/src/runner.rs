@@ -221,3 +221,42 @@ impl Drop for AgentHandle {
         drop(token);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_proto::codec::encode;
+    use ikt_proto::mem::{MemBus, MemTransport};
+    use ikt_proto::msg::{Pose, SensorSample, SetupField, COLLISION_SENSORS};
+    use ikt_proto::{Modality, RobotType};
+
+    #[test]
+    fn a_refused_setup_ends_the_agent_and_withdraws_its_presence() {
+        let bus = MemBus::new();
+        let world: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let s2 = seen.clone();
+        let _w = world.watch_presence(Box::new(move |who, alive| s2.lock().unwrap().push((who, alive)))).unwrap();
+        let h = start(Arc::new(MemTransport::new(&bus)), RobotId(2), false).unwrap();
+        let mut setup = crate::fixtures::setup(RobotType::Ignorant, Modality::Eu, 4);
+        setup.walk_hold = [9, 1];
+        let sample = SensorSample {
+            tick: 0,
+            pose: Pose::default(),
+            target: None,
+            collision: [f32::INFINITY; COLLISION_SENSORS],
+            zone: None,
+            carrying: None,
+            expect: vec![],
+            setup: Some(Box::new(setup)),
+            finish: false,
+        };
+        world.publish(Key::Sense(RobotId(2)), encode(&sample));
+        match h.wait(Duration::from_secs(5)) {
+            Outcome::BadSetup(e) => assert_eq!(e.field, SetupField::WalkHold),
+            o => panic!("{o:?}"),
+        }
+        let seen = seen.lock().unwrap().clone();
+        assert_eq!(seen.last(), Some(&(Presence::Robot(RobotId(2)), false)), "{seen:?}");
+    }
+}
