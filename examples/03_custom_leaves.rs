@@ -6,8 +6,9 @@
 //!
 //! cargo run --release -p ikt-examples --example 03_custom_leaves
 
-use ikt_proto::bt::{Act, Cond, Flat, Leaves, Status};
-use ikt_proto::{stringbt, Colour};
+use ikt_bt::stringbt;
+use ikt_bt::tree::{Act, Cond, Flat, Leaves, Status};
+use ikt_wire::Colour;
 
 /// Leaves of a scripted robot that logs what the tree asks of it.
 struct Scripted {

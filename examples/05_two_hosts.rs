@@ -9,10 +9,10 @@
 
 use ikt_agent::runner;
 use ikt_examples::scenario;
-use ikt_proto::config::{Endpoints, Role, Security};
-use ikt_proto::keys::{Keys, RunName};
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{Endpoints, Role, Security};
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::keys::{Keys, RunName};
+use ikt_wire::RobotId;
 use ikt_world::server::{self, ServerOptions};
 use std::sync::Arc;
 use std::time::Duration;

@@ -65,7 +65,7 @@ fn check_complete(dir: &Path, ticks: u64) {
     let trees: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("trees.json")).unwrap()).unwrap();
     for (_, t) in trees.as_object().unwrap() {
-        ikt_proto::stringbt::parse(t.as_str().unwrap()).expect("final trees are valid stringBT");
+        ikt_bt::stringbt::parse(t.as_str().unwrap()).expect("final trees are valid stringBT");
     }
 }
 
@@ -283,7 +283,7 @@ fn bad_scenarios_name_the_key_and_write_nothing() {
 fn bt_export_prints_every_format() {
     for t in ["ignorant", "multi", "red", "green", "yellow", "blue"] {
         let s = ok(&["bt", "export", "--robot-type", t, "--format", "stringbt"]);
-        ikt_proto::stringbt::parse(s.trim()).unwrap();
+        ikt_bt::stringbt::parse(s.trim()).unwrap();
         let x = ok(&["bt", "export", "--robot-type", t, "--format", "btcpp"]);
         assert!(x.contains("<root BTCPP_format=\"4\""));
         let d = ok(&["bt", "export", "--robot-type", t, "--format", "dot", "--control-only"]);
@@ -554,7 +554,7 @@ fn the_readme_metric_list_is_the_counter_table() {
     let metrics = ok(&["metrics"]);
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     assert!(readme.contains(&metrics), "README's metric list differs from `ikt metrics`; paste its output:\n{metrics}");
-    for c in ikt_proto::counters::Counters::ALL {
+    for c in ikt_wire::counters::Counters::ALL {
         assert!(metrics.contains(&format!("`{}`", c.name)), "{}", c.name);
     }
 }
@@ -565,7 +565,7 @@ fn the_readme_node_list_is_the_registry_and_the_export_describes_each_leaf() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     assert!(readme.contains(&nodes), "README's node list differs from `ikt bt nodes`; paste its output:\n{nodes}");
     let xml = ok(&["bt", "export", "--robot-type", "multi", "--format", "btcpp"]);
-    for l in ikt_proto::bt::registry().iter().filter(|l| !l.name.contains('<')) {
+    for l in ikt_bt::tree::registry().iter().filter(|l| !l.name.contains('<')) {
         if xml.contains(&format!("ID=\"{}\"", l.name)) {
             assert!(xml.contains(&format!("ID=\"{}\"><MetadataFields><Metadata description=", l.name)), "{}", l.name);
         }

@@ -13,15 +13,15 @@
 //! hostile traffic itself may differ (what was heard, dropped, refused).
 
 use ikt_launch::certs::{self, CertsArgs};
-use ikt_proto::cells::CellGrid;
-use ikt_proto::codec::{decode, encode};
-use ikt_proto::config::{free_loopback, Endpoints, Role, Security, Tls};
-use ikt_proto::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
-use ikt_proto::msg::{Action, Motion, Radio, RadioBody, RobotState, SensorSample, MAX_RADIO_PER_TICK};
-use ikt_proto::tls::{Identity, TlsDir};
-use ikt_proto::transport::Transport;
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{free_loopback, Endpoints, Role, Security, Tls};
+use ikt_net::tls::{Identity, TlsDir};
+use ikt_net::transport::Transport;
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::cells::CellGrid;
+use ikt_wire::codec::{decode, encode};
+use ikt_wire::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
+use ikt_wire::msg::{Action, Motion, Radio, RadioBody, RobotState, SensorSample, MAX_RADIO_PER_TICK};
+use ikt_wire::RobotId;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -106,7 +106,7 @@ fn reply(
     let mut extra = 0;
     // The wrong cell, an old tick replayed, a sequence number past the bound, garbage.
     if let Some(m) = mine.first() {
-        let wrong = ikt_proto::cells::Cell { x: cell.x + 1, y: cell.y };
+        let wrong = ikt_wire::cells::Cell { x: cell.x + 1, y: cell.y };
         t.publish(Key::Radio { kind: kind(m), cell: wrong, sender: ME }, encode(m));
         let over = Radio { seq: MAX_RADIO_PER_TICK + 1, ..m.clone() };
         t.publish(Key::Radio { kind: kind(m), cell, sender: ME }, encode(&over));
@@ -150,7 +150,7 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
     let world_sec = Security::Tls(Tls {
         dir: certs.clone(),
         me: Identity::World,
-        guard: Some(ikt_proto::tls::Guard { keys: keys.clone(), robots: 10 }),
+        guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10 }),
     });
     let ep = free_loopback(&world_sec).unwrap();
     let out = tmp.join(name);
@@ -262,7 +262,7 @@ fn without_traffic(mut s: serde_json::Value) -> serde_json::Value {
 #[test]
 fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
     // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let tmp = tmp.path();
     let dir = tmp.join("certs");
@@ -307,7 +307,7 @@ fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
 /// world would record it dead) and exits with code 5, at once.
 #[test]
 fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     let run = format!("hostile-setup-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run).unwrap());
     let ep = free_loopback(&Security::Plain).unwrap();
@@ -337,13 +337,13 @@ fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
         .unwrap();
     let mut kids = Kids(vec![robot]);
     assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(true), "robot 4 joined");
-    let mut setup = ikt_agent::fixtures::setup(ikt_proto::RobotType::Ignorant, ikt_proto::Modality::Qra, 10);
+    let mut setup = ikt_agent::fixtures::setup(ikt_wire::RobotType::Ignorant, ikt_wire::Modality::Qra, 10);
     setup.comm_range = f64::NAN;
     let sample = SensorSample {
         tick: 0,
         pose: Default::default(),
         target: None,
-        collision: [f32::INFINITY; ikt_proto::msg::COLLISION_SENSORS],
+        collision: [f32::INFINITY; ikt_wire::msg::COLLISION_SENSORS],
         zone: None,
         carrying: None,
         expect: vec![],

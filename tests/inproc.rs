@@ -4,14 +4,14 @@
 //! with a scripted fake agent.
 
 use ikt_agent::runner::{self, AgentHandle};
-use ikt_proto::cells::CellGrid;
-use ikt_proto::codec::{decode, encode};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
-use ikt_proto::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
-use ikt_proto::msg::*;
-use ikt_proto::transport::{Subscription, Transport};
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::{Colour, Modality, RobotId, RobotType};
+use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::transport::{Subscription, Transport};
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::cells::CellGrid;
+use ikt_wire::codec::{decode, encode};
+use ikt_wire::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
+use ikt_wire::msg::*;
+use ikt_wire::{Colour, Modality, RobotId, RobotType};
 use ikt_world::scenario::Scenario;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -391,7 +391,7 @@ struct WithFake {
     hub: Arc<ZenohTransport>,
     agents: Vec<(Arc<ZenohTransport>, AgentHandle)>,
     fake: Arc<ZenohTransport>,
-    fake_parts: Option<(Subscription, ikt_proto::transport::Token)>,
+    fake_parts: Option<(Subscription, ikt_net::transport::Token)>,
 }
 
 impl WithFake {
@@ -558,12 +558,12 @@ const RED_SQ: &str = "<sq><c>(target_seen)<c>(target_is_red)<e>";
 /// learns from the next, good answer.
 #[test]
 fn an_answer_nested_to_the_limit_is_refused_and_the_agent_goes_on() {
-    use ikt_proto::stringbt::MAX_DEPTH;
+    use ikt_bt::stringbt::MAX_DEPTH;
     let mut w = Script::new("deep", Modality::Eu, &[Ignorant, Ignorant]);
     let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
     w.step(&here);
     let deep = "<iv>".repeat(MAX_DEPTH - 2) + "<a>(pick)" + &"<e>".repeat(MAX_DEPTH - 2);
-    assert!(ikt_proto::stringbt::parse(&deep).is_ok(), "valid alone");
+    assert!(ikt_bt::stringbt::parse(&deep).is_ok(), "valid alone");
     w.last[1].1 = w.inject(1, response(9, RED_SQ, &deep), 1100.0, 1000.0);
     w.step(&here);
     let r = w.report(0);
@@ -580,7 +580,7 @@ fn an_answer_nested_to_the_limit_is_refused_and_the_agent_goes_on() {
 /// its cap, the rest is refused and counted, the tree stays valid, the agent answers every tick.
 #[test]
 fn a_flood_of_distinct_valid_answers_stops_at_the_cap() {
-    use ikt_agent::knowledge::MAX_ITEMS;
+    use ikt_bt::knowledge::MAX_ITEMS;
     let mut w = Script::new("flood", Modality::Eu, &[Ignorant, Ignorant]);
     let here = [at(1000.0, 1000.0), at(1100.0, 1000.0)];
     w.step(&here);
@@ -603,7 +603,7 @@ fn a_flood_of_distinct_valid_answers_stops_at_the_cap() {
     assert!(r.counters.rejected_knowledge > 0, "the rest is refused: {r:?}");
     assert_eq!(r.counters.missing_radio, 0);
     let text = w.agents[0].with(|a| a.knowledge().unwrap().text().to_string());
-    ikt_proto::stringbt::parse(&text).expect("the tree after the flood is valid stringBT");
+    ikt_bt::stringbt::parse(&text).expect("the tree after the flood is valid stringBT");
     let a = w.step(&here);
     assert_eq!(a[0].tick, 5, "still answering");
 }
@@ -671,7 +671,7 @@ fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
     let subs = Arc::new(std::sync::Mutex::new(Vec::new()));
     let (c2, g2, s2) = (client.clone(), got.clone(), subs.clone());
     let cell_key =
-        |x: u32| Key::Radio { kind: RadioKind::Query, cell: ikt_proto::cells::Cell { x, y: 0 }, sender: RobotId(1) };
+        |x: u32| Key::Radio { kind: RadioKind::Query, cell: ikt_wire::cells::Cell { x, y: 0 }, sender: RobotId(1) };
     let _trigger = client
         .subscribe(
             Pattern::Exact(Key::Sense(RobotId(0))),
@@ -680,7 +680,7 @@ fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
                 let g3 = g2.clone();
                 let sub = c2
                     .subscribe(
-                        Pattern::RadioCell(ikt_proto::cells::Cell { x, y: 0 }),
+                        Pattern::RadioCell(ikt_wire::cells::Cell { x, y: 0 }),
                         Box::new(move |_, _| {
                             g3.fetch_add(1, Ordering::SeqCst);
                         }),
@@ -744,7 +744,7 @@ fn an_over_announcing_robot_delays_nobody() {
     sc.comm_range = 2000.0; // everyone hears everyone
     let w = WithFake::start("liar", sc, |s| {
         let wrong =
-            Key::Radio { kind: RadioKind::Query, cell: ikt_proto::cells::Cell { x: 999, y: 999 }, sender: RobotId(2) };
+            Key::Radio { kind: RadioKind::Query, cell: ikt_wire::cells::Cell { x: 999, y: 999 }, sender: RobotId(2) };
         let q = Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
         let a = Action { radio_sent: 5, ..Action::idle(s.tick, RobotState::Querying) };
         vec![(wrong, encode(&q)), (Key::Act(RobotId(2)), encode(&a))]

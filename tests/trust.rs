@@ -2,12 +2,12 @@
 //! join, who may speak for whom, and that security changes no number.
 
 use ikt_launch::certs::{self, CertsArgs};
-use ikt_proto::cells::Cell;
-use ikt_proto::config::{free_loopback, zenoh_config, Endpoints, Role, Security, Tls};
-use ikt_proto::keys::{Key, Keys, RadioKind, RunName};
-use ikt_proto::tls::{Guard, Identity, TlsDir};
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{free_loopback, zenoh_config, Endpoints, Role, Security, Tls};
+use ikt_net::tls::{Guard, Identity, TlsDir};
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::cells::Cell;
+use ikt_wire::keys::{Key, Keys, RadioKind, RunName};
+use ikt_wire::RobotId;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -41,7 +41,7 @@ fn try_join(mut cfg: zenoh::Config) -> Result<zenoh::Session, String> {
 #[test]
 fn only_a_certificate_of_the_run_ca_joins() {
     // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let dir = write_certs(&tmp.path().join("certs"), 4);
     let keys = Keys::new(RunName::new("trust-join").unwrap());
@@ -218,7 +218,7 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
 #[test]
 fn robot_3s_certificate_cannot_speak_or_listen_for_robot_4() {
     // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let clean = tmp.path().join("clean");
     let o = Command::new(IKT)
@@ -260,7 +260,7 @@ fn robot_3s_certificate_cannot_speak_or_listen_for_robot_4() {
 #[test]
 fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
     // This process opens TLS sessions too: the one-thread runtime (see config::ZENOH_RUNTIME).
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let certs = write_certs(&tmp.path().join("certs"), 10);
     let run = |name: &str, tls: Option<&Path>| {

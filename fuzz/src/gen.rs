@@ -6,13 +6,13 @@
 //! for want of input.
 
 use arbitrary::Unstructured;
-use ikt_proto::bt::{Act, Cond, Label, Node};
-use ikt_proto::cells::Cell;
-use ikt_proto::counters::Counters;
-use ikt_proto::keys::RadioKind;
-use ikt_proto::msg::{Action, AgentSetup, Expect, Motion, Pose, Radio, RadioBody, Report, RobotState, SeenTarget};
-use ikt_proto::types::ColourSet;
-use ikt_proto::{Colour, Modality, RobotId, RobotType};
+use ikt_bt::tree::{Act, Cond, Label, Node};
+use ikt_wire::cells::Cell;
+use ikt_wire::counters::Counters;
+use ikt_wire::keys::RadioKind;
+use ikt_wire::msg::{Action, AgentSetup, Expect, Motion, Pose, Radio, RadioBody, Report, RobotState, SeenTarget};
+use ikt_wire::types::ColourSet;
+use ikt_wire::{Colour, Modality, RobotId, RobotType};
 
 /// A value that is sometimes the edge case itself.
 pub fn f64_edge(u: &mut Unstructured) -> f64 {
@@ -131,7 +131,7 @@ pub fn mutate(u: &mut Unstructured, mut b: Vec<u8>) -> Vec<u8> {
 
 /// stringBT text: a generated tree printed, sometimes mutated.
 pub fn tree_text(u: &mut Unstructured, depth: usize) -> String {
-    let t = ikt_proto::stringbt::print(&node(u, depth));
+    let t = ikt_bt::stringbt::print(&node(u, depth));
     if u.ratio(1u8, 4u8).unwrap_or(false) {
         String::from_utf8_lossy(&mutate(u, t.into_bytes())).into_owned()
     } else {
@@ -150,7 +150,7 @@ pub fn s_q_text(u: &mut Unstructured) -> String {
         (0..n)
             .map(|_| Node::Condition(if u.arbitrary().unwrap_or(true) { Cond::TargetIs(colour(u)) } else { cond(u) })),
     );
-    ikt_proto::stringbt::print(&Node::Sequence(v))
+    ikt_bt::stringbt::print(&Node::Sequence(v))
 }
 
 /// Any colour.
@@ -167,9 +167,9 @@ pub fn radio_body(u: &mut Unstructured, me: RobotId, robots: u16) -> RadioBody {
             if u.arbitrary().unwrap_or(false) { me } else { RobotId(u.int_in_range(0..=robots).unwrap_or(0)) };
         let subtree = match u.int_in_range(0..=3u8).unwrap_or(0) {
             0 => tree_text(u, 6),
-            1 => ikt_proto::stringbt::print(&control(u, 4)),
+            1 => ikt_bt::stringbt::print(&control(u, 4)),
             // The honest item's action: pick it up, take it to a zone.
-            _ => ikt_proto::stringbt::print(&Node::Sequence(vec![
+            _ => ikt_bt::stringbt::print(&Node::Sequence(vec![
                 Node::Action(Act::Pick),
                 Node::Action(Act::SetDestination(colour(u))),
             ])),
@@ -242,12 +242,8 @@ pub fn setup(u: &mut Unstructured, robot_type: RobotType, modality: Modality, ro
             12 => s.radio_cell = f64_edge(u),
             13 => s.hearing_margin = f64_edge(u),
             _ => {
-                s.zones = vec![ikt_proto::msg::Zone {
-                    colour: colour(u),
-                    cx: f64_edge(u),
-                    cy: f64_edge(u),
-                    half: f64_edge(u),
-                }]
+                s.zones =
+                    vec![ikt_wire::msg::Zone { colour: colour(u), cx: f64_edge(u), cy: f64_edge(u), half: f64_edge(u) }]
             }
         }
     }
@@ -295,7 +291,7 @@ pub fn action(u: &mut Unstructured, tick: u64, targets: u32) -> Action {
     let tree = match u.int_in_range(0..=3u8).unwrap_or(0) {
         0 => None,
         1 => Some(tree_text(u, 5)),
-        2 => Some("<".repeat(ikt_proto::stringbt::MAX_BYTES + u.int_in_range(0..=2usize).unwrap_or(1))),
+        2 => Some("<".repeat(ikt_bt::stringbt::MAX_BYTES + u.int_in_range(0..=2usize).unwrap_or(1))),
         _ => Some(String::from_utf8_lossy(&bytes(u, 64)).into_owned()),
     };
     Action {

@@ -18,16 +18,16 @@ pub mod gen;
 use arbitrary::Unstructured;
 use gen::{kind_of, pick};
 use ikt_agent::agent::{Agent, Effect, Outbox};
-use ikt_agent::knowledge::{parse_s_q, Item};
-use ikt_proto::bt::Flat;
-use ikt_proto::cells::Cell;
-use ikt_proto::codec::{decode, encode, MAX_PAYLOAD};
-use ikt_proto::keys::{Key, Presence, RadioKind};
-use ikt_proto::msg::{
+use ikt_bt::knowledge::{parse_s_q, Item};
+use ikt_bt::stringbt::{self, MAX_BYTES, MAX_DEPTH, MAX_NODES};
+use ikt_bt::tree::Flat;
+use ikt_wire::cells::Cell;
+use ikt_wire::codec::{decode, encode, MAX_PAYLOAD};
+use ikt_wire::keys::{Key, Presence, RadioKind};
+use ikt_wire::msg::{
     Action, AgentSetup, Radio, RadioBody, Report, SensorSample, COLLISION_SENSORS, MAX_RADIO_PER_TICK, MAX_TICK,
 };
-use ikt_proto::stringbt::{self, MAX_BYTES, MAX_DEPTH, MAX_NODES};
-use ikt_proto::{Modality, RobotId, RobotType};
+use ikt_wire::{Modality, RobotId, RobotType};
 use ikt_world::barrier::{Barrier, Out, Output, Progress, ServerOptions};
 use ikt_world::physics::TargetState;
 use ikt_world::scenario::Scenario;
@@ -67,7 +67,7 @@ fn sample(
     u: &mut Unstructured,
     tick: u64,
     setup: Option<AgentSetup>,
-    expect: Vec<ikt_proto::msg::Expect>,
+    expect: Vec<ikt_wire::msg::Expect>,
 ) -> SensorSample {
     let pose = gen::pose(u, 2667.0, 2667.0);
     let mut collision = [f32::INFINITY; COLLISION_SENSORS];
@@ -250,7 +250,7 @@ pub fn agent_trees(data: &[u8]) {
     let me = RobotId(3);
     let robots = 10u16;
     let (rt, m) = (pick(&mut u, &RobotType::ALL), pick(&mut u, &Modality::ALL));
-    let models = ikt_proto::model::Model::alternatives();
+    let models = ikt_wire::model::Model::alternatives();
     let model = u.choose(&models).map(|(_, m)| *m).unwrap_or_default();
     let setup = AgentSetup { model, ..ikt_agent::fixtures::setup(rt, m, robots) };
     let mut a = Agent::new(me);

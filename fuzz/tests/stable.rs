@@ -81,15 +81,15 @@ fn every_harness_has_a_seed_corpus_and_a_cargo_fuzz_target() {
 #[test]
 #[ignore]
 fn write_seed_corpus() {
-    use ikt_proto::codec::encode;
-    use ikt_proto::msg::{Action, Radio, RadioBody, RobotState};
-    use ikt_proto::{Modality, RobotId, RobotType};
+    use ikt_wire::codec::encode;
+    use ikt_wire::msg::{Action, Radio, RadioBody, RobotState};
+    use ikt_wire::{Modality, RobotId, RobotType};
     let write = |name: &str, i: usize, bytes: &[u8]| {
         std::fs::create_dir_all(corpus(name)).unwrap();
         std::fs::write(corpus(name).join(format!("seed-{i:02}")), bytes).unwrap();
     };
     let raw = |b: Vec<u8>| [vec![0u8], b].concat();
-    let item = ikt_agent::knowledge::Item::for_colour(ikt_proto::Colour::Red);
+    let item = ikt_bt::knowledge::Item::for_colour(ikt_wire::Colour::Red);
     let codec = [
         encode(&Action::idle(7, RobotState::Carrying)),
         encode(&Radio { tick: 3, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: item.s_q_text() } }),
@@ -99,7 +99,7 @@ fn write_seed_corpus() {
             seq: 1,
             body: RadioBody::Response { querier: RobotId(1), s_q: item.s_q_text(), subtree: item.t_ka_text() },
         }),
-        encode(&ikt_proto::msg::Report::default()),
+        encode(&ikt_wire::msg::Report::default()),
         b"IK\x05".to_vec(),
     ];
     for (i, b) in codec.into_iter().enumerate() {

@@ -6,11 +6,11 @@
 
 use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
-use ikt_proto::keys::{Key, Keys, Pattern, Presence, RunName};
-use ikt_proto::transport::{Publisher, Transport};
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::transport::{Publisher, Transport};
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::keys::{Key, Keys, Pattern, Presence, RunName};
+use ikt_wire::RobotId;
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -226,7 +226,7 @@ pub fn main(a: &BenchArgs, exe: &Path) -> i32 {
 
 fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     // The same zenoh runtime as the child processes get (before any session opens).
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     if a.scale {
         return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes);
     }

@@ -2,8 +2,9 @@
 //! stringBT, BehaviorTree.CPP v4 XML or Graphviz DOT.
 
 use ikt_agent::trees::initial_tree;
-use ikt_proto::bt::{Label, Node};
-use ikt_proto::{export, stringbt, Modality, RobotType};
+use ikt_bt::tree::{Label, Node};
+use ikt_bt::{export, stringbt};
+use ikt_wire::{Modality, RobotType};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 /// How `ikt bt export` prints a tree.

@@ -1,10 +1,10 @@
 //! `ikt certs DIR --robots N`: a development CA and one certificate per
 //! participant of a secured run (file names and common names from
-//! `ikt_proto::tls`). For trials and labs; a fleet would use its own PKI with
+//! `ikt_net::tls`). For trials and labs; a fleet would use its own PKI with
 //! the same common names.
 
-use ikt_proto::tls::{Identity, TlsDir};
-use ikt_proto::RobotId;
+use ikt_net::tls::{Identity, TlsDir};
+use ikt_wire::RobotId;
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair, KeyUsagePurpose,
 };

@@ -3,12 +3,12 @@
 //! (`Transport::Mem`, the fast path for sweeps). Same code as the processes.
 
 use ikt_agent::runner::{self, AgentHandle};
-use ikt_proto::config::{free_loopback_endpoint, Endpoints, Role, Security};
-use ikt_proto::keys::{Keys, RunName};
-use ikt_proto::mem::{MemBus, MemTransport};
-use ikt_proto::transport::Transport;
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::mem::{MemBus, MemTransport};
+use ikt_net::transport::Transport;
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::keys::{Keys, RunName};
+use ikt_wire::RobotId;
 use ikt_world::scenario::Scenario;
 use ikt_world::server::{self, Progress, RunResult, ServerOptions};
 use std::sync::Arc;

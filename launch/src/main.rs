@@ -73,7 +73,7 @@ enum BtCmd {
 }
 
 fn main() {
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
@@ -96,7 +96,7 @@ fn main() {
             }
         },
         Cmd::Bt { cmd: BtCmd::Nodes } => {
-            print!("{}", ikt_proto::bt::registry_markdown());
+            print!("{}", ikt_bt::tree::registry_markdown());
             0
         }
         Cmd::Metrics => {
@@ -119,9 +119,9 @@ fn main() {
 
 /// Route between the sessions that connect, until SIGINT/SIGTERM.
 fn router(a: &RouterArgs) -> i32 {
-    use ikt_proto::config::{zenoh_config, Endpoints, Role, Security};
-    use ikt_proto::keys::{Keys, RunName};
-    use ikt_proto::tls::{Guard, Identity};
+    use ikt_net::config::{zenoh_config, Endpoints, Role, Security};
+    use ikt_net::tls::{Guard, Identity};
+    use ikt_wire::keys::{Keys, RunName};
     use zenoh::Wait;
     let e = Endpoints { listen: a.listen.clone(), connect: vec![] };
     let guard = match (&a.run, a.robots) {

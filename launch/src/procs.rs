@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 pub use ikt_world::signals::{install as install_signal_handlers, interrupted};
 
-pub use ikt_proto::config::ZENOH_RUNTIME;
+pub use ikt_net::config::ZENOH_RUNTIME;
 
 /// This executable as a child: zenoh on one thread (unless `ZENOH_RUNTIME` is set), killed with the launcher, in its own process group.
 pub fn command(exe: &std::path::Path) -> Command {

@@ -4,9 +4,9 @@
 
 use crate::inproc;
 use crate::procs::{self, Group, Proc};
-use ikt_proto::config::Security;
-use ikt_proto::tls::Identity;
-use ikt_proto::RobotId;
+use ikt_net::config::Security;
+use ikt_net::tls::Identity;
+use ikt_wire::RobotId;
 use ikt_world::metrics::Summary;
 use ikt_world::scenario::Scenario;
 use ikt_world::server::{Progress, RunResult};
@@ -273,7 +273,7 @@ fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str, tls: Option<&Path>) 
 /// Fail before anything starts if a certificate the run needs is missing.
 fn check_tls(dir: Option<&Path>, who: impl Iterator<Item = Identity>) -> Result<(), String> {
     let Some(d) = dir else { return Ok(()) };
-    let d = ikt_proto::tls::TlsDir::new(d);
+    let d = ikt_net::tls::TlsDir::new(d);
     for w in who {
         d.files(w)?;
     }
@@ -321,7 +321,7 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let security = Security::from_option(args.tls.as_deref(), Identity::World, None);
     let ep = match &args.listen {
         Some(l) => l.clone(),
-        None => ikt_proto::config::free_loopback(&security).map_err(|e| e.to_string())?,
+        None => ikt_net::config::free_loopback(&security).map_err(|e| e.to_string())?,
     };
     // The result folder is the world's to write; remove a stale summary so
     // that an old run cannot pass for this one.

@@ -2,8 +2,8 @@
 //! drawn without a browser: the arena to scale, the zones, free targets, and
 //! robots by state (carriers filled with the colour they carry).
 
-use ikt_proto::msg::{RobotState, Telemetry};
-use ikt_proto::Colour;
+use ikt_wire::msg::{RobotState, Telemetry};
+use ikt_wire::Colour;
 use plotters::prelude::*;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};

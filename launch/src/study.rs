@@ -4,7 +4,7 @@
 
 use crate::claims::Claim;
 use crate::stats::{estimate, Estimate};
-use ikt_proto::counters::Counters;
+use ikt_wire::counters::Counters;
 use ikt_world::metrics::{Row, Summary};
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -377,7 +377,7 @@ pub fn label(name: &str) -> String {
 
 /// Every metric as a Markdown table (`ikt metrics`; the README's list is this).
 pub fn metrics_markdown() -> String {
-    use ikt_proto::counters::CountedBy;
+    use ikt_wire::counters::CountedBy;
     let mut s =
         String::from("| metric | summary.json | timeseries.csv | counted by | meaning |\n|---|---|---|---|---|\n");
     for d in &DERIVED {

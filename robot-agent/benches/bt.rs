@@ -4,12 +4,13 @@
 
 use divan::{black_box, Bencher};
 use ikt_agent::agent::{Agent, Outbox};
-use ikt_agent::knowledge::{Item, Knowledge};
 use ikt_agent::trees::initial_tree;
-use ikt_proto::bt::{Act, Cond, Leaves, Status};
-use ikt_proto::codec::encode;
-use ikt_proto::msg::{AgentSetup, Pose, SensorSample, COLLISION_SENSORS};
-use ikt_proto::{stringbt, Colour, Modality, RobotId, RobotType};
+use ikt_bt::knowledge::{Item, Knowledge};
+use ikt_bt::stringbt;
+use ikt_bt::tree::{Act, Cond, Leaves, Status};
+use ikt_wire::codec::encode;
+use ikt_wire::msg::{AgentSetup, Pose, SensorSample, COLLISION_SENSORS};
+use ikt_wire::{Colour, Modality, RobotId, RobotType};
 
 fn main() {
     divan::main();
@@ -35,7 +36,7 @@ fn parse_and_rebuild_full_tree(b: Bencher) {
     let text = full_tree();
     b.bench(|| {
         let mut k = Knowledge::new(black_box(text.clone()), vec![]).unwrap();
-        k.merge(&Item { s_q: vec![Cond::TargetSeen, Cond::Waiting], t_ka: ikt_proto::bt::Node::Action(Act::Wait) });
+        k.merge(&Item { s_q: vec![Cond::TargetSeen, Cond::Waiting], t_ka: ikt_bt::tree::Node::Action(Act::Wait) });
         k.refresh();
         black_box(k.live().size())
     });

@@ -7,18 +7,18 @@
 //! publish this tick's radio messages, then the action.
 
 use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
-use crate::knowledge::{self, Buffer, Item, Knowledge};
 use crate::leaves::Ctx;
 use crate::trees::initial_tree;
-use ikt_proto::cells::{Cell, CellGrid};
-use ikt_proto::codec::{decode, encode};
-use ikt_proto::keys::{Key, RadioKind};
-use ikt_proto::model::{Eavesdrop, QraKeep, QueryMode};
-use ikt_proto::msg::{
+use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
+use ikt_wire::cells::{Cell, CellGrid};
+use ikt_wire::codec::{decode, encode};
+use ikt_wire::keys::{Key, RadioKind};
+use ikt_wire::model::{Eavesdrop, QraKeep, QueryMode};
+use ikt_wire::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, MAX_RADIO_PER_TICK,
     MAX_TICK,
 };
-use ikt_proto::{Modality, RobotId};
+use ikt_wire::{Modality, RobotId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -640,10 +640,10 @@ impl std::fmt::Debug for Agent {
 mod tests {
     use super::*;
     use crate::blackboard::Held;
-    use crate::knowledge::s_q_for;
-    use ikt_proto::model::{Model, Responders};
-    use ikt_proto::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
-    use ikt_proto::{Colour, RobotType};
+    use ikt_bt::knowledge::s_q_for;
+    use ikt_wire::model::{Model, Responders};
+    use ikt_wire::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
+    use ikt_wire::{Colour, RobotType};
 
     fn setup(robot_type: RobotType, modality: Modality, model: Model) -> AgentSetup {
         AgentSetup { model, ..crate::fixtures::setup(robot_type, modality, 10) }
@@ -890,7 +890,7 @@ mod tests {
         // it still cannot recurse, by the leaves it is ticked with.
         let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qra, Model::default()));
         b.step(None);
-        let t_ka = ikt_proto::stringbt::parse(HOSTILE_SUBTREES[0]).expect("parses");
+        let t_ka = ikt_bt::stringbt::parse(HOSTILE_SUBTREES[0]).expect("parses");
         // No s_q: the held tree reaches its own `use_answer` at once.
         let item = Item { s_q: vec![], t_ka };
         b.agent.bb.held = Some(Held { item, until: Some(1_000), target: Some(RED.id) });
@@ -925,9 +925,9 @@ mod tests {
 
     #[test]
     fn every_bad_setup_field_is_refused_by_name_and_nothing_runs() {
-        use ikt_proto::msg::SetupField as F;
+        use ikt_wire::msg::SetupField as F;
         let ok = || setup(RobotType::Ignorant, Modality::Ebu, Model::default());
-        let zone = |cx| ikt_proto::msg::Zone { colour: Colour::Red, cx, cy: 10.0, half: 5.0 };
+        let zone = |cx| ikt_wire::msg::Zone { colour: Colour::Red, cx, cy: 10.0, half: 5.0 };
         let cases: Vec<(F, AgentSetup)> = vec![
             (F::Robots, AgentSetup { robots: 0, ..ok() }),
             (F::Arena, AgentSetup { arena: [f64::NAN, 100.0], ..ok() }),

@@ -1,9 +1,9 @@
 //! The state manager: what the robot knows of itself and its surroundings,
 //! fed by sensor samples and radio messages, read by the behavior tree.
 
-use crate::knowledge::{CondSeq, Item};
-use ikt_proto::msg::{Motion, Pose, SeenTarget, COLLISION_SENSORS};
-use ikt_proto::{Colour, RobotId};
+use ikt_bt::knowledge::{CondSeq, Item};
+use ikt_wire::msg::{Motion, Pose, SeenTarget, COLLISION_SENSORS};
+use ikt_wire::{Colour, RobotId};
 
 /// A query this robot launched and waits an answer for.
 #[derive(Clone, Debug)]

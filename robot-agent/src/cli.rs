@@ -2,11 +2,11 @@
 //! binary and `ikt agent`.
 
 use crate::runner::{self, Outcome};
-use ikt_proto::config::{Endpoints, Role, Security};
-use ikt_proto::keys::{Keys, RunName};
-use ikt_proto::tls::Identity;
-use ikt_proto::zenoh_transport::ZenohTransport;
-use ikt_proto::RobotId;
+use ikt_net::config::{Endpoints, Role, Security};
+use ikt_net::tls::Identity;
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::keys::{Keys, RunName};
+use ikt_wire::RobotId;
 use std::sync::Arc;
 use std::time::Duration;
 

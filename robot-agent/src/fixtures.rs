@@ -3,9 +3,9 @@
 //! whole query round in a few ticks. Not what any scenario sends (a world
 //! derives its setups from the scenario, `World::setup_for`).
 
-use ikt_proto::model::Model;
-use ikt_proto::msg::AgentSetup;
-use ikt_proto::{Modality, RobotType};
+use ikt_wire::model::Model;
+use ikt_wire::msg::AgentSetup;
+use ikt_wire::{Modality, RobotType};
 
 /// An agent setup for `robot_type` under `modality` in a run of `robots`,
 /// radio range 200, no zones, waits of 50 ticks, the default model.

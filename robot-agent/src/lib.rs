@@ -7,7 +7,6 @@
 pub mod agent;
 pub mod blackboard;
 pub mod fixtures;
-pub mod knowledge;
 mod leaves;
 pub mod runner;
 pub mod trees;

@@ -2,11 +2,11 @@
 //! is published from inside the callback (no runtime, no extra hop).
 
 use crate::agent::{Agent, Effect, Outbox};
-use ikt_proto::cells::Cell;
-use ikt_proto::keys::{Key, Pattern, Presence};
-use ikt_proto::msg::SetupError;
-use ikt_proto::transport::{Outlet, Subscription, Token, Transport, TransportError};
-use ikt_proto::RobotId;
+use ikt_net::transport::{Outlet, Subscription, Token, Transport, TransportError};
+use ikt_wire::cells::Cell;
+use ikt_wire::keys::{Key, Pattern, Presence};
+use ikt_wire::msg::SetupError;
+use ikt_wire::RobotId;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -225,10 +225,10 @@ impl Drop for AgentHandle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_proto::codec::encode;
-    use ikt_proto::mem::{MemBus, MemTransport};
-    use ikt_proto::msg::{Pose, SensorSample, SetupField, COLLISION_SENSORS};
-    use ikt_proto::{Modality, RobotType};
+    use ikt_net::mem::{MemBus, MemTransport};
+    use ikt_wire::codec::encode;
+    use ikt_wire::msg::{Pose, SensorSample, SetupField, COLLISION_SENSORS};
+    use ikt_wire::{Modality, RobotType};
 
     #[test]
     fn a_refused_setup_ends_the_agent_and_withdraws_its_presence() {

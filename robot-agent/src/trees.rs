@@ -9,9 +9,9 @@
 //! T_F  (fallback): random walk.
 //! T_Mod: the modality's sub-tree (pre-coded per modality, as in the paper).
 
-use crate::knowledge::Item;
-use ikt_proto::stringbt;
-use ikt_proto::{Modality, RobotType};
+use ikt_bt::knowledge::Item;
+use ikt_bt::stringbt;
+use ikt_wire::{Modality, RobotType};
 
 const T_C: &str = "<st:T_C><sl><sq><c>(waiting)<a>(wait)<e><sq><c>(obstacle_near)<a>(avoid)<e><e><e>";
 const T_CK: &str =
@@ -53,7 +53,7 @@ pub fn initial_tree(t: RobotType, m: Modality) -> (String, Vec<Item>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_proto::bt::{Label, Node};
+    use ikt_bt::tree::{Label, Node};
 
     #[test]
     fn every_type_and_modality_parses_with_the_ikt_layout() {

@@ -3,8 +3,8 @@
 //! linear world costs the same per robot-tick at every size.
 
 use divan::{black_box, Bencher};
-use ikt_proto::codec::encode;
-use ikt_proto::msg::{Action, Motion, RobotState};
+use ikt_wire::codec::encode;
+use ikt_wire::msg::{Action, Motion, RobotState};
 use ikt_world::scenario::Scenario;
 use ikt_world::world::World;
 

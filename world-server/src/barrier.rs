@@ -14,11 +14,11 @@
 use crate::metrics::{Row, Summary};
 use crate::scenario::Scenario;
 use crate::world::World;
-use ikt_proto::codec::{decode, encode};
-use ikt_proto::keys::{Key, Presence};
-use ikt_proto::msg::Action;
-use ikt_proto::transport::TransportError;
-use ikt_proto::RobotId;
+use ikt_net::transport::TransportError;
+use ikt_wire::codec::{decode, encode};
+use ikt_wire::keys::{Key, Presence};
+use ikt_wire::msg::Action;
+use ikt_wire::RobotId;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -261,7 +261,7 @@ impl Barrier {
         {
             return;
         }
-        if a.tree.as_ref().is_some_and(|t| t.len() > ikt_proto::stringbt::MAX_BYTES) {
+        if a.tree.as_ref().is_some_and(|t| t.len() > ikt_bt::stringbt::MAX_BYTES) {
             self.world.own.decode_errors += 1;
             return; // no honest tree is that large
         }
@@ -365,7 +365,7 @@ impl Barrier {
                         if let Some(r) = a.report {
                             self.world.take_report(i, r);
                         }
-                        if let Some(t) = a.tree.filter(|t| t.len() <= ikt_proto::stringbt::MAX_BYTES) {
+                        if let Some(t) = a.tree.filter(|t| t.len() <= ikt_bt::stringbt::MAX_BYTES) {
                             self.world.slots[i].tree = Some(t);
                         }
                     }
@@ -410,7 +410,7 @@ impl Barrier {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_proto::msg::{RobotState, SensorSample};
+    use ikt_wire::msg::{RobotState, SensorSample};
 
     const N: usize = 3;
 

@@ -3,10 +3,10 @@
 
 use crate::scenario::Scenario;
 use crate::server::{self, ServerOptions};
-use ikt_proto::config::{Endpoints, Role, Security};
-use ikt_proto::keys::{Keys, RunName};
-use ikt_proto::tls::{Guard, Identity};
-use ikt_proto::zenoh_transport::ZenohTransport;
+use ikt_net::config::{Endpoints, Role, Security};
+use ikt_net::tls::{Guard, Identity};
+use ikt_net::zenoh_transport::ZenohTransport;
+use ikt_wire::keys::{Keys, RunName};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;

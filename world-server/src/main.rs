@@ -10,7 +10,7 @@ struct Cli {
 }
 
 fn main() {
-    ikt_proto::config::default_zenoh_runtime();
+    ikt_net::config::default_zenoh_runtime();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_writer(std::io::stderr)

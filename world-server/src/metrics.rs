@@ -1,11 +1,11 @@
 //! Metrics of a trial: a time-series row every 100 ticks and the summary,
 //! aggregated from the world's own counts and the agents' reports. The
-//! counters themselves are declared once, in `ikt_proto::counters`; this file
+//! counters themselves are declared once, in `ikt_wire::counters`; this file
 //! adds what the world alone knows (collected targets, knowledge levels,
 //! states) and lays both out as `timeseries.csv` and `summary.json`.
 
-use ikt_proto::counters::Counters;
-use ikt_proto::msg::RobotState;
+use ikt_wire::counters::Counters;
+use ikt_wire::msg::RobotState;
 use serde::{Deserialize, Serialize};
 
 /// One row of `timeseries.csv`.
@@ -35,7 +35,7 @@ impl Row {
     }
 
     /// The counters written to `timeseries.csv`: those the determinism contract covers.
-    fn written() -> impl Iterator<Item = &'static ikt_proto::counters::Counter> {
+    fn written() -> impl Iterator<Item = &'static ikt_wire::counters::Counter> {
         Counters::ALL.iter().filter(|c| !c.layout_dependent)
     }
 
@@ -205,7 +205,7 @@ pub struct Summary {
     pub ticks_per_second: f64,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).
-    #[serde(flatten, with = "ikt_proto::counters::nested")]
+    #[serde(flatten, with = "ikt_wire::counters::nested")]
     pub counters: Counters,
 }
 

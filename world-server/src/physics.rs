@@ -5,8 +5,8 @@
 
 use crate::grid::Grid;
 use crate::scenario::{Obstacle, Scenario};
-use ikt_proto::msg::{Motion, SeenTarget, Zone, COLLISION_SENSORS};
-use ikt_proto::Colour;
+use ikt_wire::msg::{Motion, SeenTarget, Zone, COLLISION_SENSORS};
+use ikt_wire::Colour;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::{PI, TAU};

@@ -4,8 +4,8 @@
 //! tick, in (sender, hearer) id order, so a run is a function of its seed.
 
 use crate::grid::Grid;
-use ikt_proto::msg::Expect;
-use ikt_proto::RobotId;
+use ikt_wire::msg::Expect;
+use ikt_wire::RobotId;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

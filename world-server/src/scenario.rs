@@ -2,9 +2,9 @@
 //! (the original simulator's, divided by 3), read from TOML, overridden with
 //! `--set key=value`, and validated with errors that name the key.
 
-use ikt_proto::model::Model;
-use ikt_proto::msg::{AgentSetup, SetupField, Zone, MAX_TICK};
-use ikt_proto::{Colour, Modality, RobotType};
+use ikt_wire::model::Model;
+use ikt_wire::msg::{AgentSetup, SetupField, Zone, MAX_TICK};
+use ikt_wire::{Colour, Modality, RobotType};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -43,7 +43,7 @@ pub struct Scenario {
     pub body: Body,
     /// Timers of the behaviour and of the barrier.
     pub timing: Timing,
-    /// The modelling choices the paper leaves open (see `ikt_proto::model`).
+    /// The modelling choices the paper leaves open (see `ikt_wire::model`).
     pub model: Model,
 }
 
@@ -380,7 +380,7 @@ impl Scenario {
         }
         // A hearing disc must touch few enough cells to be listened to whole.
         let reach = self.comm_range + self.hearing_margin();
-        if !ikt_proto::cells::disc_fits(self.cell_side(), reach) {
+        if !ikt_wire::cells::disc_fits(self.cell_side(), reach) {
             return Err(err(
                 "radio_cell",
                 format!(

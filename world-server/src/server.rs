@@ -8,9 +8,9 @@ pub use crate::barrier::{Barrier, Output, Progress, RunError, RunResult, ServerO
 use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
-use ikt_proto::keys::{Key, Pattern, Presence};
-use ikt_proto::transport::{Outlet, Subscription, Token, Transport};
-use ikt_proto::RobotId;
+use ikt_net::transport::{Outlet, Subscription, Token, Transport};
+use ikt_wire::keys::{Key, Pattern, Presence};
+use ikt_wire::RobotId;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};

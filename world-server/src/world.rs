@@ -5,15 +5,15 @@ use crate::metrics::{state_counts, Collected, Row, Summary};
 use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::Scenario;
-use ikt_proto::cells::CellGrid;
-use ikt_proto::codec::decode;
-use ikt_proto::counters::Counters;
-use ikt_proto::keys::{Key, RadioKind};
-use ikt_proto::msg::{
+use ikt_wire::cells::CellGrid;
+use ikt_wire::codec::decode;
+use ikt_wire::counters::Counters;
+use ikt_wire::keys::{Key, RadioKind};
+use ikt_wire::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
     Telemetry, MAX_RADIO_PER_TICK,
 };
-use ikt_proto::RobotType;
+use ikt_wire::RobotType;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -184,7 +184,7 @@ impl World {
         let senses = self.phys.sense(i);
         SensorSample {
             tick: self.tick,
-            pose: ikt_proto::msg::Pose { x: r.x, y: r.y, heading: r.heading },
+            pose: ikt_wire::msg::Pose { x: r.x, y: r.y, heading: r.heading },
             target: senses.target,
             collision: senses.collision,
             zone: senses.zone,
@@ -372,13 +372,13 @@ impl World {
     }
 
     /// The trees that changed since the last call (for the next telemetry frame).
-    pub fn take_changed_trees(&mut self) -> Vec<ikt_proto::msg::TreeView> {
+    pub fn take_changed_trees(&mut self) -> Vec<ikt_wire::msg::TreeView> {
         let mut ids = std::mem::take(&mut self.trees_changed);
         ids.sort_unstable();
         ids.dedup();
         ids.into_iter()
             .filter_map(|i| {
-                self.slots[i as usize].tree.clone().map(|stringbt| ikt_proto::msg::TreeView { id: i, stringbt })
+                self.slots[i as usize].tree.clone().map(|stringbt| ikt_wire::msg::TreeView { id: i, stringbt })
             })
             .collect()
     }

@@ -1,8 +1,8 @@
 //! Knowledge: T_NK merges, L_buffer, QRA's held answer. What each leaf means is written once in the registry
-//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+//! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
-use ikt_proto::counters::Source;
+use ikt_wire::counters::Source;
 
 pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
     let bb = &*ctx.bb;
@@ -56,14 +56,14 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
             }
         }
         Act::EavesdropUpdate => {
-            let o = crate::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
+            let o = ikt_bt::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
             ctx.report.counters.learned(Source::Eavesdrop, o.merged as u64);
             ctx.report.counters.rejected_knowledge += o.refused as u64;
             o.status
         }
         Act::BufferUpdate => match ctx.faced_unknown() {
             Some(c) => {
-                let o = crate::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
+                let o = ikt_bt::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
                 ctx.report.counters.learned(Source::Buffer, o.merged as u64);
                 ctx.report.counters.rejected_knowledge += o.refused as u64;
                 o.status

@@ -12,11 +12,12 @@ mod targets;
 use crate::agent::wrap;
 use crate::blackboard::PendingQuery;
 use crate::blackboard::{AvoidEpisode, Blackboard, Provisional};
-use crate::knowledge::{s_q_for, Buffer, Item, Knowledge, Merge};
-use ikt_proto::bt::{Act, Concern, Cond, Leaves, Status};
-use ikt_proto::model::Responders;
-use ikt_proto::msg::{AgentSetup, Motion, RadioBody, Report};
-use ikt_proto::{stringbt, Colour, RobotId};
+use ikt_bt::knowledge::{s_q_for, Buffer, Item, Knowledge, Merge};
+use ikt_bt::stringbt;
+use ikt_bt::tree::{Act, Concern, Cond, Leaves, Status};
+use ikt_wire::model::Responders;
+use ikt_wire::msg::{AgentSetup, Motion, RadioBody, Report};
+use ikt_wire::{Colour, RobotId};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

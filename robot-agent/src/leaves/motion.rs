@@ -1,5 +1,5 @@
 //! Where the robot goes: random walk, the way to a zone. What each leaf means is written once in the registry
-//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+//! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
 

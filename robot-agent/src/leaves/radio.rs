@@ -1,5 +1,5 @@
 //! Queries and answers on the radio. What each leaf means is written once in the registry
-//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+//! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
 
@@ -23,7 +23,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
         Act::Query => match ctx.faced_unknown() {
             Some(c) => {
                 let s_q = s_q_for(c);
-                ctx.outgoing.push(RadioBody::Query { s_q: crate::knowledge::s_q_text(&s_q) });
+                ctx.outgoing.push(RadioBody::Query { s_q: ikt_bt::knowledge::s_q_text(&s_q) });
                 let (tick, target) = (ctx.bb.tick, ctx.bb.target.map(|t| t.id));
                 ctx.bb.query = Some(PendingQuery { s_q, until: tick + setup.query_wait, target, sent: tick });
                 ctx.bb.motion = Some(Motion::Stop);
@@ -41,7 +41,7 @@ pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
                 if let Some(t_ka) = ctx.kn.subtree_for(q) {
                     ctx.outgoing.push(RadioBody::Response {
                         querier: *querier,
-                        s_q: crate::knowledge::s_q_text(q),
+                        s_q: ikt_bt::knowledge::s_q_text(q),
                         subtree: stringbt::print(t_ka),
                     });
                     answered.push((*querier, q.clone()));

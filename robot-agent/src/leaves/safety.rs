@@ -1,5 +1,5 @@
 //! Waiting and collision avoidance (T_C). What each leaf means is written once in the registry
-//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+//! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
 

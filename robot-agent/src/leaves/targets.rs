@@ -1,5 +1,5 @@
 //! Targets: seeing, picking, carrying, placing. What each leaf means is written once in the registry
-//! (`ikt_proto::bt`, `Cond::doc` / `Act::doc`); here is how the agent does it.
+//! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
 

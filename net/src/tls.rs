@@ -2,8 +2,8 @@
 //! their files live in a certificate folder, and the access-control rules the
 //! hub enforces for them. `ikt certs` writes the folder; `config` reads it.
 
-use crate::keys::{Key, Keys, Pattern};
-use crate::types::RobotId;
+use ikt_wire::keys::{Key, Keys, Pattern};
+use ikt_wire::types::RobotId;
 use serde_json::{json, Value};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -167,7 +167,7 @@ impl Guard {
                 &format!("{id}-token"),
                 "ingress",
                 &["liveliness_token"],
-                vec![k.presence(crate::keys::Presence::Robot(r))],
+                vec![k.presence(ikt_wire::keys::Presence::Robot(r))],
             ));
             rules.push(rule(&format!("{id}-in"), "egress", &["put"], vec![k.key(Key::Sense(r))]));
             subjects.push(json!({ "id": id, "cert_common_names": [Identity::Robot(r).common_name()] }));
@@ -198,7 +198,7 @@ impl Guard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::keys::RunName;
+    use ikt_wire::keys::RunName;
 
     #[test]
     fn files_are_named_by_identity_and_missing_ones_are_named() {

@@ -11,9 +11,9 @@
 //! run in which no robot died. Callbacks run under a read lock of the
 //! subscription table, by reference: no per-message allocation or refcount.
 
-use crate::cells::Cell;
-use crate::keys::{Key, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
+use ikt_wire::cells::Cell;
+use ikt_wire::keys::{Key, Pattern, Presence};
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -315,8 +315,8 @@ impl Transport for MemTransport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::keys::RadioKind;
-    use crate::types::RobotId;
+    use ikt_wire::keys::RadioKind;
+    use ikt_wire::types::RobotId;
     use std::sync::atomic::AtomicUsize;
 
     #[test]

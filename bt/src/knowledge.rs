@@ -2,9 +2,9 @@
 //! L_ks / L_ka, the merge into T_NK (newest first), the eavesdrop buffer with
 //! its per-message timer, and algorithms 1 and 2 of the paper.
 
-use ikt_proto::bt::{Cond, Flat, Label, Node, Status};
-use ikt_proto::stringbt::{self, ParseError};
-use ikt_proto::Colour;
+use crate::stringbt::{self, ParseError};
+use crate::tree::{Cond, Flat, Label, Node, Status};
+use ikt_wire::Colour;
 
 /// A condition sequence s_q: conditions that must all hold.
 pub type CondSeq = Vec<Cond>;
@@ -48,7 +48,7 @@ impl Item {
     /// The item of the foraging task for one colour: a seen target of that colour
     /// is picked up and destined for that colour's zone.
     pub fn for_colour(c: Colour) -> Item {
-        use ikt_proto::bt::Act;
+        use crate::tree::Act;
         Item {
             s_q: s_q_for(c),
             t_ka: Node::Sequence(vec![Node::Action(Act::Pick), Node::Action(Act::SetDestination(c))]),
@@ -293,8 +293,8 @@ impl Knowledge {
     }
 
     /// Colours known (the knowledge level is their number).
-    pub fn known_colours(&self) -> ikt_proto::types::ColourSet {
-        let mut s = ikt_proto::types::ColourSet::default();
+    pub fn known_colours(&self) -> ikt_wire::types::ColourSet {
+        let mut s = ikt_wire::types::ColourSet::default();
         for k in &self.l_ks {
             if let Some(c) = colour_of(k) {
                 s.insert(c);
@@ -435,12 +435,13 @@ pub fn buffer_update(k: &mut Knowledge, buffer: &Buffer, s_q: &[Cond]) -> Outcom
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::trees::initial_tree;
-    use ikt_proto::{Modality, RobotType};
+
+    /// The smallest T_ikt with a T_NK to merge into (the agent's own trees
+    /// are tested with the agent).
+    const BARE: &str = "<st:T_ikt><pl:1><st:T_Control><sl><st:T_NK><sl><e><e><st:T_F><a>(random_walk)<e><e><e><e><e>";
 
     fn ignorant() -> Knowledge {
-        let (t, p) = initial_tree(RobotType::Ignorant, Modality::Eu);
-        Knowledge::new(t, p).unwrap()
+        Knowledge::new(BARE.to_string(), vec![]).unwrap()
     }
 
     #[test]
@@ -554,7 +555,7 @@ mod tests {
     /// MAX_DEPTH: refused, and the knowledge is as before.
     #[test]
     fn a_merge_that_would_break_the_depth_limit_is_refused_and_changes_nothing() {
-        use ikt_proto::stringbt::MAX_DEPTH;
+        use crate::stringbt::MAX_DEPTH;
         let mut k = ignorant();
         let before = (k.text().to_string(), k.version);
         let deep = "<iv>".repeat(MAX_DEPTH - 2) + "<a>(pick)" + &"<e>".repeat(MAX_DEPTH - 2);

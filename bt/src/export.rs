@@ -8,7 +8,7 @@
 //! `<TreeNodesModel>`. An empty Selector/Sequence (an empty T_NK) becomes
 //! AlwaysFailure/AlwaysSuccess, which is what it returns.
 
-use crate::bt::{Act, Cond, Node};
+use crate::tree::{Act, Cond, Node};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 
@@ -134,7 +134,7 @@ fn dot_node(out: &mut String, n: &Node, next: &mut usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bt::Label;
+    use crate::tree::Label;
 
     fn sample() -> Node {
         Node::subtree(

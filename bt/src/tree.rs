@@ -10,7 +10,7 @@
 //! again next tick through its ancestors, so no per-node memory is needed and
 //! rebuilding the live tree after a merge loses nothing.
 
-use crate::types::Colour;
+use ikt_wire::types::Colour;
 use serde::{Deserialize, Serialize};
 
 /// Result of ticking a node.

@@ -2,7 +2,7 @@
 //! agents are written against it only, so zenoh (`zenoh_transport`) and the
 //! in-memory bus for fast sweeps (`mem`) are interchangeable.
 
-use crate::keys::{Key, Pattern, Presence};
+use ikt_wire::keys::{Key, Pattern, Presence};
 use std::any::Any;
 use std::fmt;
 use std::sync::Arc;
@@ -149,7 +149,7 @@ impl Outlet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::types::RobotId;
+    use ikt_wire::types::RobotId;
     use std::sync::Mutex;
 
     /// Records which way each message left.

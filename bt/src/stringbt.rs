@@ -18,7 +18,7 @@
 //! Limits: text at most `MAX_BYTES`, nesting at most `MAX_DEPTH`, at most
 //! `MAX_NODES` nodes. Every error names the byte offset and the reason.
 
-use crate::bt::{Act, Cond, Label, Node};
+use crate::tree::{Act, Cond, Label, Node};
 use std::fmt::{self, Write};
 
 /// The largest stringBT text accepted.
@@ -46,7 +46,7 @@ pub enum Reason {
     Expected(&'static str),
     /// Not a tag stringBT knows.
     UnknownTag,
-    /// A slot label that is not one of [`crate::bt::Label`].
+    /// A slot label that is not one of [`crate::tree::Label`].
     UnknownLabel(String),
     /// A condition name not in the registry.
     UnknownCondition(String),
@@ -316,7 +316,7 @@ impl Parser<'_> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::types::Colour;
+    use ikt_wire::types::Colour;
     use proptest::prelude::*;
 
     fn item(c: Colour) -> Node {

@@ -1,8 +1,8 @@
 //! `Transport` over a zenoh session opened with the project's config.
 
 use crate::config::{zenoh_config, ConfigError, Endpoints, Role, Security};
-use crate::keys::{Key, Keys, Pattern, Presence};
 use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
+use ikt_wire::keys::{Key, Keys, Pattern, Presence};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use zenoh::sample::SampleKind;
