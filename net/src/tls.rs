@@ -130,8 +130,7 @@ impl Guard {
     /// enforces it per link, by the certificate's common name.
     pub fn access_control(&self) -> Value {
         let k = &self.keys;
-        let run = format!("ikt/{}", k.run());
-        let all = format!("{run}/**");
+        let all = k.whole_run();
         let radio = k.pattern(Pattern::AllRadio);
         let alive = k.all_presence();
         let telemetry = k.key(Key::Telemetry);
@@ -160,7 +159,7 @@ impl Guard {
         let mut robot_subjects = Vec::new();
         for r in (0..self.robots).map(RobotId) {
             let id = format!("robot-{r}");
-            let own_radio = format!("{run}/radio/*/*/*/{r}");
+            let own_radio = k.radio_from(r);
             rules.push(rule(&format!("{id}-put"), "ingress", &["put"], vec![k.key(Key::Act(r)), own_radio]));
             rules.push(rule(&format!("{id}-sub"), "ingress", &["declare_subscriber"], vec![k.key(Key::Sense(r))]));
             rules.push(rule(
@@ -198,7 +197,50 @@ impl Guard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_wire::keys::RunName;
+    use ikt_wire::cells::Cell;
+    use ikt_wire::keys::{Presence, RadioKind, RunName};
+    use zenoh::key_expr::KeyExpr;
+
+    /// Every rule's key expressions, as zenoh reads them, cover exactly the
+    /// keys the typed model says: a change to the key layout in `keys.rs`
+    /// cannot silently open or close the access rules.
+    #[test]
+    fn access_rule_expressions_cover_exactly_their_keys() {
+        let k = Keys::new(RunName::new("r1").unwrap());
+        let other = Keys::new(RunName::new("r2").unwrap());
+        let ke = |s: String| KeyExpr::new(s).expect("a valid key expression");
+        let mut keys = vec![Key::Telemetry];
+        for r in [0u16, 1, 7] {
+            let r = RobotId(r);
+            keys.extend([Key::Sense(r), Key::Act(r)]);
+            for kind in [RadioKind::Query, RadioKind::Response] {
+                for cell in [Cell { x: 0, y: 0 }, Cell { x: 3, y: 12 }] {
+                    keys.push(Key::Radio { kind, cell, sender: r });
+                }
+            }
+        }
+        for r in [0u16, 1, 7].map(RobotId) {
+            let from = ke(k.radio_from(r));
+            for key in &keys {
+                let mine = matches!(key, Key::Radio { sender, .. } if *sender == r);
+                assert_eq!(from.intersects(&ke(k.key(*key))), mine, "radio_from({r}) and {key:?}");
+                assert!(!from.intersects(&ke(other.key(*key))), "another run's {key:?}");
+            }
+            assert!(!from.intersects(&ke(k.presence(Presence::Robot(r)))));
+        }
+        let all = ke(k.whole_run());
+        for key in &keys {
+            assert!(all.intersects(&ke(k.key(*key))) && !all.intersects(&ke(other.key(*key))), "{key:?}");
+        }
+        let radio = ke(k.pattern(Pattern::AllRadio));
+        for key in &keys {
+            assert_eq!(radio.intersects(&ke(k.key(*key))), matches!(key, Key::Radio { .. }), "{key:?}");
+        }
+        let alive = ke(k.all_presence());
+        assert!(alive.intersects(&ke(k.presence(Presence::World))));
+        assert!(alive.intersects(&ke(k.presence(Presence::Robot(RobotId(3))))));
+        assert!(keys.iter().all(|key| !alive.intersects(&ke(k.key(*key)))));
+    }
 
     #[test]
     fn files_are_named_by_identity_and_missing_ones_are_named() {

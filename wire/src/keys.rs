@@ -142,6 +142,18 @@ impl Keys {
         }
     }
 
+    /// Every radio key of one sender, from any cell and of either kind
+    /// (what robot r may publish under the access rules).
+    pub fn radio_from(&self, r: RobotId) -> String {
+        // radio/<cx>/<cy>/<kind>/<sender>, as `key` builds it.
+        format!("{}radio/*/*/*/{r}", self.prefix)
+    }
+
+    /// Every key of the run (what the world may do under the access rules).
+    pub fn whole_run(&self) -> String {
+        format!("{}**", self.prefix)
+    }
+
     /// The liveliness key of a participant.
     pub fn presence(&self, p: Presence) -> String {
         match p {
