@@ -24,70 +24,121 @@ pub enum Status {
     Failure,
 }
 
-/// Conditions of the registry: questions the blackboard (state manager) answers.
-/// What each means is written once, in `Cond::doc` (the registry table).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Cond {
-    /// `obstacle_near`.
-    ObstacleNear,
-    /// `waiting`.
-    Waiting,
-    /// `carrying`.
-    Carrying,
-    /// `at_destination`.
-    AtDestination,
-    /// `target_seen`.
-    TargetSeen,
-    /// `target_is_<colour>`.
-    TargetIs(Colour),
-    /// `target_unknown`.
-    TargetUnknown,
-    /// `querying`.
-    Querying,
-    /// `query_heard`.
-    QueryHeard,
-    /// `answer_received`.
-    AnswerReceived,
-    /// `overheard`.
-    Overheard,
-    /// `buffer_not_empty`.
-    BufferNotEmpty,
-    /// `answer_held`.
-    AnswerHeld,
+/// Declares one kind of leaf (conditions or actions) from its table: the
+/// enum, and for every leaf its registry name, concern and meaning, so that a
+/// leaf cannot be added without all of them, and `all()` cannot miss one. A
+/// row `Name(c: Colour)` is a family with one leaf per colour, named by its
+/// prefix and the colour (`target_is_red`).
+macro_rules! leaf_table {
+    (
+        $(#[$meta:meta])*
+        pub enum $Enum:ident: $kind:literal {
+            $( $Var:ident $( ($bind:ident : $Ty:ty) )? = $name:literal, $concern:ident, $doc:literal; )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+        pub enum $Enum {
+            $( #[doc = $doc] $Var $( ($Ty) )?, )*
+        }
+
+        impl $Enum {
+            /// `condition` or `action`.
+            pub const KIND: &'static str = $kind;
+
+            /// What it means (the registry table).
+            pub fn doc(self) -> &'static str {
+                match self {
+                    $( $Enum::$Var $( ($bind) )? => { $( let _ = $bind; )? $doc } )*
+                }
+            }
+
+            /// What it is about.
+            pub fn concern(self) -> Concern {
+                match self {
+                    $( $Enum::$Var $( ($bind) )? => { $( let _ = $bind; )? Concern::$concern } )*
+                }
+            }
+
+            /// Its registry name, as written in stringBT and exports.
+            pub fn name(self) -> String {
+                match self {
+                    $( $Enum::$Var $( ($bind) )? => {
+                        #[allow(unused_mut)]
+                        let mut s = String::from($name);
+                        $( s.push_str(&$bind.to_string()); )?
+                        s
+                    } )*
+                }
+            }
+
+            /// Its name in the registry's table: a family once, as `prefix<colour>`.
+            pub fn family_name(self) -> String {
+                match self {
+                    $( $Enum::$Var $( ($bind) )? => {
+                        #[allow(unused_mut)]
+                        let mut s = String::from($name);
+                        $( let _ = $bind; s.push_str("<colour>"); )?
+                        s
+                    } )*
+                }
+            }
+
+            /// Every leaf of this kind, in table order (a family once per colour).
+            #[allow(clippy::vec_init_then_push)]
+            pub fn all() -> Vec<$Enum> {
+                let mut v = Vec::new();
+                $( leaf_table!(@push v, $Enum::$Var $(, $Ty)?); )*
+                v
+            }
+
+            /// The leaf with this registry name.
+            pub fn from_name(s: &str) -> Option<$Enum> {
+                $Enum::all().into_iter().find(|l| l.name() == s)
+            }
+        }
+    };
+    (@push $v:ident, $p:path) => { $v.push($p) };
+    (@push $v:ident, $p:path, $Ty:ty) => { $v.extend(<$Ty>::ALL.map($p)) };
 }
 
-/// Actions of the registry: routines of the action manager.
-/// What each does is written once, in `Act::doc` (the registry table).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Act {
-    /// `wait`.
-    Wait,
-    /// `avoid`.
-    Avoid,
-    /// `random_walk`.
-    RandomWalk,
-    /// `pick`.
-    Pick,
-    /// `set_destination_<colour>`.
-    SetDestination(Colour),
-    /// `move_to_destination`.
-    MoveToDestination,
-    /// `place`.
-    Place,
-    /// `query`.
-    Query,
-    /// `respond`.
-    Respond,
-    /// `update`.
-    Update,
-    /// `use_answer`.
-    UseAnswer,
-    /// `eavesdrop`.
-    Eavesdrop,
-    /// `eavesdrop_update`.
-    EavesdropUpdate,
-    /// `buffer_update`.
-    BufferUpdate,
+leaf_table! {
+    /// Conditions of the registry: questions the blackboard (state manager) answers.
+    pub enum Cond: "condition" {
+        ObstacleNear = "obstacle_near", Safety, "something is within collision range ahead (within 90° of the heading), or an avoidance episode is under way";
+        Waiting = "waiting", Safety, "a wait timer runs (after a delivery or teaching), or a query of this robot is pending";
+        Carrying = "carrying", Targets, "the robot carries a target";
+        AtDestination = "at_destination", Targets, "the robot carries a target and is inside the zone it is destined for";
+        TargetSeen = "target_seen", Targets, "a free target is in the target sensor and the robot is looking for targets";
+        TargetIs(c: Colour) = "target_is_", Targets, "the target in the sensor has this colour";
+        TargetUnknown = "target_unknown", Knowledge, "not waiting, and the target in the sensor has a condition sequence that is neither known (L_ks) nor held (QRA)";
+        Querying = "querying", Radio, "a query of this robot waits for its answer";
+        QueryHeard = "query_heard", Radio, "the robot is free and a query heard this tick asks for knowledge it has";
+        AnswerReceived = "answer_received", Radio, "the answer to this robot's query arrived this tick";
+        Overheard = "overheard", Radio, "answers to other robots were overheard this tick";
+        BufferNotEmpty = "buffer_not_empty", Knowledge, "L_buffer holds at least one message";
+        AnswerHeld = "answer_held", Knowledge, "QRA: an answer for the target at hand is held (not merged)";
+    }
+}
+
+leaf_table! {
+    /// Actions of the registry: routines of the action manager.
+    pub enum Act: "action" {
+        Wait = "wait", Safety, "stop for this tick (Running)";
+        Avoid = "avoid", Safety, "hold one heading away from what the collision sensors see, the repulsion rotated by 70-79°, until the robot has moved clear (Running)";
+        RandomWalk = "random_walk", Motion, "head for a random point, renewed after 50-250 ticks or on arrival (Running)";
+        Pick = "pick", Targets, "pick up the target in the sensor (Success); Failure if there is none to look at";
+        MoveToDestination = "move_to_dest", Motion, "head for the destination zone (Running); Failure without a destination";
+        Place = "place", Targets, "put the carried target down here and stop (Success)";
+        SetDestination(c: Colour) = "dest_", Targets, "the carried target goes to this colour's zone (Success)";
+        Query = "query", Radio, "broadcast a query for the faced unknown condition sequence, stop and wait `query_wait` (Success); Failure if nothing unknown is faced";
+        Respond = "respond", Radio, "answer every heard query this robot knows, then pause to teach (Success); Failure if not free or nothing to answer";
+        Update = "update", Knowledge, "merge the answer addressed to this robot in front of T_NK (Success); Failure without one";
+        UseAnswer = "use_answer", Knowledge, "QRA: tick the held answer's subtree for the target at hand without merging it (its status)";
+        Eavesdrop = "eavesdrop", Knowledge, "record overheard answers this robot does not know into L_buffer (Success if any)";
+        EavesdropUpdate = "eavesdrop_update", Knowledge, "algorithm 1: merge every unknown buffered item, clear the buffer";
+        BufferUpdate = "buffer_update", Knowledge, "algorithm 2: merge the buffered item for the faced condition sequence; Failure if it is not there";
+    }
 }
 
 /// Labels of the named sub-trees of the IKT-BT layout.
@@ -463,16 +514,19 @@ pub struct LeafInfo {
 /// BehaviorTree.CPP TreeNodesModel descriptions, `ikt bt nodes` and the
 /// README's node list.
 pub fn registry() -> Vec<LeafInfo> {
-    let mut v = vec![];
-    for c in Cond::all().into_iter().filter(|c| !matches!(c, Cond::TargetIs(x) if *x != Colour::Red)) {
-        let name = if matches!(c, Cond::TargetIs(_)) { "target_is_<colour>".to_string() } else { c.name() };
-        v.push(LeafInfo { kind: "condition", name, concern: c.concern(), doc: c.doc() });
+    let mut v: Vec<LeafInfo> = vec![];
+    let mut add = |kind, name: String, concern, doc| {
+        if !v.iter().any(|l| l.kind == kind && l.name == name) {
+            v.push(LeafInfo { kind, name, concern, doc });
+        }
+    };
+    for c in Cond::all() {
+        add(Cond::KIND, c.family_name(), c.concern(), c.doc());
     }
-    for a in Act::all().into_iter().filter(|a| !matches!(a, Act::SetDestination(x) if *x != Colour::Red)) {
-        let name = if matches!(a, Act::SetDestination(_)) { "dest_<colour>".to_string() } else { a.name() };
-        v.push(LeafInfo { kind: "action", name, concern: a.concern(), doc: a.doc() });
+    for a in Act::all() {
+        add(Act::KIND, a.family_name(), a.concern(), a.doc());
     }
-    v.sort_by_key(|l| (l.concern, l.kind == "action"));
+    v.sort_by_key(|l| (l.concern, l.kind == Act::KIND));
     v
 }
 
@@ -483,168 +537,6 @@ pub fn registry_markdown() -> String {
         s.push_str(&format!("| `{}` | {} | {} | {} |\n", l.name, l.kind, l.concern.name(), l.doc));
     }
     s
-}
-
-impl Cond {
-    /// What the condition asks (the registry table).
-    pub fn doc(self) -> &'static str {
-        match self {
-            Cond::ObstacleNear => "something is within collision range ahead (within 90° of the heading), or an avoidance episode is under way",
-            Cond::Waiting => "a wait timer runs (after a delivery or teaching), or a query of this robot is pending",
-            Cond::Carrying => "the robot carries a target",
-            Cond::AtDestination => "the robot carries a target and is inside the zone it is destined for",
-            Cond::TargetSeen => "a free target is in the target sensor and the robot is looking for targets",
-            Cond::TargetIs(_) => "the target in the sensor has this colour",
-            Cond::TargetUnknown => "not waiting, and the target in the sensor has a condition sequence that is neither known (L_ks) nor held (QRA)",
-            Cond::Querying => "a query of this robot waits for its answer",
-            Cond::QueryHeard => "the robot is free and a query heard this tick asks for knowledge it has",
-            Cond::AnswerReceived => "the answer to this robot's query arrived this tick",
-            Cond::Overheard => "answers to other robots were overheard this tick",
-            Cond::BufferNotEmpty => "L_buffer holds at least one message",
-            Cond::AnswerHeld => "QRA: an answer for the target at hand is held (not merged)",
-        }
-    }
-
-    /// What the condition is about.
-    pub fn concern(self) -> Concern {
-        match self {
-            Cond::ObstacleNear | Cond::Waiting => Concern::Safety,
-            Cond::Carrying | Cond::AtDestination | Cond::TargetSeen | Cond::TargetIs(_) => Concern::Targets,
-            Cond::Querying | Cond::QueryHeard | Cond::AnswerReceived | Cond::Overheard => Concern::Radio,
-            Cond::TargetUnknown | Cond::BufferNotEmpty | Cond::AnswerHeld => Concern::Knowledge,
-        }
-    }
-
-    /// Every condition of the registry (colour-parameterised ones once per colour).
-    pub fn all() -> Vec<Cond> {
-        let mut v = vec![
-            Cond::ObstacleNear,
-            Cond::Waiting,
-            Cond::Carrying,
-            Cond::AtDestination,
-            Cond::TargetSeen,
-            Cond::TargetUnknown,
-            Cond::Querying,
-            Cond::QueryHeard,
-            Cond::AnswerReceived,
-            Cond::Overheard,
-            Cond::BufferNotEmpty,
-            Cond::AnswerHeld,
-        ];
-        v.extend(Colour::ALL.map(Cond::TargetIs));
-        v
-    }
-
-    /// The registry name, as written in stringBT and exports.
-    pub fn name(self) -> String {
-        match self {
-            Cond::ObstacleNear => "obstacle_near".into(),
-            Cond::Waiting => "waiting".into(),
-            Cond::Carrying => "carrying".into(),
-            Cond::AtDestination => "at_destination".into(),
-            Cond::TargetSeen => "target_seen".into(),
-            Cond::TargetIs(c) => format!("target_is_{c}"),
-            Cond::TargetUnknown => "target_unknown".into(),
-            Cond::Querying => "querying".into(),
-            Cond::QueryHeard => "query_heard".into(),
-            Cond::AnswerReceived => "answer_received".into(),
-            Cond::Overheard => "overheard".into(),
-            Cond::BufferNotEmpty => "buffer_not_empty".into(),
-            Cond::AnswerHeld => "answer_held".into(),
-        }
-    }
-
-    /// The condition with this registry name.
-    pub fn from_name(s: &str) -> Option<Cond> {
-        if let Some(c) = s.strip_prefix("target_is_") {
-            return Colour::from_name(c).map(Cond::TargetIs);
-        }
-        Cond::all().into_iter().find(|c| c.name() == s)
-    }
-}
-
-impl Act {
-    /// What the action does, and its status (the registry table).
-    pub fn doc(self) -> &'static str {
-        match self {
-            Act::Wait => "stop for this tick (Running)",
-            Act::Avoid => "hold one heading away from what the collision sensors see, the repulsion rotated by 70-79°, until the robot has moved clear (Running)",
-            Act::RandomWalk => "head for a random point, renewed after 50-250 ticks or on arrival (Running)",
-            Act::Pick => "pick up the target in the sensor (Success); Failure if there is none to look at",
-            Act::SetDestination(_) => "the carried target goes to this colour's zone (Success)",
-            Act::MoveToDestination => "head for the destination zone (Running); Failure without a destination",
-            Act::Place => "put the carried target down here and stop (Success)",
-            Act::Query => "broadcast a query for the faced unknown condition sequence, stop and wait `query_wait` (Success); Failure if nothing unknown is faced",
-            Act::Respond => "answer every heard query this robot knows, then pause to teach (Success); Failure if not free or nothing to answer",
-            Act::Update => "merge the answer addressed to this robot in front of T_NK (Success); Failure without one",
-            Act::UseAnswer => "QRA: tick the held answer's subtree for the target at hand without merging it (its status)",
-            Act::Eavesdrop => "record overheard answers this robot does not know into L_buffer (Success if any)",
-            Act::EavesdropUpdate => "algorithm 1: merge every unknown buffered item, clear the buffer",
-            Act::BufferUpdate => "algorithm 2: merge the buffered item for the faced condition sequence; Failure if it is not there",
-        }
-    }
-
-    /// What the action is about.
-    pub fn concern(self) -> Concern {
-        match self {
-            Act::Wait | Act::Avoid => Concern::Safety,
-            Act::RandomWalk | Act::MoveToDestination => Concern::Motion,
-            Act::Pick | Act::SetDestination(_) | Act::Place => Concern::Targets,
-            Act::Query | Act::Respond => Concern::Radio,
-            Act::Update | Act::UseAnswer | Act::Eavesdrop | Act::EavesdropUpdate | Act::BufferUpdate => {
-                Concern::Knowledge
-            }
-        }
-    }
-
-    /// Every action of the registry (colour-parameterised ones once per colour).
-    pub fn all() -> Vec<Act> {
-        let mut v = vec![
-            Act::Wait,
-            Act::Avoid,
-            Act::RandomWalk,
-            Act::Pick,
-            Act::MoveToDestination,
-            Act::Place,
-            Act::Query,
-            Act::Respond,
-            Act::Update,
-            Act::UseAnswer,
-            Act::Eavesdrop,
-            Act::EavesdropUpdate,
-            Act::BufferUpdate,
-        ];
-        v.extend(Colour::ALL.map(Act::SetDestination));
-        v
-    }
-
-    /// The registry name.
-    pub fn name(self) -> String {
-        match self {
-            Act::Wait => "wait".into(),
-            Act::Avoid => "avoid".into(),
-            Act::RandomWalk => "random_walk".into(),
-            Act::Pick => "pick".into(),
-            Act::SetDestination(c) => format!("dest_{c}"),
-            Act::MoveToDestination => "move_to_dest".into(),
-            Act::Place => "place".into(),
-            Act::Query => "query".into(),
-            Act::Respond => "respond".into(),
-            Act::Update => "update".into(),
-            Act::UseAnswer => "use_answer".into(),
-            Act::Eavesdrop => "eavesdrop".into(),
-            Act::EavesdropUpdate => "eavesdrop_update".into(),
-            Act::BufferUpdate => "buffer_update".into(),
-        }
-    }
-
-    /// The action with this registry name.
-    pub fn from_name(s: &str) -> Option<Act> {
-        if let Some(c) = s.strip_prefix("dest_") {
-            return Colour::from_name(c).map(Act::SetDestination);
-        }
-        Act::all().into_iter().find(|a| a.name() == s)
-    }
 }
 
 impl Label {

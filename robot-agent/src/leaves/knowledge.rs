@@ -4,75 +4,74 @@
 use super::*;
 use ikt_wire::counters::Source;
 
-pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
-    let bb = &*ctx.bb;
-    match c {
-        Cond::TargetUnknown => !bb.waiting() && ctx.faced_unknown().is_some(),
-        Cond::BufferNotEmpty => !ctx.buffer.is_empty(),
-        Cond::AnswerHeld => bb.held.is_some(),
-        _ => {
-            debug_assert!(false, "{c:?} is not a knowledge condition");
-            false
+pub(super) fn target_unknown(ctx: &Ctx<'_>) -> bool {
+    !ctx.bb.waiting() && ctx.faced_unknown().is_some()
+}
+
+pub(super) fn buffer_not_empty(ctx: &Ctx<'_>) -> bool {
+    !ctx.buffer.is_empty()
+}
+
+pub(super) fn answer_held(ctx: &Ctx<'_>) -> bool {
+    ctx.bb.held.is_some()
+}
+
+pub(super) fn update(ctx: &mut Ctx<'_>) -> Status {
+    match ctx.bb.answer.take() {
+        Some(item) => {
+            if ctx.merge(&item) {
+                ctx.report.counters.learned(Source::Query, 1);
+            }
+            Status::Success
         }
+        None => Status::Failure,
     }
 }
 
-pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
+pub(super) fn use_answer(ctx: &mut Ctx<'_>) -> Status {
+    let Some(h) = ctx.bb.held.clone() else { return Status::Failure };
+    let st = h.item.tree().tick(&mut super::ControlOnly(ctx));
+    if st == Status::Success && h.until.is_none() {
+        ctx.bb.held = None;
+    }
+    st
+}
+
+pub(super) fn eavesdrop(ctx: &mut Ctx<'_>) -> Status {
     let setup = ctx.setup;
-    match a {
-        Act::Update => match ctx.bb.answer.take() {
-            Some(item) => {
-                if ctx.merge(&item) {
-                    ctx.report.counters.learned(Source::Query, 1);
-                }
-                Status::Success
-            }
-            None => Status::Failure,
-        },
-        Act::UseAnswer => {
-            let Some(h) = ctx.bb.held.clone() else { return Status::Failure };
-            let st = h.item.tree().tick(&mut super::ControlOnly(ctx));
-            if st == Status::Success && h.until.is_none() {
-                ctx.bb.held = None;
-            }
-            st
-        }
-        Act::Eavesdrop => {
-            let items = std::mem::take(&mut ctx.bb.overheard);
-            for item in items {
-                // Only what is news to this robot is worth remembering.
-                if !ctx.kn.knows(&item.s_q) {
-                    if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
-                        ctx.bb.eavesdropped = true;
-                    } else {
-                        ctx.report.counters.rejected_knowledge += 1; // the buffer is full
-                    }
-                }
-            }
-            if ctx.bb.eavesdropped {
-                Status::Success
+    let items = std::mem::take(&mut ctx.bb.overheard);
+    for item in items {
+        // Only what is news to this robot is worth remembering.
+        if !ctx.kn.knows(&item.s_q) {
+            if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
+                ctx.bb.eavesdropped = true;
             } else {
-                Status::Failure
+                ctx.report.counters.rejected_knowledge += 1; // the buffer is full
             }
         }
-        Act::EavesdropUpdate => {
-            let o = ikt_bt::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
-            ctx.report.counters.learned(Source::Eavesdrop, o.merged as u64);
+    }
+    if ctx.bb.eavesdropped {
+        Status::Success
+    } else {
+        Status::Failure
+    }
+}
+
+pub(super) fn eavesdrop_update(ctx: &mut Ctx<'_>) -> Status {
+    let o = ikt_bt::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
+    ctx.report.counters.learned(Source::Eavesdrop, o.merged as u64);
+    ctx.report.counters.rejected_knowledge += o.refused as u64;
+    o.status
+}
+
+pub(super) fn buffer_update(ctx: &mut Ctx<'_>) -> Status {
+    match ctx.faced_unknown() {
+        Some(c) => {
+            let o = ikt_bt::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
+            ctx.report.counters.learned(Source::Buffer, o.merged as u64);
             ctx.report.counters.rejected_knowledge += o.refused as u64;
             o.status
         }
-        Act::BufferUpdate => match ctx.faced_unknown() {
-            Some(c) => {
-                let o = ikt_bt::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
-                ctx.report.counters.learned(Source::Buffer, o.merged as u64);
-                ctx.report.counters.rejected_knowledge += o.refused as u64;
-                o.status
-            }
-            None => Status::Failure,
-        },
-        _ => {
-            debug_assert!(false, "{a:?} is not a knowledge action");
-            Status::Failure
-        }
+        None => Status::Failure,
     }
 }

@@ -1,7 +1,9 @@
 //! The registry's leaf semantics over one agent's parts, by concern (as
 //! BehaviorTree.CPP keeps node folders): `safety`, `motion`, `targets`,
-//! `radio`, `knowledge`. `Leaves for Ctx` sends each leaf to the module of
-//! its concern (`Cond::concern` / `Act::concern`, from the registry table).
+//! `radio`, `knowledge`, one function per leaf. `Leaves for Ctx` names every
+//! leaf of the registry once (no fall-through), so a leaf added to the
+//! registry (`ikt_bt::tree`, `leaf_table!`) does not compile without its
+//! meaning here.
 
 mod knowledge;
 mod motion;
@@ -14,7 +16,7 @@ use crate::blackboard::PendingQuery;
 use crate::blackboard::{AvoidEpisode, Blackboard, Provisional};
 use ikt_bt::knowledge::{s_q_for, Buffer, Item, Knowledge, Merge};
 use ikt_bt::stringbt;
-use ikt_bt::tree::{Act, Concern, Cond, Leaves, Status};
+use ikt_bt::tree::{Act, Cond, Leaves, Status};
 use ikt_wire::model::Responders;
 use ikt_wire::msg::{AgentSetup, Motion, RadioBody, Report};
 use ikt_wire::{Colour, RobotId};
@@ -117,25 +119,44 @@ impl Leaves for ControlOnly<'_, '_> {
 }
 
 impl Leaves for Ctx<'_> {
+    // One arm per leaf of the registry, no fall-through: a leaf added to the
+    // registry does not compile until it has a meaning here.
     fn condition(&mut self, c: Cond) -> bool {
         self.calls += 1;
-        match c.concern() {
-            Concern::Safety => safety::condition(self, c),
-            Concern::Motion => motion::condition(self, c),
-            Concern::Targets => targets::condition(self, c),
-            Concern::Radio => radio::condition(self, c),
-            Concern::Knowledge => knowledge::condition(self, c),
+        match c {
+            Cond::ObstacleNear => safety::obstacle_near(self),
+            Cond::Waiting => safety::waiting(self),
+            Cond::Carrying => targets::carrying(self),
+            Cond::AtDestination => targets::at_destination(self),
+            Cond::TargetSeen => targets::target_seen(self),
+            Cond::TargetIs(c) => targets::target_is(self, c),
+            Cond::TargetUnknown => knowledge::target_unknown(self),
+            Cond::Querying => radio::querying(self),
+            Cond::QueryHeard => radio::query_heard(self),
+            Cond::AnswerReceived => radio::answer_received(self),
+            Cond::Overheard => radio::overheard(self),
+            Cond::BufferNotEmpty => knowledge::buffer_not_empty(self),
+            Cond::AnswerHeld => knowledge::answer_held(self),
         }
     }
 
     fn action(&mut self, a: Act) -> Status {
         self.calls += 1;
-        match a.concern() {
-            Concern::Safety => safety::action(self, a),
-            Concern::Motion => motion::action(self, a),
-            Concern::Targets => targets::action(self, a),
-            Concern::Radio => radio::action(self, a),
-            Concern::Knowledge => knowledge::action(self, a),
+        match a {
+            Act::Wait => safety::wait(self),
+            Act::Avoid => safety::avoid(self),
+            Act::RandomWalk => motion::random_walk(self),
+            Act::Pick => targets::pick(self),
+            Act::MoveToDestination => motion::move_to_destination(self),
+            Act::Place => targets::place(self),
+            Act::SetDestination(c) => targets::set_destination(self, c),
+            Act::Query => radio::query(self),
+            Act::Respond => radio::respond(self),
+            Act::Update => knowledge::update(self),
+            Act::UseAnswer => knowledge::use_answer(self),
+            Act::Eavesdrop => knowledge::eavesdrop(self),
+            Act::EavesdropUpdate => knowledge::eavesdrop_update(self),
+            Act::BufferUpdate => knowledge::buffer_update(self),
         }
     }
 }

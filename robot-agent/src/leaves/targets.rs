@@ -3,42 +3,41 @@
 
 use super::*;
 
-pub(super) fn condition(ctx: &mut Ctx<'_>, c: Cond) -> bool {
+pub(super) fn carrying(ctx: &Ctx<'_>) -> bool {
+    ctx.bb.carrying.is_some()
+}
+
+pub(super) fn at_destination(ctx: &Ctx<'_>) -> bool {
     let bb = &*ctx.bb;
-    match c {
-        Cond::Carrying => bb.carrying.is_some(),
-        Cond::AtDestination => bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest,
-        Cond::TargetSeen => bb.faced().is_some(),
-        Cond::TargetIs(col) => bb.faced() == Some(col),
-        _ => {
-            debug_assert!(false, "{c:?} is not a targets condition");
-            false
+    bb.carrying.is_some() && bb.dest.is_some() && bb.zone == bb.dest
+}
+
+pub(super) fn target_seen(ctx: &Ctx<'_>) -> bool {
+    ctx.bb.faced().is_some()
+}
+
+pub(super) fn target_is(ctx: &Ctx<'_>, col: Colour) -> bool {
+    ctx.bb.faced() == Some(col)
+}
+
+pub(super) fn pick(ctx: &mut Ctx<'_>) -> Status {
+    match ctx.bb.target {
+        Some(t) if ctx.bb.looking() => {
+            ctx.bb.pick = Some(t.id);
+            Status::Success
         }
+        _ => Status::Failure,
     }
 }
 
-pub(super) fn action(ctx: &mut Ctx<'_>, a: Act) -> Status {
-    match a {
-        Act::Pick => match ctx.bb.target {
-            Some(t) if ctx.bb.looking() => {
-                ctx.bb.pick = Some(t.id);
-                Status::Success
-            }
-            _ => Status::Failure,
-        },
-        Act::SetDestination(c) => {
-            ctx.bb.dest = Some(c);
-            Status::Success
-        }
-        Act::Place => {
-            ctx.bb.place = true;
-            ctx.bb.placed_last_tick = true;
-            ctx.bb.motion = Some(Motion::Stop);
-            Status::Success
-        }
-        _ => {
-            debug_assert!(false, "{a:?} is not a targets action");
-            Status::Failure
-        }
-    }
+pub(super) fn set_destination(ctx: &mut Ctx<'_>, c: Colour) -> Status {
+    ctx.bb.dest = Some(c);
+    Status::Success
+}
+
+pub(super) fn place(ctx: &mut Ctx<'_>) -> Status {
+    ctx.bb.place = true;
+    ctx.bb.placed_last_tick = true;
+    ctx.bb.motion = Some(Motion::Stop);
+    Status::Success
 }
