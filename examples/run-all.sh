@@ -19,13 +19,13 @@ check 05_two_hosts "same numbers as the in-memory run: yes"
 
 # 02: the Python telemetry reader against a real run.
 VENV=${IKT_PY_VENV:-target/py-zenoh}
+. scripts/skip.sh
 if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
-  python3 -m venv "$VENV" >/dev/null 2>&1 && "$VENV/bin/pip" install -q -r examples/02_requirements.txt >/dev/null 2>&1 || true
+  install /tmp/ikt-pip-zenoh.log sh -c "python3 -m venv '$VENV' && '$VENV/bin/pip' install -q -r examples/02_requirements.txt" || true
 fi
 if ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
-  echo "  02_telemetry: SKIPPED (the Python zenoh client could not be installed)"
   echo "examples: 4 passed, 1 skipped"
-  exit 0
+  skip "  02_telemetry" "the Python zenoh client could not be installed from PyPI"
 fi
 PORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 OUT=$(mktemp -d)

@@ -25,10 +25,8 @@ cleanup() {
 OUT=$(mktemp -d)
 trap cleanup EXIT
 
-if ! ip netns add "$W" 2>/dev/null; then
-  echo "multihost: SKIPPED (cannot create network namespaces here: need root and iproute2)"
-  exit 0
-fi
+. scripts/skip.sh
+ip netns add "$W" 2>/dev/null || skip multihost "cannot create network namespaces here: need root and iproute2"
 ip netns add "$A"; ip netns add "$B"
 for n in $W $A $B; do ip -n "$n" link set lo up; done
 # w <-> a on 10.203.1.0/24, w <-> b on 10.203.2.0/24; a <-> b via w's forwarding.

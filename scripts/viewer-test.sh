@@ -1,23 +1,22 @@
 #!/usr/bin/env bash
 # The viewer in a real headless Chromium during a live run, and a replay of a
 # recording with a broken line. Installs Debian's chromium and playwright-core
-# from npm if it can; says SKIPPED (and succeeds) when it cannot.
+# from npm if it can; says SKIPPED when it cannot (and fails under CI=true).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/skip.sh
 IKT=${IKT:-target/release/ikt}
 if ! command -v chromium >/dev/null; then
-  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >/dev/null 2>&1 || true
+  install /tmp/ikt-apt-chromium.log sh -c 'apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium' || true
 fi
-if ! command -v chromium >/dev/null || ! command -v node >/dev/null; then
-  echo "viewer: SKIPPED (chromium or node cannot be installed here)"; exit 0
-fi
+command -v chromium >/dev/null || skip viewer "chromium is not installed and cannot be installed here"
+command -v node >/dev/null || skip viewer "node is not installed"
 PW=$(mktemp -d)
 PIDS=()
 cleanup() { for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; rm -rf "$PW"; }
 trap cleanup EXIT
-if ! (cd "$PW" && npm install --silent --no-audit --no-fund playwright-core@1 >/dev/null 2>&1); then
-  echo "viewer: SKIPPED (playwright-core cannot be installed from npm)"; exit 0
-fi
+install "$PW/npm.log" sh -c "cd '$PW' && npm install --no-audit --no-fund playwright-core@1" ||
+  skip viewer "playwright-core cannot be installed from npm"
 cp scripts/viewer-test.mjs "$PW/"
 port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 wait_http() { for _ in $(seq 100); do curl -fsS "http://127.0.0.1:$1/" >/dev/null 2>&1 && return 0; sleep 0.1; done; echo "viewer: no server on $1"; exit 1; }

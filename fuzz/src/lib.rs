@@ -11,6 +11,14 @@
 //! stable in the tests of this crate, with a fixed case budget and the
 //! committed seed corpus (`fuzz/corpus/<harness>/`).
 
+//!
+//! ```
+//! // Any bytes are a valid input; a broken property panics.
+//! for (name, harness) in ikt_fuzz::HARNESSES {
+//!     harness(name.as_bytes());
+//! }
+//! ```
+
 #![warn(missing_docs)]
 
 pub mod gen;
