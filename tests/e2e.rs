@@ -550,20 +550,20 @@ fn a_sweep_in_shards_reports_what_one_sweep_does() {
 }
 
 #[test]
-fn the_readme_metric_list_is_the_counter_table() {
+fn the_documented_metric_list_is_the_counter_table() {
     let metrics = ok(&["metrics"]);
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    assert!(readme.contains(&metrics), "README's metric list differs from `ikt metrics`; paste its output:\n{metrics}");
+    let doc = std::fs::read_to_string(root().join("docs/metrics.md")).unwrap();
+    assert!(doc.contains(&metrics), "docs/metrics.md's list differs from `ikt metrics`; paste its output:\n{metrics}");
     for c in ikt_wire::counters::Counters::ALL {
         assert!(metrics.contains(&format!("`{}`", c.name)), "{}", c.name);
     }
 }
 
 #[test]
-fn the_readme_node_list_is_the_registry_and_the_export_describes_each_leaf() {
+fn the_documented_node_list_is_the_registry_and_the_export_describes_each_leaf() {
     let nodes = ok(&["bt", "nodes"]);
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    assert!(readme.contains(&nodes), "README's node list differs from `ikt bt nodes`; paste its output:\n{nodes}");
+    let doc = std::fs::read_to_string(root().join("docs/trees.md")).unwrap();
+    assert!(doc.contains(&nodes), "docs/trees.md's node list differs from `ikt bt nodes`; paste its output:\n{nodes}");
     let xml = ok(&["bt", "export", "--robot-type", "multi", "--format", "btcpp"]);
     for l in ikt_bt::tree::registry().iter().filter(|l| !l.name.contains('<')) {
         if xml.contains(&format!("ID=\"{}\"", l.name)) {
