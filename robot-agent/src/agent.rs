@@ -8,6 +8,7 @@
 
 use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
 use crate::leaves::Ctx;
+use crate::modality::{self, OnAnswer};
 use crate::trees::initial_tree;
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_wire::cells::{Cell, CellGrid};
@@ -18,7 +19,7 @@ use ikt_wire::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, MAX_RADIO_PER_TICK,
     MAX_TICK,
 };
-use ikt_wire::{Modality, RobotId};
+use ikt_wire::RobotId;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -560,11 +561,12 @@ impl Agent {
                 let target = bb.query.as_ref().and_then(|q| q.target);
                 bb.query = None;
                 self.report.counters.effective_queries += 1;
-                if setup.modality == Modality::Qra {
-                    let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
-                    bb.held = Some(Held { item, until, target });
-                } else {
-                    bb.answer = Some(item);
+                match modality::on_answer(setup.modality) {
+                    OnAnswer::Hold => {
+                        let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
+                        bb.held = Some(Held { item, until, target });
+                    }
+                    OnAnswer::Merge => bb.answer = Some(item),
                 }
             } else if querier != self.id {
                 let heard_query = model.eavesdrop == Eavesdrop::Responder
@@ -590,7 +592,7 @@ impl Agent {
         let Some(q) = &self.bb.query else { return };
         if model.cancel_on_learn {
             let learned = self.kn.as_ref().is_some_and(|k| k.knows(&q.s_q))
-                || (setup.modality == Modality::Ebu && self.buffer.has(&q.s_q));
+                || (modality::buffer_settles_query(setup.modality) && self.buffer.has(&q.s_q));
             if learned {
                 self.bb.query = None;
                 return;
@@ -643,6 +645,7 @@ mod tests {
     use ikt_bt::knowledge::s_q_for;
     use ikt_wire::model::{Model, Responders};
     use ikt_wire::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
+    use ikt_wire::Modality;
     use ikt_wire::{Colour, RobotType};
 
     fn setup(robot_type: RobotType, modality: Modality, model: Model) -> AgentSetup {

@@ -34,6 +34,7 @@ pub mod agent;
 pub mod blackboard;
 pub mod fixtures;
 mod leaves;
+pub mod modality;
 pub mod runner;
 pub mod trees;
 

@@ -7,7 +7,8 @@
 //! T_PK (prior):    one item per colour the type knows.
 //! T_NK (new):      empty; merged knowledge goes in front.
 //! T_F  (fallback): random walk.
-//! T_Mod: the modality's sub-tree (pre-coded per modality, as in the paper).
+//! T_Mod: the modality's sub-tree (pre-coded per modality, as in the paper;
+//!       `crate::modality`).
 
 use ikt_bt::knowledge::Item;
 use ikt_bt::stringbt;
@@ -19,35 +20,12 @@ const T_CK: &str =
 const T_NK: &str = "<st:T_NK><sl><e><e>";
 const T_F: &str = "<st:T_F><a>(random_walk)<e>";
 
-const RESPOND: &str = "<sq><c>(query_heard)<a>(respond)<e>";
-const UPDATE: &str = "<sq><c>(answer_received)<a>(update)<e>";
-const EAVESDROP: &str = "<sq><c>(overheard)<a>(eavesdrop)<e>";
-const ALG1: &str = "<sq><c>(buffer_not_empty)<a>(eavesdrop_update)<e>";
-const QUERY: &str = "<sq><c>(target_unknown)<iv><c>(querying)<e><a>(query)<e>";
-
-/// T_Mod for a modality.
-pub fn modality_tree(m: Modality) -> String {
-    let branches = match m {
-        // QRA: answer what one knows; use a held answer; otherwise ask.
-        Modality::Qra => format!("{RESPOND}<sq><c>(answer_held)<a>(use_answer)<e>{QUERY}"),
-        Modality::Qru => format!("{RESPOND}{UPDATE}{QUERY}"),
-        // EU (+QRU): overheard answers go to the buffer and are merged at once.
-        Modality::Eu => format!("{RESPOND}{UPDATE}{EAVESDROP}{ALG1}{QUERY}"),
-        // EBU (+QRU): overheard answers wait in the buffer; an unknown target
-        // looks there first and queries only if it is not there.
-        Modality::Ebu => format!(
-            "{RESPOND}{UPDATE}{EAVESDROP}<sq><c>(target_unknown)<iv><c>(querying)<e><sl><a>(buffer_update)<a>(query)<e><e>"
-        ),
-    };
-    format!("<st:T_Mod><pl:1>{branches}<e><e>")
-}
-
 /// The initial T_ikt text of a robot type and modality, with its prior items.
 pub fn initial_tree(t: RobotType, m: Modality) -> (String, Vec<Item>) {
     let prior: Vec<Item> = t.prior_knowledge().iter().map(Item::for_colour).collect();
     let pk: String = prior.iter().map(|i| stringbt::print(&i.tree())).collect();
     let control = format!("<st:T_Control><sl>{T_C}{T_CK}<st:T_PK><sl>{pk}<e><e>{T_NK}{T_F}<e><e>");
-    (format!("<st:T_ikt><pl:1>{control}{}<e><e>", modality_tree(m)), prior)
+    (format!("<st:T_ikt><pl:1>{control}{}<e><e>", crate::modality::tree(m)), prior)
 }
 
 #[cfg(test)]
