@@ -92,10 +92,22 @@ macro_rules! leaf_table {
                 v
             }
 
-            /// The leaf with this registry name.
+            /// The leaf with this registry name (no allocation: stringBT
+            /// parsing looks up every leaf of every received tree).
             pub fn from_name(s: &str) -> Option<$Enum> {
-                $Enum::all().into_iter().find(|l| l.name() == s)
+                $( leaf_table!(@from s, $Enum::$Var, $name $(, $Ty)?); )*
+                None
             }
+        }
+    };
+    (@from $s:ident, $p:path, $name:literal) => {
+        if $s == $name {
+            return Some($p);
+        }
+    };
+    (@from $s:ident, $p:path, $name:literal, $Ty:ty) => {
+        if let Some(x) = $s.strip_prefix($name).and_then(<$Ty>::from_name) {
+            return Some($p(x));
         }
     };
     (@push $v:ident, $p:path) => { $v.push($p) };
