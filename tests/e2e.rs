@@ -571,3 +571,32 @@ fn the_documented_node_list_is_the_registry_and_the_export_describes_each_leaf()
         }
     }
 }
+
+/// The `[model]` table of docs/studies.md names every key of `Model` with
+/// its default and its one alternative (`Model::alternatives`), in that order.
+#[test]
+fn the_documented_model_table_is_the_model() {
+    let doc = std::fs::read_to_string(root().join("docs/studies.md")).unwrap();
+    let rows: Vec<Vec<String>> = doc
+        .lines()
+        .skip_while(|l| !l.starts_with("| choice | `[model]` key |"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    let default = serde_json::to_value(ikt_wire::model::Model::default()).unwrap();
+    let keys = default.as_object().unwrap();
+    assert_eq!(rows.len(), keys.len(), "one row per [model] key: {rows:?}");
+    let value = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        v => v.to_string(),
+    };
+    for (name, m) in ikt_wire::model::Model::alternatives() {
+        let (key, alt) = name.split_once('=').expect("alternatives are named key=value");
+        let alt_json = serde_json::to_value(m).unwrap();
+        assert_eq!(value(&alt_json[key]), alt, "{name}");
+        let row = rows.iter().find(|r| r[2] == format!("`{key}`")).unwrap_or_else(|| panic!("no row for `{key}`"));
+        assert!(row[3].starts_with(&format!("`{}`", value(&keys[key]))), "{key}: default is {}: {row:?}", keys[key]);
+        assert!(row[4].starts_with(&format!("`{alt}`")), "{key}: alternative is {alt}: {row:?}");
+    }
+}
