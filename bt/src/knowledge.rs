@@ -585,9 +585,53 @@ mod tests {
                 Merge::Refused(e) => panic!("{e:?}"),
             }
         }
-        assert!(merged <= MAX_ITEMS && refused > 0, "merged {merged}, refused {refused}");
+        assert_eq!((merged, refused), (MAX_ITEMS, 200 - MAX_ITEMS), "the count cap binds at exactly MAX_ITEMS");
         k.refresh();
         assert_eq!(stringbt::parse(k.text()).as_ref(), Ok(k.live()));
+    }
+
+    /// Items of about 1 KiB each: the byte cap binds before the count cap,
+    /// at exactly the item that would pass it.
+    fn big(i: usize) -> Item {
+        let mut s_q = vec![Cond::TargetSeen; i % 20 + 1];
+        s_q.extend(std::iter::repeat_n(Cond::Carrying, i / 20));
+        s_q.push(Cond::TargetIs(Colour::Blue));
+        Item { s_q, t_ka: Node::Sequence(vec![Node::Action(crate::tree::Act::Pick); 100]) }
+    }
+
+    #[test]
+    fn merged_knowledge_stops_at_exactly_the_byte_cap() {
+        let mut k = ignorant();
+        let mut bytes = 0;
+        for i in 0..MAX_ITEMS {
+            let item = big(i);
+            let size = stringbt::print(&item.tree()).len();
+            let want = if bytes + size > MAX_ITEM_BYTES { Merge::Refused(Refusal::Full) } else { Merge::Merged };
+            let got = k.merge(&item);
+            assert_eq!(got, want, "item {i} of {size} bytes after {bytes}");
+            if got == Merge::Merged {
+                bytes += size;
+            }
+        }
+        assert!(bytes <= MAX_ITEM_BYTES && bytes + 1100 > MAX_ITEM_BYTES, "{bytes} bytes merged");
+        assert!(k.l_ks.len() < MAX_ITEMS, "the byte cap bound first");
+    }
+
+    #[test]
+    fn the_buffer_stops_at_exactly_its_byte_cap() {
+        let mut b = Buffer::default();
+        let mut bytes = 0;
+        for i in 0..MAX_BUFFERED {
+            let item = big(i);
+            let size = item.bytes();
+            let fits = bytes + size <= MAX_BUFFERED_BYTES;
+            assert_eq!(b.add(item, 0, 10), fits, "item {i}");
+            if fits {
+                bytes += size;
+            }
+        }
+        assert_eq!(b.bytes(), bytes);
+        assert!(b.len() < MAX_BUFFERED && bytes + 1100 > MAX_BUFFERED_BYTES, "{} items, {bytes} bytes", b.len());
     }
 
     #[test]

@@ -480,8 +480,12 @@ mod tests {
     fn late_duplicate_future_and_garbage_actions_change_nothing() {
         let (mut b, _) = started();
         let mut out = Out::new();
+        let moving =
+            |tick| Action { motion: ikt_wire::msg::Motion::Heading(1.0), ..Action::idle(tick, RobotState::Carrying) };
+        let before = b.world().sample(0, false).pose;
         act(&mut b, 0, 0, &mut out);
-        act(&mut b, 0, 0, &mut out); // duplicate
+        // A duplicate that would move robot 0 and change its state: the first one in counts.
+        b.on_act(RobotId(0), &encode(&moving(0)), &Instant::now, &mut out);
         act(&mut b, 1, 7, &mut out); // from the future: counted
         b.on_act(RobotId(1), b"garbage", &Instant::now, &mut out); // counted
         b.on_act(RobotId(99), &encode(&Action::idle(0, RobotState::Waiting)), &Instant::now, &mut out); // no such robot
@@ -490,8 +494,19 @@ mod tests {
         act(&mut b, 1, 0, &mut out);
         act(&mut b, 2, 0, &mut out);
         assert_eq!(samples(&out).len(), N);
-        act(&mut b, 2, 0, &mut out); // late now
+        assert_eq!(b.world().tick, 1);
+        assert_eq!(b.world().slots[0].state, RobotState::Waiting, "the duplicate was not applied");
+        assert_eq!(b.world().sample(0, false).pose, before, "robot 0 stood still, as its first action said");
+        // Late now: a tick-0 action that would move robot 2 does not count for tick 1.
+        out.clear();
+        b.on_act(RobotId(2), &encode(&moving(0)), &Instant::now, &mut out);
+        act(&mut b, 0, 1, &mut out);
+        act(&mut b, 1, 1, &mut out);
+        assert!(samples(&out).is_empty(), "tick 1 still waits for robot 2: the late action did not stand in");
+        assert_eq!(b.world().tick, 1);
+        act(&mut b, 2, 1, &mut out);
         assert_eq!(samples(&out).len(), N);
+        assert_eq!(b.world().slots[2].state, RobotState::Waiting);
     }
 
     #[test]
