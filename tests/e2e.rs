@@ -379,8 +379,15 @@ fn ctrl_c_stops_a_run_in_one_process_and_keeps_what_it_measured() {
         let s = summary(&out);
         assert_eq!((s["complete"].as_bool(), s["stopped"].as_str()), (Some(false), Some("interrupted")), "{transport}");
         assert!(s["ticks_run"].as_u64().unwrap() > 0, "{transport}");
-        let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap().lines().count();
-        assert!(rows >= 2, "{transport}: the rows up to the stop are written");
+        // Every row up to the stop: tick 0, every 100 ticks, and the stop tick itself.
+        let t = s["ticks_run"].as_u64().unwrap();
+        let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+        let ticks: Vec<u64> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+        let mut want: Vec<u64> = (0..=t / 100).map(|i| i * 100).collect();
+        if t % 100 != 0 {
+            want.push(t);
+        }
+        assert_eq!(ticks, want, "{transport}: the rows up to the stop at tick {t}");
     }
 }
 

@@ -703,7 +703,7 @@ mod flat_tests {
     /// Leaves driven by a seed: answers vary per call, and every call is logged.
     struct Noisy {
         state: u64,
-        log: Vec<u8>,
+        log: Vec<String>,
     }
 
     impl Noisy {
@@ -714,12 +714,12 @@ mod flat_tests {
     }
 
     impl Leaves for Noisy {
-        fn condition(&mut self, _: Cond) -> bool {
-            self.log.push(0);
+        fn condition(&mut self, c: Cond) -> bool {
+            self.log.push(c.name());
             self.next().is_multiple_of(2)
         }
-        fn action(&mut self, _: Act) -> Status {
-            self.log.push(1);
+        fn action(&mut self, a: Act) -> Status {
+            self.log.push(a.name());
             [Status::Success, Status::Failure, Status::Running][(self.next() % 3) as usize]
         }
     }
