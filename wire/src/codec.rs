@@ -208,15 +208,17 @@ mod tests {
             .prop_map(|(tick, sender, seq, body)| Radio { tick, sender, seq, body })
     }
 
-    /// Equality that treats NaN as equal to NaN, bit for bit.
-    fn same<T: Serialize>(a: &T, b: &T) -> bool {
-        encode(a) == encode(b)
+    /// Field by field, NaN equal to NaN: the Debug form names every field, so
+    /// a field that both sides dropped (or defaulted) shows, unlike comparing
+    /// re-encodings.
+    fn same<T: std::fmt::Debug>(a: &T, b: &T) -> bool {
+        format!("{a:?}") == format!("{b:?}")
     }
 
-    fn check<T: Serialize + DeserializeOwned>(m: &T) -> Result<(), TestCaseError> {
+    fn check<T: Serialize + DeserializeOwned + std::fmt::Debug>(m: &T) -> Result<(), TestCaseError> {
         let bytes = encode(m);
         let back: T = decode(&bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        prop_assert!(same(m, &back));
+        prop_assert!(same(m, &back), "{:?}\n{:?}", m, back);
         for cut in 0..bytes.len() {
             prop_assert!(decode::<T>(&bytes[..cut]).is_err(), "truncated at {} decoded", cut);
         }
