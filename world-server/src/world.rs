@@ -421,3 +421,47 @@ impl World {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_wire::codec::encode;
+    use ikt_wire::RobotId;
+
+    /// The world's radio checks, one wrong field at a time: each is refused
+    /// and counted, and only the right message is expected by anyone.
+    #[test]
+    fn radio_is_accepted_only_with_the_right_kind_tick_seq_sender_and_cell() {
+        let mut s = Scenario::default();
+        s.robots.ignorant = 3;
+        s.validate().unwrap();
+        let mut w = World::new(s);
+        let me = RobotId(1);
+        let cell = w.grid.cell_of(w.phys.robots[1].x, w.phys.robots[1].y);
+        let query = |tick, sender, seq| Radio { tick, sender, seq, body: RadioBody::Query { s_q: "<sq><e>".into() } };
+        let key = |kind, cell, sender| Key::Radio { kind, cell, sender };
+        let other = ikt_wire::cells::Cell { x: cell.x + 1, y: cell.y };
+        let wrong: Vec<(&str, Key, Vec<u8>)> = vec![
+            ("kind", key(RadioKind::Response, cell, me), encode(&query(0, me, 0))),
+            ("tick", key(RadioKind::Query, cell, me), encode(&query(1, me, 0))),
+            ("seq", key(RadioKind::Query, cell, me), encode(&query(0, me, MAX_RADIO_PER_TICK))),
+            ("sender in the body", key(RadioKind::Query, cell, me), encode(&query(0, RobotId(2), 0))),
+            ("no such robot", key(RadioKind::Query, cell, RobotId(9)), encode(&query(0, RobotId(9), 0))),
+            ("cell", key(RadioKind::Query, other, me), encode(&query(0, me, 0))),
+        ];
+        for (i, (what, k, bytes)) in wrong.into_iter().enumerate() {
+            assert!(!w.on_radio(k, &bytes), "a message with the wrong {what} was accepted");
+            assert_eq!(w.own.radio_rejected, i as u64 + 1, "{what}");
+        }
+        assert!(!w.on_radio(key(RadioKind::Query, cell, me), b"garbage"));
+        assert_eq!(w.own.decode_errors, 1);
+        assert_eq!(w.arrived[1], 0, "nothing refused is expected by anyone");
+        assert!(w.on_radio(key(RadioKind::Query, cell, me), &encode(&query(0, me, 0))));
+        assert_eq!(w.arrived[1], 1);
+        // A dead sender is not heard.
+        w.kill(2);
+        let cell2 = w.grid.cell_of(w.phys.robots[2].x, w.phys.robots[2].y);
+        assert!(!w.on_radio(key(RadioKind::Query, cell2, RobotId(2)), &encode(&query(0, RobotId(2), 0))));
+        assert_eq!(w.own.radio_rejected, 7);
+    }
+}
