@@ -598,6 +598,35 @@ mod tests {
         assert_eq!(key_of("[[arena.obstacles]]\nx=-5\ny=0\nw=10\nh=10", &[]).key, "arena.obstacles[0]");
     }
 
+    /// Every validation rule names its key (and each input is wrong in that key only).
+    #[test]
+    fn each_validation_error_names_its_key() {
+        for (sets, key) in [
+            (&["radio_cell=10"][..], "radio_cell"),
+            (&["radio_cell=-1"][..], "radio_cell"),
+            (&["ticks=0"][..], "ticks"),
+            (&["ticks=300000000000000"][..], "ticks"),
+            (&["arena.spawn_side=5000"][..], "arena.spawn_side"),
+            (&["arena.spawn_side=0"][..], "arena.spawn_side"),
+            (&["robots.ignorant=20000"][..], "robots"),
+            (&["robots.ignorant=0", "robots.multi=0"][..], "robots"),
+            (&["targets.red=2000000"][..], "targets"),
+            (&["timing.walk_hold_min=300"][..], "timing.walk_hold_min"),
+            (&["timing.avoid_turn_min_deg=90"][..], "timing.avoid_turn_min_deg"),
+            (&["timing.deadline_ms=0"][..], "timing.deadline_ms"),
+            (&["timing.query_wait=2000000000000"][..], "timing.query_wait"),
+            (&["timing.no_look=2000000000000"][..], "timing.no_look"),
+            (&["timing.radio_wait_ms=99999999999"][..], "timing.radio_wait_ms"),
+            (&["buffer_ttl=2000000000000"][..], "buffer_ttl"),
+            (&["body.speed=0"][..], "body.speed"),
+            (&["arena.width=-1"][..], "arena.width"),
+        ] {
+            let e = key_of("", sets);
+            assert_eq!(e.key, key, "{sets:?}: {e}");
+        }
+        assert!(Scenario::from_toml("", &[]).is_ok(), "the defaults are valid");
+    }
+
     #[test]
     fn overrides_apply() {
         let s = Scenario::from_toml("", &["robots.ignorant=9".into(), "comm_range=500".into(), "modality=QRA".into()])
