@@ -643,15 +643,22 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
     let keys = Keys::new(RunName::new(&run_name("huge")).unwrap());
     let ep = w.endpoint.clone();
     let stranger = open(&keys, Role::Client, &ep);
+    // Past zenoh's message bound: refused on the link, never delivered.
     let big = vec![7u8; 2 * 1024 * 1024];
+    let radio = w.radio_key(1, &RadioBody::Query { s_q: String::new() }, 1100.0, 1000.0);
     stranger.publish(Key::Sense(RobotId(0)), big.clone());
-    stranger.publish(w.radio_key(1, &RadioBody::Query { s_q: String::new() }, 1100.0, 1000.0), big);
+    stranger.publish(radio, big);
+    // One byte past the codec's bound but within zenoh's: delivered, refused by the codec, counted.
+    let over = vec![7u8; ikt_wire::codec::MAX_PAYLOAD + 1];
+    stranger.publish(Key::Sense(RobotId(0)), over.clone());
+    stranger.publish(radio, over);
     std::thread::sleep(Duration::from_millis(200));
     for _ in 0..3 {
         w.step(&here);
     }
     let r = w.report(0);
     assert_eq!(r.counters.missing_radio, 0);
+    assert_eq!(r.counters.decode_errors, 2, "exactly the two payloads one byte past the codec bound");
     assert_eq!(w.step(&here)[0].tick, 4, "the agent answers every tick");
     stranger.close();
 }
