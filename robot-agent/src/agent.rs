@@ -996,4 +996,56 @@ mod tests {
         assert_eq!((c.decode_errors, c.radio_dropped), (2, 2));
         b.step(None);
     }
+
+    /// Crossing a cell border: the agent listens to the new cells before it
+    /// publishes the tick's action, drops the cells left behind, and then
+    /// listens to exactly the cells its hearing disc touches.
+    #[test]
+    fn crossing_a_cell_border_listens_before_acting_and_drops_what_it_left() {
+        let s = setup(RobotType::Ignorant, Modality::Eu, Model::default());
+        let (cell, reach) = (s.radio_cell, s.comm_range + s.hearing_margin);
+        let mut a = Agent::new(RobotId(1));
+        let sample = |tick, x, setup: Option<AgentSetup>| SensorSample {
+            tick,
+            pose: Pose { x, y: 1000.0, heading: 0.0 },
+            target: None,
+            collision: [f32::INFINITY; COLLISION_SENSORS],
+            zone: None,
+            carrying: None,
+            expect: vec![],
+            setup: setup.map(Box::new),
+            finish: false,
+        };
+        let disc = |x| {
+            let mut v = Vec::new();
+            CellGrid::new(cell).cells_near(x, 1000.0, reach, &mut v);
+            v.sort_unstable();
+            v
+        };
+        let mut out = Outbox::new();
+        a.on_sense(&encode(&sample(0, 1000.0, Some(s.clone()))), &mut out);
+        assert_eq!(a.cells(), &disc(1000.0)[..]);
+        let listen_all = out.iter().position(|e| *e == Effect::UnlistenAll).expect("the all-radio subscription goes");
+        let first_act = out.iter().position(|e| matches!(e, Effect::Publish(Key::Act(_), _))).unwrap();
+        assert!(out.iter().take(listen_all).all(|e| matches!(e, Effect::Listen(_))), "cells first: {out:?}");
+        assert!(listen_all < first_act);
+        // 1000 -> 1250: the disc's x range moves from cells 3..=6 to 5..=7 (side 200, reach 204).
+        out.clear();
+        a.on_sense(&encode(&sample(1, 1250.0, None)), &mut out);
+        let (old, new) = (disc(1000.0), disc(1250.0));
+        let added: Vec<Cell> = new.iter().filter(|c| !old.contains(c)).copied().collect();
+        let gone: Vec<Cell> = old.iter().filter(|c| !new.contains(c)).copied().collect();
+        assert!(!added.is_empty() && !gone.is_empty(), "the move crosses borders both ways");
+        let act = out.iter().position(|e| matches!(e, Effect::Publish(Key::Act(_), _))).expect("an action");
+        for c in &added {
+            let at = out.iter().position(|e| *e == Effect::Listen(*c)).unwrap_or_else(|| panic!("{c:?} not listened"));
+            assert!(at < act, "cell {c:?} listened after the action");
+        }
+        for c in &gone {
+            assert!(out.contains(&Effect::Unlisten(*c)), "{c:?} not dropped: {out:?}");
+        }
+        let listens = out.iter().filter(|e| matches!(e, Effect::Listen(_))).count();
+        assert_eq!(listens, added.len(), "only the new cells");
+        assert_eq!(a.cells(), &new[..]);
+    }
 }
