@@ -511,38 +511,27 @@ mod tests {
     /// overhear. Counts: u 1 query 1 update; w1 0 queries 1 update; w2 0 and
     /// 0 at once, then 1 update when it faces s_q before t_m; never with t_m -> 0.
     #[test]
-    fn proposition_2_four_agents() {
+    fn one_answer_updates_the_querier_the_eu_and_the_ebu_buffer() {
+        // The knowledge side of Proposition 2 (the agents' counters are tested
+        // with real agents in robot-agent: proposition_2_with_four_real_agents).
         let s_q = s_q_for(Colour::Red);
         let mut v = ignorant();
         assert_eq!(v.merge(&Item::for_colour(Colour::Red)), Merge::Merged);
         let (mut u, mut w1, mut w2) = (ignorant(), ignorant(), ignorant());
-        let mut queries = [0u32; 3];
-        let mut updates = [0u32; 3];
-        // u faces s_q, unknown: queries.
         assert!(!u.knows(&s_q));
-        queries[0] += 1;
-        // v knows it and answers with T_ka*.
         let answer = Item { s_q: s_q.clone(), t_ka: v.subtree_for(&s_q).unwrap().clone() };
-        // u: query-response-update.
-        updates[0] += (u.merge(&answer) == Merge::Merged) as u32;
-        // w1: eavesdrop into its buffer, then algorithm 1 at once.
+        assert_eq!(u.merge(&answer), Merge::Merged, "query-response-update");
         let mut b1 = Buffer::default();
         b1.add(answer.clone(), 10, 5000);
-        updates[1] += eavesdrop_update(&mut w1, &mut b1).merged as u32;
-        // w2: eavesdrop into its buffer, nothing merged yet.
+        assert_eq!(eavesdrop_update(&mut w1, &mut b1).merged, 1, "algorithm 1 at once");
+        assert!(b1.is_empty());
         let mut b2 = Buffer::default();
         b2.add(answer.clone(), 10, 5000);
-        assert_eq!((queries[2], updates[2]), (0, 0));
-        // Later, before t_m, w2 faces s_q: algorithm 2 instead of a query.
+        assert!(!w2.knows(&s_q), "EBU: nothing merged yet");
         b2.expire(4000);
-        if buffer_update(&mut w2, &b2, &s_q).status == Status::Success {
-            updates[2] += 1;
-        } else {
-            queries[2] += 1;
-        }
-        assert_eq!(queries, [1, 0, 0]);
-        assert_eq!(updates, [1, 1, 1]);
-        assert!(updates[2] <= updates[1]);
+        let o = buffer_update(&mut w2, &b2, &s_q);
+        assert_eq!((o.status, o.merged), (Status::Success, 1), "algorithm 2 before t_m");
+        assert!(u.knows(&s_q) && w1.knows(&s_q) && w2.knows(&s_q));
         // With t_m -> 0 w2 never updates.
         let mut w3 = ignorant();
         let mut b3 = Buffer::default();

@@ -1048,4 +1048,46 @@ mod tests {
         assert_eq!(listens, added.len(), "only the new cells");
         assert_eq!(a.cells(), &new[..]);
     }
+
+    /// Proposition 2 with real agents: a QRU querier u, a knower v, an EU and
+    /// an EBU eavesdropper in range of everyone. One query by u is answered by
+    /// v; the EU robot merges the overheard answer at once, the EBU robot
+    /// buffers it and, on meeting the colour later, merges from the buffer
+    /// instead of querying: n_q(EU), n_q(EBU) = 0 < n_q(QRU) and
+    /// n_u(EBU) <= n_u(EU). The counters are the agents' own.
+    #[test]
+    fn proposition_2_with_four_real_agents() {
+        let m = Model::default();
+        let mut bench = [
+            Bench::new(0, setup(RobotType::Multi, Modality::Qru, m)),
+            Bench::new(1, setup(RobotType::Ignorant, Modality::Qru, m)),
+            Bench::new(2, setup(RobotType::Ignorant, Modality::Eu, m)),
+            Bench::new(3, setup(RobotType::Ignorant, Modality::Ebu, m)),
+        ];
+        for tick in 0..12u64 {
+            // u meets red at tick 1; the EBU robot meets red at tick 8.
+            let seen = [None, (tick == 1).then_some(RED), None, (tick == 8).then_some(RED)];
+            let outs: Vec<Out> = bench.iter_mut().zip(seen).map(|(b, t)| b.step(t)).collect();
+            for (i, o) in outs.iter().enumerate() {
+                for body in &o.radio {
+                    for (j, b) in bench.iter_mut().enumerate() {
+                        if i != j {
+                            b.hear(i as u16, body.clone());
+                        }
+                    }
+                }
+            }
+        }
+        let c = |i: usize| bench[i].agent.report().counters;
+        let (v, u, eu, ebu) = (c(0), c(1), c(2), c(3));
+        assert_eq!((u.queries, u.updates_query, u.effective_queries), (1, 1, 1), "u asked once and learned");
+        assert!(v.responses >= 1, "v answered");
+        assert_eq!((eu.queries, eu.updates_eavesdrop, eu.updates_total), (0, 1, 1), "EU merged what it overheard");
+        assert_eq!((ebu.queries, ebu.updates_buffer, ebu.updates_total), (0, 1, 1), "EBU merged from its buffer");
+        assert!(ebu.queries < u.queries && eu.queries < u.queries);
+        assert!(ebu.updates_total <= eu.updates_total);
+        for i in 1..4 {
+            assert!(bench[i].agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))), "robot {i}");
+        }
+    }
 }
