@@ -1086,8 +1086,8 @@ mod tests {
         assert_eq!((ebu.queries, ebu.updates_buffer, ebu.updates_total), (0, 1, 1), "EBU merged from its buffer");
         assert!(ebu.queries < u.queries && eu.queries < u.queries);
         assert!(ebu.updates_total <= eu.updates_total);
-        for i in 1..4 {
-            assert!(bench[i].agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))), "robot {i}");
+        for (i, b) in bench.iter().enumerate().skip(1) {
+            assert!(b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))), "robot {i}");
         }
     }
 }
