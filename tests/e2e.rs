@@ -513,6 +513,16 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
     for f in ["aggregate.csv", "timeseries.csv", "q.png", "q.csv"] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The study changed (another tick limit): every trial's scenario differs
+    // from the one it ran, so every trial runs again.
+    let text = std::fs::read_to_string(&study).unwrap().replace("ticks = 800", "ticks = 700");
+    std::fs::write(&study, text).unwrap();
+    sweep();
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("4 run now"), "{report}");
+    for t in &trials {
+        assert_eq!(summary(t.parent().unwrap())["ticks_limit"], 700, "{} was not rerun", t.display());
+    }
 }
 
 #[test]
