@@ -296,3 +296,91 @@ fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("robot-7.key is missing"), "{e}");
 }
+
+/// The access rules through `ikt router --tls` (a routed run's hub) and for
+/// the observer identity: robot 3's certificate cannot put on robot 4's
+/// action key, robot 4's can; the observer hears telemetry but cannot put
+/// an action or a sample. Each denial is checked by its absence at a world
+/// subscriber, next to a control message that does arrive.
+#[test]
+fn the_router_enforces_the_rules_for_robots_and_the_observer() {
+    ikt_net::config::default_zenoh_runtime();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = write_certs(&tmp.path().join("certs"), 6);
+    let run = format!("trust-router-{}", std::process::id());
+    let keys = Keys::new(RunName::new(&run).unwrap());
+    let ep = free_loopback(&tls(&dir, Identity::Router, None)).unwrap();
+    let router = Command::new(IKT)
+        .args(["router", "--listen", &ep, "--run", &run, "--robots", "6", "--tls"])
+        .arg(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut kids = Kids(vec![router]);
+    let stdout = kids.0[0].stdout.take().unwrap();
+    assert_eq!(BufReader::new(stdout).lines().next().and_then(Result::ok).as_deref(), Some("READY"));
+    let client = |who: Identity| {
+        let cfg =
+            zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec![ep.clone()] }, &tls(&dir, who, None))
+                .unwrap();
+        try_join(cfg).unwrap_or_else(|e| panic!("{who:?} joins: {e}"))
+    };
+    let world = client(Identity::World);
+    let (robot3, robot4, observer) =
+        (client(Identity::Robot(RobotId(3))), client(Identity::Robot(RobotId(4))), client(Identity::Observer));
+    // What the world hears on robot 4's action key, and what the observer hears.
+    let got_act = Arc::new(std::sync::Mutex::new(Vec::<Vec<u8>>::new()));
+    let g = got_act.clone();
+    let _w = world
+        .declare_subscriber(keys.key(Key::Act(RobotId(4))))
+        .callback(move |s| g.lock().unwrap().push(s.payload().to_bytes().to_vec()))
+        .wait()
+        .unwrap();
+    let got_sense = Arc::new(AtomicU64::new(0));
+    let gs = got_sense.clone();
+    let _ws = world
+        .declare_subscriber(keys.key(Key::Sense(RobotId(4))))
+        .callback(move |_| {
+            gs.fetch_add(1, Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
+    let got_tel = Arc::new(AtomicU64::new(0));
+    let gt = got_tel.clone();
+    let _o = observer
+        .declare_subscriber(keys.key(Key::Telemetry))
+        .callback(move |_| {
+            gt.fetch_add(1, Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
+    // Declarations travel through the router: repeat until the controls arrive (bounded).
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        robot3.put(keys.key(Key::Act(RobotId(4))), b"forged by 3".to_vec()).wait().unwrap();
+        observer.put(keys.key(Key::Act(RobotId(4))), b"forged by the observer".to_vec()).wait().unwrap();
+        observer.put(keys.key(Key::Sense(RobotId(4))), b"a sample from the observer".to_vec()).wait().unwrap();
+        robot4.put(keys.key(Key::Act(RobotId(4))), b"robot 4".to_vec()).wait().unwrap();
+        world.put(keys.key(Key::Telemetry), b"{}".to_vec()).wait().unwrap();
+        let acts = got_act.lock().unwrap().len();
+        if acts >= 3 && got_tel.load(Ordering::Relaxed) >= 3 {
+            break;
+        }
+        assert!(
+            Instant::now() < end,
+            "the controls did not arrive: {acts} actions, {} frames",
+            got_tel.load(Ordering::Relaxed)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Let anything still in flight arrive, then look.
+    std::thread::sleep(Duration::from_millis(300));
+    let acts = got_act.lock().unwrap().clone();
+    assert!(acts.iter().all(|a| a == b"robot 4"), "a forged action reached the world through the router");
+    assert_eq!(got_sense.load(Ordering::Relaxed), 0, "the observer published a sample");
+    for s in [world, robot3, robot4, observer] {
+        let _ = s.close().wait();
+    }
+}
