@@ -384,7 +384,7 @@ fn ctrl_c_stops_a_run_in_one_process_and_keeps_what_it_measured() {
         let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
         let ticks: Vec<u64> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
         let mut want: Vec<u64> = (0..=t / 100).map(|i| i * 100).collect();
-        if t % 100 != 0 {
+        if !t.is_multiple_of(100) {
             want.push(t);
         }
         assert_eq!(ticks, want, "{transport}: the rows up to the stop at tick {t}");
