@@ -26,12 +26,18 @@ try {
   check(info.includes("T_ikt") && info.includes("Selector") && info.includes("knows:"), "a selected robot shows its tree and known colours");
   // Keeping up: frames delivered to the page vs frames produced by the run, over 5 s.
   const stats = async () => (await (await fetch(new URL("/stats", live))).json()).produced;
-  const [p0, f0] = [await stats(), await page.evaluate(() => window.viewer.frames)];
+  // (Read the page's count after the producer's: frames still in flight at
+  // that moment are waited for, bounded, rather than allowed for by a margin
+  // that a loaded machine exceeds.)
+  const [f0, p0] = [await page.evaluate(() => window.viewer.frames), await stats()];
   await page.waitForTimeout(5000);
-  const [p1, f1] = [await stats(), await page.evaluate(() => window.viewer.frames)];
+  const p1 = await stats();
+  const want = f0 + (p1 - p0);
+  await page.waitForFunction((w) => window.viewer.frames >= w, want, { timeout: 10000 }).catch(() => {});
+  const f1 = await page.evaluate(() => window.viewer.frames);
   const lagged = await page.evaluate(() => window.viewer.lagged);
   console.log(`viewer: ${((p1 - p0) / 5).toFixed(0)} frames/s produced, ${((f1 - f0) / 5).toFixed(0)} delivered, ${lagged} skipped`);
-  check(f1 - f0 >= (p1 - p0) - 2 && lagged === 0, "the page keeps up with the telemetry");
+  check(f1 >= want && lagged === 0, "the page keeps up with the telemetry: every frame produced arrives, none skipped");
   await page.screenshot({ path: shot });
   check(true, `screenshot ${shot}`);
   // A recording with a broken line: the page says so instead of going blank.
