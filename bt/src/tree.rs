@@ -524,7 +524,7 @@ pub struct LeafInfo {
 
 /// The registry, one row per leaf (a colour family once): the source of the
 /// BehaviorTree.CPP TreeNodesModel descriptions, `ikt bt nodes` and the
-/// README's node list.
+/// node list of docs/trees.md.
 pub fn registry() -> Vec<LeafInfo> {
     let mut v: Vec<LeafInfo> = vec![];
     let mut add = |kind, name: String, concern, doc| {
@@ -542,7 +542,7 @@ pub fn registry() -> Vec<LeafInfo> {
     v
 }
 
-/// The registry as a Markdown table (what `ikt bt nodes` prints and the README shows).
+/// The registry as a Markdown table (what `ikt bt nodes` prints and docs/trees.md shows).
 pub fn registry_markdown() -> String {
     let mut s = String::from("| leaf | kind | concern | meaning |\n|---|---|---|---|\n");
     for l in registry() {

@@ -375,7 +375,7 @@ pub fn label(name: &str) -> String {
     metrics().find(|(n, _)| *n == name).map_or_else(|| name.replace('_', " "), |(_, l)| l.to_string())
 }
 
-/// Every metric as a Markdown table (`ikt metrics`; the README's list is this).
+/// Every metric as a Markdown table (`ikt metrics`; docs/metrics.md's list is this).
 pub fn metrics_markdown() -> String {
     use ikt_wire::counters::CountedBy;
     let mut s =

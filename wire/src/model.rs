@@ -1,7 +1,7 @@
 //! The modelling choices the paper leaves open, each switchable per scenario
 //! (`[model]`, e.g. `--set model.responders=first`). Defaults follow the
 //! paper's text where it speaks, the original simulator where it is silent;
-//! the README's table of differences gives the source of each.
+//! the `[model]` table of docs/studies.md gives the source of each.
 
 use serde::{Deserialize, Serialize};
 

@@ -419,7 +419,7 @@ pub enum RadioBody {
     },
 }
 
-/// Telemetry snapshot (JSON on `world/telemetry`), documented in the README.
+/// Telemetry snapshot (JSON on `world/telemetry`), documented in docs/running.md.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
     /// The run name.
