@@ -643,15 +643,36 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
     let keys = Keys::new(RunName::new(&run_name("huge")).unwrap());
     let ep = w.endpoint.clone();
     let stranger = open(&keys, Role::Client, &ep);
-    // Past zenoh's message bound: refused on the link, never delivered.
-    let big = vec![7u8; 2 * 1024 * 1024];
+    // One byte past the codec's bound but within zenoh's: delivered, refused
+    // by the codec, counted. The stranger is new: it puts only once it knows
+    // the agent's subscriptions (zenoh drops puts nobody is known to want).
+    use zenoh::Wait;
     let radio = w.radio_key(1, &RadioBody::Query { s_q: String::new() }, 1100.0, 1000.0);
-    stranger.publish(Key::Sense(RobotId(0)), big.clone());
-    stranger.publish(radio, big);
-    // One byte past the codec's bound but within zenoh's: delivered, refused by the codec, counted.
     let over = vec![7u8; ikt_wire::codec::MAX_PAYLOAD + 1];
-    stranger.publish(Key::Sense(RobotId(0)), over.clone());
-    stranger.publish(radio, over);
+    for key in [Key::Sense(RobotId(0)), radio] {
+        let p = stranger.session().declare_publisher(keys.key(key)).wait().expect("publisher");
+        let end = Instant::now() + LIMIT;
+        while !p.matching_status().wait().is_ok_and(|m| m.matching()) {
+            assert!(Instant::now() < end, "the stranger never learned of the agent's subscription");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        p.put(over.clone()).wait().expect("put");
+    }
+    let end = Instant::now() + LIMIT;
+    while w.report(0).counters.decode_errors < 2 {
+        assert!(Instant::now() < end, "the two payloads past the codec bound were not counted");
+        w.step(&here);
+    }
+    // Past zenoh's message bound, from a session of its own (the original
+    // form of this test, stable in CI): dropped by the sender's session or
+    // refused on the hub's link, never delivered to the agent. (Sent on the
+    // session above, which knows the subscriptions, the 2 MiB put blocked
+    // this process's one zenoh thread past the test's limit in 1 run of 16
+    // under load: zenoh's link closes mid-transfer.)
+    let big = vec![7u8; 2 * 1024 * 1024];
+    let stranger2 = open(&keys, Role::Client, &ep);
+    stranger2.publish(Key::Sense(RobotId(0)), big.clone());
+    stranger2.publish(radio, big);
     std::thread::sleep(Duration::from_millis(200));
     for _ in 0..3 {
         w.step(&here);
@@ -659,8 +680,10 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
     let r = w.report(0);
     assert_eq!(r.counters.missing_radio, 0);
     assert_eq!(r.counters.decode_errors, 2, "exactly the two payloads one byte past the codec bound");
-    assert_eq!(w.step(&here)[0].tick, 4, "the agent answers every tick");
+    let tick = w.tick;
+    assert_eq!(w.step(&here)[0].tick, tick, "the agent answers every tick");
     stranger.close();
+    stranger2.close();
 }
 
 /// The mechanism the moving subscriptions rely on: a subscriber declared from
