@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{root, scenario, Kids, IKT};
+use common::{root, scenario, wait_exit, Kids, IKT};
 
 fn ikt(args: &[&str]) -> std::process::Output {
     Command::new(IKT).args(args).stdin(Stdio::null()).output().expect("run ikt")
@@ -194,14 +194,7 @@ fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
     let robot3 = kids.0[4].id() as i32;
     // SAFETY: plain kill(2) on our own child.
     assert_eq!(unsafe { libc::kill(robot3, libc::SIGKILL) }, 0);
-    let end = Instant::now() + Duration::from_secs(60);
-    let status = loop {
-        if let Some(s) = kids.0[0].try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < end, "the world did not finish");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = wait_exit(&mut kids.0[0], Duration::from_secs(60), "the world");
     assert!(status.success());
     check_complete(&out, 3000);
     let s = summary(&out);

@@ -27,10 +27,10 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
-use common::{scenario, Kids, IKT};
+use common::{scenario, wait_exit, Kids, IKT};
 
 const ME: RobotId = RobotId(0);
 const TICKS: &str = "ticks=1200";
@@ -215,21 +215,10 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
     r.args(["--connect", &ep, "--run", &run, "--robots-from", "1", "--robots-to", "9", "--quiet", "--tls"]);
     r.arg(certs.path());
     kids.0.push(r.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap());
-    let end = Instant::now() + Duration::from_secs(180);
-    loop {
-        if let Some(s) = kids.0[0].try_wait().unwrap() {
-            assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
-            break;
-        }
-        assert!(Instant::now() < end, "the {name} run did not finish in 180 s");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let robots_end = Instant::now() + Duration::from_secs(30);
-    while kids.0[1].try_wait().unwrap().is_none() {
-        assert!(Instant::now() < robots_end, "robots 1..=9 did not end after the world");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(kids.0[1].try_wait().unwrap().is_some_and(|s| s.success()), "a robot process failed in the {name} run");
+    let s = wait_exit(&mut kids.0[0], Duration::from_secs(180), &format!("the world of the {name} run"));
+    assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+    let s = wait_exit(&mut kids.0[1], Duration::from_secs(30), "robots 1..=9 after the world");
+    assert!(s.success(), "a robot process failed in the {name} run");
     t.close();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -245,16 +234,16 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
 const TRAFFIC: [&str; 6] =
     ["radio_heard", "radio_dropped", "radio_rejected", "decode_errors", "rejected_knowledge", "radio_delivered"];
 
-fn without_traffic(mut s: serde_json::Value) -> serde_json::Value {
-    for p in ["/radio/heard", "/radio/dropped", "/radio/rejected", "/radio/delivered"] {
-        let (parent, leaf) = p.rsplit_once('/').unwrap();
-        if let Some(serde_json::Value::Object(o)) = s.pointer_mut(parent) {
+/// A summary as compared across layouts, less the counters of the traffic,
+/// found by name in the counter table (their place in summary.json).
+fn without_traffic(s: serde_json::Value) -> serde_json::Value {
+    let mut s = ikt_world::metrics::comparable(s);
+    for c in ikt_wire::counters::Counters::ALL.iter().filter(|c| TRAFFIC.contains(&c.name)) {
+        let (parent, leaf) = c.path.rsplit_once('/').unwrap_or(("", c.path));
+        let parent = if parent.is_empty() { String::new() } else { format!("/{parent}") };
+        if let Some(serde_json::Value::Object(o)) = s.pointer_mut(&parent) {
             o.remove(leaf);
         }
-    }
-    let o = s.as_object_mut().unwrap();
-    for k in ["decode_errors", "rejected_knowledge", "wall_seconds", "ticks_per_second"] {
-        o.remove(k);
     }
     s
 }
@@ -339,27 +328,10 @@ fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
     assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(true), "robot 4 joined");
     let mut setup = ikt_agent::fixtures::setup(ikt_wire::RobotType::Ignorant, ikt_wire::Modality::Qra, 10);
     setup.comm_range = f64::NAN;
-    let sample = SensorSample {
-        tick: 0,
-        pose: Default::default(),
-        target: None,
-        collision: [f32::INFINITY; ikt_wire::msg::COLLISION_SENSORS],
-        zone: None,
-        carrying: None,
-        expect: vec![],
-        setup: Some(Box::new(setup)),
-        finish: false,
-    };
+    let sample = ikt_agent::fixtures::sample(0, 0.0, 0.0, Some(setup));
     hub.publish(Key::Sense(RobotId(4)), encode(&sample));
     assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(false), "robot 4 withdrew its presence");
-    let end = Instant::now() + Duration::from_secs(20);
-    let status = loop {
-        if let Some(s) = kids.0[0].try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < end, "robot 4 did not exit");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_exit(&mut kids.0[0], Duration::from_secs(20), "robot 4");
     let mut err = String::new();
     std::io::Read::read_to_string(&mut kids.0[0].stderr.take().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(5), "{err}");

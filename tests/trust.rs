@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 mod common;
-use common::{scenario, Kids, IKT};
+use common::{scenario, wait_exit, Kids, IKT};
 
 fn smoke() -> PathBuf {
     scenario("smoke.toml")
@@ -200,15 +200,8 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
         r.arg("--tls").arg(d.path());
     }
     kids.0.push(r.stdin(Stdio::null()).stdout(Stdio::null()).spawn().unwrap());
-    let end = Instant::now() + Duration::from_secs(120);
-    loop {
-        if let Some(s) = kids.0[0].try_wait().unwrap() {
-            assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
-            break;
-        }
-        assert!(Instant::now() < end, "the attacked run did not finish in 120 s");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let s = wait_exit(&mut kids.0[0], Duration::from_secs(120), "the world of the attacked run");
+    assert!(s.success(), "world: {s}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
     let counts = attacker.finish();
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();

@@ -294,14 +294,13 @@ impl Parser<'_> {
             children.push(self.node(depth + 1)?);
         }
         let one = |children: Vec<Node>, p: &Parser| -> Result<Box<Node>, ParseError> {
-            if children.len() != 1 {
-                return Err(ParseError {
-                    offset: tag_at,
-                    reason: Reason::Arity { expected: 1, found: children.len() },
-                });
-            }
             let _ = p;
-            Ok(Box::new(children.into_iter().next().expect("one child")))
+            let found = children.len();
+            let mut it = children.into_iter();
+            match (it.next(), it.next()) {
+                (Some(child), None) => Ok(Box::new(child)),
+                _ => Err(ParseError { offset: tag_at, reason: Reason::Arity { expected: 1, found } }),
+            }
         };
         Ok(match open {
             Open::Selector => Node::Selector(children),

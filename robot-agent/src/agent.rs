@@ -907,17 +907,7 @@ mod tests {
     /// Drive one sample with this setup through a fresh agent.
     fn with_setup(s: AgentSetup) -> (Agent, Outbox) {
         let mut a = Agent::new(RobotId(1));
-        let sample = SensorSample {
-            tick: 0,
-            pose: Pose { x: 1000.0, y: 1000.0, heading: 0.0 },
-            target: Some(RED),
-            collision: [f32::INFINITY; COLLISION_SENSORS],
-            zone: None,
-            carrying: None,
-            expect: vec![],
-            setup: Some(Box::new(s)),
-            finish: false,
-        };
+        let sample = SensorSample { target: Some(RED), ..crate::fixtures::sample(0, 1000.0, 1000.0, Some(s)) };
         let mut out = Outbox::new();
         a.on_sense(&encode(&sample), &mut out);
         // A second, well-formed sample changes nothing once refused.
@@ -978,17 +968,7 @@ mod tests {
             let m = Radio { tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: red_s_q() } };
             let key = Key::Radio { kind: RadioKind::Query, cell: Cell { x: 5, y: 5 }, sender: RobotId(2) };
             b.agent.on_radio(key, &encode(&m), &mut out);
-            let sample = SensorSample {
-                tick,
-                pose: Pose::default(),
-                target: None,
-                collision: [f32::INFINITY; COLLISION_SENSORS],
-                zone: None,
-                carrying: None,
-                expect: vec![],
-                setup: None,
-                finish: false,
-            };
+            let sample = crate::fixtures::sample(tick, 0.0, 0.0, None);
             b.agent.on_sense(&encode(&sample), &mut out);
         }
         assert!(out.is_empty(), "{out:?}");
@@ -1005,17 +985,7 @@ mod tests {
         let s = setup(RobotType::Ignorant, Modality::Eu, Model::default());
         let (cell, reach) = (s.radio_cell, s.comm_range + s.hearing_margin);
         let mut a = Agent::new(RobotId(1));
-        let sample = |tick, x, setup: Option<AgentSetup>| SensorSample {
-            tick,
-            pose: Pose { x, y: 1000.0, heading: 0.0 },
-            target: None,
-            collision: [f32::INFINITY; COLLISION_SENSORS],
-            zone: None,
-            carrying: None,
-            expect: vec![],
-            setup: setup.map(Box::new),
-            finish: false,
-        };
+        let sample = |tick, x, setup| crate::fixtures::sample(tick, x, 1000.0, setup);
         let disc = |x| {
             let mut v = Vec::new();
             CellGrid::new(cell).cells_near(x, 1000.0, reach, &mut v);

@@ -4,7 +4,7 @@
 //! derives its setups from the scenario, `World::setup_for`).
 
 use ikt_wire::model::Model;
-use ikt_wire::msg::AgentSetup;
+use ikt_wire::msg::{AgentSetup, Pose, SensorSample, COLLISION_SENSORS};
 use ikt_wire::{Modality, RobotType};
 
 /// An agent setup for `robot_type` under `modality` in a run of `robots`,
@@ -30,5 +30,21 @@ pub fn setup(robot_type: RobotType, modality: Modality, robots: u16) -> AgentSet
         radio_cell: 200.0,
         hearing_margin: 4.0,
         model: Model::default(),
+    }
+}
+
+/// A sample of `tick` at (x, y) with nothing in view and no radio to hear,
+/// carrying `setup` (tick 0's); tests set the fields they care about.
+pub fn sample(tick: u64, x: f64, y: f64, setup: Option<AgentSetup>) -> SensorSample {
+    SensorSample {
+        tick,
+        pose: Pose { x, y, heading: 0.0 },
+        target: None,
+        collision: [f32::INFINITY; COLLISION_SENSORS],
+        zone: None,
+        carrying: None,
+        expect: vec![],
+        setup: setup.map(Box::new),
+        finish: false,
     }
 }

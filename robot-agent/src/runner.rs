@@ -227,7 +227,7 @@ mod tests {
     use super::*;
     use ikt_net::mem::{MemBus, MemTransport};
     use ikt_wire::codec::encode;
-    use ikt_wire::msg::{Pose, SensorSample, SetupField, COLLISION_SENSORS};
+    use ikt_wire::msg::SetupField;
     use ikt_wire::{Modality, RobotType};
 
     #[test]
@@ -240,17 +240,7 @@ mod tests {
         let h = start(Arc::new(MemTransport::new(&bus)), RobotId(2), false).unwrap();
         let mut setup = crate::fixtures::setup(RobotType::Ignorant, Modality::Eu, 4);
         setup.walk_hold = [9, 1];
-        let sample = SensorSample {
-            tick: 0,
-            pose: Pose::default(),
-            target: None,
-            collision: [f32::INFINITY; COLLISION_SENSORS],
-            zone: None,
-            carrying: None,
-            expect: vec![],
-            setup: Some(Box::new(setup)),
-            finish: false,
-        };
+        let sample = crate::fixtures::sample(0, 0.0, 0.0, Some(setup));
         world.publish(Key::Sense(RobotId(2)), encode(&sample));
         match h.wait(Duration::from_secs(5)) {
             Outcome::BadSetup(e) => assert_eq!(e.field, SetupField::WalkHold),

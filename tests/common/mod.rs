@@ -27,3 +27,15 @@ impl Drop for Kids {
         }
     }
 }
+
+/// Wait for `child` to exit, at most `limit`; the test fails naming `what` if it does not.
+pub fn wait_exit(child: &mut Child, limit: std::time::Duration, what: &str) -> std::process::ExitStatus {
+    let end = std::time::Instant::now() + limit;
+    loop {
+        if let Some(s) = child.try_wait().expect("try_wait") {
+            return s;
+        }
+        assert!(std::time::Instant::now() < end, "{what} did not exit within {limit:?}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
