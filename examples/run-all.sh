@@ -27,13 +27,16 @@ if ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
   echo "examples: 4 passed, 1 skipped"
   skip "  02_telemetry" "the Python zenoh client could not be installed from PyPI"
 fi
-PORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 OUT=$(mktemp -d)
+# Port 0: the world binds a free port and the run says which ("world at ...").
 "$IKT" run scenarios/smoke.toml --set ticks=20000 --set telemetry_every=20 --set stop_when_collected=false \
-  --listen "tcp/127.0.0.1:$PORT" --run ex02 --quiet --out "$OUT/run" &
+  --listen "tcp/127.0.0.1:0" --run ex02 --quiet --out "$OUT/run" 2>"$OUT/run.log" &
 RUN=$!
 trap 'kill $RUN 2>/dev/null || true; rm -rf "$OUT"' EXIT
-"$VENV/bin/python" examples/02_telemetry.py --connect "tcp/127.0.0.1:$PORT" --run ex02 --seconds 120 >"$OUT/frames.txt"
+EP=""
+for _ in $(seq 300); do EP=$(sed -n 's/^world at //p' "$OUT/run.log" | head -1); [ -n "$EP" ] && break; sleep 0.1; done
+[ -n "$EP" ] || { echo "examples: the run never said where its world listens"; cat "$OUT/run.log"; exit 1; }
+"$VENV/bin/python" examples/02_telemetry.py --connect "$EP" --run ex02 --seconds 120 >"$OUT/frames.txt"
 wait $RUN
 head -3 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
 tail -1 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'

@@ -54,7 +54,7 @@ wait_all() { # pids: robots end by themselves after the final sample
 
 wait_ready() { # fifo
   local line
-  if ! read -r -t 30 line <"$1" || [ "$line" != READY ]; then echo "multihost: no READY"; exit 1; fi
+  if ! read -r -t 30 line <"$1" || [ "${line%% *}" != READY ]; then echo "multihost: no READY"; exit 1; fi
 }
 
 compare() { # dir

@@ -18,25 +18,23 @@ trap cleanup EXIT
 install "$PW/npm.log" sh -c "cd '$PW' && npm install --no-audit --no-fund playwright-core@1" ||
   skip viewer "playwright-core cannot be installed from npm"
 cp scripts/viewer-test.mjs "$PW/"
-port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
-wait_http() { for _ in $(seq 100); do curl -fsS "http://127.0.0.1:$1/" >/dev/null 2>&1 && return 0; sleep 0.1; done; echo "viewer: no server on $1"; exit 1; }
-LP=$(port); RP=$(port)
+# Every server binds port 0 and says where it listens ("viewer at URL"): no
+# port is picked here and released for someone else to take.
+url_in() { for _ in $(seq 300); do u=$(grep -o 'viewer at http://[0-9.:]*/' "$1" | head -1 | cut -d' ' -f3); [ -n "$u" ] && { echo "$u"; return 0; }; sleep 0.1; done; echo "viewer: no URL in $1" >&2; cat "$1" >&2; exit 1; }
 # A long live run (stopped by this script), telemetry every 10 ticks.
-"$IKT" run scenarios/paper.toml --set ticks=5000000 --set stop_when_collected=false --view --view-port "$LP" --quiet --out "$PW/live" </dev/null 2>"$PW/live.log" &
+"$IKT" run scenarios/paper.toml --set ticks=5000000 --set stop_when_collected=false --view --view-port 0 --quiet --out "$PW/live" </dev/null 2>"$PW/live.log" &
 PIDS+=($!)
 # A short recorded run, with one broken line spliced in, replayed.
 "$IKT" run scenarios/smoke.toml --set ticks=400 --record --quiet --out "$PW/rec" </dev/null
 sed -i '5i {"tick": "this is not a telemetry frame"' "$PW/rec/telemetry.jsonl"
-"$IKT" view --replay "$PW/rec" --port "$RP" >/dev/null &
+"$IKT" view --replay "$PW/rec" --port 0 >"$PW/rec.url" &
 PIDS+=($!)
 # 1 000 robots on the in-memory bus, a frame every 10 ticks, replayed.
-BP=$(port)
 "$IKT" run scenarios/paper.toml --layout tasks --transport mem --set robots.ignorant=999 --set ticks=500 \
   --set arena.spawn_side=2000 --record --quiet --out "$PW/big" </dev/null
 BIG_FRAMES=$(wc -l <"$PW/big/telemetry.jsonl")
-"$IKT" view --replay "$PW/big" --port "$BP" >/dev/null &
+"$IKT" view --replay "$PW/big" --port 0 >"$PW/big.url" &
 PIDS+=($!)
-wait_http "$LP"; wait_http "$RP"; wait_http "$BP"
+LIVE=$(url_in "$PW/live.log"); REC=$(url_in "$PW/rec.url"); BIG=$(url_in "$PW/big.url")
 mkdir -p target
-node "$PW/viewer-test.mjs" "http://127.0.0.1:$LP/" "http://127.0.0.1:$RP/" target/viewer-screenshot.png 40 \
-  "http://127.0.0.1:$BP/" "$BIG_FRAMES"
+node "$PW/viewer-test.mjs" "$LIVE" "$REC" target/viewer-screenshot.png 40 "$BIG" "$BIG_FRAMES"

@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{root, scenario, wait_exit, Kids, IKT};
+use common::{ready, root, scenario, wait_exit, Kids, IKT};
 
 fn ikt(args: &[&str]) -> std::process::Output {
     Command::new(IKT).args(args).stdin(Stdio::null()).output().expect("run ikt")
@@ -152,8 +152,6 @@ fn same_seed_same_numbers_as_processes_tasks_and_in_memory() {
 fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("kill");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let ep = format!("tcp/127.0.0.1:{port}");
     let run = format!("kill-{}", std::process::id());
     let mut kids = Kids(vec![]);
     let mut world = Command::new(IKT)
@@ -163,7 +161,7 @@ fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
             "--run",
             &run,
             "--listen",
-            &ep,
+            "tcp/127.0.0.1:0",
             "--progress",
             "--set",
             "ticks=3000",
@@ -175,7 +173,7 @@ fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
         .unwrap();
     let mut lines = BufReader::new(world.stdout.take().unwrap()).lines();
     kids.0.push(world);
-    assert_eq!(lines.next().unwrap().unwrap(), "READY");
+    let ep = ready(lines.next(), "the world");
     for i in 0..10 {
         kids.0.push(
             Command::new(IKT).args(["agent", "--run", &run, "--id", &i.to_string(), "--connect", &ep]).spawn().unwrap(),
@@ -361,12 +359,19 @@ fn ctrl_c_stops_a_run_in_one_process_and_keeps_what_it_measured() {
             .args(["run", scenario("smoke.toml").to_str().unwrap(), "--layout", "tasks", "--transport", transport])
             .args(["--set", "ticks=10000000", "--set", "stop_when_collected=false", "--quiet", "--out"])
             .arg(&out)
+            .args(["--record", "--set", "telemetry_every=10"])
             .stdin(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        // Let it run a while (this layout writes its files at the end only).
-        std::thread::sleep(Duration::from_millis(1500));
+        // This layout writes its result files at the end only; the recording
+        // grows as it goes, so bytes in it mean the run is under way.
+        let rec = out.join("telemetry.jsonl.tmp");
+        let end = Instant::now() + Duration::from_secs(60);
+        while std::fs::metadata(&rec).map(|m| m.len()).unwrap_or(0) == 0 {
+            assert!(Instant::now() < end, "{transport}: the run never got under way");
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let status = interrupt(&mut run, transport);
         assert!(!status.success(), "{transport}: an interrupted run says so");
         let s = summary(&out);
@@ -412,7 +417,12 @@ fn ctrl_c_ends_every_child_process() {
         assert!(Instant::now() < end, "the world and 10 robots never started ({} children)", k.len());
         std::thread::sleep(Duration::from_millis(50));
     };
-    std::thread::sleep(Duration::from_millis(500));
+    // Under way: the world has written rows (tick 0 and tick 100).
+    let csv = tmp.path().join("x/timeseries.csv");
+    while std::fs::read_to_string(&csv).map(|t| t.lines().count()).unwrap_or(0) < 3 {
+        assert!(Instant::now() < end, "the run never got under way");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let status = interrupt(&mut run, "processes");
     assert!(!status.success(), "an interrupted run says so");
     for k in kids {

@@ -13,7 +13,7 @@
 //! hostile traffic itself may differ (what was heard, dropped, refused).
 
 use ikt_launch::certs::{self, CertsArgs};
-use ikt_net::config::{free_loopback, Endpoints, Role, Security, Tls};
+use ikt_net::config::{loopback_any, Endpoints, Role, Security, Tls};
 use ikt_net::tls::{Identity, TlsDir};
 use ikt_net::transport::Transport;
 use ikt_net::zenoh_transport::ZenohTransport;
@@ -30,7 +30,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 mod common;
-use common::{scenario, wait_exit, Kids, IKT};
+use common::{ready, scenario, wait_exit, Kids, IKT};
 
 const ME: RobotId = RobotId(0);
 const TICKS: &str = "ticks=1200";
@@ -152,19 +152,30 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
         me: Identity::World,
         guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10 }),
     });
-    let ep = free_loopback(&world_sec).unwrap();
     let out = tmp.join(name);
     let log = tmp.join(format!("{name}.log"));
     let mut w = Command::new(IKT);
     w.arg("world").arg(scenario("smoke.toml"));
-    w.args(["--run", &run, "--listen", &ep, "--seed", "3", "--set", TICKS, "--set", "modality=QRA", "--out"]);
+    w.args([
+        "--run",
+        &run,
+        "--listen",
+        &loopback_any(&world_sec),
+        "--seed",
+        "3",
+        "--set",
+        TICKS,
+        "--set",
+        "modality=QRA",
+        "--out",
+    ]);
     w.arg(&out).arg("--tls").arg(certs.path());
     let mut world =
         w.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(std::fs::File::create(&log).unwrap()).spawn().unwrap();
     let stdout = world.stdout.take().unwrap();
     let mut kids = Kids(vec![world]);
     let mut lines = BufReader::new(stdout).lines();
-    assert_eq!(lines.next().and_then(Result::ok).as_deref(), Some("READY"), "the world came up");
+    let ep = ready(lines.next(), "the world");
 
     // Robot 0: this session, robot 0's certificate.
     let sec = Security::Tls(Tls { dir: certs.clone(), me: Identity::Robot(ME), guard: None });
@@ -299,16 +310,16 @@ fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
     ikt_net::config::default_zenoh_runtime();
     let run = format!("hostile-setup-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run).unwrap());
-    let ep = free_loopback(&Security::Plain).unwrap();
     let hub = Arc::new(
         ZenohTransport::open(
             keys,
             Role::Router,
-            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Endpoints { listen: vec![loopback_any(&Security::Plain)], connect: vec![] },
             &Security::Plain,
         )
         .expect("hub"),
     );
+    let ep = hub.endpoint().expect("the hub listens");
     let (tx, rx) = std::sync::mpsc::channel();
     let _watch = hub
         .watch_presence(Box::new(move |who, alive| {

@@ -4,7 +4,7 @@
 //! with a scripted fake agent.
 
 use ikt_agent::runner::{self, AgentHandle};
-use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::config::{loopback_any, Endpoints, Role, Security};
 use ikt_net::transport::{Subscription, Transport};
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::cells::CellGrid;
@@ -22,6 +22,13 @@ const LIMIT: Duration = Duration::from_secs(20);
 
 fn run_name(tag: &str) -> String {
     format!("t-{tag}-{}", std::process::id())
+}
+
+/// The run's hub on a port the OS picks as it binds, and the endpoint to connect to.
+fn hub(keys: &Keys) -> (Arc<ZenohTransport>, String) {
+    let t = open(keys, Role::Router, &loopback_any(&Security::Plain));
+    let ep = t.endpoint().expect("the hub listens");
+    (t, ep)
 }
 
 fn open(keys: &Keys, role: Role, ep: &str) -> Arc<ZenohTransport> {
@@ -67,8 +74,7 @@ struct Script {
 impl Script {
     fn new(tag: &str, modality: Modality, types: &[RobotType]) -> Script {
         let keys = Keys::new(RunName::new(&run_name(tag)).unwrap());
-        let ep = free_loopback_endpoint().unwrap();
-        let t = open(&keys, Role::Router, &ep);
+        let (t, ep) = hub(&keys);
         let n = types.len();
         let (tx, acts) = mpsc::channel();
         let mut subs = Vec::new();
@@ -402,8 +408,7 @@ impl WithFake {
     ) -> WithFake {
         let name = run_name(tag);
         let keys = Keys::new(RunName::new(&name).unwrap());
-        let ep = free_loopback_endpoint().unwrap();
-        let hub = open(&keys, Role::Router, &ep);
+        let (hub, ep) = hub(&keys);
         let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
         let world = ikt_world::server::start(hub.clone(), sc, opts, true).unwrap();
         let agents = (0..2)
@@ -693,8 +698,7 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
 #[test]
 fn a_subscription_declared_in_a_callback_is_routed_before_the_next_message() {
     let keys = Keys::new(RunName::new(&run_name("order")).unwrap());
-    let ep = free_loopback_endpoint().unwrap();
-    let hub = open(&keys, Role::Router, &ep);
+    let (hub, ep) = hub(&keys);
     let client = open(&keys, Role::Client, &ep);
     let got = Arc::new(AtomicUsize::new(0));
     let (acks_tx, acks) = mpsc::channel::<u32>();

@@ -2,11 +2,11 @@
 //! join, who may speak for whom, and that security changes no number.
 
 use ikt_launch::certs::{self, CertsArgs};
-use ikt_net::config::{free_loopback, zenoh_config, Endpoints, Role, Security, Tls};
+use ikt_net::config::{loopback_any, zenoh_config, Endpoints, Role, Security, Tls};
 use ikt_net::tls::{Guard, Identity, TlsDir};
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::cells::Cell;
-use ikt_wire::keys::{Key, Keys, RadioKind, RunName};
+use ikt_wire::keys::{Key, Keys, Presence, RadioKind, RunName};
 use ikt_wire::RobotId;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 mod common;
-use common::{scenario, wait_exit, Kids, IKT};
+use common::{ready, scenario, wait_exit, Kids, IKT};
 
 fn smoke() -> PathBuf {
     scenario("smoke.toml")
@@ -48,14 +48,14 @@ fn only_a_certificate_of_the_run_ca_joins() {
     let guard = Guard { keys: keys.clone(), robots: 4 };
     let plain = Security::Plain;
     let hub_sec = tls(&dir, Identity::World, Some(guard));
-    let ep = free_loopback(&hub_sec).unwrap();
     let hub = ZenohTransport::open(
         keys.clone(),
         Role::Router,
-        &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+        &Endpoints { listen: vec![loopback_any(&hub_sec)], connect: vec![] },
         &hub_sec,
     )
     .expect("TLS hub");
+    let ep = hub.endpoint().expect("the hub listens");
     let at = |sec: &Security, ep: &str| {
         zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec![ep.to_string()] }, sec).unwrap()
     };
@@ -118,6 +118,17 @@ impl Attacker {
             })
             .wait()
             .unwrap();
+        // In place before the robots start: once the hub answers a query
+        // for the world's token, it has taken the subscription declared
+        // before it on this link (one ordered link), so nothing is missed.
+        let end = Instant::now() + Duration::from_secs(30);
+        loop {
+            let replies = session.liveliness().get(keys.presence(Presence::World)).wait().expect("liveliness get");
+            if replies.recv_timeout(Duration::from_secs(5)).is_ok_and(|r| r.is_some()) {
+                break;
+            }
+            assert!(Instant::now() < end, "the attacker never reached the world");
+        }
         let stop = Arc::new(AtomicBool::new(false));
         let sent = Arc::new(AtomicU64::new(0));
         let (s2, st, n) = (session.clone(), stop.clone(), sent.clone());
@@ -173,11 +184,20 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
         Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10 })),
         None => Security::Plain,
     };
-    let ep = free_loopback(&world_sec).unwrap();
     let out = tmp.join(name);
     let log = tmp.join(format!("{name}.log"));
     let mut w = Command::new(IKT);
-    w.arg("world").arg(smoke()).args(["--run", &run, "--listen", &ep, "--seed", "5", "--set", TICKS, "--out"]);
+    w.arg("world").arg(smoke()).args([
+        "--run",
+        &run,
+        "--listen",
+        &loopback_any(&world_sec),
+        "--seed",
+        "5",
+        "--set",
+        TICKS,
+        "--out",
+    ]);
     w.arg(&out).env("RUST_LOG", "warn,zenoh::net::routing::interceptor::access_control=trace");
     if let Some(d) = certs {
         w.arg("--tls").arg(d.path());
@@ -187,13 +207,12 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
     let stdout = world.stdout.take().unwrap();
     let mut kids = Kids(vec![world]);
     let mut lines = BufReader::new(stdout).lines();
-    assert_eq!(lines.next().and_then(Result::ok).as_deref(), Some("READY"), "the world came up");
+    let ep = ready(lines.next(), "the world");
     let attacker_sec = match certs {
         Some(d) => tls(d, Identity::Robot(RobotId(3)), None),
         None => Security::Plain,
     };
     let attacker = Attacker::start(&keys, &ep, &attacker_sec);
-    std::thread::sleep(Duration::from_millis(300));
     let mut r = Command::new(IKT);
     r.arg("run").arg(smoke()).args(["--connect", &ep, "--run", &run, "--seed", "5", "--set", TICKS, "--quiet"]);
     if let Some(d) = certs {
@@ -302,9 +321,17 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
     let dir = write_certs(&tmp.path().join("certs"), 6);
     let run = format!("trust-router-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run).unwrap());
-    let ep = free_loopback(&tls(&dir, Identity::Router, None)).unwrap();
     let router = Command::new(IKT)
-        .args(["router", "--listen", &ep, "--run", &run, "--robots", "6", "--tls"])
+        .args([
+            "router",
+            "--listen",
+            &loopback_any(&tls(&dir, Identity::Router, None)),
+            "--run",
+            &run,
+            "--robots",
+            "6",
+            "--tls",
+        ])
         .arg(dir.path())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -313,7 +340,7 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
         .unwrap();
     let mut kids = Kids(vec![router]);
     let stdout = kids.0[0].stdout.take().unwrap();
-    assert_eq!(BufReader::new(stdout).lines().next().and_then(Result::ok).as_deref(), Some("READY"));
+    let ep = ready(BufReader::new(stdout).lines().next(), "the router");
     let client = |who: Identity| {
         let cfg =
             zenoh_config(Role::Client, &Endpoints { listen: vec![], connect: vec![ep.clone()] }, &tls(&dir, who, None))

@@ -6,7 +6,7 @@
 
 use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
-use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::config::{loopback_any, Endpoints, Role, Security};
 use ikt_net::transport::{Publisher, Transport};
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::keys::{Key, Keys, Pattern, Presence, RunName};
@@ -116,16 +116,16 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
     let cpu_before = runcmd::children_cpu_seconds();
     let run = format!("bare-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run)?);
-    let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let t = Arc::new(
         ZenohTransport::open(
             keys,
             Role::Router,
-            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Endpoints { listen: vec![loopback_any(&Security::Plain)], connect: vec![] },
             &Security::Plain,
         )
         .map_err(|e| e.to_string())?,
     );
+    let ep = t.endpoint().map_err(|e| e.to_string())?;
     let present = Arc::new(AtomicUsize::new(0));
     let p2 = present.clone();
     let _w = t

@@ -3,7 +3,7 @@
 //! (`Transport::Mem`, the fast path for sweeps). Same code as the processes.
 
 use ikt_agent::runner::{self, AgentHandle};
-use ikt_net::config::{free_loopback_endpoint, Endpoints, Role, Security};
+use ikt_net::config::{loopback_any, Endpoints, Role, Security};
 use ikt_net::mem::{MemBus, MemTransport};
 use ikt_net::transport::Transport;
 use ikt_net::zenoh_transport::ZenohTransport;
@@ -57,17 +57,17 @@ pub fn run_tasks(
     on_start: impl FnOnce(Arc<Progress>),
 ) -> Result<RunResult, String> {
     let keys = Keys::new(RunName::new(run)?);
-    let ep = free_loopback_endpoint().map_err(|e| e.to_string())?;
     let n = scenario.robots.total();
     let tw = Arc::new(
         ZenohTransport::open(
             keys.clone(),
             Role::Router,
-            &Endpoints { listen: vec![ep.clone()], connect: vec![] },
+            &Endpoints { listen: vec![loopback_any(&Security::Plain)], connect: vec![] },
             &Security::Plain,
         )
         .map_err(|e| e.to_string())?,
     );
+    let ep = tw.endpoint().map_err(|e| e.to_string())?;
     let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());

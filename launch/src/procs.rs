@@ -123,9 +123,14 @@ impl Drop for Group {
     }
 }
 
-/// Read lines from a child's stdout until one equals `want` (or EOF / timeout).
-/// Returns the reader for the rest of the stream.
-pub fn wait_for_line(out: ChildStdout, want: &str, limit: Duration) -> Result<BufReader<ChildStdout>, String> {
+/// Read lines from a child's stdout until one starts with the word `want` (or
+/// EOF / timeout). Returns the reader for the rest of the stream and the
+/// line's other words.
+pub fn wait_for_line(
+    out: ChildStdout,
+    want: &str,
+    limit: Duration,
+) -> Result<(BufReader<ChildStdout>, Vec<String>), String> {
     let (tx, rx) = std::sync::mpsc::channel();
     let wanted = want.to_string();
     std::thread::spawn(move || {
@@ -139,11 +144,14 @@ pub fn wait_for_line(out: ChildStdout, want: &str, limit: Duration) -> Result<Bu
                     let _ = tx.send(Err("the world-server exited before it was ready".to_string()));
                     return;
                 }
-                Ok(_) if line.trim() == want => {
-                    let _ = tx.send(Ok(r));
-                    return;
+                Ok(_) => {
+                    let mut words = line.split_whitespace();
+                    if words.next() == Some(want.as_str()) {
+                        let rest = words.map(str::to_string).collect();
+                        let _ = tx.send(Ok((r, rest)));
+                        return;
+                    }
                 }
-                Ok(_) => {}
             }
         }
     });

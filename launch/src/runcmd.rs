@@ -319,16 +319,14 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let n = sc.robots.total() as u16;
     check_tls(args.tls.as_deref(), [Identity::World].into_iter().chain((0..n).map(|r| Identity::Robot(RobotId(r)))))?;
     let security = Security::from_option(args.tls.as_deref(), Identity::World, None);
-    let ep = match &args.listen {
-        Some(l) => l.clone(),
-        None => ikt_net::config::free_loopback(&security).map_err(|e| e.to_string())?,
-    };
+    // By default port 0: the world binds a free port and names it on its READY line.
+    let listen = args.listen.clone().unwrap_or_else(|| ikt_net::config::loopback_any(&security));
     // The result folder is the world's to write; remove a stale summary so
     // that an old run cannot pass for this one.
     let _ = std::fs::remove_file(out.join("summary.json"));
     let mut group = Group::default();
     let mut wc = procs::command(exe);
-    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &ep, "--progress"]).arg("--out").arg(out);
+    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(out);
     for s in &args.sets {
         wc.args(["--set", s]);
     }
@@ -347,11 +345,21 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let mut world = Proc::spawn("world-server".into(), wc, true).map_err(|e| format!("spawn world-server: {e}"))?;
     let stdout = world.take_stdout().expect("piped");
     group.procs.push(world);
-    let reader = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
+    let (reader, listening) = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
+    let ep = listening.into_iter().next().ok_or("the world-server listens on no endpoint")?;
+    if args.listen.is_some() {
+        // Asked for a listener (other clients will join): say where it is, port 0 resolved.
+        eprintln!("world at {ep}");
+    }
     let viewer = if args.view {
         let observer = Security::from_option(args.tls.as_deref(), Identity::Observer, None);
         let v = crate::view::start(Some(run), Some(&ep), None, args.view_port, &observer)?;
-        pb.println(format!("viewer at {}", v.url));
+        // Said even by a quiet run: with --view-port 0 it is the only way to find the page.
+        if pb.is_hidden() {
+            eprintln!("viewer at {}", v.url);
+        } else {
+            pb.println(format!("viewer at {}", v.url));
+        }
         Some(v)
     } else {
         None

@@ -201,15 +201,18 @@ fn secure(c: &mut zenoh::Config, role: Role, tls: &Tls) -> Result<(), ConfigErro
     Ok(())
 }
 
-/// A free TCP port on 127.0.0.1, for a hub that the caller starts next.
-pub fn free_loopback_endpoint() -> std::io::Result<String> {
-    free_loopback(&Security::Plain)
+/// An endpoint of `security`'s scheme on 127.0.0.1 with port 0: the OS picks
+/// a free port as the listener binds, so nothing can take it in between. The
+/// session that listens says which port it got (`ZenohTransport::listening`).
+pub fn loopback_any(security: &Security) -> String {
+    security.endpoint("127.0.0.1:0")
 }
 
-/// A free port on 127.0.0.1 as an endpoint of `security`'s scheme.
-pub fn free_loopback(security: &Security) -> std::io::Result<String> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-    Ok(security.endpoint(&format!("127.0.0.1:{}", l.local_addr()?.port())))
+/// The endpoints a session actually listens on (port 0 resolved), as the
+/// strings a peer passes to `connect`.
+pub fn listening(session: &zenoh::Session) -> Vec<String> {
+    use zenoh::Wait;
+    session.info().locators().wait().iter().map(|l| l.to_string()).collect()
 }
 
 #[cfg(test)]

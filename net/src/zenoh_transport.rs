@@ -34,6 +34,18 @@ impl ZenohTransport {
         Ok(ZenohTransport { session, keys: Arc::new(keys), foreign: Arc::new(AtomicU64::new(0)) })
     }
 
+    /// The endpoints this session listens on, port 0 resolved to the port
+    /// the OS gave (the first is the one to connect to).
+    pub fn listening(&self) -> Vec<String> {
+        crate::config::listening(&self.session)
+    }
+
+    /// The endpoint to connect to, for a session opened with one listen
+    /// endpoint (an error if it listens on none).
+    pub fn endpoint(&self) -> Result<String, TransportError> {
+        self.listening().into_iter().next().ok_or_else(|| TransportError("the session listens on no endpoint".into()))
+    }
+
     /// The session underneath (tests, the router).
     pub fn session(&self) -> &Session {
         &self.session

@@ -39,3 +39,12 @@ pub fn wait_exit(child: &mut Child, limit: std::time::Duration, what: &str) -> s
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// The first line of a hub process (`ikt world`, `ikt router`): `READY` and the
+/// endpoints it listens on. Returns the first, the one to connect to.
+pub fn ready(line: Option<std::io::Result<String>>, what: &str) -> String {
+    let line = line.and_then(Result::ok).unwrap_or_default();
+    let mut words = line.split_whitespace();
+    assert_eq!(words.next(), Some("READY"), "{what} came up: {line:?}");
+    words.next().unwrap_or_else(|| panic!("{what} names no endpoint: {line:?}")).to_string()
+}

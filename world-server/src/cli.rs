@@ -61,6 +61,11 @@ pub fn main(args: &WorldArgs) -> i32 {
     }
 }
 
+/// `READY` and the endpoints a hub listens on: the line a launcher waits for.
+pub fn ready_line(listening: &[String]) -> String {
+    std::iter::once("READY").chain(listening.iter().map(String::as_str)).collect::<Vec<_>>().join(" ")
+}
+
 fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let bad = |e: String| (2, e);
     let text = std::fs::read_to_string(&args.scenario).map_err(|e| bad(format!("{}: {e}", args.scenario.display())))?;
@@ -87,8 +92,9 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         .map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
     crate::signals::install();
     let h = server::start(t.clone(), scenario, opts, true).map_err(|e| bad(e.to_string()))?;
-    // The launcher waits for this line before it starts robots.
-    println!("READY");
+    // The launcher waits for this line before it starts robots; it names the
+    // endpoints the world listens on (port 0 resolved), the ones to connect to.
+    println!("{}", ready_line(&t.listening()));
     let p = h.progress.clone();
     let write_rows = |files: &mut crate::results::TrialWriter| {
         if let Err(e) = files.rows(&h.take_new_rows()) {
