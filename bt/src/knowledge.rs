@@ -637,4 +637,119 @@ mod tests {
         assert_eq!(added, MAX_BUFFERED);
         assert_eq!(b.len(), MAX_BUFFERED);
     }
+
+    /// Received knowledge names what it refuses: the leaf that is not
+    /// control, a slot however deep, a condition outside the control task in s_q.
+    #[test]
+    fn received_knowledge_is_control_only_and_says_which_leaf_is_not() {
+        let sq = "<sq><c>(target_seen)<c>(target_is_red)<e>";
+        assert_eq!(Item::from_wire(sq, "<a>(pick)").map(|i| i.colour()), Ok(Some(Colour::Red)));
+        let no_colour = Item { s_q: vec![Cond::TargetSeen], t_ka: Node::Action(crate::tree::Act::Pick) };
+        assert_eq!(no_colour.colour(), None);
+        // t_ka: a leaf of another concern, first or deep.
+        let e = Item::from_wire(sq, "<sq><a>(pick)<a>(use_answer)<e>").unwrap_err();
+        assert_eq!(e, Rejected::NotControl("use_answer".into()));
+        assert_eq!(e.to_string(), "`use_answer` is not a leaf of the control task");
+        // t_ka: a slot of the layout, at the top or inside a sequence.
+        for t_ka in ["<st:T_NK><a>(pick)<e>", "<sq><a>(pick)<st:T_NK><a>(pick)<e><e>"] {
+            let e = Item::from_wire(sq, t_ka).unwrap_err();
+            assert_eq!(e, Rejected::Slot, "{t_ka}");
+            assert_eq!(e.to_string(), "received knowledge may not hold a labelled sub-tree");
+        }
+        // s_q: a condition of the radio task is named; an action is not a condition.
+        let e = Item::from_wire("<sq><c>(target_seen)<c>(querying)<e>", "<a>(pick)").unwrap_err();
+        assert_eq!(e, Rejected::NotControl("querying".into()));
+        let e = Item::from_wire("<sq><a>(pick)<e>", "<a>(pick)").unwrap_err();
+        assert_eq!(e.to_string(), "s_q is not a sequence of conditions");
+        assert!(Item::from_wire("<sq", "<a>(pick)").unwrap_err().to_string().starts_with("stringBT error at byte "));
+    }
+
+    /// An item whose printed size (under T_NK) is exactly `size` bytes: a
+    /// distinct s_q of `k` conditions, the rest filled with picks (16- and
+    /// 9-byte leaves reach every size past a small one).
+    fn of_size(k: usize, size: usize) -> Item {
+        for seen in 0..9 {
+            let mut s_q = vec![Cond::Carrying; k / 8];
+            s_q.extend(std::iter::repeat_n(Cond::AtDestination, k % 8));
+            s_q.extend(std::iter::repeat_n(Cond::TargetSeen, seen));
+            s_q.push(Cond::TargetIs(Colour::Yellow));
+            let empty = stringbt::print(&Item { s_q: s_q.clone(), t_ka: Node::Sequence(vec![]) }.tree()).len();
+            let pick = "<a>(pick)".len();
+            if size >= empty && (size - empty).is_multiple_of(pick) {
+                let t_ka = Node::Sequence(vec![Node::Action(crate::tree::Act::Pick); (size - empty) / pick]);
+                let item = Item { s_q, t_ka };
+                assert_eq!(stringbt::print(&item.tree()).len(), size);
+                return item;
+            }
+        }
+        panic!("no item of {size} bytes")
+    }
+
+    /// The byte cap admits an item that fills it exactly and refuses one byte more.
+    #[test]
+    fn merged_knowledge_may_fill_the_byte_cap_exactly() {
+        for over in [0, 1] {
+            let mut k = ignorant();
+            let mut bytes = 0;
+            let mut i = 0;
+            while MAX_ITEM_BYTES - bytes > 2000 {
+                let item = of_size(i, 1000);
+                assert_eq!(k.merge(&item), Merge::Merged);
+                bytes += 1000;
+                i += 1;
+            }
+            let last = of_size(i, MAX_ITEM_BYTES - bytes + over);
+            let want = if over == 0 { Merge::Merged } else { Merge::Refused(Refusal::Full) };
+            assert_eq!(k.merge(&last), want, "{over} byte(s) over");
+            assert_eq!(k.version as usize, i + usize::from(over == 0), "one version per merge");
+            assert_eq!(
+                Refusal::Full.to_string(),
+                format!("knowledge full ({MAX_ITEMS} items or {MAX_ITEM_BYTES} bytes)")
+            );
+        }
+    }
+
+    /// The buffer's byte cap likewise, and `has` finds exactly what it holds.
+    #[test]
+    fn the_buffer_may_fill_its_byte_cap_exactly_and_knows_what_it_holds() {
+        for over in [0, 1] {
+            let mut b = Buffer::default();
+            let mut i = 0;
+            while MAX_BUFFERED_BYTES - b.bytes() > 2400 {
+                assert!(b.add(of_size(i, 1200), 0, 10));
+                i += 1;
+            }
+            // Item::bytes counts s_q and t_ka text (no enclosing sequence):
+            // find the size under T_NK that gives the bytes wanted.
+            let want_bytes = MAX_BUFFERED_BYTES - b.bytes() + over;
+            let mut size = want_bytes;
+            let last = loop {
+                let it = of_size(i, size);
+                match it.bytes().cmp(&want_bytes) {
+                    std::cmp::Ordering::Equal => break it,
+                    std::cmp::Ordering::Greater => size -= 1,
+                    std::cmp::Ordering::Less => size += 1,
+                }
+            };
+            let s_q = last.s_q.clone();
+            assert_eq!(b.add(last, 0, 10), over == 0, "{over} byte(s) over");
+            assert_eq!(b.has(&s_q), over == 0);
+            assert!(b.has(&b.items[0].item.s_q.clone()));
+            assert!(!b.has(&s_q_for(Colour::Blue)));
+        }
+    }
+
+    /// Algorithm 1 counts what `merge` refuses, one per refused item.
+    #[test]
+    fn eu_counts_each_refused_item() {
+        let mut k = ignorant();
+        for i in 0..MAX_ITEMS {
+            assert_eq!(k.merge(&of_size(i, 400)), Merge::Merged);
+        }
+        let mut b = Buffer::default();
+        for c in [Colour::Red, Colour::Green] {
+            b.add(Item::for_colour(c), 0, 10);
+        }
+        assert_eq!(eavesdrop_update(&mut k, &mut b), Outcome { status: Status::Success, merged: 0, refused: 2 });
+    }
 }
