@@ -16,6 +16,7 @@ fn main() {
         ticks: None,
         sets: vec![],
         jobs: None,
+        threads: None,
         out: Some(out.path().to_path_buf()),
         layout: ikt_launch::runcmd::Layout::Tasks,
         quiet: true,

@@ -33,7 +33,12 @@ fn main() {
         )
     };
     let world_t = open(Role::Router, vec![a.clone(), b.clone()], vec![]);
-    let opts = ServerOptions { run: "example-05".into(), handshake_timeout: Duration::from_secs(60), record: None };
+    let opts = ServerOptions {
+        run: "example-05".into(),
+        handshake_timeout: Duration::from_secs(60),
+        record: None,
+        pool: Default::default(),
+    };
     let world = server::start(world_t.clone(), sc.clone(), opts, true).expect("the world");
     println!("world listening on {a} and {b}");
     let mut robots = vec![];

@@ -409,7 +409,12 @@ impl WithFake {
         let name = run_name(tag);
         let keys = Keys::new(RunName::new(&name).unwrap());
         let (hub, ep) = hub(&keys);
-        let opts = ikt_world::server::ServerOptions { run: name.clone(), handshake_timeout: LIMIT, record: None };
+        let opts = ikt_world::server::ServerOptions {
+            run: name.clone(),
+            handshake_timeout: LIMIT,
+            record: None,
+            pool: Default::default(),
+        };
         let world = ikt_world::server::start(hub.clone(), sc, opts, true).unwrap();
         let agents = (0..2)
             .map(|i| {
@@ -791,4 +796,47 @@ fn an_over_announcing_robot_delays_nobody() {
     assert_eq!(r.summary.counters.radio_rejected, 200, "the wrong cell, every tick");
     assert_eq!(r.summary.dead_robots, Vec::<u16>::new());
     w.close();
+}
+
+/// The fast layout on several threads: the same summary, time series and
+/// trees as on one, for every seed and modality tried (agents step in
+/// parallel, their outputs are merged in id order).
+#[test]
+fn every_thread_count_gives_the_same_run() {
+    use ikt_launch::inproc::{run_mem_with, MemOptions};
+    use ikt_net::parallel::Pool;
+    let text = std::fs::read_to_string(common_root().join("scenarios/paper.toml")).unwrap();
+    let pools: Vec<Pool> = [1, 2, 7].into_iter().map(|n| Pool::new(n).unwrap()).collect();
+    for seed in [1u64, 2, 3] {
+        for modality in ["QRA", "QRU", "EU", "EBU"] {
+            // Short ranges and cells: robots change cells every few ticks and radio is busy.
+            let sets = [
+                format!("seed={seed}"),
+                format!("modality={modality}"),
+                "ticks=2500".into(),
+                "comm_range=150".into(),
+                "stop_when_collected=false".into(),
+            ];
+            let sc = Scenario::from_toml(&text, &sets).unwrap();
+            let runs: Vec<_> = pools
+                .iter()
+                .map(|p| {
+                    let mo = MemOptions { record: None, pool: p.clone() };
+                    let r = run_mem_with(sc.clone(), "threads", mo, |_| {}).unwrap();
+                    let summary = ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap());
+                    (summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.counters.radio_heard)
+                })
+                .collect();
+            assert!(runs[0].3 > 0, "seed {seed} {modality}: radio was heard");
+            for (r, p) in runs.iter().zip(&pools).skip(1) {
+                assert!(r.0 == runs[0].0, "seed {seed} {modality}: summary on {} threads", p.threads());
+                assert!(r.1 == runs[0].1, "seed {seed} {modality}: time series on {} threads", p.threads());
+                assert!(r.2 == runs[0].2, "seed {seed} {modality}: trees on {} threads", p.threads());
+            }
+        }
+    }
+}
+
+fn common_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }

@@ -374,7 +374,12 @@ pub fn world(data: &[u8]) {
     s.stop_when_collected = false;
     s.validate().expect("the harness scenario is valid");
     let n = s.robots.total() as u16;
-    let opts = ServerOptions { run: "fuzz".into(), handshake_timeout: Duration::from_secs(60), record: None };
+    let opts = ServerOptions {
+        run: "fuzz".into(),
+        handshake_timeout: Duration::from_secs(60),
+        record: None,
+        pool: Default::default(),
+    };
     let mut now = Instant::now();
     let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), now);
     let mut out = Out::new();

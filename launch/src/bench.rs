@@ -4,9 +4,11 @@
 //! one ~100-byte sample per robot and waits for every reply), their ratio,
 //! and the single-process layouts.
 
+use crate::inproc::MemOptions;
 use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
 use ikt_net::config::{loopback_any, Endpoints, Role, Security};
+use ikt_net::parallel::Pool;
 use ikt_net::transport::{Publisher, Transport};
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::keys::{Key, Keys, Pattern, Presence, RunName};
@@ -276,6 +278,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     }
     let mut tasks_tps = None;
     let mut mem_tps = None;
+    let mut mem_threads_tps = None;
     if !a.only_processes {
         let sc = runcmd::load_scenario(&scen, None, &[])?;
         let r = runcmd::run_in_process(
@@ -288,15 +291,23 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         tasks_tps = Some(r.summary.ticks_per_second);
         let mut sc_long = sc.clone();
         sc_long.ticks = a.ticks.max(20_000);
-        let r = runcmd::run_in_process(sc_long, "bench-m", TransportKind::Mem, &ProgressBar::hidden())?;
+        let r = runcmd::run_in_process(sc_long.clone(), "bench-m", TransportKind::Mem, &ProgressBar::hidden())?;
         println!("(d) simulator, in-memory bus, one thread          {:>9.0} ticks/s", r.summary.ticks_per_second);
         mem_tps = Some(r.summary.ticks_per_second);
+        if cores > 1 {
+            let mo = MemOptions { record: None, pool: Pool::new(cores)? };
+            let rn = runcmd::run_in_process_with(sc_long, "bench-mn", TransportKind::Mem, mo, &ProgressBar::hidden())?;
+            let tps = rn.summary.ticks_per_second;
+            println!("    in-memory bus, {cores} threads                    {tps:>9.0} ticks/s");
+            println!("    {cores} threads / one thread                      {:>9.2}", tps / r.summary.ticks_per_second);
+            mem_threads_tps = Some(tps);
+        }
     }
     if let Some(p) = &a.json {
         let j = serde_json::json!({
             "robots": a.robots, "ticks": a.ticks, "cores": cores,
             "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
-            "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps,
+            "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps, "simulator_mem_threads_tps": mem_threads_tps,
             "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
             "cpu_us_per_process_tick": cpu_per_robot_tick_us,

@@ -5,6 +5,7 @@
 use ikt_agent::runner::{self, AgentHandle};
 use ikt_net::config::{loopback_any, Endpoints, Role, Security};
 use ikt_net::mem::{MemBus, MemTransport};
+use ikt_net::parallel::Pool;
 use ikt_net::transport::Transport;
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::keys::{Keys, RunName};
@@ -17,25 +18,41 @@ use std::time::{Duration, Instant};
 /// Run a trial on the in-memory bus, single-threaded. `on_start` gets the
 /// world's progress counters (for a progress bar on another thread).
 pub fn run_mem(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
-    run_mem_recorded(scenario, run, None, on_start)
+    run_mem_with(scenario, run, MemOptions::default(), on_start)
 }
 
-/// `run_mem`, recording the telemetry stream into `record` if given.
-pub fn run_mem_recorded(
+/// How an in-memory run goes beyond the scenario.
+#[derive(Clone, Debug, Default)]
+pub struct MemOptions {
+    /// Record the telemetry stream into this file.
+    pub record: Option<std::path::PathBuf>,
+    /// The threads the agents' steps and the world's sensing run on (the
+    /// same results for every number).
+    pub pool: Pool,
+}
+
+/// `run_mem` with options: recording, threads.
+pub fn run_mem_with(
     scenario: Scenario,
     run: &str,
-    record: Option<std::path::PathBuf>,
+    mo: MemOptions,
     on_start: impl FnOnce(Arc<Progress>),
 ) -> Result<RunResult, String> {
-    let bus = MemBus::new();
+    let bus = MemBus::with_pool(mo.pool.clone());
     let n = scenario.robots.total();
-    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(3600), record };
+    let opts = ServerOptions {
+        run: run.to_string(),
+        handshake_timeout: Duration::from_secs(3600),
+        record: mo.record,
+        pool: mo.pool,
+    };
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     // The bus delivers on this thread, inside the call that declares the
-    // last robot's presence; the world itself stops on Ctrl-C. No other
-    // thread: a single-threaded process keeps glibc's malloc on its fast path.
+    // last robot's presence; the world itself stops on Ctrl-C. With one
+    // thread no other thread exists: a single-threaded process keeps glibc's
+    // malloc on its fast path. With a pool, a tick's steps run on its threads.
     let agents: Vec<AgentHandle> = (0..n)
         .map(|i| runner::start(Arc::new(MemTransport::new(&bus)), RobotId(i as u16), false))
         .collect::<Result<_, _>>()
@@ -68,7 +85,8 @@ pub fn run_tasks(
         .map_err(|e| e.to_string())?,
     );
     let ep = tw.endpoint().map_err(|e| e.to_string())?;
-    let opts = ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record };
+    let opts =
+        ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record, pool: Pool::one() };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     let mut sessions = Vec::with_capacity(n);

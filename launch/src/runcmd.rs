@@ -2,9 +2,10 @@
 //! robot over zenoh on loopback; or as tasks in this process; or on the
 //! in-memory bus. Also the multi-host role that starts only robots I..=J.
 
-use crate::inproc;
+use crate::inproc::{self, MemOptions};
 use crate::procs::{self, Group, Proc};
 use ikt_net::config::Security;
+use ikt_net::parallel::Pool;
 use ikt_net::tls::Identity;
 use ikt_wire::RobotId;
 use ikt_world::metrics::Summary;
@@ -87,6 +88,10 @@ pub struct RunArgs {
     /// authentication, the world enforces per-robot access control
     #[arg(long)]
     pub tls: Option<PathBuf>,
+    /// Threads of the in-memory bus (default: the machine's cores; 1: one
+    /// thread). The results are the same for every number.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    pub threads: Option<u16>,
 }
 
 impl RunArgs {
@@ -110,6 +115,7 @@ impl RunArgs {
             view: false,
             view_port: 0,
             tls: None,
+            threads: None,
         }
     }
 }
@@ -178,6 +184,9 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     if args.tls.is_some() && args.layout != Layout::Processes {
         return Err("--tls secures links between processes: use it with --layout processes".into());
     }
+    if args.threads.is_some() && args.transport != TransportKind::Mem {
+        return Err("--threads sets the in-memory bus's threads: use it with --layout tasks --transport mem".into());
+    }
     if args.view && args.layout != Layout::Processes {
         return Err("--view watches a run over zenoh: use it with --layout processes".into());
     }
@@ -196,8 +205,11 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
         }
         Layout::Tasks => {
             procs::install_signal_handlers();
-            let record = args.record.then(|| out.join("telemetry.jsonl"));
-            let r = run_in_process_recorded(scenario.clone(), &run_name, args.transport, record, &pb)?;
+            let mo = MemOptions {
+                record: args.record.then(|| out.join("telemetry.jsonl")),
+                pool: Pool::new(args.threads.map_or_else(Pool::cores, usize::from))?,
+            };
+            let r = run_in_process_with(scenario.clone(), &run_name, args.transport, mo, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
             if !r.summary.complete {
                 pb.finish_and_clear();
@@ -228,15 +240,15 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
 
 /// A trial in this process with a progress bar fed from the world's counters.
 pub fn run_in_process(scenario: Scenario, run: &str, t: TransportKind, pb: &ProgressBar) -> Result<RunResult, String> {
-    run_in_process_recorded(scenario, run, t, None, pb)
+    run_in_process_with(scenario, run, t, MemOptions::default(), pb)
 }
 
-/// `run_in_process`, recording the telemetry into `record` if given.
-pub fn run_in_process_recorded(
+/// `run_in_process` with options (recording; threads, for the in-memory bus).
+pub fn run_in_process_with(
     scenario: Scenario,
     run: &str,
     t: TransportKind,
-    record: Option<PathBuf>,
+    mo: MemOptions,
     pb: &ProgressBar,
 ) -> Result<RunResult, String> {
     let (tx, rx) = std::sync::mpsc::channel::<Arc<Progress>>();
@@ -254,8 +266,8 @@ pub fn run_in_process_recorded(
         let _ = tx.send(p);
     };
     let r = match t {
-        TransportKind::Mem => inproc::run_mem_recorded(scenario, run, record, on_start),
-        TransportKind::Zenoh => inproc::run_tasks(scenario, run, record, on_start),
+        TransportKind::Mem => inproc::run_mem_with(scenario, run, mo, on_start),
+        TransportKind::Zenoh => inproc::run_tasks(scenario, run, mo.record, on_start),
     };
     let _ = drawer.join();
     r

@@ -32,11 +32,18 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> Result<Scenario, String> {
     Scenario::from_toml(&text, &[]).map_err(|e| e.to_string())
 }
 
+fn one() -> usize {
+    1
+}
+
 /// One size of the fast layout, as printed by `ikt scale-point` (JSON).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FastPoint {
     /// Robots.
     pub robots: u32,
+    /// Threads of the in-memory bus.
+    #[serde(default = "one")]
+    pub threads: usize,
     /// Ticks run.
     pub ticks: u64,
     /// Ticks per second.
@@ -62,6 +69,9 @@ pub struct PointArgs {
     #[arg(long)]
     /// Ticks
     pub ticks: u64,
+    #[arg(long, default_value_t = 1)]
+    /// Threads of the in-memory bus
+    pub threads: usize,
 }
 
 fn status_kib(field: &str) -> u64 {
@@ -78,11 +88,13 @@ pub fn point(a: &PointArgs) -> i32 {
     let run = || -> Result<FastPoint, String> {
         let base = status_kib("VmRSS:");
         let sc = scaled_scenario(a.robots, a.ticks)?;
-        let r = crate::inproc::run_mem(sc, "scale", |_| {})?;
+        let mo = crate::inproc::MemOptions { record: None, pool: ikt_net::parallel::Pool::new(a.threads)? };
+        let r = crate::inproc::run_mem_with(sc, "scale", mo, |_| {})?;
         let peak = status_kib("VmHWM:");
         let s = &r.summary;
         Ok(FastPoint {
             robots: a.robots,
+            threads: a.threads,
             ticks: s.ticks_run,
             ticks_per_second: s.ticks_per_second,
             robot_steps_per_second: s.ticks_per_second * a.robots as f64,
@@ -132,34 +144,51 @@ fn proc_ticks(n: u32) -> u64 {
 pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("ikt bench --scale: {cores} cores; fast layout (in-memory bus, one thread), paper density");
+    println!("ikt bench --scale: {cores} cores; fast layout (in-memory bus) on 1 and {cores} threads, paper density");
     println!(
-        "{:>7} {:>7} {:>10} {:>14} {:>9} {:>11} {:>10}",
-        "robots", "ticks", "ticks/s", "robot-steps/s", "vs 40", "KiB/robot", "dlv/heard"
+        "{:>7} {:>7} {:>10} {:>14} {:>9} {:>11} {:>10} {:>12} {:>8}",
+        "robots",
+        "ticks",
+        "ticks/s",
+        "robot-steps/s",
+        "vs 40",
+        "KiB/robot",
+        "dlv/heard",
+        format!("{cores} threads"),
+        "speedup"
     );
-    let mut fp: Vec<FastPoint> = Vec::new();
-    for &n in fast {
+    let point = |n: u32, threads: usize| -> Result<FastPoint, String> {
         let o = std::process::Command::new(exe)
             .args(["scale-point", "--robots", &n.to_string(), "--ticks", &fast_ticks(n).to_string()])
+            .args(["--threads", &threads.to_string()])
             .output()
             .map_err(|e| e.to_string())?;
         let text = String::from_utf8_lossy(&o.stdout);
-        let p: FastPoint = serde_json::from_str(text.trim())
-            .map_err(|e| format!("scale-point {n}: {e}: {}", String::from_utf8_lossy(&o.stderr)))?;
+        serde_json::from_str(text.trim())
+            .map_err(|e| format!("scale-point {n}: {e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    let (mut fp, mut fpn): (Vec<FastPoint>, Vec<FastPoint>) = (Vec::new(), Vec::new());
+    for &n in fast {
+        // One thread, then every core, one after the other: a ratio of the same minute.
+        let p = point(n, 1)?;
+        let q = if cores > 1 { Some(point(n, cores)?) } else { None };
         let rel = p.robot_steps_per_second / fp.first().map_or(p.robot_steps_per_second, |f| f.robot_steps_per_second);
         println!(
-            "{:>7} {:>7} {:>10.0} {:>14.0} {:>9.2} {:>11.1} {:>10.2}",
+            "{:>7} {:>7} {:>10.0} {:>14.0} {:>9.2} {:>11.1} {:>10.2} {:>12} {:>8}",
             p.robots,
             p.ticks,
             p.ticks_per_second,
             p.robot_steps_per_second,
             rel,
             p.kib_per_robot,
-            p.radio_delivered as f64 / p.radio_heard.max(1) as f64
+            p.radio_delivered as f64 / p.radio_heard.max(1) as f64,
+            q.as_ref().map_or("-".into(), |q| format!("{:.0}", q.ticks_per_second)),
+            q.as_ref().map_or("-".into(), |q| format!("{:.2}", q.ticks_per_second / p.ticks_per_second)),
         );
         fp.push(p);
+        fpn.extend(q);
     }
-    write_csv(&out.join("fast.csv"), &fp)?;
+    write_csv(&out.join("fast.csv"), &fp.iter().chain(&fpn).cloned().collect::<Vec<_>>())?;
     let mut pp: Vec<ProcPoint> = Vec::new();
     if !procs.is_empty() {
         println!("robot processes over zenoh against a bare zenoh lockstep with as many processes (alternated)");
@@ -197,7 +226,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
     if !pp.is_empty() {
         write_csv(&out.join("processes.csv"), &pp)?;
     }
-    plot(&out.join("scale.png"), &fp, &pp)?;
+    plot(&out.join("scale.png"), &fp, &fpn, &pp)?;
     println!("wrote {}/fast.csv{} and scale.png", out.display(), if pp.is_empty() { "" } else { ", processes.csv" });
     Ok(())
 }
@@ -211,9 +240,9 @@ fn write_csv<T: Serialize>(path: &PathBuf, rows: &[T]) -> Result<(), String> {
 }
 
 /// One line of the plot: label, colour, points.
-type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
+type Series = (String, RGBColor, Vec<(f64, f64)>);
 
-fn plot(path: &Path, fast: &[FastPoint], procs: &[ProcPoint]) -> Result<(), String> {
+fn plot(path: &Path, fast: &[FastPoint], fast_n: &[FastPoint], procs: &[ProcPoint]) -> Result<(), String> {
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let xs = fast.iter().map(|p| p.robots as f64).chain(procs.iter().map(|p| p.robots as f64));
@@ -231,20 +260,30 @@ fn plot(path: &Path, fast: &[FastPoint], procs: &[ProcPoint]) -> Result<(), Stri
         .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin * 0.5..ymax * 2.0).log_scale())
         .map_err(|e| e.to_string())?;
     chart.configure_mesh().x_desc("robots").y_desc("per second").draw().map_err(|e| e.to_string())?;
-    let series: [Series; 4] = [
-        ("fast layout: ticks/s", BLUE, fast.iter().map(|p| (p.robots as f64, p.ticks_per_second)).collect()),
+    let threads = fast_n.first().map_or(1, |p| p.threads);
+    let series: [Series; 5] = [
         (
-            "fast layout: robot-steps/s",
+            "fast layout, 1 thread: ticks/s".into(),
+            BLUE,
+            fast.iter().map(|p| (p.robots as f64, p.ticks_per_second)).collect(),
+        ),
+        (
+            format!("fast layout, {threads} threads: ticks/s"),
+            MAGENTA,
+            fast_n.iter().map(|p| (p.robots as f64, p.ticks_per_second)).collect(),
+        ),
+        (
+            "fast layout, 1 thread: robot-steps/s".into(),
             GREEN,
             fast.iter().map(|p| (p.robots as f64, p.robot_steps_per_second)).collect(),
         ),
         (
-            "processes: simulator ticks/s",
+            "processes: simulator ticks/s".into(),
             RED,
             procs.iter().map(|p| (p.robots as f64, p.simulator_ticks_per_second)).collect(),
         ),
         (
-            "processes: bare zenoh lockstep ticks/s",
+            "processes: bare zenoh lockstep ticks/s".into(),
             BLACK,
             procs.iter().map(|p| (p.robots as f64, p.bare_ticks_per_second)).collect(),
         ),

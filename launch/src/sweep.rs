@@ -9,6 +9,7 @@ use crate::plots;
 use crate::report;
 use crate::runcmd::{self, Layout, RunArgs};
 use crate::study::{column, metrics, points, value_text, PlotKind, Study, StudyResult, Trial};
+use ikt_net::parallel::Pool;
 use ikt_world::metrics::{Row, Summary};
 use ikt_world::scenario::Scenario;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -31,9 +32,13 @@ pub struct SweepArgs {
     /// Extra scenario overrides for every trial
     #[arg(long = "set")]
     pub sets: Vec<String>,
-    /// Trials at a time (default: every core)
+    /// Trials at a time (default: every core, or fewer when there are fewer trials)
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Threads per trial (default: the cores the trials at a time leave; 1
+    /// when the trials fill the cores). The results are the same for every number.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Result folder (default: sweeps/STUDY, or sweeps/paper for several)
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -220,16 +225,22 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     let queue = Arc::new(Mutex::new(jobs));
     let results = Arc::new(Mutex::new(done));
     let failures = Arc::new(Mutex::new(Vec::<String>::new()));
-    let n_jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let (n_jobs, threads) = share_cores(Pool::cores(), total, a.jobs, a.threads);
+    if !a.quiet && total > 0 && a.layout == Layout::Tasks {
+        pb.println(format!("{n_jobs} trial(s) at a time, {threads} thread(s) each"));
+    }
+    let pools: Vec<Pool> = (0..n_jobs).map(|_| Pool::new(threads)).collect::<Result<_, _>>()?;
     std::thread::scope(|s| {
-        for w in 0..n_jobs {
+        for (w, pool) in pools.into_iter().enumerate() {
             let (queue, results, failures, pb) = (queue.clone(), results.clone(), failures.clone(), pb.clone());
             let name = study.name.clone();
             s.spawn(move || loop {
                 let Some(job) = queue.lock().unwrap_or_else(|e| e.into_inner()).pop() else { break };
                 let label = format!("{name} point {} seed {}", job.point, job.seed);
                 let run = format!("sw{}-{w}-{}-{}", std::process::id(), job.point, job.seed);
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_trial(&job, &run, a.layout, exe)));
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    run_trial(&job, &run, a.layout, &pool, exe)
+                }));
                 match r {
                     Ok(Ok((summary, rows))) => results.lock().unwrap_or_else(|e| e.into_inner()).push(Trial {
                         point: job.point,
@@ -266,10 +277,21 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     })
 }
 
-fn run_trial(job: &Job, run: &str, layout: Layout, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
+/// Trials at a time and threads per trial on `cores` cores for `trials`
+/// trials: the cores go to trials first (a trial per core scales best), and
+/// what is left to threads within each; either may be fixed by the user.
+pub fn share_cores(cores: usize, trials: usize, jobs: Option<usize>, threads: Option<usize>) -> (usize, usize) {
+    let cores = cores.max(1);
+    let jobs = jobs.unwrap_or(cores.min(trials.max(1))).max(1);
+    let threads = threads.unwrap_or((cores / jobs).max(1)).max(1);
+    (jobs, threads)
+}
+
+fn run_trial(job: &Job, run: &str, layout: Layout, pool: &Pool, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
     match layout {
         Layout::Tasks => {
-            let r = crate::inproc::run_mem(job.scenario.clone(), run, |_| {})?;
+            let mo = crate::inproc::MemOptions { record: None, pool: pool.clone() };
+            let r = crate::inproc::run_mem_with(job.scenario.clone(), run, mo, |_| {})?;
             ikt_world::results::write_trial(&job.dir, &r).map_err(|e| e.to_string())?;
             if !r.summary.complete {
                 return Err(format!("stopped at tick {}: kept on disk, rerun next time", r.summary.ticks_run));
@@ -352,4 +374,20 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::share_cores;
+
+    #[test]
+    fn trials_take_the_cores_first_and_threads_what_is_left() {
+        assert_eq!(share_cores(2, 40, None, None), (2, 1), "a study fills the cores with trials");
+        assert_eq!(share_cores(2, 1, None, None), (1, 2), "one trial gets every core");
+        assert_eq!(share_cores(8, 3, None, None), (3, 2));
+        assert_eq!(share_cores(8, 0, None, None), (1, 8), "nothing to run");
+        assert_eq!(share_cores(8, 40, Some(2), None), (2, 4), "--jobs leaves the rest to threads");
+        assert_eq!(share_cores(8, 40, None, Some(3)), (8, 3), "--threads as given");
+        assert_eq!(share_cores(0, 5, Some(0), Some(0)), (1, 1), "never zero");
+    }
 }

@@ -1,6 +1,6 @@
 //! The IKT-BT network: the transport seam the world and the agents are
 //! written against (`transport`: publish, subscribe, presence), the
-//! in-memory bus for fast sweeps (`mem`), zenoh (`config`, the one builder
+//! in-memory bus for fast sweeps (`mem`) and its threads (`parallel`), zenoh (`config`, the one builder
 //! of every session's configuration; `zenoh_transport`) and the TLS access
 //! rules (`tls`).
 
@@ -28,6 +28,7 @@
 
 pub mod config;
 pub mod mem;
+pub mod parallel;
 pub mod tls;
 pub mod transport;
 pub mod zenoh_transport;

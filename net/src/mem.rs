@@ -10,10 +10,21 @@
 //! publication order, so a run is a pure function of its inputs, like a zenoh
 //! run in which no robot died. Callbacks run under a read lock of the
 //! subscription table, by reference: no per-message allocation or refcount.
+//!
+//! With a `Pool` of more than one thread, a run of sensor samples at the
+//! front of the queue (one tick's, all published by the world at once) is
+//! delivered in parallel: each agent steps on a worker, and what each
+//! delivery publishes or (un)subscribes is captured and appended in the
+//! samples' order, which is exactly where the single-threaded bus would have
+//! put it. (A sample's delivery cannot depend on another agent's output of
+//! the same tick: radio is heard the tick after, and sample subscriptions do
+//! not change in callbacks.) So every thread count gives the same run.
 
+use crate::parallel::Pool;
 use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
+use std::cell::RefCell;
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -21,6 +32,40 @@ use std::sync::{Arc, Mutex, RwLock};
 enum Event {
     Msg(Key, Vec<u8>),
     Presence(Presence, bool),
+}
+
+/// What the callbacks of one parallel delivery asked for, in order.
+#[derive(Default)]
+struct Captured {
+    events: Vec<Event>,
+    changes: Vec<Change>,
+}
+
+thread_local! {
+    /// Set while this thread delivers one event of a parallel batch.
+    static CAPTURE: RefCell<Option<Captured>> = const { RefCell::new(None) };
+}
+
+/// Keep `e` for the batch this thread delivers, if it delivers one.
+fn captured_event(e: Event) -> Option<Event> {
+    CAPTURE.with(|c| match c.borrow_mut().as_mut() {
+        Some(cap) => {
+            cap.events.push(e);
+            None
+        }
+        None => Some(e),
+    })
+}
+
+/// Keep `ch` for the batch this thread delivers, if it delivers one.
+fn captured_change(ch: Change) -> Option<Change> {
+    CAPTURE.with(|c| match c.borrow_mut().as_mut() {
+        Some(cap) => {
+            cap.changes.push(ch);
+            None
+        }
+        None => Some(ch),
+    })
 }
 
 enum Change {
@@ -148,12 +193,19 @@ pub struct MemBus {
     subs: RwLock<Subs>,
     /// Someone is delivering (see `drive`).
     delivering: AtomicBool,
+    /// The threads a tick's samples are delivered on.
+    pool: Pool,
 }
 
 impl MemBus {
-    /// A new, empty bus.
+    /// A new, empty bus, single-threaded.
     pub fn new() -> Arc<MemBus> {
         Arc::new(MemBus::default())
+    }
+
+    /// A new, empty bus that delivers a tick's samples on `pool`'s threads.
+    pub fn with_pool(pool: Pool) -> Arc<MemBus> {
+        Arc::new(MemBus { pool, ..MemBus::default() })
     }
 
     fn queue(&self) -> std::sync::MutexGuard<'_, Queue> {
@@ -161,8 +213,33 @@ impl MemBus {
     }
 
     fn push(&self, e: Event) {
+        let Some(e) = captured_event(e) else { return };
         self.queue().events.push_back(e);
         self.drive();
+    }
+
+    fn change(&self, ch: Change) {
+        let Some(ch) = captured_change(ch) else { return };
+        self.queue().changes.push(ch);
+        self.drive();
+    }
+
+    /// The sensor samples at the front of the queue after `first`, when this
+    /// bus has threads to deliver them on (else none).
+    fn take_samples(&self, first: Event) -> Result<Vec<(Key, Vec<u8>)>, Event> {
+        match first {
+            Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
+                let mut q = self.queue();
+                let mut batch = vec![(k, p)];
+                while let Some(Event::Msg(Key::Sense(_), _)) = q.events.front() {
+                    if let Some(Event::Msg(k, p)) = q.events.pop_front() {
+                        batch.push((k, p));
+                    }
+                }
+                Ok(batch)
+            }
+            e => Err(e),
+        }
     }
 
     fn pending(&self) -> bool {
@@ -211,11 +288,37 @@ impl MemBus {
                 }
                 continue;
             };
+            let ev = match self.take_samples(ev) {
+                Ok(batch) => {
+                    self.deliver_parallel(&batch);
+                    continue;
+                }
+                Err(ev) => ev,
+            };
             let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
             match ev {
                 Event::Msg(k, p) => subs.deliver(k, &p),
                 Event::Presence(who, alive) => subs.watchers.iter().for_each(|(_, cb)| cb(who, alive)),
             }
+        }
+    }
+
+    /// Deliver a tick's samples on the pool, then queue what each delivery
+    /// asked for in the samples' order (see the module's comment).
+    fn deliver_parallel(&self, batch: &[(Key, Vec<u8>)]) {
+        let caps = {
+            let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
+            let subs: &Subs = &subs;
+            self.pool.map(batch, |(k, p)| {
+                CAPTURE.with(|c| *c.borrow_mut() = Some(Captured::default()));
+                subs.deliver(*k, p);
+                CAPTURE.with(|c| c.borrow_mut().take()).unwrap_or_default()
+            })
+        };
+        let mut q = self.queue();
+        for c in caps {
+            q.events.extend(c.events);
+            q.changes.extend(c.changes);
         }
     }
 
@@ -246,8 +349,7 @@ struct Unsub {
 
 impl Drop for Unsub {
     fn drop(&mut self) {
-        self.bus.queue().changes.push(Change::Unsubscribe(self.id));
-        self.bus.drive();
+        self.bus.change(Change::Unsubscribe(self.id));
     }
 }
 
@@ -258,12 +360,9 @@ struct Withdraw {
 
 impl Drop for Withdraw {
     fn drop(&mut self) {
-        let mut q = self.bus.queue();
-        if q.tokens.remove(&self.who) {
-            q.events.push_back(Event::Presence(self.who, false));
+        if self.bus.queue().tokens.remove(&self.who) {
+            self.bus.push(Event::Presence(self.who, false));
         }
-        drop(q);
-        self.bus.drive();
     }
 }
 
@@ -279,8 +378,7 @@ impl Transport for MemTransport {
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
         let id = self.bus.next_id();
-        self.bus.queue().changes.push(Change::Subscribe(id, pattern, cb));
-        self.bus.drive();
+        self.bus.change(Change::Subscribe(id, pattern, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 

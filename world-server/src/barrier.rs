@@ -95,6 +95,9 @@ pub struct ServerOptions {
     pub handshake_timeout: Duration,
     /// Record the telemetry stream (JSON lines) into this file.
     pub record: Option<std::path::PathBuf>,
+    /// The threads the robots' samples are computed on (the same samples
+    /// whatever their number).
+    pub pool: ikt_net::parallel::Pool,
 }
 
 /// What the barrier asks its driver to do, in order.
@@ -303,13 +306,14 @@ impl Barrier {
 
     fn start_tick(&mut self, out: &mut Out, finish: bool, now: Clock) {
         self.tick_started = now();
-        self.pending = 0;
-        for i in 0..self.actions.len() {
-            self.actions[i] = None;
-            if self.world.slots[i].alive {
-                self.pending += 1;
-                out.push(Output::Publish(Key::Sense(RobotId(i as u16)), encode(&self.world.sample(i, finish))));
-            }
+        self.actions.iter_mut().for_each(|a| *a = None);
+        let alive: Vec<usize> = (0..self.actions.len()).filter(|i| self.world.slots[*i].alive).collect();
+        self.pending = alive.len();
+        // Each sample reads the world only: computed on the pool, published in id order.
+        let world = &self.world;
+        let samples = self.opts.pool.map(&alive, |i| encode(&world.sample(*i, finish)));
+        for (i, p) in alive.into_iter().zip(samples) {
+            out.push(Output::Publish(Key::Sense(RobotId(i as u16)), p));
         }
         let every = self.world.scenario.telemetry_every;
         let rec_every = if every > 0 { every } else { 10 };
@@ -421,7 +425,12 @@ mod tests {
         s.ticks = ticks;
         s.stop_when_collected = false;
         s.validate().unwrap();
-        let opts = ServerOptions { run: "t".into(), handshake_timeout: Duration::from_secs(60), record: None };
+        let opts = ServerOptions {
+            run: "t".into(),
+            handshake_timeout: Duration::from_secs(60),
+            record: None,
+            pool: Default::default(),
+        };
         Barrier::new(s, opts, Arc::new(Progress::default()), Instant::now())
     }
 
@@ -581,6 +590,7 @@ mod tests {
             run: "t".into(),
             handshake_timeout: Duration::from_secs(60),
             record: Some("never-opened-by-the-barrier.jsonl".into()),
+            pool: Default::default(),
         };
         let t0 = Instant::now();
         let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);

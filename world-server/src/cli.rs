@@ -87,6 +87,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         run: args.run.clone(),
         handshake_timeout: Duration::from_secs(args.handshake_seconds),
         record: args.record.then(|| args.out.join("telemetry.jsonl")),
+        pool: Default::default(),
     };
     let mut files = crate::results::TrialWriter::create(&args.out, &scenario)
         .map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
