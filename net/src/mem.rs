@@ -82,6 +82,8 @@ enum Route {
     Exact(Key),
     AllRadio,
     Cell(Cell),
+    Watch,
+    WatchOne(Presence),
 }
 
 #[derive(Default)]
@@ -104,6 +106,8 @@ struct Subs {
     all_radio: Vec<(u64, Callback)>,
     cells: HashMap<Cell, Vec<(u64, Callback)>>,
     watchers: Vec<(u64, PresenceCallback)>,
+    /// Watchers of one token each, by the token.
+    watch_one: HashMap<Presence, Vec<(u64, PresenceCallback)>>,
 }
 
 fn slot(v: &mut Vec<Vec<(u64, Callback)>>, r: usize) -> &mut Vec<(u64, Callback)> {
@@ -151,7 +155,6 @@ impl Subs {
     }
 
     fn remove(&mut self, id: u64) {
-        self.watchers.retain(|x| x.0 != id);
         let Some(route) = self.routes.remove(&id) else { return };
         let drop_id = |v: &mut Vec<(u64, Callback)>| v.retain(|x| x.0 != id);
         match route {
@@ -159,6 +162,12 @@ impl Subs {
             Route::Act(r) => self.act.get_mut(r).into_iter().for_each(drop_id),
             Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
             Route::AllRadio => drop_id(&mut self.all_radio),
+            Route::Watch => self.watchers.retain(|x| x.0 != id),
+            Route::WatchOne(p) => {
+                if let Some(v) = self.watch_one.get_mut(&p) {
+                    v.retain(|x| x.0 != id);
+                }
+            }
             Route::Cell(c) => {
                 if let Some(v) = self.cells.get_mut(&c) {
                     drop_id(v);
@@ -298,7 +307,10 @@ impl MemBus {
             let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
             match ev {
                 Event::Msg(k, p) => subs.deliver(k, &p),
-                Event::Presence(who, alive) => subs.watchers.iter().for_each(|(_, cb)| cb(who, alive)),
+                Event::Presence(who, alive) => {
+                    subs.watchers.iter().for_each(|(_, cb)| cb(who, alive));
+                    subs.watch_one.get(&who).into_iter().flatten().for_each(|(_, cb)| cb(who, alive));
+                }
             }
         }
     }
@@ -405,7 +417,22 @@ impl Transport for MemTransport {
         for p in present {
             cb(p, true);
         }
-        self.bus.subs.write().unwrap_or_else(|e| e.into_inner()).watchers.push((id, cb));
+        let mut subs = self.bus.subs.write().unwrap_or_else(|e| e.into_inner());
+        subs.watchers.push((id, cb));
+        subs.routes.insert(id, Route::Watch);
+        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+    }
+
+    fn watch_presence_of(&self, who: Presence, cb: PresenceCallback) -> Result<Subscription, TransportError> {
+        let id = self.bus.next_id();
+        let present = self.bus.queue().tokens.contains(&who);
+        // Outside any lock: the callback may publish.
+        if present {
+            cb(who, true);
+        }
+        let mut subs = self.bus.subs.write().unwrap_or_else(|e| e.into_inner());
+        subs.watch_one.entry(who).or_default().push((id, cb));
+        subs.routes.insert(id, Route::WatchOne(who));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 }
@@ -520,5 +547,24 @@ mod tests {
             *seen.lock().unwrap(),
             vec![(Presence::Robot(RobotId(3)), true), (Presence::Robot(RobotId(3)), false)]
         );
+    }
+
+    /// A watcher of one token hears that token only, history first, and
+    /// nothing once its subscription is dropped.
+    #[test]
+    fn watching_one_token_hears_that_token_only() {
+        let bus = MemBus::new();
+        let t = MemTransport::new(&bus);
+        let world = t.declare_presence(Presence::World).unwrap();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let s2 = seen.clone();
+        let w = t.watch_presence_of(Presence::World, Box::new(move |p, a| s2.lock().unwrap().push((p, a)))).unwrap();
+        let robot = t.declare_presence(Presence::Robot(RobotId(1))).unwrap();
+        drop(robot);
+        drop(world);
+        assert_eq!(*seen.lock().unwrap(), vec![(Presence::World, true), (Presence::World, false)]);
+        drop(w);
+        let _again = t.declare_presence(Presence::World).unwrap();
+        assert_eq!(seen.lock().unwrap().len(), 2, "a dropped watcher hears nothing");
     }
 }

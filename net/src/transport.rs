@@ -62,6 +62,15 @@ pub trait Transport: Send + Sync {
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError>;
     /// Watch every presence token of the run, including those already there.
     fn watch_presence(&self, cb: PresenceCallback) -> Result<Subscription, TransportError>;
+    /// Watch one presence token (an agent watches the world's only: with
+    /// every agent watching every token, a start would cost n² callbacks).
+    fn watch_presence_of(&self, who: Presence, cb: PresenceCallback) -> Result<Subscription, TransportError> {
+        self.watch_presence(Box::new(move |p, alive| {
+            if p == who {
+                cb(p, alive)
+            }
+        }))
+    }
     /// Messages received on the run's key space that are not keys of the run
     /// (foreign or malformed). A transport that cannot carry them counts none.
     fn foreign_messages(&self) -> u64 {

@@ -126,6 +126,19 @@ impl Transport for ZenohTransport {
         Ok(Subscription(Box::new(sub)))
     }
 
+    fn watch_presence_of(&self, who: Presence, cb: PresenceCallback) -> Result<Subscription, TransportError> {
+        // One token's key: the router sends this session that token only.
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(self.keys.presence(who))
+            .history(true)
+            .callback(move |s| cb(who, s.kind() == SampleKind::Put))
+            .wait()
+            .map_err(|e| TransportError(format!("liveliness: {e}")))?;
+        Ok(Subscription(Box::new(sub)))
+    }
+
     fn foreign_messages(&self) -> u64 {
         self.foreign.load(Ordering::Relaxed)
     }

@@ -149,14 +149,17 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
     shared.radio.lock().unwrap_or_else(|e| e.into_inner()).all = Some(all);
     {
         let sh = shared.clone();
-        subs.push(transport.watch_presence(Box::new(move |who, alive| {
-            if who == Presence::World && !alive {
-                sh.world_gone.store(true, Ordering::Relaxed);
-                if !sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished() {
-                    sh.finish(Outcome::WorldLost);
+        subs.push(transport.watch_presence_of(
+            Presence::World,
+            Box::new(move |who, alive| {
+                if who == Presence::World && !alive {
+                    sh.world_gone.store(true, Ordering::Relaxed);
+                    if !sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished() {
+                        sh.finish(Outcome::WorldLost);
+                    }
                 }
-            }
-        }))?);
+            }),
+        )?);
     }
     let token = transport.declare_presence(Presence::Robot(id))?;
     *shared.token.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
