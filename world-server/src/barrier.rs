@@ -650,4 +650,198 @@ mod tests {
         assert_eq!(r.summary.ticks_run, 1_000_000);
         assert_eq!(r.summary.dead_robots, vec![0, 1, 2]);
     }
+
+    fn created_at(ticks: u64, t0: Instant) -> Barrier {
+        let mut s = Scenario::default();
+        s.robots.ignorant = (N - 1) as u16;
+        s.robots.multi = 1;
+        s.ticks = ticks;
+        s.stop_when_collected = false;
+        let opts = ServerOptions {
+            run: "t".into(),
+            handshake_timeout: Duration::from_secs(60),
+            record: None,
+            pool: Default::default(),
+        };
+        Barrier::new(s, opts, Arc::new(Progress::default()), t0)
+    }
+
+    #[test]
+    fn a_handshake_error_names_at_most_ten_missing_robots() {
+        let e = RunError::Handshake { missing: (0..12).collect() };
+        assert_eq!(e.to_string(), "12 robot(s) never appeared: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]");
+        assert_eq!(RunError::Transport("link down".into()).to_string(), "link down");
+    }
+
+    /// Exactly at the handshake limit the world still waits; just past it, it gives up.
+    #[test]
+    fn the_handshake_limit_and_the_deadline_are_strict() {
+        let t0 = Instant::now();
+        let mut b = created_at(5, t0);
+        let mut out = Out::new();
+        b.on_timer(t0 + Duration::from_secs(60), &mut out);
+        assert!(!b.done(), "at the limit: still waiting");
+        b.on_timer(t0 + Duration::from_secs(60) + Duration::from_nanos(1), &mut out);
+        assert!(b.done());
+        // The tick deadline likewise.
+        let mut b = created_at(5, t0);
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &|| t0, &mut out);
+        }
+        out.clear();
+        let deadline = Duration::from_millis(b.world().scenario.timing.deadline_ms);
+        b.on_timer(t0 + deadline, &mut out);
+        assert!(samples(&out).is_empty(), "at the deadline: still waiting");
+        b.on_timer(t0 + deadline + Duration::from_nanos(1), &mut out);
+        assert_eq!(samples(&out).len(), N);
+    }
+
+    /// Radio counts only while the run runs, and only what the world accepts.
+    #[test]
+    fn radio_is_taken_only_while_running() {
+        use ikt_wire::msg::{Radio, RadioBody};
+        let mut b = barrier(5);
+        let me = RobotId(1);
+        let query = encode(&Radio { tick: 0, sender: me, seq: 0, body: RadioBody::Query { s_q: "<sq><e>".into() } });
+        let p = &b.world().phys.robots[1];
+        let cell = b.world().grid.cell_of(p.x, p.y);
+        let key = Key::Radio { kind: ikt_wire::keys::RadioKind::Query, cell, sender: me };
+        assert!(!b.on_radio(key, &query), "before the start");
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
+        }
+        assert!(!b.on_radio(key, b"garbage"));
+        assert!(b.on_radio(key, &query));
+        assert_eq!(b.world().own.decode_errors, 1);
+    }
+
+    /// Rows as the run goes: each once, in order.
+    #[test]
+    fn new_rows_are_handed_out_once() {
+        let (mut b, _) = started();
+        assert_eq!(b.take_new_rows().iter().map(|r| r.tick).collect::<Vec<_>>(), vec![0]);
+        assert!(b.take_new_rows().is_empty(), "taken already");
+        for tick in 0..=5 {
+            let mut out = Out::new();
+            for r in 0..N as u16 {
+                act(&mut b, r, tick, &mut out);
+            }
+        }
+        assert!(b.done());
+        let rows = b.take_new_rows();
+        assert_eq!(rows.iter().map(|r| r.tick).collect::<Vec<_>>(), vec![5], "the final row");
+        assert_eq!(b.world().rows.len(), 2);
+    }
+
+    /// After the final sample robots leave: one that has not sent its final
+    /// action is no longer waited for (and not dead); one that has is not
+    /// counted twice.
+    #[test]
+    fn robots_leaving_after_the_final_sample_are_not_dead_nor_counted_twice() {
+        let (mut b, _) = started();
+        for tick in 0..5 {
+            let mut out = Out::new();
+            for r in 0..N as u16 {
+                act(&mut b, r, tick, &mut out);
+            }
+        }
+        let mut out = Out::new();
+        act(&mut b, 0, 5, &mut out);
+        b.on_presence(Presence::Robot(RobotId(0)), false, &Instant::now, &mut out);
+        b.on_presence(Presence::Robot(RobotId(0)), false, &Instant::now, &mut out);
+        assert!(!b.done(), "robots 1 and 2 are still waited for");
+        b.on_presence(Presence::Robot(RobotId(1)), false, &Instant::now, &mut out);
+        assert!(!b.done(), "robot 2 is still waited for");
+        act(&mut b, 2, 5, &mut out);
+        assert!(b.done());
+        let r = b.take_result().unwrap().unwrap();
+        assert!(r.summary.complete && r.summary.dead_robots.is_empty());
+    }
+
+    /// A robot whose token goes twice dies once: the tick waits for the others still.
+    #[test]
+    fn a_death_reported_twice_counts_once() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        b.on_presence(Presence::Robot(RobotId(2)), false, &Instant::now, &mut out);
+        b.on_presence(Presence::Robot(RobotId(2)), false, &Instant::now, &mut out);
+        act(&mut b, 0, 0, &mut out);
+        assert!(samples(&out).is_empty(), "robot 1 is still waited for");
+        assert_eq!(b.progress.dead.load(Ordering::Relaxed), 1);
+        act(&mut b, 1, 0, &mut out);
+        assert_eq!(samples(&out).len(), N - 1);
+    }
+
+    /// A tree of exactly stringBT's byte limit is taken; one byte more is
+    /// refused and counted. An action from a later tick is counted, a late one not.
+    #[test]
+    fn action_checks_count_exactly_what_they_refuse() {
+        let (mut b, _) = started();
+        let mut out = Out::new();
+        let with_tree = |n: usize| Action { tree: Some("x".repeat(n)), ..Action::idle(0, RobotState::Waiting) };
+        let max = ikt_bt::stringbt::MAX_BYTES;
+        b.on_act(RobotId(0), &encode(&with_tree(max + 1)), &Instant::now, &mut out);
+        assert_eq!(b.world().own.decode_errors, 1);
+        b.on_act(RobotId(0), &encode(&with_tree(max)), &Instant::now, &mut out);
+        assert_eq!(b.world().own.decode_errors, 1, "at the limit: taken");
+        act(&mut b, 1, 3, &mut out);
+        assert_eq!(b.world().own.decode_errors, 2, "from the future");
+        act(&mut b, 1, 0, &mut out);
+        act(&mut b, 2, 0, &mut out);
+        assert_eq!(samples(&out).len(), N, "robot 0's action at the limit counted for tick 0");
+        act(&mut b, 2, 0, &mut out);
+        assert_eq!(b.world().own.decode_errors, 2, "late: dropped, not counted");
+    }
+
+    /// The transport's foreign messages reach the summary.
+    #[test]
+    fn foreign_messages_are_summarised() {
+        let (mut b, _) = started();
+        b.set_foreign(7);
+        b.stop("test", Instant::now());
+        assert_eq!(b.take_result().unwrap().unwrap().summary.counters.foreign_messages, 7);
+    }
+
+    /// Telemetry every 3 ticks and a recording (every 10 when telemetry is
+    /// off, else with it): exactly those frames, the final one in both.
+    #[test]
+    fn telemetry_and_recording_frames_come_exactly_when_due() {
+        let t0 = Instant::now();
+        let mut s = Scenario::default();
+        s.robots.ignorant = (N - 1) as u16;
+        s.robots.multi = 1;
+        s.ticks = 7;
+        s.telemetry_every = 3;
+        s.stop_when_collected = false;
+        let opts = ServerOptions {
+            run: "t".into(),
+            handshake_timeout: Duration::from_secs(60),
+            record: Some("never-opened.jsonl".into()),
+            pool: Default::default(),
+        };
+        let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &|| t0, &mut out);
+        }
+        let (mut published, mut recorded) = (vec![], vec![]);
+        let mut tick = 0;
+        while !b.done() {
+            for o in &out {
+                match o {
+                    Output::Publish(Key::Telemetry, _) => published.push(tick),
+                    Output::Record { .. } => recorded.push(tick),
+                    _ => {}
+                }
+            }
+            out.clear();
+            for r in 0..N as u16 {
+                act(&mut b, r, tick, &mut out);
+            }
+            tick += 1;
+        }
+        assert_eq!(published, vec![0, 3, 6, 7]);
+        assert_eq!(recorded, vec![0, 3, 6, 7]);
+    }
 }

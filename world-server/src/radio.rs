@@ -114,6 +114,31 @@ mod tests {
         assert!(out[5].is_empty() && !hears(&out, 1, 0));
     }
 
+    /// Range is Euclidean (a diagonal neighbour at 212 is beyond 200), and
+    /// a tick in which every robot sends is heard like any other.
+    #[test]
+    fn range_is_a_disc_and_everyone_may_send_at_once() {
+        let pos = [(100.0, 100.0), (250.0, 250.0), (100.0, 290.0)];
+        let mut out = vec![vec![]; 3];
+        model(200.0, 0.0).hear(&pos, &[true; 3], &[1, 1, 1], &mut out);
+        assert!(!hears(&out, 1, 0) && !hears(&out, 0, 1), "212 apart on the diagonal");
+        assert!(hears(&out, 2, 0) && hears(&out, 0, 2), "190 apart");
+        assert!(hears(&out, 1, 2) && hears(&out, 2, 1), "158 apart");
+    }
+
+    /// Loss strictly between 0 and 1 drops about that share of the pairs
+    /// (one seeded draw per pair; 780 pairs here).
+    #[test]
+    fn a_loss_of_a_fifth_drops_about_a_fifth() {
+        let pos: Vec<(f64, f64)> =
+            (0..40).map(|i| (1000.0 + (i % 8) as f64 * 10.0, 1000.0 + (i / 8) as f64 * 10.0)).collect();
+        let mut out = vec![vec![]; 40];
+        model(500.0, 0.2).hear(&pos, &[true; 40], &[1; 40], &mut out);
+        let heard: usize = out.iter().map(Vec::len).sum();
+        let lost = 1.0 - heard as f64 / (40.0 * 39.0);
+        assert!((0.15..0.25).contains(&lost), "lost {lost:.3} of the pairs");
+    }
+
     proptest! {
         #[test]
         fn hearing_is_symmetric_for_equal_ranges(pts in proptest::collection::vec((0.0..2667.0f64, 0.0..2667.0f64), 2..40), range in 1.0..1500.0f64) {

@@ -58,7 +58,7 @@ pub struct World {
     /// Per robot, the sequence numbers of its radio messages of this tick that
     /// reached the world (bit i = seq i): only what arrived is ever expected.
     arrived: Vec<u64>,
-    grid: CellGrid,
+    pub(crate) grid: CellGrid,
     /// What the world counts itself (radio refused, decode errors, deadline
     /// misses, foreign messages); added to the agents' sum.
     pub own: Counters,
