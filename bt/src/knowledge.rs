@@ -752,4 +752,20 @@ mod tests {
         }
         assert_eq!(eavesdrop_update(&mut k, &mut b), Outcome { status: Status::Success, merged: 0, refused: 2 });
     }
+
+    /// The compiled tree taken out for a tick is the live tree's, follows a
+    /// merge after `refresh`, and is what is put back.
+    #[test]
+    fn the_compiled_tree_is_the_live_one() {
+        let mut k = ignorant();
+        let f = k.take_compiled();
+        assert_eq!(f, Flat::new(k.live()));
+        k.put_compiled(f.clone());
+        assert_eq!(k.merge(&Item::for_colour(Colour::Red)), Merge::Merged);
+        assert_eq!(k.take_compiled(), f, "not live before refresh");
+        k.put_compiled(f.clone());
+        k.refresh();
+        let g = k.take_compiled();
+        assert!(g != f && g == Flat::new(k.live()) && g.len() > f.len(), "the merged tree after refresh");
+    }
 }

@@ -166,6 +166,11 @@ impl Agent {
         self.id
     }
 
+    /// A sample waits for radio messages it lists (only then has `on_timer` anything to do).
+    pub fn waiting_for_radio(&self) -> bool {
+        self.pending.is_some()
+    }
+
     /// True once the world's final sample was answered.
     pub fn finished(&self) -> bool {
         self.finished

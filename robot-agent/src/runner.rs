@@ -35,6 +35,10 @@ struct Shared {
     done: Mutex<Option<Outcome>>,
     cv: Condvar,
     stop: AtomicBool,
+    /// A sample waits for radio: the timer thread has something to time.
+    /// It sleeps on `wake` otherwise (no periodic wake-ups per process).
+    waiting: Mutex<bool>,
+    wake: Condvar,
     world_gone: AtomicBool,
     /// The presence token, withdrawn when the agent ends itself (bad setup) or its handle goes.
     token: Mutex<Option<Token>>,
@@ -113,6 +117,8 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         done: Mutex::new(None),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
+        waiting: Mutex::new(false),
+        wake: Condvar::new(),
         world_gone: AtomicBool::new(false),
         token: Mutex::new(None),
     });
@@ -126,6 +132,10 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
                 let mut out = Outbox::new();
                 let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
                 a.on_sense(payload, &mut out);
+                if a.waiting_for_radio() {
+                    *sh.waiting.lock().unwrap_or_else(|e| e.into_inner()) = true;
+                    sh.wake.notify_one();
+                }
                 let finished = a.finished();
                 let fault = a.fault().cloned();
                 // Publish without the lock: zenoh delivers our own radio
@@ -165,13 +175,24 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
     *shared.token.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
     let timer = timer.then(|| {
         let (sh, t) = (shared.clone(), outlet.clone());
-        std::thread::spawn(move || {
-            while !sh.stop.load(Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(50));
-                let mut out = Outbox::new();
-                sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_timer(&mut out);
-                apply(&sh, &t, &mut out);
+        std::thread::spawn(move || loop {
+            {
+                let mut w = sh.waiting.lock().unwrap_or_else(|e| e.into_inner());
+                while !*w && !sh.stop.load(Ordering::Relaxed) {
+                    w = sh.wake.wait(w).unwrap_or_else(|e| e.into_inner());
+                }
             }
+            if sh.stop.load(Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+            let mut out = Outbox::new();
+            let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
+            a.on_timer(&mut out);
+            // Checked under the agent's lock, the one `on_sense` sets it under.
+            *sh.waiting.lock().unwrap_or_else(|e| e.into_inner()) = a.waiting_for_radio();
+            drop(a);
+            apply(&sh, &t, &mut out);
         })
     });
     Ok(AgentHandle { shared, timer, subs })
@@ -212,6 +233,9 @@ impl AgentHandle {
 impl Drop for AgentHandle {
     fn drop(&mut self) {
         self.shared.stop.store(true, Ordering::Relaxed);
+        // Under the lock the timer thread checks `stop` under: no lost wake-up.
+        drop(self.shared.waiting.lock().unwrap_or_else(|e| e.into_inner()));
+        self.shared.wake.notify_all();
         if let Some(t) = self.timer.take() {
             let _ = t.join();
         }
@@ -251,5 +275,37 @@ mod tests {
         }
         let seen = seen.lock().unwrap().clone();
         assert_eq!(seen.last(), Some(&(Presence::Robot(RobotId(2)), false)), "{seen:?}");
+    }
+
+    /// A sample that lists a message which never comes: the timer (asleep
+    /// until then) lets the agent act after `radio_wait_ms`, counting it missing.
+    #[test]
+    fn an_expected_message_that_never_comes_is_waited_for_then_counted_missing() {
+        use ikt_wire::msg::{Action, Expect};
+        let bus = MemBus::new();
+        let world: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+        let (tx, rx) = std::sync::mpsc::channel();
+        let _acts = world
+            .subscribe(
+                Pattern::Exact(Key::Act(RobotId(0))),
+                Box::new(move |_, p| {
+                    let _ = tx.send(ikt_wire::codec::decode::<Action>(p).unwrap());
+                }),
+            )
+            .unwrap();
+        let h = start(Arc::new(MemTransport::new(&bus)), RobotId(0), true).unwrap();
+        let mut setup = crate::fixtures::setup(RobotType::Ignorant, Modality::Eu, 2);
+        setup.radio_wait_ms = 200;
+        world.publish(Key::Sense(RobotId(0)), encode(&crate::fixtures::sample(0, 100.0, 100.0, Some(setup))));
+        assert_eq!(rx.recv_timeout(Duration::from_secs(5)).expect("tick 0").tick, 0);
+        let mut s1 = crate::fixtures::sample(1, 100.0, 100.0, None);
+        s1.expect = vec![Expect { sender: RobotId(1), count: 1 }];
+        let sent = Instant::now();
+        world.publish(Key::Sense(RobotId(0)), encode(&s1));
+        let a = rx.recv_timeout(Duration::from_secs(10)).expect("the agent went on without the message");
+        assert_eq!(a.tick, 1);
+        assert!(sent.elapsed() >= Duration::from_millis(200), "it waited radio_wait_ms first");
+        assert_eq!(a.report.expect("a changed report").counters.missing_radio, 1);
+        drop(h);
     }
 }
