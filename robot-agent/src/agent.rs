@@ -126,6 +126,8 @@ pub struct Agent {
     /// The radio cells listened to now (sorted), and whether every radio
     /// message still is (until the first tick).
     cells: Vec<Cell>,
+    /// The cells wanted this tick (kept between ticks: no allocation per step).
+    want: Vec<Cell>,
     listening_all: bool,
     last_done: Option<u64>,
     finished: bool,
@@ -153,6 +155,7 @@ impl Agent {
             inbox_bytes: 0,
             outgoing: Vec::new(),
             cells: Vec::new(),
+            want: Vec::new(),
             listening_all: true,
             last_done: None,
             finished: false,
@@ -390,9 +393,9 @@ impl Agent {
     /// margin one tick of motion needs) touches: new cells first, then the
     /// ones left behind, so that the agent never listens to less than it needs.
     fn move_subscriptions(&mut self, setup: &AgentSetup, out: &mut Outbox) {
-        let mut want = Vec::new();
         let p = self.bb.pose;
-        CellGrid::new(setup.radio_cell).cells_near(p.x, p.y, setup.comm_range + setup.hearing_margin, &mut want);
+        let want = &mut self.want;
+        CellGrid::new(setup.radio_cell).cells_near(p.x, p.y, setup.comm_range + setup.hearing_margin, want);
         want.sort_unstable();
         out.extend(want.iter().filter(|c| self.cells.binary_search(c).is_err()).map(|c| Effect::Listen(*c)));
         out.extend(self.cells.iter().filter(|c| want.binary_search(c).is_err()).map(|c| Effect::Unlisten(*c)));
@@ -400,7 +403,7 @@ impl Agent {
             out.push(Effect::UnlistenAll);
             self.listening_all = false;
         }
-        self.cells = want;
+        std::mem::swap(&mut self.cells, &mut self.want);
     }
 
     fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {

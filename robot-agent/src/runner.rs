@@ -129,7 +129,7 @@ pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<
         subs.push(transport.subscribe(
             Pattern::Exact(Key::Sense(id)),
             Box::new(move |_, payload| {
-                let mut out = Outbox::new();
+                let mut out = Outbox::with_capacity(8); // an action, radio, a few cell moves
                 let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
                 a.on_sense(payload, &mut out);
                 if a.waiting_for_radio() {

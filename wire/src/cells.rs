@@ -52,15 +52,10 @@ impl CellGrid {
     }
 
     fn index(&self, v: f64) -> u32 {
-        // Negative, NaN and huge coordinates land in the border cells.
-        let i = (v / self.side).floor();
-        if i.is_nan() || i <= 0.0 {
-            0
-        } else if i >= u32::MAX as f64 {
-            u32::MAX
-        } else {
-            i as u32
-        }
+        // Negative, NaN and huge coordinates land in the border cells: a
+        // float-to-int cast saturates (NaN to 0), and for what is left it
+        // truncates, which is floor (no libm call on baseline x86-64).
+        (v / self.side) as u32
     }
 
     /// The cell a point lies in.

@@ -19,8 +19,8 @@ impl Grid {
     }
 
     fn index(&self, x: f64, y: f64) -> usize {
-        let c = ((x / self.cell).floor().max(0.0) as usize).min(self.cols - 1);
-        let r = ((y / self.cell).floor().max(0.0) as usize).min(self.rows - 1);
+        let c = ((x / self.cell).max(0.0) as usize).min(self.cols - 1);
+        let r = ((y / self.cell).max(0.0) as usize).min(self.rows - 1);
         r * self.cols + c
     }
 
@@ -48,10 +48,10 @@ impl Grid {
     /// Calls `f` for every id in the cells that the disc (x, y, r) touches;
     /// the caller checks the exact distance.
     pub fn for_each_near(&self, x: f64, y: f64, r: f64, mut f: impl FnMut(u32)) {
-        let c0 = (((x - r) / self.cell).floor().max(0.0) as usize).min(self.cols - 1);
-        let c1 = (((x + r) / self.cell).floor().max(0.0) as usize).min(self.cols - 1);
-        let r0 = (((y - r) / self.cell).floor().max(0.0) as usize).min(self.rows - 1);
-        let r1 = (((y + r) / self.cell).floor().max(0.0) as usize).min(self.rows - 1);
+        let c0 = (((x - r) / self.cell).max(0.0) as usize).min(self.cols - 1);
+        let c1 = (((x + r) / self.cell).max(0.0) as usize).min(self.cols - 1);
+        let r0 = (((y - r) / self.cell).max(0.0) as usize).min(self.rows - 1);
+        let r1 = (((y + r) / self.cell).max(0.0) as usize).min(self.rows - 1);
         for row in r0..=r1 {
             for col in c0..=c1 {
                 for id in &self.cells[row * self.cols + col] {
