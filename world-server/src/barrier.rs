@@ -605,6 +605,7 @@ mod tests {
                 Output::Record { last, .. } => Some((tick, *last)),
                 _ => None,
             }));
+            assert!(!out.iter().any(|o| matches!(o, Output::Publish(Key::Telemetry, _))), "telemetry is off");
             out.clear();
             for r in 0..N as u16 {
                 // The run's clock: one second per tick.
