@@ -46,7 +46,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "40,400,1000,4000,10000")]
     pub fast_sizes: Vec<u32>,
     /// Robot process counts (with --scale; empty: none)
-    #[arg(long, value_delimiter = ',', default_value = "40,100,200,400")]
+    #[arg(long, value_delimiter = ',', default_value = "40,200,400")]
     pub process_sizes: Vec<u32>,
     /// Where --scale writes fast.csv, processes.csv and scale.png
     #[arg(long, default_value = "results/scale")]

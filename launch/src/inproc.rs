@@ -17,7 +17,11 @@ use std::time::{Duration, Instant};
 
 /// Run a trial on the in-memory bus, single-threaded. `on_start` gets the
 /// world's progress counters (for a progress bar on another thread).
-pub fn run_mem(scenario: Scenario, run: &str, on_start: impl FnOnce(Arc<Progress>)) -> Result<RunResult, String> {
+pub fn run_mem(
+    scenario: Scenario,
+    run: &str,
+    on_start: impl FnOnce(Arc<Progress>) + Send,
+) -> Result<RunResult, String> {
     run_mem_with(scenario, run, MemOptions::default(), on_start)
 }
 
@@ -33,6 +37,17 @@ pub struct MemOptions {
 
 /// `run_mem` with options: recording, threads.
 pub fn run_mem_with(
+    scenario: Scenario,
+    run: &str,
+    mo: MemOptions,
+    on_start: impl FnOnce(Arc<Progress>) + Send,
+) -> Result<RunResult, String> {
+    // With threads, the whole run is driven from one of the pool's own.
+    let pool = mo.pool.clone();
+    pool.install(move || drive_mem(scenario, run, mo, on_start))
+}
+
+fn drive_mem(
     scenario: Scenario,
     run: &str,
     mo: MemOptions,

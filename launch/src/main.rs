@@ -1,6 +1,12 @@
 //! `ikt`: run IKT-BT scenarios, sweeps and benchmarks; export trees.
 
 use clap::{Parser, Subcommand};
+
+// mimalloc: the fast layout's threads allocate and free each other's messages
+// (an agent's action is freed by the world); glibc's per-thread arenas lock
+// on every such free, mimalloc frees to the owning thread without a lock.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use ikt_launch::{bench, btexport, runcmd, snapshot, sweep, view};
 
 #[derive(Parser)]

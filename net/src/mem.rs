@@ -238,6 +238,7 @@ impl MemBus {
     fn take_samples(&self, first: Event) -> Result<Vec<(Key, Vec<u8>)>, Event> {
         match first {
             Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
+                // Gathered whatever its size: `map` decides whether to share it out.
                 let mut q = self.queue();
                 let mut batch = vec![(k, p)];
                 while let Some(Event::Msg(Key::Sense(_), _)) = q.events.front() {

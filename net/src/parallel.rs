@@ -9,25 +9,45 @@ use std::sync::Arc;
 /// How many threads a run steps on. `Pool::one()` is the single-threaded path
 /// (no pool, no synchronisation); clones share one pool.
 #[derive(Clone, Debug, Default)]
-pub struct Pool(Option<Arc<rayon::ThreadPool>>);
+pub struct Pool {
+    pool: Option<Arc<rayon::ThreadPool>>,
+    /// Fewer items than this are done on the caller's thread.
+    min_batch: usize,
+}
+
+/// Below this many robots a tick's steps are cheaper on one thread than the
+/// hand-over to another costs (`ikt bench --scale` on 2 cores: 2 threads ran
+/// 0.88 of one thread's ticks/s at 40 robots, 0.96 at 400, 1.06 at 1 000).
+pub const MIN_BATCH: usize = 1000;
 
 impl Pool {
     /// One thread: everything on the caller's.
     pub fn one() -> Pool {
-        Pool(None)
+        Pool { pool: None, min_batch: MIN_BATCH }
     }
 
     /// `threads` threads (1 or 0: the single-threaded path).
     pub fn new(threads: usize) -> Result<Pool, String> {
         if threads <= 1 {
-            return Ok(Pool(None));
+            return Ok(Pool::one());
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .thread_name(|i| format!("ikt-step-{i}"))
             .build()
-            .map(|p| Pool(Some(Arc::new(p))))
+            .map(|p| Pool { pool: Some(Arc::new(p)), min_batch: MIN_BATCH })
             .map_err(|e| format!("cannot start {threads} threads: {e}"))
+    }
+
+    /// Share out batches of `n` items or more (tests: small runs through the threaded path).
+    pub fn min_batch(mut self, n: usize) -> Pool {
+        self.min_batch = n.max(2);
+        self
+    }
+
+    /// Would a batch of `n` items be shared out?
+    pub fn shares(&self, n: usize) -> bool {
+        self.pool.is_some() && n >= self.min_batch
     }
 
     /// The machine's cores (what `--threads` defaults to).
@@ -37,14 +57,25 @@ impl Pool {
 
     /// Threads this pool steps on.
     pub fn threads(&self) -> usize {
-        self.0.as_ref().map_or(1, |p| p.current_num_threads())
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+
+    /// Run `f` on one of the pool's threads (the caller waits), so that the
+    /// code driving a run is itself a worker: `map` then shares out work
+    /// without waking a thread from outside, and no extra thread competes
+    /// for the cores while the idle workers wait for the next batch.
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }
     }
 
     /// `f` of every item, in item order, on the pool's threads when there
     /// is more than one (the caller waits).
     pub fn map<T: Sync, R: Send>(&self, items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
-        match &self.0 {
-            Some(p) if items.len() > 1 => p.install(|| items.par_iter().map(f).collect()),
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => p.install(|| items.par_iter().map(f).collect()),
             _ => items.iter().map(f).collect(),
         }
     }
@@ -59,7 +90,7 @@ mod tests {
         let items: Vec<u64> = (0..10_000).collect();
         let one = Pool::one().map(&items, |x| x * x);
         for n in [2, 3, 7] {
-            let p = Pool::new(n).unwrap();
+            let p = Pool::new(n).unwrap().min_batch(2);
             assert_eq!(p.threads(), n);
             // Each item on whichever thread: the order is still the input's.
             assert_eq!(p.map(&items, |x| x * x), one, "{n} threads");
