@@ -5,6 +5,8 @@ use clap::{Parser, Subcommand};
 // mimalloc: the fast layout's threads allocate and free each other's messages
 // (an agent's action is freed by the world); glibc's per-thread arenas lock
 // on every such free, mimalloc frees to the owning thread without a lock.
+// Without transparent huge pages (the `no_thp` feature): with them a robot
+// process grew from 14 to 24 MB resident.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use ikt_launch::{bench, btexport, runcmd, snapshot, sweep, view};
