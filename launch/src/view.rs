@@ -290,3 +290,111 @@ pub fn main(a: &ViewArgs) -> i32 {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{BufRead, BufReader, Read, Write};
+    use std::net::TcpStream;
+
+    fn addr(v: &Viewer) -> String {
+        v.url.trim_start_matches("http://").trim_end_matches('/').to_string()
+    }
+
+    fn get(v: &Viewer, path: &str) -> (String, String) {
+        let mut s = TcpStream::connect(addr(v)).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        write!(s, "GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").unwrap();
+        let mut text = String::new();
+        s.read_to_string(&mut text).unwrap();
+        let (head, body) = text.split_once("\r\n\r\n").unwrap();
+        (head.lines().next().unwrap_or_default().to_string(), body.to_string())
+    }
+
+    /// A WebSocket client by hand (RFC 6455: a masked text frame out, unmasked frames in).
+    struct Ws(BufReader<TcpStream>);
+
+    impl Ws {
+        fn open(v: &Viewer) -> Ws {
+            let mut s = TcpStream::connect(addr(v)).unwrap();
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            write!(
+                s,
+                "GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+                 Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            )
+            .unwrap();
+            let mut r = BufReader::new(s);
+            let mut status = String::new();
+            r.read_line(&mut status).unwrap();
+            assert!(status.starts_with("HTTP/1.1 101"), "{status}");
+            loop {
+                let mut l = String::new();
+                r.read_line(&mut l).unwrap();
+                if l == "\r\n" {
+                    break;
+                }
+            }
+            Ws(r)
+        }
+
+        fn recv(&mut self) -> String {
+            let mut h = [0u8; 2];
+            self.0.read_exact(&mut h).unwrap();
+            assert_eq!(h[0] & 0x0f, 1, "a text frame");
+            let len = match h[1] & 0x7f {
+                126 => {
+                    let mut b = [0u8; 2];
+                    self.0.read_exact(&mut b).unwrap();
+                    u16::from_be_bytes(b) as usize
+                }
+                127 => {
+                    let mut b = [0u8; 8];
+                    self.0.read_exact(&mut b).unwrap();
+                    u64::from_be_bytes(b) as usize
+                }
+                n => n as usize,
+            };
+            let mut p = vec![0u8; len];
+            self.0.read_exact(&mut p).unwrap();
+            String::from_utf8(p).unwrap()
+        }
+
+        fn send(&mut self, text: &str) {
+            let mask = [7u8, 1, 2, 3];
+            let mut f = vec![0x81, 0x80 | text.len() as u8];
+            f.extend(mask);
+            f.extend(text.bytes().enumerate().map(|(i, b)| b ^ mask[i % 4]));
+            self.0.get_mut().write_all(&f).unwrap();
+        }
+    }
+
+    /// A replay over the real server: the page, /stats, and the WebSocket's
+    /// hello, every frame in order (a broken one as it is, for the page's
+    /// banner), and a seek.
+    #[test]
+    fn a_replay_serves_the_page_stats_and_every_frame_over_the_websocket() {
+        let dir = tempfile::tempdir().unwrap();
+        let lines = [r#"{"tick":0,"robots":[]}"#, r#"{"tick": "this is not a frame""#, r#"{"tick":10,"robots":[]}"#];
+        std::fs::write(dir.path().join("telemetry.jsonl"), lines.join("\n")).unwrap();
+        let v = start(None, None, Some(dir.path()), 0, &Security::Plain).unwrap();
+        let (status, body) = get(&v, "/");
+        assert!(status.contains("200") && body.contains("<html"), "{status}");
+        let (_, stats) = get(&v, "/stats");
+        assert_eq!(stats, r#"{"produced":0}"#, "a replay waits for a page");
+        let (status, _) = get(&v, "/nothing-here");
+        assert!(status.contains("404"), "{status}");
+        let mut ws = Ws::open(&v);
+        let hello: serde_json::Value = serde_json::from_str(&ws.recv()).unwrap();
+        assert_eq!(
+            (hello["type"].as_str(), hello["mode"].as_str(), hello["frames"].as_u64(), hello["last"].as_u64()),
+            (Some("hello"), Some("replay"), Some(3), Some(10))
+        );
+        for want in lines {
+            assert_eq!(ws.recv(), want);
+        }
+        assert_eq!(get(&v, "/stats").1, r#"{"produced":3}"#);
+        ws.send(r#"{"cmd":"seek","tick":10}"#);
+        assert_eq!(ws.recv(), lines[2], "seek to tick 10 replays from its frame");
+    }
+}
