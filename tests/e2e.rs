@@ -183,7 +183,7 @@ fn a_robot_killed_mid_run_is_recorded_dead_and_the_run_completes() {
     let end = Instant::now() + Duration::from_secs(60);
     for line in lines.by_ref() {
         let line = line.unwrap();
-        let tick: u64 = line.split_whitespace().nth(1).and_then(|t| t.parse().ok()).unwrap_or(0);
+        let tick = ikt_world::barrier::ProgressLine::parse(&line).map_or(0, |p| p.tick);
         if tick > 300 {
             break;
         }

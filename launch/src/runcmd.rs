@@ -386,16 +386,8 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let p2 = progress.clone();
     let lines = std::thread::spawn(move || {
         for line in reader.lines().map_while(Result::ok) {
-            let f: Vec<&str> = line.split_whitespace().collect();
-            if f.first() == Some(&"PROGRESS") && f.len() == 6 {
-                let num = |s: &str| s.parse::<u64>().unwrap_or(0);
-                p2.tick.store(num(f[1]), Ordering::Relaxed);
-                p2.collected.store(num(f[2]) as u32, Ordering::Relaxed);
-                p2.targets.store(num(f[3]) as u32, Ordering::Relaxed);
-                p2.dead.store(num(f[4]) as u32, Ordering::Relaxed);
-                for (l, v) in p2.levels.iter().zip(f[5].split(',')) {
-                    l.store(num(v) as u32, Ordering::Relaxed);
-                }
+            if let Some(s) = ikt_world::barrier::ProgressLine::parse(&line) {
+                p2.store(&s);
             }
         }
     });

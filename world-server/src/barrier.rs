@@ -42,6 +42,62 @@ pub struct Progress {
     pub done: AtomicBool,
 }
 
+/// The progress counters at one moment: what `ikt world --progress` prints
+/// (`PROGRESS` and this as JSON) for a launcher's progress bar.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProgressLine {
+    /// The world's tick.
+    pub tick: u64,
+    /// Targets collected.
+    pub collected: u32,
+    /// Targets in all.
+    pub targets: u32,
+    /// Robots recorded dead.
+    pub dead: u32,
+    /// Robots per knowledge level.
+    pub levels: [u32; 5],
+}
+
+impl ProgressLine {
+    /// The word a progress line starts with.
+    pub const WORD: &'static str = "PROGRESS";
+
+    /// The line as printed.
+    pub fn line(&self) -> String {
+        format!("{} {}", Self::WORD, serde_json::to_string(self).unwrap_or_default())
+    }
+
+    /// A printed line back, if it is one (anything else: None).
+    pub fn parse(line: &str) -> Option<ProgressLine> {
+        serde_json::from_str(line.strip_prefix(Self::WORD)?.trim()).ok()
+    }
+}
+
+impl Progress {
+    /// The counters now.
+    pub fn snapshot(&self) -> ProgressLine {
+        ProgressLine {
+            tick: self.tick.load(Ordering::Relaxed),
+            collected: self.collected.load(Ordering::Relaxed),
+            targets: self.targets.load(Ordering::Relaxed),
+            dead: self.dead.load(Ordering::Relaxed),
+            levels: std::array::from_fn(|i| self.levels[i].load(Ordering::Relaxed)),
+        }
+    }
+
+    /// Take the counters of a snapshot (a launcher mirroring a world process).
+    pub fn store(&self, s: &ProgressLine) {
+        self.tick.store(s.tick, Ordering::Relaxed);
+        self.collected.store(s.collected, Ordering::Relaxed);
+        self.targets.store(s.targets, Ordering::Relaxed);
+        self.dead.store(s.dead, Ordering::Relaxed);
+        for (l, v) in self.levels.iter().zip(s.levels) {
+            l.store(v, Ordering::Relaxed);
+        }
+    }
+}
+
 /// Everything a finished trial produced.
 #[derive(Clone, Debug)]
 pub struct RunResult {
@@ -844,5 +900,26 @@ mod tests {
         }
         assert_eq!(published, vec![0, 3, 6, 7]);
         assert_eq!(recorded, vec![0, 3, 6, 7]);
+    }
+
+    /// The progress line a world process prints is read back field by field;
+    /// anything else (another line, a misspelt field) is not taken for one.
+    #[test]
+    fn a_progress_line_reads_back_and_nothing_else_does() {
+        let p = Progress::default();
+        p.tick.store(1234, Ordering::Relaxed);
+        p.collected.store(7, Ordering::Relaxed);
+        p.targets.store(100, Ordering::Relaxed);
+        p.dead.store(1, Ordering::Relaxed);
+        p.levels[4].store(39, Ordering::Relaxed);
+        let line = p.snapshot().line();
+        assert!(line.starts_with("PROGRESS {"), "{line}");
+        let back = ProgressLine::parse(&line).unwrap();
+        let q = Progress::default();
+        q.store(&back);
+        assert_eq!(q.snapshot(), p.snapshot());
+        assert_eq!(ProgressLine::parse("READY tcp/127.0.0.1:1"), None);
+        assert_eq!(ProgressLine::parse(&line.replace("collected", "colected")), None);
+        assert_eq!(ProgressLine::parse("PROGRESS 12 3 4 0 1,2,3,4,5"), None, "the old format is not guessed at");
     }
 }

@@ -8,7 +8,6 @@ use ikt_net::tls::{Guard, Identity};
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::keys::{Keys, RunName};
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -112,15 +111,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         }
         write_rows(&mut files);
         if args.progress {
-            let l: Vec<String> = p.levels.iter().map(|v| v.load(Ordering::Relaxed).to_string()).collect();
-            println!(
-                "PROGRESS {} {} {} {} {}",
-                p.tick.load(Ordering::Relaxed),
-                p.collected.load(Ordering::Relaxed),
-                p.targets.load(Ordering::Relaxed),
-                p.dead.load(Ordering::Relaxed),
-                l.join(",")
-            );
+            println!("{}", p.snapshot().line());
         }
     };
     drop(h);
