@@ -227,7 +227,13 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     let failures = Arc::new(Mutex::new(Vec::<String>::new()));
     let (n_jobs, threads) = share_cores(Pool::cores(), total, a.jobs, a.threads);
     if !a.quiet && total > 0 && a.layout == Layout::Tasks {
-        pb.println(format!("{n_jobs} trial(s) at a time, {threads} thread(s) each"));
+        let msg = format!("{n_jobs} trial(s) at a time, {threads} thread(s) each");
+        // A bar that is not drawn (stderr not a terminal) would swallow it.
+        if pb.is_hidden() {
+            eprintln!("{msg}");
+        } else {
+            pb.println(msg);
+        }
     }
     let pools: Vec<Pool> = (0..n_jobs).map(|_| Pool::new(threads)).collect::<Result<_, _>>()?;
     std::thread::scope(|s| {

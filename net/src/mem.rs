@@ -323,9 +323,11 @@ impl MemBus {
             let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
             let subs: &Subs = &subs;
             self.pool.map(batch, |(k, p)| {
-                CAPTURE.with(|c| *c.borrow_mut() = Some(Captured::default()));
+                // Saved and restored, not just set: a worker waiting inside a
+                // delivery may run another item of the batch on this stack.
+                let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
                 subs.deliver(*k, p);
-                CAPTURE.with(|c| c.borrow_mut().take()).unwrap_or_default()
+                CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
             })
         };
         let mut q = self.queue();
