@@ -165,3 +165,74 @@ fn router(a: &RouterArgs) -> i32 {
     let _ = s.close().wait();
     0
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    /// Every `ikt` (and `world-server`, `robot-agent`) command the README and
+    /// the guides show, in shell blocks or inline: each parses, so a renamed or
+    /// removed flag cannot leave a recipe that no longer runs.
+    #[test]
+    fn every_documented_command_parses() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let mut files = vec![root.join("README.md"), root.join("ARCHITECTURE.md"), root.join("CONTRIBUTING.md")];
+        let mut docs: Vec<_> = std::fs::read_dir(root.join("docs")).unwrap().map(|e| e.unwrap().path()).collect();
+        docs.sort();
+        files.extend(docs.into_iter().filter(|p| p.extension().is_some_and(|e| e == "md")));
+        let mut commands = Vec::new();
+        for f in &files {
+            let text = std::fs::read_to_string(f).unwrap();
+            let name = f.file_name().unwrap().to_string_lossy().to_string();
+            let mut in_sh = false;
+            let mut joined = String::new();
+            for line in text.lines() {
+                if line.starts_with("```") {
+                    in_sh = line == "```sh";
+                    continue;
+                }
+                if in_sh {
+                    let line = line.split(" #").next().unwrap_or("").trim_end();
+                    if let Some(rest) = line.strip_suffix('\\') {
+                        joined.push_str(rest);
+                        continue;
+                    }
+                    joined.push_str(line);
+                    commands.push((name.clone(), std::mem::take(&mut joined)));
+                } else {
+                    // Inline code: `ikt ...` in prose and tables.
+                    commands.extend(line.split('`').skip(1).step_by(2).map(|s| (name.clone(), s.to_string())));
+                }
+            }
+        }
+        let mut checked = 0;
+        let mut bad = Vec::new();
+        for (file, c) in &commands {
+            // A prompt such as `A$ ` names the machine.
+            let c = c.trim();
+            let c = c.split_once("$ ").filter(|(p, _)| p.len() <= 2).map_or(c, |(_, r)| r);
+            // A scheduler's variable in a recipe stands for a number.
+            let c = c.replace("$SLURM_ARRAY_TASK_ID", "3");
+            let mut words: Vec<String> =
+                c.as_str().split_whitespace().map(|w| w.trim_matches(|q| q == '\'' || q == '"').to_string()).collect();
+            match words.first().map(String::as_str) {
+                Some("ikt") => {}
+                Some("world-server") => words.splice(0..1, ["ikt".to_string(), "world".to_string()]).for_each(drop),
+                Some("robot-agent") => words.splice(0..1, ["ikt".to_string(), "agent".to_string()]).for_each(drop),
+                _ => continue,
+            }
+            // "ikt run" alone, or "ikt" naming the tool in prose, is not a recipe.
+            if words.len() < 3 {
+                continue;
+            }
+            checked += 1;
+            if let Err(e) = Cli::try_parse_from(&words) {
+                let why = e.to_string().lines().take(2).collect::<Vec<_>>().join(" ");
+                bad.push(format!("{file}: `{c}`: {why}"));
+            }
+        }
+        assert!(checked >= 30, "only {checked} documented commands found");
+        assert!(bad.is_empty(), "documented commands that do not parse:\n{}", bad.join("\n"));
+    }
+}
