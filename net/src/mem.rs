@@ -46,25 +46,15 @@ thread_local! {
     static CAPTURE: RefCell<Option<Captured>> = const { RefCell::new(None) };
 }
 
-/// Keep `e` for the batch this thread delivers, if it delivers one.
-fn captured_event(e: Event) -> Option<Event> {
+/// Keep `x` in its list (`of`) of the batch this thread delivers, if it
+/// delivers one; else hand it back.
+fn captured<T>(x: T, of: fn(&mut Captured) -> &mut Vec<T>) -> Option<T> {
     CAPTURE.with(|c| match c.borrow_mut().as_mut() {
         Some(cap) => {
-            cap.events.push(e);
+            of(cap).push(x);
             None
         }
-        None => Some(e),
-    })
-}
-
-/// Keep `ch` for the batch this thread delivers, if it delivers one.
-fn captured_change(ch: Change) -> Option<Change> {
-    CAPTURE.with(|c| match c.borrow_mut().as_mut() {
-        Some(cap) => {
-            cap.changes.push(ch);
-            None
-        }
-        None => Some(ch),
+        None => Some(x),
     })
 }
 
@@ -222,13 +212,13 @@ impl MemBus {
     }
 
     fn push(&self, e: Event) {
-        let Some(e) = captured_event(e) else { return };
+        let Some(e) = captured(e, |c| &mut c.events) else { return };
         self.queue().events.push_back(e);
         self.drive();
     }
 
     fn change(&self, ch: Change) {
-        let Some(ch) = captured_change(ch) else { return };
+        let Some(ch) = captured(ch, |c| &mut c.changes) else { return };
         self.queue().changes.push(ch);
         self.drive();
     }

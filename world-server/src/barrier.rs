@@ -475,19 +475,7 @@ mod tests {
     const N: usize = 3;
 
     fn barrier(ticks: u64) -> Barrier {
-        let mut s = Scenario::default();
-        s.robots.ignorant = (N - 1) as u16;
-        s.robots.multi = 1;
-        s.ticks = ticks;
-        s.stop_when_collected = false;
-        s.validate().unwrap();
-        let opts = ServerOptions {
-            run: "t".into(),
-            handshake_timeout: Duration::from_secs(60),
-            record: None,
-            pool: Default::default(),
-        };
-        Barrier::new(s, opts, Arc::new(Progress::default()), Instant::now())
+        created_at(ticks, Instant::now())
     }
 
     /// The samples in `out`, by robot.
@@ -714,6 +702,7 @@ mod tests {
         s.robots.multi = 1;
         s.ticks = ticks;
         s.stop_when_collected = false;
+        s.validate().unwrap();
         let opts = ServerOptions {
             run: "t".into(),
             handshake_timeout: Duration::from_secs(60),

@@ -538,7 +538,7 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ScenarioError> {
     }
     // A TOML value if it parses as one, else a bare string.
     let value: toml::Value = match format!("v = {raw}").parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").expect("v"),
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
