@@ -822,7 +822,7 @@ fn every_thread_count_gives_the_same_run() {
             let runs: Vec<_> = pools
                 .iter()
                 .map(|p| {
-                    let mo = MemOptions { record: None, pool: p.clone() };
+                    let mo = MemOptions { record: None, pool: p.clone(), hosts: 0 };
                     let r = run_mem_with(sc.clone(), "threads", mo, |_| {}).unwrap();
                     let summary = ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap());
                     (summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.counters.radio_heard)

@@ -4,8 +4,10 @@
 
 use ikt_agent::runner::{self, AgentHandle};
 use ikt_net::config::{loopback_any, Endpoints, Role, Security};
+use ikt_net::hublink::HubLink;
 use ikt_net::mem::{MemBus, MemTransport};
 use ikt_net::parallel::Pool;
+use ikt_net::relay::{self, RelayOptions};
 use ikt_net::transport::Transport;
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::keys::{Keys, RunName};
@@ -33,6 +35,9 @@ pub struct MemOptions {
     /// The threads the agents' steps and the world's sensing run on (the
     /// same results for every number).
     pub pool: Pool,
+    /// Host hubs to put between the world and the robots (0: none), each
+    /// with a bus of its own: what `ikt run --hosts K` does across processes.
+    pub hosts: u16,
 }
 
 /// `run_mem` with options: recording, threads.
@@ -62,6 +67,9 @@ fn drive_mem(
         pool: mo.pool,
     };
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+    if mo.hosts > 0 {
+        return drive_mem_hubs(tw, scenario, opts, mo.hosts, on_start);
+    }
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     // The bus delivers on this thread, inside the call that declares the
@@ -77,6 +85,42 @@ fn drive_mem(
     match r {
         Some(r) => r.map_err(|e| e.to_string()),
         None => Err("the in-memory run stalled (no messages in flight and the world is not done)".into()),
+    }
+}
+
+/// The in-memory run with host hubs: the world on a hub link over its bus,
+/// each hub's relay between that bus and a bus of its own, and each hub's
+/// robots on its bus.
+fn drive_mem_hubs(
+    tw: Arc<dyn Transport>,
+    scenario: Scenario,
+    opts: ServerOptions,
+    hosts: u16,
+    on_start: impl FnOnce(Arc<Progress>),
+) -> Result<RunResult, String> {
+    let n = scenario.robots.total() as u16;
+    let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw.clone()).map_err(|e| e.to_string())?);
+    let world = server::start(link, scenario, opts, false).map_err(|e| e.to_string())?;
+    on_start(world.progress.clone());
+    let mut relays = Vec::new();
+    let mut agents = Vec::new();
+    for range in relay::split(n, hosts)? {
+        let local = MemBus::new();
+        let ro = RelayOptions { robots: range.clone(), flush_after: Duration::from_secs(3600) };
+        relays
+            .push(relay::start(Arc::new(MemTransport::new(&local)), tw.clone(), ro, false).map_err(|e| e.to_string())?);
+        for i in range {
+            agents.push(
+                runner::start(Arc::new(MemTransport::new(&local)), RobotId(i), false).map_err(|e| e.to_string())?,
+            );
+        }
+    }
+    let r = world.try_result();
+    drop(agents);
+    drop(relays);
+    match r {
+        Some(r) => r.map_err(|e| e.to_string()),
+        None => Err("the in-memory run with hubs stalled (no messages in flight and the world is not done)".into()),
     }
 }
 

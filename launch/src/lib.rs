@@ -18,6 +18,7 @@ pub mod bench;
 pub mod btexport;
 pub mod certs;
 pub mod claims;
+pub mod host;
 pub mod inproc;
 pub mod plots;
 pub mod procs;

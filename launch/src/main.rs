@@ -39,6 +39,8 @@ enum Cmd {
     Bench(bench::BenchArgs),
     /// A bare zenoh router (a stand-in for zenohd), for routed multi-host set-ups
     Router(RouterArgs),
+    /// One machine's hub: its robots connect here, the world hears one batch per tick
+    Host(ikt_launch::host::HostArgs),
     /// Write a development CA and certificates for a secured run (--tls)
     Certs(ikt_launch::certs::CertsArgs),
     /// The world-server role (what `world-server` runs)
@@ -116,6 +118,7 @@ fn main() {
         Cmd::View(a) => view::main(&a),
         Cmd::Bench(a) => bench::main(&a, &exe),
         Cmd::Router(a) => router(&a),
+        Cmd::Host(a) => ikt_launch::host::main(&a),
         Cmd::Certs(a) => ikt_launch::certs::main(&a),
         Cmd::World(a) => ikt_world::cli::main(&a),
         Cmd::Agent(a) => ikt_agent::cli::main(&a),

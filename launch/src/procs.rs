@@ -130,18 +130,21 @@ pub fn wait_for_line(
     out: ChildStdout,
     want: &str,
     limit: Duration,
+    who: &str,
 ) -> Result<(BufReader<ChildStdout>, Vec<String>), String> {
     let (tx, rx) = std::sync::mpsc::channel();
     let wanted = want.to_string();
+    let whom = who.to_string();
     std::thread::spawn(move || {
         let want = wanted;
+        let who = whom;
         let mut r = BufReader::new(out);
         let mut line = String::new();
         loop {
             line.clear();
             match r.read_line(&mut line) {
                 Ok(0) | Err(_) => {
-                    let _ = tx.send(Err("the world-server exited before it was ready".to_string()));
+                    let _ = tx.send(Err(format!("{who} exited before it was ready")));
                     return;
                 }
                 Ok(_) => {
@@ -155,5 +158,5 @@ pub fn wait_for_line(
             }
         }
     });
-    rx.recv_timeout(limit).map_err(|_| format!("no {want:?} from the world-server within {limit:?}"))?
+    rx.recv_timeout(limit).map_err(|_| format!("no {want:?} from {who} within {limit:?}"))?
 }

@@ -92,6 +92,10 @@ pub struct RunArgs {
     /// thread). The results are the same for every number.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
     pub threads: Option<u16>,
+    /// Put K host hubs (`ikt host`) between the world and the robots, the
+    /// robots split between them in id order: what K machines would do
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub hosts: Option<u16>,
 }
 
 impl RunArgs {
@@ -116,6 +120,7 @@ impl RunArgs {
             view_port: 0,
             tls: None,
             threads: None,
+            hosts: None,
         }
     }
 }
@@ -184,6 +189,12 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     if args.tls.is_some() && args.layout != Layout::Processes {
         return Err("--tls secures links between processes: use it with --layout processes".into());
     }
+    if args.hosts.is_some() && args.layout == Layout::Tasks && args.transport == TransportKind::Zenoh {
+        return Err("--hosts runs host hubs as processes (--layout processes) or on the in-memory bus (--layout tasks --transport mem)".into());
+    }
+    let hubs = args.hosts.map(|k| format!(" through {k} host hub(s)")).unwrap_or_default();
+    let label = format!("{label}{hubs}");
+    let label = label.as_str();
     if args.threads.is_some() && args.transport != TransportKind::Mem {
         return Err("--threads sets the in-memory bus's threads: use it with --layout tasks --transport mem".into());
     }
@@ -208,6 +219,7 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
             let mo = MemOptions {
                 record: args.record.then(|| out.join("telemetry.jsonl")),
                 pool: Pool::new(args.threads.map_or_else(Pool::cores, usize::from))?,
+                hosts: args.hosts.unwrap_or(0),
             };
             let r = run_in_process_with(scenario.clone(), &run_name, args.transport, mo, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -354,11 +366,36 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     if let Some(d) = &args.tls {
         wc.arg("--tls").arg(d);
     }
+    if args.hosts.is_some() {
+        wc.arg("--hubs");
+    }
     let mut world = Proc::spawn("world-server".into(), wc, true).map_err(|e| format!("spawn world-server: {e}"))?;
-    let stdout = world.take_stdout().expect("piped");
+    let stdout = world.take_stdout().ok_or("the world-server's output is not piped")?;
     group.procs.push(world);
-    let (reader, listening) = procs::wait_for_line(stdout, "READY", Duration::from_secs(60))?;
+    let (reader, listening) = procs::wait_for_line(stdout, "READY", Duration::from_secs(60), "the world-server")?;
     let ep = listening.into_iter().next().ok_or("the world-server listens on no endpoint")?;
+    // With hubs: one `ikt host` per (simulated) machine, its robots connect to it.
+    let mut robot_ep = vec![ep.clone(); n as usize];
+    if let Some(k) = args.hosts {
+        for range in ikt_net::relay::split(n, k)? {
+            let label = format!("hub {}", range.start());
+            let mut hc = procs::command(exe);
+            hc.args(["host", "--run", run, "--connect", &ep]);
+            hc.args(["--robots-from", &range.start().to_string(), "--robots-to", &range.end().to_string()]);
+            if let Some(d) = &args.tls {
+                hc.arg("--tls").arg(d);
+            }
+            let mut h = Proc::spawn(label.clone(), hc, true).map_err(|e| format!("spawn {label}: {e}"))?;
+            let out = h.take_stdout().ok_or("the hub's output is not piped")?;
+            group.procs.push(h);
+            let (_, words) = procs::wait_for_line(out, "READY", Duration::from_secs(60), &label)?;
+            let hep = words.into_iter().next().ok_or(format!("{label} listens on no endpoint"))?;
+            for r in range {
+                robot_ep[r as usize] = hep.clone();
+            }
+        }
+    }
+    let first_robot = group.procs.len();
     if args.listen.is_some() {
         // Asked for a listener (other clients will join): say where it is, port 0 resolved.
         eprintln!("world at {ep}");
@@ -377,8 +414,8 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         None
     };
     for i in 0..n {
-        let p = Proc::spawn(format!("robot {i}"), agent_cmd(exe, run, i, &ep, args.tls.as_deref()), false)
-            .map_err(|e| format!("spawn robot {i}: {e}"))?;
+        let cmd = agent_cmd(exe, run, i, &robot_ep[i as usize], args.tls.as_deref());
+        let p = Proc::spawn(format!("robot {i}"), cmd, false).map_err(|e| format!("spawn robot {i}: {e}"))?;
         group.procs.push(p);
     }
     // Progress lines from the world.
@@ -396,7 +433,7 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let mut polls = 0u64;
     let status = loop {
         if polls.is_multiple_of(10) {
-            for (i, p) in group.procs.iter().enumerate().skip(1) {
+            for (i, p) in group.procs.iter().enumerate().skip(first_robot) {
                 max_rss[i] = max_rss[i].max(rss_kib(p.pid()).unwrap_or(0));
             }
         }
@@ -455,11 +492,11 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         return Err(format!("the world-server failed ({status}); {kept}; see its messages above"));
     }
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| format!("{}: {e}", out.display()))?;
-    let robots = max_rss.len() - 1;
+    let robots = max_rss.len() - first_robot;
     let stats = ProcStats {
         robots,
         max_rss_kib: max_rss.iter().copied().max().unwrap_or(0),
-        mean_rss_kib: max_rss[1..].iter().sum::<u64>() / robots.max(1) as u64,
+        mean_rss_kib: max_rss[first_robot..].iter().sum::<u64>() / robots.max(1) as u64,
         cpu_seconds_all: children_cpu_seconds() - cpu_before,
     };
     Ok((serde_json::from_str(&text).map_err(|e| e.to_string())?, stats))

@@ -88,7 +88,7 @@ pub fn point(a: &PointArgs) -> i32 {
     let run = || -> Result<FastPoint, String> {
         let base = status_kib("VmRSS:");
         let sc = scaled_scenario(a.robots, a.ticks)?;
-        let mo = crate::inproc::MemOptions { record: None, pool: ikt_net::parallel::Pool::new(a.threads)? };
+        let mo = crate::inproc::MemOptions { record: None, pool: ikt_net::parallel::Pool::new(a.threads)?, hosts: 0 };
         let r = crate::inproc::run_mem_with(sc, "scale", mo, |_| {})?;
         let peak = status_kib("VmHWM:");
         let s = &r.summary;

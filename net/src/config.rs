@@ -123,8 +123,28 @@ fn check_endpoint(e: &str, security: &Security) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// zenoh's own limits on sessions (`transport/unicast/max_sessions`) and on
+/// handshakes under way (`accept_pending`): a session that serves more
+/// clients than these raises them (see [`zenoh_config_serving`]).
+pub const ZENOH_MAX_SESSIONS: usize = 1000;
+/// zenoh's default `transport/unicast/accept_pending`.
+pub const ZENOH_ACCEPT_PENDING: usize = 100;
+
 /// Build the project's zenoh configuration.
 pub fn zenoh_config(role: Role, endpoints: &Endpoints, security: &Security) -> Result<zenoh::Config, ConfigError> {
+    zenoh_config_serving(role, endpoints, security, 0)
+}
+
+/// [`zenoh_config`] for a session that `clients` sessions connect to (the
+/// world, a host hub): its session and pending-handshake limits are sized so
+/// that all of them may connect at once, with room for viewers and tools,
+/// and a handshake may take as long as a loaded machine needs.
+pub fn zenoh_config_serving(
+    role: Role,
+    endpoints: &Endpoints,
+    security: &Security,
+    clients: usize,
+) -> Result<zenoh::Config, ConfigError> {
     for e in endpoints.listen.iter().chain(&endpoints.connect) {
         check_endpoint(e, security)?;
     }
@@ -164,8 +184,20 @@ pub fn zenoh_config(role: Role, endpoints: &Endpoints, security: &Security) -> R
     set(&mut c, "transport/link/rx/max_message_size", &MAX_MESSAGE_SIZE.to_string())?;
     // Keep retrying a connect for a while, so robots may start before the hub is up.
     if role == Role::Client {
-        set(&mut c, "connect/timeout_ms", "10000")?;
+        // A minute: with a thousand robots starting at once on two cores a
+        // handshake can wait that long for the hub's CPU.
+        set(&mut c, "connect/timeout_ms", "60000")?;
+        set(&mut c, "transport/unicast/open_timeout", "60000")?;
         set(&mut c, "connect/exit_on_failure", "true")?;
+    }
+    if clients + 64 > ZENOH_MAX_SESSIONS {
+        set(&mut c, "transport/unicast/max_sessions", &(clients + 64).to_string())?;
+    }
+    if clients + 16 > ZENOH_ACCEPT_PENDING {
+        set(&mut c, "transport/unicast/accept_pending", &(clients + 16).to_string())?;
+        // Hundreds of processes starting together on a few cores: a handshake
+        // waits for CPU, not for the network.
+        set(&mut c, "transport/unicast/accept_timeout", "60000")?;
     }
     if let Security::Tls(tls) = security {
         secure(&mut c, role, tls)?;
@@ -237,6 +269,13 @@ mod tests {
         .unwrap();
         assert_eq!(get(&c, "mode"), r#""client""#);
         assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/10.1.2.3:9000"]"#);
+        assert_eq!(get(&c, "transport/unicast/open_timeout"), "60000");
+        // Sized for its clients only when they pass zenoh's defaults.
+        let small = zenoh_config_serving(Role::Router, &Endpoints::default(), &Security::Plain, 40).unwrap();
+        assert_eq!(get(&small, "transport/unicast/max_sessions"), ZENOH_MAX_SESSIONS.to_string());
+        let big = zenoh_config_serving(Role::Router, &Endpoints::default(), &Security::Plain, 1500).unwrap();
+        assert_eq!(get(&big, "transport/unicast/max_sessions"), "1564");
+        assert_eq!(get(&big, "transport/unicast/accept_pending"), "1516");
         assert!(zenoh_config(
             Role::Peer,
             &Endpoints { listen: vec!["udp/1.2.3.4:5".into()], connect: vec![] },

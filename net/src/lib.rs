@@ -2,7 +2,7 @@
 //! written against (`transport`: publish, subscribe, presence), the
 //! in-memory bus for fast sweeps (`mem`) and its threads (`parallel`), zenoh (`config`, the one builder
 //! of every session's configuration; `zenoh_transport`) and the TLS access
-//! rules (`tls`).
+//! rules (`tls`); host hubs: the world's side (`hublink`) and the hub's relay (`relay`).
 
 //!
 //! ```
@@ -27,8 +27,10 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod hublink;
 pub mod mem;
 pub mod parallel;
+pub mod relay;
 pub mod tls;
 pub mod transport;
 pub mod zenoh_transport;

@@ -21,7 +21,9 @@
 //! not change in callbacks.) So every thread count gives the same run.
 
 use crate::parallel::Pool;
-use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
+use crate::transport::{
+    Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport, TransportError,
+};
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
 use std::cell::RefCell;
@@ -71,6 +73,7 @@ enum Route {
     Act(usize),
     Exact(Key),
     AllRadio,
+    AllHubUp,
     Cell(Cell),
     Watch,
     WatchOne(Presence),
@@ -94,6 +97,7 @@ struct Subs {
     sense: Vec<Vec<(u64, Callback)>>,
     act: Vec<Vec<(u64, Callback)>>,
     all_radio: Vec<(u64, Callback)>,
+    all_hub_up: Vec<(u64, Callback)>,
     cells: HashMap<Cell, Vec<(u64, Callback)>>,
     watchers: Vec<(u64, PresenceCallback)>,
     /// Watchers of one token each, by the token.
@@ -140,6 +144,10 @@ impl Subs {
                 self.cells.entry(c).or_default().push((id, cb));
                 Route::Cell(c)
             }
+            Pattern::AllHubUp => {
+                self.all_hub_up.push((id, cb));
+                Route::AllHubUp
+            }
         };
         self.routes.insert(id, route);
     }
@@ -152,6 +160,7 @@ impl Subs {
             Route::Act(r) => self.act.get_mut(r).into_iter().for_each(drop_id),
             Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
             Route::AllRadio => drop_id(&mut self.all_radio),
+            Route::AllHubUp => drop_id(&mut self.all_hub_up),
             Route::Watch => self.watchers.retain(|x| x.0 != id),
             Route::WatchOne(p) => {
                 if let Some(v) = self.watch_one.get_mut(&p) {
@@ -180,6 +189,10 @@ impl Subs {
             }
             Key::Sense(r) => self.sense.get(r.0 as usize).into_iter().for_each(|v| call(v)),
             Key::Act(r) => self.act.get(r.0 as usize).into_iter().for_each(|v| call(v)),
+            Key::HubUp(_) => {
+                call(&self.all_hub_up);
+                self.exact.get(&k).into_iter().for_each(|v| call(v))
+            }
             _ => self.exact.get(&k).into_iter().for_each(|v| call(v)),
         }
     }
@@ -338,12 +351,13 @@ impl MemBus {
 #[derive(Clone)]
 pub struct MemTransport {
     bus: Arc<MemBus>,
+    traffic: Arc<TrafficCounter>,
 }
 
 impl MemTransport {
     /// A handle on this bus.
     pub fn new(bus: &Arc<MemBus>) -> MemTransport {
-        MemTransport { bus: bus.clone() }
+        MemTransport { bus: bus.clone(), traffic: Arc::default() }
     }
 }
 
@@ -373,15 +387,28 @@ impl Drop for Withdraw {
 
 impl Transport for MemTransport {
     fn publish(&self, key: Key, payload: Vec<u8>) {
+        self.traffic.sent(1);
         self.bus.push(Event::Msg(key, payload));
     }
 
     fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
-        let bus = self.bus.clone();
-        Ok(Publisher::new(move |payload| bus.push(Event::Msg(key, payload))))
+        let (bus, traffic) = (self.bus.clone(), self.traffic.clone());
+        Ok(Publisher::new(move |payload| {
+            traffic.sent(1);
+            bus.push(Event::Msg(key, payload))
+        }))
+    }
+
+    fn traffic(&self) -> Traffic {
+        self.traffic.get()
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
+        let traffic = self.traffic.clone();
+        let cb: Callback = Box::new(move |k, p| {
+            traffic.received();
+            cb(k, p)
+        });
         let id = self.bus.next_id();
         self.bus.change(Change::Subscribe(id, pattern, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
@@ -405,6 +432,7 @@ impl Transport for MemTransport {
         present.sort_by_key(|p| match p {
             Presence::World => -1i32,
             Presence::Robot(r) => r.0 as i32,
+            Presence::Hub(h) => 65536 + h.0 as i32,
         });
         // Outside any lock: the callback may publish.
         for p in present {

@@ -3,7 +3,7 @@
 //! hub enforces for them. `ikt certs` writes the folder; `config` reads it.
 
 use ikt_wire::keys::{Key, Keys, Pattern};
-use ikt_wire::types::RobotId;
+use ikt_wire::types::{HubId, RobotId};
 use serde_json::{json, Value};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -20,6 +20,9 @@ pub enum Identity {
     Observer,
     /// One robot: its own action and radio, its own samples.
     Robot(RobotId),
+    /// A host hub (`ikt host`): its own batches towards the world; the
+    /// router its robots connect to.
+    Hub(HubId),
 }
 
 impl Identity {
@@ -30,12 +33,13 @@ impl Identity {
             Identity::Router => "ikt-router".into(),
             Identity::Observer => "ikt-observer".into(),
             Identity::Robot(r) => format!("ikt-robot-{r}"),
+            Identity::Hub(h) => format!("ikt-hub-{h}"),
         }
     }
 
     /// May this identity serve TLS (be the hub others connect to)?
     pub fn serves(self) -> bool {
-        matches!(self, Identity::World | Identity::Router)
+        matches!(self, Identity::World | Identity::Router | Identity::Hub(_))
     }
 
     fn stem(self) -> String {
@@ -44,6 +48,7 @@ impl Identity {
             Identity::Router => "router".into(),
             Identity::Observer => "observer".into(),
             Identity::Robot(r) => format!("robot-{r}"),
+            Identity::Hub(h) => format!("hub-{h}"),
         }
     }
 }

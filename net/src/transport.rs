@@ -76,6 +76,47 @@ pub trait Transport: Send + Sync {
     fn foreign_messages(&self) -> u64 {
         0
     }
+    /// Send whatever this transport holds back to batch (a hub link: the
+    /// tick's samples per hub). The world calls it after each burst of
+    /// publishes; a transport that sends at once has nothing to do.
+    fn flush(&self) {}
+    /// Messages this participant received and sent so far (what its network
+    /// handling costs per tick). A transport that does not count says 0.
+    fn traffic(&self) -> Traffic {
+        Traffic::default()
+    }
+}
+
+/// Messages through one participant's transport.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Traffic {
+    /// Messages delivered to its callbacks.
+    pub received: u64,
+    /// Messages it published.
+    pub sent: u64,
+}
+
+/// Counts a participant's traffic (shared by its callbacks and publishers).
+#[derive(Debug, Default)]
+pub struct TrafficCounter {
+    received: std::sync::atomic::AtomicU64,
+    sent: std::sync::atomic::AtomicU64,
+}
+
+impl TrafficCounter {
+    /// One message received.
+    pub fn received(&self) {
+        self.received.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+    /// `n` messages sent.
+    pub fn sent(&self, n: u64) {
+        self.sent.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    }
+    /// The counts so far.
+    pub fn get(&self) -> Traffic {
+        use std::sync::atomic::Ordering::Relaxed;
+        Traffic { received: self.received.load(Relaxed), sent: self.sent.load(Relaxed) }
+    }
 }
 
 /// A participant's way out: publishers declared once for the keys it

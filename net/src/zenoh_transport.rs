@@ -1,7 +1,9 @@
 //! `Transport` over a zenoh session opened with the project's config.
 
-use crate::config::{zenoh_config, ConfigError, Endpoints, Role, Security};
-use crate::transport::{Callback, PresenceCallback, Publisher, Subscription, Token, Transport, TransportError};
+use crate::config::{zenoh_config_serving, ConfigError, Endpoints, Role, Security};
+use crate::transport::{
+    Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport, TransportError,
+};
 use ikt_wire::keys::{Key, Keys, Pattern, Presence};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -13,6 +15,7 @@ pub struct ZenohTransport {
     session: Session,
     keys: Arc<Keys>,
     foreign: Arc<AtomicU64>,
+    traffic: Arc<TrafficCounter>,
 }
 
 impl From<ConfigError> for TransportError {
@@ -29,9 +32,26 @@ impl ZenohTransport {
         endpoints: &Endpoints,
         security: &Security,
     ) -> Result<ZenohTransport, TransportError> {
-        let config = zenoh_config(role, endpoints, security)?;
+        ZenohTransport::open_serving(keys, role, endpoints, security, 0)
+    }
+
+    /// [`ZenohTransport::open`] for a session `clients` sessions connect to
+    /// (zenoh's session limits sized for them, `config::zenoh_config_serving`).
+    pub fn open_serving(
+        keys: Keys,
+        role: Role,
+        endpoints: &Endpoints,
+        security: &Security,
+        clients: usize,
+    ) -> Result<ZenohTransport, TransportError> {
+        let config = zenoh_config_serving(role, endpoints, security, clients)?;
         let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("open: {e}")))?;
-        Ok(ZenohTransport { session, keys: Arc::new(keys), foreign: Arc::new(AtomicU64::new(0)) })
+        Ok(ZenohTransport {
+            session,
+            keys: Arc::new(keys),
+            foreign: Arc::new(AtomicU64::new(0)),
+            traffic: Arc::default(),
+        })
     }
 
     /// The endpoints this session listens on, port 0 resolved to the port
@@ -60,6 +80,7 @@ impl ZenohTransport {
 impl Transport for ZenohTransport {
     fn publish(&self, key: Key, payload: Vec<u8>) {
         // A one-off put declares nothing, so it is safe from inside a callback.
+        self.traffic.sent(1);
         if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
             tracing::warn!("put {key:?}: {e}");
         }
@@ -73,7 +94,9 @@ impl Transport for ZenohTransport {
             .declare_publisher(self.keys.key(key))
             .wait()
             .map_err(|e| TransportError(format!("declare publisher {key:?}: {e}")))?;
+        let traffic = self.traffic.clone();
         Ok(Publisher::new(move |payload| {
+            traffic.sent(1);
             if let Err(e) = p.put(payload).wait() {
                 tracing::warn!("put {key:?}: {e}");
             }
@@ -83,11 +106,15 @@ impl Transport for ZenohTransport {
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
         let keys = self.keys.clone();
         let foreign = self.foreign.clone();
+        let traffic = self.traffic.clone();
         let sub = self
             .session
             .declare_subscriber(self.keys.pattern(pattern))
             .callback(move |sample| match keys.parse(sample.key_expr().as_str()) {
-                Some(k) if pattern.matches(k) => cb(k, &sample.payload().to_bytes()),
+                Some(k) if pattern.matches(k) => {
+                    traffic.received();
+                    cb(k, &sample.payload().to_bytes())
+                }
                 _ => {
                     foreign.fetch_add(1, Ordering::Relaxed);
                 }
@@ -141,5 +168,9 @@ impl Transport for ZenohTransport {
 
     fn foreign_messages(&self) -> u64 {
         self.foreign.load(Ordering::Relaxed)
+    }
+
+    fn traffic(&self) -> Traffic {
+        self.traffic.get()
     }
 }

@@ -25,6 +25,8 @@ pub enum DecodeError {
     TooLong {
         /// Bytes received.
         len: usize,
+        /// The bound for this kind of message.
+        limit: usize,
     },
     /// The first two bytes are not [`MAGIC`].
     BadMagic([u8; 2]),
@@ -48,7 +50,7 @@ impl fmt::Display for DecodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             DecodeError::TooShort { len } => write!(f, "payload of {len} bytes is shorter than the header"),
-            DecodeError::TooLong { len } => write!(f, "payload of {len} bytes is over the limit of {MAX_PAYLOAD}"),
+            DecodeError::TooLong { len, limit } => write!(f, "payload of {len} bytes is over the limit of {limit}"),
             DecodeError::BadMagic(m) => write!(f, "payload starts with {m:02x?}, not the IKT magic"),
             DecodeError::WrongVersion { got, want } => write!(f, "protocol version {got}, this build speaks {want}"),
             DecodeError::Body(e) => write!(f, "malformed body: {e}"),
@@ -71,11 +73,16 @@ pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
 
 /// A message from received bytes: header, size and body checked, nothing trailing.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    decode_bounded(bytes, MAX_PAYLOAD)
+}
+
+/// [`decode`] with another size bound (a hub's batch holds many messages).
+pub fn decode_bounded<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, DecodeError> {
     if bytes.len() < HEADER {
         return Err(DecodeError::TooShort { len: bytes.len() });
     }
-    if bytes.len() > MAX_PAYLOAD {
-        return Err(DecodeError::TooLong { len: bytes.len() });
+    if bytes.len() > limit {
+        return Err(DecodeError::TooLong { len: bytes.len(), limit });
     }
     if bytes[..2] != MAGIC {
         return Err(DecodeError::BadMagic([bytes[0], bytes[1]]));

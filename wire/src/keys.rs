@@ -4,10 +4,11 @@
 //! `world/sense/<robot>`, `world/act/<robot>`, `world/telemetry`,
 //! `radio/<cx>/<cy>/query/<robot>`, `radio/<cx>/<cy>/response/<robot>`
 //! (`<cx>/<cy>`: the cell of the sender's position at the send tick, see
-//! `cells`), liveliness `alive/<robot>` and `alive/world`.
+//! `cells`), a host hub's batches `hub/<hub>/up` and `hub/<hub>/down`,
+//! liveliness `alive/<robot>`, `alive/world` and `alive/hub/<hub>`.
 
 use crate::cells::Cell;
-use crate::types::RobotId;
+use crate::types::{HubId, RobotId};
 use std::fmt;
 
 /// A run name: `[A-Za-z0-9_-]{1,64}`, so that it is one key chunk and no wildcard.
@@ -70,6 +71,10 @@ pub enum Key {
     },
     /// World -> anyone: JSON snapshots.
     Telemetry,
+    /// A host hub -> the world: its robots' actions, radio and presence, batched.
+    HubUp(HubId),
+    /// The world -> a host hub: its robots' samples and the radio of other hosts, batched.
+    HubDown(HubId),
 }
 
 /// Who a liveliness token stands for.
@@ -79,6 +84,8 @@ pub enum Presence {
     World,
     /// One robot.
     Robot(RobotId),
+    /// A host hub (`ikt host`).
+    Hub(HubId),
 }
 
 /// A set of keys one subscribes to.
@@ -90,6 +97,8 @@ pub enum Pattern {
     AllRadio,
     /// Every radio message sent from one cell.
     RadioCell(Cell),
+    /// Every hub's up batches (the world, when robots come through hubs).
+    AllHubUp,
 }
 
 impl Pattern {
@@ -99,6 +108,7 @@ impl Pattern {
             Pattern::Exact(k) => k == key,
             Pattern::AllRadio => matches!(key, Key::Radio { .. }),
             Pattern::RadioCell(c) => matches!(key, Key::Radio { cell, .. } if cell == c),
+            Pattern::AllHubUp => matches!(key, Key::HubUp(_)),
         }
     }
 }
@@ -130,6 +140,8 @@ impl Keys {
             Key::Act(r) => format!("{p}world/act/{r}"),
             Key::Radio { kind, cell, sender } => format!("{p}radio/{}/{}/{}/{sender}", cell.x, cell.y, kind.chunk()),
             Key::Telemetry => format!("{p}world/telemetry"),
+            Key::HubUp(h) => format!("{p}hub/{h}/up"),
+            Key::HubDown(h) => format!("{p}hub/{h}/down"),
         }
     }
 
@@ -139,6 +151,7 @@ impl Keys {
             Pattern::Exact(k) => self.key(k),
             Pattern::AllRadio => format!("{}radio/**", self.prefix),
             Pattern::RadioCell(c) => format!("{}radio/{}/{}/**", self.prefix, c.x, c.y),
+            Pattern::AllHubUp => format!("{}hub/*/up", self.prefix),
         }
     }
 
@@ -159,12 +172,13 @@ impl Keys {
         match p {
             Presence::World => format!("{}alive/world", self.prefix),
             Presence::Robot(r) => format!("{}alive/{r}", self.prefix),
+            Presence::Hub(h) => format!("{}alive/hub/{h}", self.prefix),
         }
     }
 
-    /// Every liveliness token of the run.
+    /// Every liveliness token of the run (robots, the world, hubs).
     pub fn all_presence(&self) -> String {
-        format!("{}alive/*", self.prefix)
+        format!("{}alive/**", self.prefix)
     }
 
     /// Parse a key of this run; `None` for anything foreign or malformed.
@@ -175,6 +189,8 @@ impl Keys {
             ["world", "sense", r] => parse_robot(r).map(Key::Sense),
             ["world", "act", r] => parse_robot(r).map(Key::Act),
             ["world", "telemetry"] => Some(Key::Telemetry),
+            ["hub", h, "up"] => parse_canonical(h).map(|h| Key::HubUp(HubId(h))),
+            ["hub", h, "down"] => parse_canonical(h).map(|h| Key::HubDown(HubId(h))),
             ["radio", cx, cy, kind, r] => {
                 let kind = match *kind {
                     "query" => RadioKind::Query,
@@ -193,6 +209,8 @@ impl Keys {
         let rest = s.strip_prefix(self.prefix.as_str())?.strip_prefix("alive/")?;
         if rest == "world" {
             Some(Presence::World)
+        } else if let Some(h) = rest.strip_prefix("hub/") {
+            parse_canonical(h).map(|h| Presence::Hub(HubId(h)))
         } else {
             parse_robot(rest).map(Presence::Robot)
         }
@@ -228,6 +246,8 @@ mod tests {
             radio(RadioKind::Query, 0, 0, 7),
             radio(RadioKind::Response, 12, 4_000_000, 65535),
             Key::Telemetry,
+            Key::HubUp(HubId(0)),
+            Key::HubDown(HubId(400)),
         ] {
             assert_eq!(k.parse(&k.key(key)), Some(key), "{}", k.key(key));
         }
@@ -249,11 +269,18 @@ mod tests {
             "ikt/trial-1/radio/1/2/query/3/4",
             "ikt/trial-1/radio/1/99999999999/query/3",
             "ikt/trial-1/world/sense/70000",
+            "ikt/trial-1/hub/01/up",
+            "ikt/trial-1/hub/1/sideways",
+            "ikt/trial-1/hub/1/up/2",
         ] {
             assert_eq!(k.parse(bad), None, "{bad}");
         }
         assert_eq!(k.parse_presence(&k.presence(Presence::World)), Some(Presence::World));
         assert_eq!(k.parse_presence(&k.presence(Presence::Robot(RobotId(5)))), Some(Presence::Robot(RobotId(5))));
+        assert_eq!(k.parse_presence(&k.presence(Presence::Hub(HubId(40)))), Some(Presence::Hub(HubId(40))));
+        assert_eq!(k.presence(Presence::Hub(HubId(40))), "ikt/trial-1/alive/hub/40");
+        assert_eq!(k.key(Key::HubUp(HubId(40))), "ikt/trial-1/hub/40/up");
+        assert_eq!(k.parse_presence("ikt/trial-1/alive/hub/040"), None);
         assert!(RunName::new("a/b").is_err());
         assert!(RunName::new("*").is_err());
         assert!(RunName::new("").is_err());
@@ -265,6 +292,8 @@ mod tests {
         assert!(Pattern::AllRadio.matches(radio(RadioKind::Query, 1, 1, 1)));
         assert!(Pattern::AllRadio.matches(radio(RadioKind::Response, 9, 0, 1)));
         assert!(!Pattern::AllRadio.matches(Key::Sense(RobotId(1))));
+        assert!(Pattern::AllHubUp.matches(Key::HubUp(HubId(7))));
+        assert!(!Pattern::AllHubUp.matches(Key::HubDown(HubId(7))));
         assert!(Pattern::RadioCell(c).matches(radio(RadioKind::Response, 1, 1, 4)));
         assert!(!Pattern::RadioCell(c).matches(radio(RadioKind::Response, 1, 2, 4)));
         assert!(Pattern::Exact(Key::Act(RobotId(2))).matches(Key::Act(RobotId(2))));

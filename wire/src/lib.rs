@@ -25,9 +25,10 @@
 pub mod cells;
 pub mod codec;
 pub mod counters;
+pub mod hub;
 pub mod keys;
 pub mod model;
 pub mod msg;
 pub mod types;
 
-pub use types::{Colour, Modality, RobotId, RobotType};
+pub use types::{Colour, HubId, Modality, RobotId, RobotType};

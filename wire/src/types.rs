@@ -14,6 +14,17 @@ impl fmt::Display for RobotId {
     }
 }
 
+/// A host hub (`ikt host`): named by the first robot id it serves, so hubs
+/// with disjoint robot ranges never share an id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct HubId(pub u16);
+
+impl fmt::Display for HubId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
 /// The four target colours of the paper, each with its own collection zone.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

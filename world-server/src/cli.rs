@@ -47,6 +47,10 @@ pub struct WorldArgs {
     /// and, as the hub, access control for this run's robots
     #[arg(long)]
     pub tls: Option<PathBuf>,
+    /// The robots come through host hubs (`ikt host`), not one link each:
+    /// the world hears one batch per hub and tick
+    #[arg(long)]
+    pub hubs: bool,
 }
 
 /// Exit codes: 0 done, 2 bad input or transport error, 3 robots never appeared.
@@ -81,7 +85,14 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     };
     let guard = Guard { keys: keys.clone(), robots: scenario.robots.total() as u16 };
     let security = Security::from_option(args.tls.as_deref(), Identity::World, Some(guard));
-    let t = Arc::new(ZenohTransport::open(keys, role, &endpoints, &security).map_err(|e| bad(e.to_string()))?);
+    let n = scenario.robots.total();
+    let t =
+        Arc::new(ZenohTransport::open_serving(keys, role, &endpoints, &security, n).map_err(|e| bad(e.to_string()))?);
+    let link: Arc<dyn ikt_net::transport::Transport> = if args.hubs {
+        Arc::new(ikt_net::hublink::HubLink::new(t.clone()).map_err(|e| bad(e.to_string()))?)
+    } else {
+        t.clone()
+    };
     let opts = ServerOptions {
         run: args.run.clone(),
         handshake_timeout: Duration::from_secs(args.handshake_seconds),
@@ -91,7 +102,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let mut files = crate::results::TrialWriter::create(&args.out, &scenario)
         .map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
     crate::signals::install();
-    let h = server::start(t.clone(), scenario, opts, true).map_err(|e| bad(e.to_string()))?;
+    let h = server::start(link, scenario, opts, true).map_err(|e| bad(e.to_string()))?;
     // The launcher waits for this line before it starts robots; it names the
     // endpoints the world listens on (port 0 resolved), the ones to connect to.
     println!("{}", ready_line(&t.listening()));

@@ -61,10 +61,16 @@ pub struct WorldHandle {
 
 /// Publish what the barrier asked for (recording is done under its lock, by `Shared::record`).
 fn flush(t: &Outlet, out: &mut Out) {
+    let mut sent = false;
     for o in out.drain(..) {
         if let Output::Publish(k, p) = o {
             t.put(k, p);
+            sent = true;
         }
+    }
+    if sent {
+        // A transport that batches (a hub link) sends the burst now.
+        t.transport().flush();
     }
 }
 

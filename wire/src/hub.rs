@@ -1,0 +1,197 @@
+//! What a host hub (`ikt host`) and the world say to each other: batches of
+//! the messages robots and the world would otherwise exchange one by one.
+//!
+//! Up (`hub/<h>/up`): the hub's robots' presence, radio and actions, in the
+//! order the hub received them. Down (`hub/<h>/down`): the radio of robots on
+//! other hosts, then the samples of the hub's robots. Every inner payload is
+//! the bytes a robot or the world sent, unchanged: the hub republishes them
+//! on their own keys, so a robot cannot tell a hub from the world.
+//!
+//! A batch is cut into chunks under [`MAX_BATCH`]; each chunk stands alone
+//! (no reassembly), and one link keeps their order.
+
+use crate::cells::Cell;
+use crate::codec::{self, DecodeError, MAX_PAYLOAD};
+use crate::keys::RadioKind;
+use crate::types::{HubId, RobotId};
+use serde::{Deserialize, Serialize};
+use serde_bytes::ByteBuf;
+
+/// The largest chunk (bytes, header included). An item's payload is at most
+/// [`MAX_PAYLOAD`], so one item always fits; a chunk holds a few of the largest.
+pub const MAX_BATCH: usize = 4 * MAX_PAYLOAD;
+
+/// Encoded overhead of one item beyond its payload (tag, ids, cell, length): a bound, not exact.
+const ITEM_OVERHEAD: usize = 32;
+/// Header and `hub` field of a chunk: a bound.
+const CHUNK_OVERHEAD: usize = 16;
+
+/// Which radio key a message came on (the parts of `Key::Radio`), serialisable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RadioKey {
+    /// `true` for a response, `false` for a query.
+    pub response: bool,
+    /// The cell the key names.
+    pub cell: Cell,
+    /// The sender the key names.
+    pub sender: RobotId,
+}
+
+impl RadioKey {
+    /// From the parts of a radio key.
+    pub fn new(kind: RadioKind, cell: Cell, sender: RobotId) -> RadioKey {
+        RadioKey { response: kind == RadioKind::Response, cell, sender }
+    }
+    /// The kind of message.
+    pub fn kind(self) -> RadioKind {
+        if self.response {
+            RadioKind::Response
+        } else {
+            RadioKind::Query
+        }
+    }
+}
+
+/// One thing a hub tells the world.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Up {
+    /// The robot's liveliness token appeared at the hub.
+    Present(RobotId),
+    /// It went (the robot's process ended or its link broke).
+    Gone(RobotId),
+    /// The robot's action, as it sent it.
+    Act(RobotId, ByteBuf),
+    /// A radio message of one of the hub's robots, as it sent it.
+    Radio(RadioKey, ByteBuf),
+}
+
+/// One thing the world tells a hub.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Down {
+    /// A radio message of a robot behind another hub.
+    Radio(RadioKey, ByteBuf),
+    /// A robot's sample, as the world built it.
+    Sense(RobotId, ByteBuf),
+}
+
+/// A chunk of a hub's batch to the world.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UpChunk {
+    /// The hub that sent it (must match the key it came on).
+    pub hub: HubId,
+    /// Items in the order the hub received them.
+    pub items: Vec<Up>,
+}
+
+/// A chunk of the world's batch to one hub.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DownChunk {
+    /// Items in the order the hub is to republish them.
+    pub items: Vec<Down>,
+}
+
+/// The encoded size bound of an item with a payload of `len` bytes.
+pub fn item_size(len: usize) -> usize {
+    len + ITEM_OVERHEAD
+}
+
+/// Cut `items` into chunks of at most [`MAX_BATCH`] bytes each (in order) and
+/// encode each with `wrap`. An item whose payload alone is over [`MAX_PAYLOAD`]
+/// is dropped and counted in the second value (no receiver would take it).
+pub fn chunks<I, C: Serialize>(
+    items: Vec<I>,
+    payload_len: impl Fn(&I) -> usize,
+    wrap: impl Fn(Vec<I>) -> C,
+) -> (Vec<Vec<u8>>, usize) {
+    let mut out = Vec::new();
+    let mut dropped = 0;
+    let mut cur = Vec::new();
+    let mut size = CHUNK_OVERHEAD;
+    for it in items {
+        let len = payload_len(&it);
+        if len > MAX_PAYLOAD {
+            dropped += 1;
+            continue;
+        }
+        if !cur.is_empty() && size + item_size(len) > MAX_BATCH {
+            out.push(codec::encode(&wrap(std::mem::take(&mut cur))));
+            size = CHUNK_OVERHEAD;
+        }
+        size += item_size(len);
+        cur.push(it);
+    }
+    if !cur.is_empty() {
+        out.push(codec::encode(&wrap(cur)));
+    }
+    (out, dropped)
+}
+
+/// The payload length of an up item (0 for presence).
+pub fn up_len(u: &Up) -> usize {
+    match u {
+        Up::Present(_) | Up::Gone(_) => 0,
+        Up::Act(_, b) | Up::Radio(_, b) => b.len(),
+    }
+}
+
+/// The payload length of a down item.
+pub fn down_len(d: &Down) -> usize {
+    match d {
+        Down::Radio(_, b) | Down::Sense(_, b) => b.len(),
+    }
+}
+
+/// An up chunk from received bytes (never panics).
+pub fn decode_up(bytes: &[u8]) -> Result<UpChunk, DecodeError> {
+    codec::decode_bounded(bytes, MAX_BATCH)
+}
+
+/// A down chunk from received bytes (never panics).
+pub fn decode_down(bytes: &[u8]) -> Result<DownChunk, DecodeError> {
+    codec::decode_bounded(bytes, MAX_BATCH)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn act(r: u16, len: usize) -> Up {
+        Up::Act(RobotId(r), ByteBuf::from(vec![r as u8; len]))
+    }
+
+    #[test]
+    fn chunks_keep_order_stay_under_the_bound_and_round_trip() {
+        let items: Vec<Up> = (0..40u16).map(|r| act(r, if r % 7 == 0 { MAX_PAYLOAD } else { 1000 })).collect();
+        let (enc, dropped) = chunks(items.clone(), up_len, |items| UpChunk { hub: HubId(3), items });
+        assert_eq!(dropped, 0);
+        assert!(enc.len() > 1, "40 items with six of the largest need several chunks");
+        let mut back = Vec::new();
+        for c in &enc {
+            assert!(c.len() <= MAX_BATCH, "{} bytes", c.len());
+            let c = decode_up(c).unwrap();
+            assert_eq!(c.hub, HubId(3));
+            back.extend(c.items);
+        }
+        assert_eq!(back, items);
+    }
+
+    #[test]
+    fn an_item_over_the_payload_bound_is_dropped_and_counted() {
+        let items = vec![act(1, 10), act(2, MAX_PAYLOAD + 1), act(3, 10)];
+        let (enc, dropped) = chunks(items, up_len, |items| UpChunk { hub: HubId(0), items });
+        assert_eq!(dropped, 1);
+        let c = decode_up(&enc[0]).unwrap();
+        assert_eq!(c.items, vec![act(1, 10), act(3, 10)]);
+        let (enc, _) = chunks(Vec::<Up>::new(), up_len, |items| UpChunk { hub: HubId(0), items });
+        assert!(enc.is_empty(), "nothing to say sends nothing");
+    }
+
+    #[test]
+    fn garbage_and_oversized_chunks_are_errors() {
+        assert!(decode_up(b"IK\x05\xff\xff\xff").is_err());
+        assert!(decode_down(&[]).is_err());
+        let mut big = codec::encode(&DownChunk { items: vec![] });
+        big.resize(MAX_BATCH + 1, 0);
+        assert_eq!(decode_down(&big), Err(DecodeError::TooLong { len: MAX_BATCH + 1, limit: MAX_BATCH }));
+    }
+}
