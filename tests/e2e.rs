@@ -94,14 +94,18 @@ fn every_modality_runs_end_to_end_as_processes() {
 }
 
 #[test]
-fn same_seed_same_numbers_as_processes_tasks_and_in_memory() {
+fn same_seed_same_numbers_as_processes_tasks_in_memory_and_through_host_hubs() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario("smoke.toml");
     let mut dirs = vec![];
     for (name, layout) in [
-        ("p", ["--layout", "processes", "--transport", "zenoh"]),
-        ("t", ["--layout", "tasks", "--transport", "zenoh"]),
-        ("m", ["--layout", "tasks", "--transport", "mem"]),
+        ("p", &["--layout", "processes", "--transport", "zenoh"][..]),
+        ("t", &["--layout", "tasks", "--transport", "zenoh"]),
+        ("m", &["--layout", "tasks", "--transport", "mem"]),
+        // Robots behind three host hubs (10 robots: 3, 3 and 4), radio between
+        // hosts through the world's batches; and the same on the in-memory bus.
+        ("h", &["--layout", "processes", "--hosts", "3"]),
+        ("hm", &["--layout", "tasks", "--transport", "mem", "--hosts", "2"]),
     ] {
         let d = tmp.path().join(name);
         let mut a = vec![

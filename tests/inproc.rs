@@ -838,6 +838,47 @@ fn every_thread_count_gives_the_same_run() {
     }
 }
 
+/// Host hubs on the in-memory bus (each hub a bus of its own, the world on a
+/// hub link): the same run as without them, for every seed, modality and
+/// number of hubs tried; radio between hosts goes through the world's batches.
+#[test]
+fn host_hubs_give_the_same_run() {
+    use ikt_launch::inproc::{run_mem_with, MemOptions};
+    let text = std::fs::read_to_string(common_root().join("scenarios/paper.toml")).unwrap();
+    for seed in [1u64, 2] {
+        for modality in ["QRA", "QRU", "EU", "EBU"] {
+            let sets = [
+                format!("seed={seed}"),
+                format!("modality={modality}"),
+                "ticks=2500".into(),
+                "comm_range=150".into(),
+                "stop_when_collected=false".into(),
+            ];
+            let sc = Scenario::from_toml(&text, &sets).unwrap();
+            let runs: Vec<_> = [0u16, 1, 3, 40]
+                .into_iter()
+                .map(|hosts| {
+                    let mo = MemOptions { record: None, pool: Default::default(), hosts };
+                    let r = run_mem_with(sc.clone(), "hubs", mo, |_| {}).unwrap();
+                    let summary = ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap());
+                    (hosts, summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.world)
+                })
+                .collect();
+            assert!(runs[0].1["radio"]["heard"].as_u64().unwrap() > 0, "seed {seed} {modality}: radio was heard");
+            for r in &runs[1..] {
+                assert!(r.1 == runs[0].1, "seed {seed} {modality}: summary with {} hubs", r.0);
+                assert!(r.2 == runs[0].2, "seed {seed} {modality}: time series with {} hubs", r.0);
+                assert!(r.3 == runs[0].3, "seed {seed} {modality}: trees with {} hubs", r.0);
+            }
+            // The world's own traffic: two messages per robot and tick plus the radio
+            // without hubs; with one hub, a batch each way per tick.
+            let per_tick = |i: usize| runs[i].4.messages_per_tick;
+            assert!(per_tick(0) > 80.0, "{}", per_tick(0));
+            assert!(per_tick(1) < 2.5, "{}", per_tick(1));
+        }
+    }
+}
+
 fn common_root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }

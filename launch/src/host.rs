@@ -86,7 +86,7 @@ fn run(a: &HostArgs) -> Result<(), String> {
     crate::procs::install_signal_handlers();
     let ro = RelayOptions { robots: range, flush_after: Duration::from_millis(a.flush_ms) };
     let h = relay::start(local.clone(), up.clone(), ro, true).map_err(|e| e.to_string())?;
-    println!("{}", ikt_world::cli::ready_line(&local.listening()));
+    ikt_world::cli::say(&ikt_world::cli::ready_line(&local.listening()));
     // Until the world has come and gone (then a moment for the robots to
     // take their final sample and leave), or a signal.
     let mut gone_at = None;

@@ -68,7 +68,7 @@ fn drive_mem(
     };
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
     if mo.hosts > 0 {
-        return drive_mem_hubs(tw, scenario, opts, mo.hosts, on_start);
+        return drive_mem_hubs(&bus, scenario, opts, mo.hosts, on_start);
     }
     let world = server::start(tw, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
@@ -92,14 +92,15 @@ fn drive_mem(
 /// each hub's relay between that bus and a bus of its own, and each hub's
 /// robots on its bus.
 fn drive_mem_hubs(
-    tw: Arc<dyn Transport>,
+    bus: &Arc<MemBus>,
     scenario: Scenario,
     opts: ServerOptions,
     hosts: u16,
     on_start: impl FnOnce(Arc<Progress>),
 ) -> Result<RunResult, String> {
     let n = scenario.robots.total() as u16;
-    let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw.clone()).map_err(|e| e.to_string())?);
+    let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(bus));
+    let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw).map_err(|e| e.to_string())?);
     let world = server::start(link, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     let mut relays = Vec::new();
@@ -107,8 +108,9 @@ fn drive_mem_hubs(
     for range in relay::split(n, hosts)? {
         let local = MemBus::new();
         let ro = RelayOptions { robots: range.clone(), flush_after: Duration::from_secs(3600) };
-        relays
-            .push(relay::start(Arc::new(MemTransport::new(&local)), tw.clone(), ro, false).map_err(|e| e.to_string())?);
+        // Each hub on a transport of its own: the world's counts only its own traffic.
+        let up = Arc::new(MemTransport::new(bus));
+        relays.push(relay::start(Arc::new(MemTransport::new(&local)), up, ro, false).map_err(|e| e.to_string())?);
         for i in range {
             agents.push(
                 runner::start(Arc::new(MemTransport::new(&local)), RobotId(i), false).map_err(|e| e.to_string())?,

@@ -161,7 +161,7 @@ fn router(a: &RouterArgs) -> i32 {
         }
     };
     ikt_launch::procs::install_signal_handlers();
-    println!("{}", ikt_world::cli::ready_line(&ikt_net::config::listening(&s)));
+    ikt_world::cli::say(&ikt_world::cli::ready_line(&ikt_net::config::listening(&s)));
     while !ikt_launch::procs::interrupted() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     }

@@ -9,8 +9,9 @@ pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 const DEFAULT_HOST_PORT: &str = "127.0.0.1:7447";
 
 /// The largest zenoh message a session accepts (bytes): a little over the
-/// largest payload the protocol has, so an oversized one never gets buffered whole.
-pub const MAX_MESSAGE_SIZE: usize = ikt_wire::codec::MAX_PAYLOAD + 4096;
+/// largest payload the protocol has (a hub's batch chunk), so an oversized one
+/// never gets buffered whole.
+pub const MAX_MESSAGE_SIZE: usize = ikt_wire::hub::MAX_BATCH + 4096;
 
 /// The zenoh runtime every process of the project uses unless the user sets
 /// `ZENOH_RUNTIME`: all of zenoh's work on one thread. It measured fastest

@@ -363,3 +363,223 @@ impl Drop for RelayHandle {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hublink::HubLink;
+    use crate::mem::{MemBus, MemTransport};
+    use ikt_wire::cells::Cell;
+    use ikt_wire::codec::encode;
+    use ikt_wire::hub::{DownChunk, RadioKey};
+    use ikt_wire::keys::RadioKind;
+
+    type Log = Arc<Mutex<Vec<String>>>;
+
+    /// A relay for robots 10..=12 between a local bus and a world bus on which
+    /// this test listens to the hub's batches.
+    fn rig() -> (Arc<MemBus>, Arc<MemBus>, RelayHandle, Log) {
+        let (local, world) = (MemBus::new(), MemBus::new());
+        let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
+        let log: Log = Arc::default();
+        let l = log.clone();
+        let w = MemTransport::new(&world);
+        let sub = w
+            .subscribe(
+                Pattern::AllHubUp,
+                Box::new(move |_, p| {
+                    let c = hub::decode_up(p).unwrap();
+                    l.lock().unwrap().push(format!("{:?}", c.items));
+                }),
+            )
+            .unwrap();
+        std::mem::forget(sub);
+        let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60) };
+        let h = start(Arc::new(MemTransport::new(&local)), up, ro, false).unwrap();
+        (local, world, h, log)
+    }
+
+    fn act(bus: &Arc<MemBus>, r: u16) {
+        MemTransport::new(bus).publish(Key::Act(RobotId(r)), vec![r as u8]);
+    }
+
+    #[test]
+    fn nothing_goes_up_before_the_world_and_presence_goes_at_once_after() {
+        let (local, world, h, log) = rig();
+        let t = MemTransport::new(&local);
+        let _a = t.declare_presence(Presence::Robot(RobotId(10))).unwrap();
+        assert!(log.lock().unwrap().is_empty(), "no world yet: held");
+        let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        assert_eq!(*log.lock().unwrap(), ["[Present(RobotId(10))]"]);
+        let _b = t.declare_presence(Presence::Robot(RobotId(11))).unwrap();
+        assert_eq!(log.lock().unwrap().len(), 2, "presence is not held for a batch");
+        // A robot outside the range is not this hub's to speak for.
+        let _c = t.declare_presence(Presence::Robot(RobotId(13))).unwrap();
+        assert_eq!(log.lock().unwrap().len(), 2);
+        assert_eq!(h.stats().refused, 1);
+        assert_eq!(h.live(), 2);
+    }
+
+    #[test]
+    fn a_batch_goes_when_every_live_robot_has_acted_radio_first() {
+        let (local, world, h, log) = rig();
+        let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        let t = MemTransport::new(&local);
+        let _a = t.declare_presence(Presence::Robot(RobotId(10)));
+        let _b = t.declare_presence(Presence::Robot(RobotId(12)));
+        log.lock().unwrap().clear();
+        let cell = Cell { x: 1, y: 2 };
+        t.publish(Key::Radio { kind: RadioKind::Query, cell, sender: RobotId(12) }, vec![9]);
+        act(&local, 12);
+        assert!(log.lock().unwrap().is_empty(), "robot 10 has not acted");
+        // Radio of a robot not served here (another host's, republished) is not sent back.
+        t.publish(Key::Radio { kind: RadioKind::Query, cell, sender: RobotId(3) }, vec![9]);
+        act(&local, 10);
+        let got = log.lock().unwrap().clone();
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(
+            got[0],
+            "[Radio(RadioKey { response: false, cell: Cell { x: 1, y: 2 }, sender: RobotId(12) }, [9]), Act(RobotId(12), [12]), Act(RobotId(10), [10])]"
+        );
+        // A robot gone completes a batch the others already made.
+        act(&local, 12);
+        drop(_a);
+        assert_eq!(log.lock().unwrap().len(), 2);
+        assert_eq!(h.stats().up_chunks, 4);
+    }
+
+    #[test]
+    fn a_robot_that_floods_is_capped_per_batch() {
+        let (local, world, h, log) = rig();
+        let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        let t = MemTransport::new(&local);
+        let _a = t.declare_presence(Presence::Robot(RobotId(10)));
+        let _b = t.declare_presence(Presence::Robot(RobotId(11)));
+        let cell = Cell { x: 0, y: 0 };
+        for _ in 0..1000 {
+            t.publish(Key::Radio { kind: RadioKind::Response, cell, sender: RobotId(10) }, vec![1; 100]);
+        }
+        let cap = MAX_ITEMS_PER_ROBOT as u64;
+        assert_eq!(h.stats().dropped, 1000 - cap);
+        act(&local, 11);
+        // Past its cap its own action is dropped too (an honest robot sends
+        // at most 64 radio messages and one action a tick, well under it).
+        act(&local, 10);
+        assert_eq!(h.stats().dropped, 1000 - cap + 1);
+        assert_eq!(h.stats().up_items, 2 + cap + 1, "two presences, the capped radio, robot 11's action");
+        assert_eq!(log.lock().unwrap().len(), 3);
+    }
+
+    #[test]
+    fn down_chunks_are_republished_in_order_and_garbage_is_counted() {
+        let (local, world, h, _) = rig();
+        let seen: Log = Arc::default();
+        let s = seen.clone();
+        let t = MemTransport::new(&local);
+        let _s = t
+            .subscribe(Pattern::AllRadio, Box::new(move |k, p| s.lock().unwrap().push(format!("{k:?} {p:?}"))))
+            .unwrap();
+        let s = seen.clone();
+        let _t = t
+            .subscribe(
+                Pattern::Exact(Key::Sense(RobotId(11))),
+                Box::new(move |k, p| s.lock().unwrap().push(format!("{k:?} {p:?}"))),
+            )
+            .unwrap();
+        let w = MemTransport::new(&world);
+        let rk = RadioKey::new(RadioKind::Response, Cell { x: 4, y: 4 }, RobotId(2));
+        let chunk = DownChunk {
+            items: vec![
+                Down::Radio(rk, ByteBuf::from(vec![5])),
+                Down::Sense(RobotId(11), ByteBuf::from(vec![6])),
+                Down::Sense(RobotId(40), ByteBuf::from(vec![7])),
+            ],
+        };
+        w.publish(Key::HubDown(HubId(10)), encode(&chunk));
+        w.publish(Key::HubDown(HubId(10)), b"IK\x05\xff garbage".to_vec());
+        w.publish(Key::HubDown(HubId(10)), vec![]);
+        assert_eq!(
+            *seen.lock().unwrap(),
+            ["Radio { kind: Response, cell: Cell { x: 4, y: 4 }, sender: RobotId(2) } [5]", "Sense(RobotId(11)) [6]"]
+        );
+        let st = h.stats();
+        assert_eq!((st.down_chunks, st.down_items, st.refused), (1, 2, 3), "{st:?}");
+    }
+
+    #[test]
+    fn the_world_token_is_mirrored_for_the_robots() {
+        let (local, world, h, _) = rig();
+        let seen: Arc<Mutex<Vec<bool>>> = Arc::default();
+        let s = seen.clone();
+        let _s = MemTransport::new(&local)
+            .watch_presence_of(Presence::World, Box::new(move |_, alive| s.lock().unwrap().push(alive)))
+            .unwrap();
+        let w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        assert!(!h.world_gone());
+        drop(w);
+        assert!(h.world_gone());
+        assert_eq!(*seen.lock().unwrap(), [true, false]);
+    }
+
+    #[test]
+    fn split_gives_every_robot_one_host() {
+        assert_eq!(split(10, 3).unwrap(), vec![0..=2, 3..=5, 6..=9]);
+        assert_eq!(split(5, 5).unwrap(), vec![0..=0, 1..=1, 2..=2, 3..=3, 4..=4]);
+        assert!(split(3, 4).is_err() && split(3, 0).is_err());
+    }
+
+    /// The world's side: a hub speaks only for the robots it reported first;
+    /// radio from one hub reaches every other hub's next batch, not its own.
+    #[test]
+    fn a_hub_link_binds_robots_to_their_hub_and_forwards_radio_to_the_others() {
+        let bus = MemBus::new();
+        let under: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+        let link = HubLink::new(under.clone()).unwrap();
+        let log: Log = Arc::default();
+        let l = log.clone();
+        let _p = link.watch_presence(Box::new(move |w, a| l.lock().unwrap().push(format!("{w:?} {a}")))).unwrap();
+        let l = log.clone();
+        let _a = link
+            .subscribe(
+                Pattern::Exact(Key::Act(RobotId(1))),
+                Box::new(move |k, p| l.lock().unwrap().push(format!("{k:?} {p:?}"))),
+            )
+            .unwrap();
+        let downs: Log = Arc::default();
+        let d = downs.clone();
+        let _d = MemTransport::new(&bus)
+            .subscribe(
+                Pattern::Exact(Key::HubDown(HubId(5))),
+                Box::new(move |_, p| d.lock().unwrap().push(format!("{:?}", hub::decode_down(p).unwrap().items))),
+            )
+            .unwrap();
+        let send =
+            |h: u16, items: Vec<Up>| under.publish(Key::HubUp(HubId(h)), encode(&UpChunk { hub: HubId(h), items }));
+        send(0, vec![Up::Present(RobotId(1)), Up::Present(RobotId(2))]);
+        send(5, vec![Up::Present(RobotId(6)), Up::Present(RobotId(1)), Up::Act(RobotId(1), ByteBuf::from(vec![66]))]);
+        let rk = RadioKey::new(RadioKind::Query, Cell { x: 0, y: 0 }, RobotId(1));
+        send(0, vec![Up::Radio(rk, ByteBuf::from(vec![3])), Up::Act(RobotId(1), ByteBuf::from(vec![11]))]);
+        // A chunk whose hub is not its key's, and garbage.
+        under.publish(Key::HubUp(HubId(0)), encode(&UpChunk { hub: HubId(5), items: vec![Up::Gone(RobotId(1))] }));
+        under.publish(Key::HubUp(HubId(0)), b"junk".to_vec());
+        assert_eq!(
+            *log.lock().unwrap(),
+            ["Robot(RobotId(1)) true", "Robot(RobotId(2)) true", "Robot(RobotId(6)) true", "Act(RobotId(1)) [11]"]
+        );
+        assert_eq!(link.foreign_messages(), 4, "robot 1's presence and action from hub 5, the mismatch, the junk");
+        link.publish(Key::Sense(RobotId(6)), vec![60]);
+        link.publish(Key::Sense(RobotId(1)), vec![10]);
+        assert!(downs.lock().unwrap().is_empty(), "held until the flush");
+        link.flush();
+        assert_eq!(
+            *downs.lock().unwrap(),
+            ["[Radio(RadioKey { response: false, cell: Cell { x: 0, y: 0 }, sender: RobotId(1) }, [3]), Sense(RobotId(6), [60])]"]
+        );
+        // Hub 0's token goes: its robots are gone, in id order.
+        let tok = MemTransport::new(&bus).declare_presence(Presence::Hub(HubId(0))).unwrap();
+        log.lock().unwrap().clear();
+        drop(tok);
+        assert_eq!(*log.lock().unwrap(), ["Robot(RobotId(1)) false", "Robot(RobotId(2)) false"]);
+        assert_eq!(link.hubs().get(&HubId(5)), Some(&vec![RobotId(6)]));
+    }
+}

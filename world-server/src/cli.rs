@@ -64,6 +64,15 @@ pub fn main(args: &WorldArgs) -> i32 {
     }
 }
 
+/// Print a line for the launcher. Its reader may be gone (the launcher
+/// killed, a pipe closed): the run goes on and still writes its results, so
+/// a failed write is ignored, never a panic as `println!` would make it.
+pub fn say(line: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{line}").and_then(|_| out.flush());
+}
+
 /// `READY` and the endpoints a hub listens on: the line a launcher waits for.
 pub fn ready_line(listening: &[String]) -> String {
     std::iter::once("READY").chain(listening.iter().map(String::as_str)).collect::<Vec<_>>().join(" ")
@@ -105,7 +114,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let h = server::start(link, scenario, opts, true).map_err(|e| bad(e.to_string()))?;
     // The launcher waits for this line before it starts robots; it names the
     // endpoints the world listens on (port 0 resolved), the ones to connect to.
-    println!("{}", ready_line(&t.listening()));
+    say(&ready_line(&t.listening()));
     let p = h.progress.clone();
     let write_rows = |files: &mut crate::results::TrialWriter| {
         if let Err(e) = files.rows(&h.take_new_rows()) {
@@ -122,7 +131,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
         }
         write_rows(&mut files);
         if args.progress {
-            println!("{}", p.snapshot().line());
+            say(&p.snapshot().line());
         }
     };
     drop(h);
@@ -130,9 +139,9 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let res = res.map_err(|e| (3, e.to_string()))?;
     files.finish(&res).map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
     if !res.summary.complete {
-        println!("STOPPED {}", res.summary.ticks_run);
+        say(&format!("STOPPED {}", res.summary.ticks_run));
         return Ok(());
     }
-    println!("DONE");
+    say("DONE");
     Ok(())
 }

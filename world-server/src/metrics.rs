@@ -203,16 +203,62 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// Ticks per second of wall time.
     pub ticks_per_second: f64,
+    /// What the world's own network handling cost (depends on the layout).
+    #[serde(default)]
+    pub world: WorldLoad,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).
     #[serde(flatten, with = "ikt_wire::counters::nested")]
     pub counters: Counters,
 }
 
+/// The world's network handling in a run: messages through its transport
+/// (with host hubs: the hubs' batches, not the robots' messages) and the CPU
+/// of the process it runs in (in the tasks and in-memory layouts that process
+/// holds the robots too).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WorldLoad {
+    /// Messages the world's transport delivered to it.
+    pub messages_received: u64,
+    /// Messages it published.
+    pub messages_sent: u64,
+    /// Both, per tick run.
+    pub messages_per_tick: f64,
+    /// CPU seconds (user + system) of its process during the run.
+    pub cpu_seconds: f64,
+    /// That per tick run, in milliseconds.
+    pub cpu_ms_per_tick: f64,
+}
+
+impl WorldLoad {
+    /// From the transport's counts and the process CPU over `ticks`.
+    pub fn new(received: u64, sent: u64, cpu_seconds: f64, ticks: u64) -> WorldLoad {
+        let per = |x: f64| if ticks == 0 { 0.0 } else { x / ticks as f64 };
+        WorldLoad {
+            messages_received: received,
+            messages_sent: sent,
+            messages_per_tick: per((received + sent) as f64),
+            cpu_seconds,
+            cpu_ms_per_tick: per(cpu_seconds * 1000.0),
+        }
+    }
+}
+
+/// CPU seconds (user + system) this process has used.
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the struct we pass.
+    unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_SELF, &mut u);
+        let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 / 1e6;
+        t(u.ru_utime) + t(u.ru_stime)
+    }
+}
+
 /// Summary fields that depend on the machine or the transport, not on the
 /// scenario and seed (JSON pointers into summary.json).
 pub fn layout_dependent_fields() -> Vec<String> {
-    let mut v = vec!["/wall_seconds".to_string(), "/ticks_per_second".to_string()];
+    let mut v = vec!["/wall_seconds".to_string(), "/ticks_per_second".to_string(), "/world".to_string()];
     v.extend(Counters::ALL.iter().filter(|c| c.layout_dependent).map(|c| format!("/{}", c.path)));
     v
 }
@@ -291,6 +337,7 @@ mod tests {
             dead_robots: vec![],
             wall_seconds: 1.0,
             ticks_per_second: 10.0,
+            world: WorldLoad::new(30, 50, 0.25, 10),
             counters: Counters {
                 queries: 2,
                 updates_total: 3,
@@ -306,8 +353,11 @@ mod tests {
         assert_eq!(j["collected"]["total"], 1);
         let back: Summary = serde_json::from_value(j.clone()).unwrap();
         assert_eq!(back, s);
+        assert_eq!(j["world"]["messages_per_tick"], 8.0);
+        assert_eq!(j["world"]["cpu_ms_per_tick"], 25.0);
         let c = comparable(j);
         assert!(c.get("wall_seconds").is_none() && c["radio"].get("delivered").is_none());
+        assert!(c.get("world").is_none(), "the world's load depends on the layout");
         assert_eq!(c["radio"]["sent"], 4);
     }
 }

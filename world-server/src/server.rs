@@ -23,6 +23,9 @@ struct Shared {
     recording: bool,
     cv: Condvar,
     stop: AtomicBool,
+    /// For the summary's `world` load: the transport's counts, the CPU at the start.
+    transport: Arc<dyn Transport>,
+    cpu_at_start: f64,
 }
 
 impl Shared {
@@ -97,6 +100,8 @@ pub fn start(
         recorder: Mutex::new(recorder),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
+        transport: transport.clone(),
+        cpu_at_start: crate::metrics::process_cpu_seconds(),
     });
     // Every callback handles its event under the lock and publishes after
     // releasing it, so a transport that delivers from inside `put` cannot deadlock.
@@ -191,13 +196,27 @@ impl WorldHandle {
         self.shared.barrier.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// The result with the world's load filled in (what only this shell knows).
+    fn loaded(&self, r: Option<Result<RunResult, RunError>>) -> Option<Result<RunResult, RunError>> {
+        r.map(|r| {
+            r.map(|mut r| {
+                let t = self.shared.transport.traffic();
+                let cpu = crate::metrics::process_cpu_seconds() - self.shared.cpu_at_start;
+                r.summary.world = crate::metrics::WorldLoad::new(t.received, t.sent, cpu, r.summary.ticks_run);
+                r
+            })
+        })
+    }
+
     /// Block until the run is over (or `limit` passes: `None`).
     pub fn wait(&self, limit: Duration) -> Option<Result<RunResult, RunError>> {
         let deadline = Instant::now() + limit;
         let mut b = self.lock();
         loop {
             if b.done() {
-                return b.take_result();
+                let r = b.take_result();
+                drop(b);
+                return self.loaded(r);
             }
             let now = Instant::now();
             if now >= deadline {
@@ -216,7 +235,9 @@ impl WorldHandle {
     pub fn try_result(&self) -> Option<Result<RunResult, RunError>> {
         let mut b = self.lock();
         if b.done() {
-            b.take_result()
+            let r = b.take_result();
+            drop(b);
+            self.loaded(r)
         } else {
             None
         }
