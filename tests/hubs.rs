@@ -52,7 +52,7 @@ fn forged_and_garbage_hub_batches_are_counted_and_the_run_is_unchanged() {
     let ep = ready(lines.next(), "the world");
     let hub_log = tmp.path().join("hub.log");
     let mut hub = Command::new(IKT)
-        .args(["host", "--run", &run, "--connect", &ep, "--robots-from", "0", "--robots-to", "9"])
+        .args(["host", "--run", &run, "--connect", &ep, "--robots-from", "0", "--robots-to", "9", "--no-robots"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(std::fs::File::create(&hub_log).unwrap())

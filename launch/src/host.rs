@@ -39,6 +39,10 @@ pub struct HostArgs {
     /// certificate towards the world, per-robot access control for its robots
     #[arg(long)]
     pub tls: Option<PathBuf>,
+    /// Start no robot processes here (they are started by someone else, e.g.
+    /// `ikt run --hosts K`, or by `ikt run --connect` pointed at this hub)
+    #[arg(long)]
+    pub no_robots: bool,
 }
 
 /// Exit codes: 0 the run ended, 2 bad input or transport error.
@@ -86,7 +90,24 @@ fn run(a: &HostArgs) -> Result<(), String> {
     crate::procs::install_signal_handlers();
     let ro = RelayOptions { robots: range, flush_after: Duration::from_millis(a.flush_ms) };
     let h = relay::start(local.clone(), up.clone(), ro, true).map_err(|e| e.to_string())?;
+    let ep = local.endpoint().map_err(|e| e.to_string())?;
     ikt_world::cli::say(&ikt_world::cli::ready_line(&local.listening()));
+    // One command per machine: this host's robots, one process each, connected here.
+    let exe = std::env::current_exe().map_err(|e| format!("the path of this executable: {e}"))?;
+    let mut robots = crate::procs::Group::default();
+    if !a.no_robots {
+        for i in a.robots_from..=a.robots_to {
+            let mut c = crate::procs::command(&exe);
+            c.args(["agent", "--run", &a.run, "--id", &i.to_string(), "--connect", &ep]);
+            if let Some(d) = &a.tls {
+                c.arg("--tls").arg(d);
+            }
+            let p = crate::procs::Proc::spawn(format!("robot {i}"), c, false)
+                .map_err(|e| format!("spawn robot {i}: {e}"))?;
+            robots.procs.push(p);
+        }
+    }
+    let mut reported = vec![false; robots.procs.len()];
     // Until the world has come and gone (then a moment for the robots to
     // take their final sample and leave), or a signal.
     let mut gone_at = None;
@@ -97,8 +118,18 @@ fn run(a: &HostArgs) -> Result<(), String> {
                 break;
             }
         }
+        for (i, p) in robots.procs.iter_mut().enumerate() {
+            if let Some(st) = p.poll() {
+                if !reported[i] && !st.success() && !h.world_gone() {
+                    reported[i] = true;
+                    eprintln!("hub {hub}: {} (pid {}) exited: {st}; the world goes on without it", p.label, p.pid());
+                }
+            }
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
+    // Robots end by themselves after the final sample.
+    robots.wait_all(Duration::from_secs(10));
     let s = h.stats();
     eprintln!(
         "hub {hub}: up {} items in {} batches ({} sent on time-out), down {} items in {} batches, {} refused, {} dropped",

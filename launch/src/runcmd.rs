@@ -380,7 +380,7 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         for range in ikt_net::relay::split(n, k)? {
             let label = format!("hub {}", range.start());
             let mut hc = procs::command(exe);
-            hc.args(["host", "--run", run, "--connect", &ep]);
+            hc.args(["host", "--run", run, "--connect", &ep, "--no-robots"]);
             hc.args(["--robots-from", &range.start().to_string(), "--robots-to", &range.end().to_string()]);
             if let Some(d) = &args.tls {
                 hc.arg("--tls").arg(d);
@@ -578,8 +578,12 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
         n.deadline_misses, n.missing_radio, n.decode_errors, n.rejected_knowledge
     );
     println!(
-        "  speed             {:.0} ticks/s ({:.2} s of ticks, {wall:.2} s in all)",
-        s.ticks_per_second, s.wall_seconds
+        "  speed             {:.0} ticks/s ({:.2} s of ticks, {:.2} s joining before tick 0, {wall:.2} s in all)",
+        s.ticks_per_second, s.wall_seconds, s.world.startup_seconds
+    );
+    println!(
+        "  world             {:.1} messages a tick · {:.3} ms CPU a tick (its process)",
+        s.world.messages_per_tick, s.world.cpu_ms_per_tick
     );
     println!("  results           {}/", out.display());
 }

@@ -240,7 +240,7 @@ impl Inner {
                 tracing::warn!("{dropped} item(s) over the payload bound not sent to hub {h}");
             }
             for c in chunks {
-                self.under.publish(Key::HubDown(h), c);
+                self.under.publish_reliable(Key::HubDown(h), c);
             }
         }
     }

@@ -79,7 +79,13 @@ struct St {
     acted: BTreeSet<RobotId>,
     items: HashMap<RobotId, u16>,
     world: WorldSeen,
+    /// A presence change is pending (sent within [`PRESENCE_DELAY`] with a timer, at once without).
+    presence: bool,
 }
+
+/// How long a presence change may wait to share a batch with others (a
+/// thousand robots joining make a few batches, not a thousand).
+const PRESENCE_DELAY: Duration = Duration::from_millis(10);
 
 #[derive(Default)]
 struct Counts {
@@ -96,7 +102,7 @@ struct Shared {
     opts: RelayOptions,
     local: Arc<dyn Transport>,
     sense: Outlet,
-    up: Outlet,
+    up: Arc<dyn Transport>,
     st: Mutex<St>,
     /// The world's token mirrored on the local side, for the robots to watch.
     world_token: Mutex<Option<Token>>,
@@ -104,6 +110,8 @@ struct Shared {
     cv: Condvar,
     stop: AtomicBool,
     n: Counts,
+    /// A thread flushes on time (zenoh); without one (the in-memory bus) presence goes at once.
+    timed: bool,
 }
 
 /// A running relay; dropping it stops it.
@@ -150,6 +158,7 @@ impl Shared {
             return;
         }
         let items = std::mem::take(&mut st.pending);
+        st.presence = false;
         st.acted.clear();
         st.items.clear();
         st.since = None;
@@ -159,7 +168,7 @@ impl Shared {
         add(&self.n.dropped, dropped as u64);
         add(&self.n.up_chunks, chunks.len() as u64);
         for c in chunks {
-            self.up.put(Key::HubUp(hub), c);
+            self.up.publish_reliable(Key::HubUp(hub), c);
         }
     }
 
@@ -197,8 +206,10 @@ impl Shared {
             st.acted.remove(&r);
             self.push(&mut st, r, Up::Gone(r));
         }
-        // Presence goes at once; a robot gone may also complete the batch.
-        self.maybe_flush(&mut st, true);
+        st.presence = true;
+        // Presence goes soon (at once without a timer); a robot gone may also complete the batch.
+        let now = !self.timed;
+        self.maybe_flush(&mut st, now);
     }
 
     fn on_down(&self, payload: &[u8]) {
@@ -275,12 +286,11 @@ pub fn start(
     }
     let hub = opts.hub();
     let sense = Outlet::new(local.clone(), opts.robots.clone().map(|r| Key::Sense(RobotId(r))))?;
-    let upout = Outlet::new(up.clone(), [Key::HubUp(hub)])?;
     let shared = Arc::new(Shared {
         opts: opts.clone(),
         local: local.clone(),
         sense,
-        up: upout,
+        up: up.clone(),
         st: Mutex::new(St {
             pending: Vec::new(),
             since: None,
@@ -288,11 +298,13 @@ pub fn start(
             acted: BTreeSet::new(),
             items: HashMap::new(),
             world: WorldSeen::NotYet,
+            presence: false,
         }),
         world_token: Mutex::new(None),
         cv: Condvar::new(),
         stop: AtomicBool::new(false),
         n: Counts::default(),
+        timed: timer,
     });
     let mut subs = Vec::new();
     // Down first: the world may send as soon as it hears of this hub.
@@ -316,9 +328,14 @@ pub fn start(
             while !sh.stop.load(Ordering::Relaxed) {
                 sh.mirror();
                 let mut st = sh.lock();
-                if st.since.is_some_and(|t| t.elapsed() >= sh.opts.flush_after) && st.world == WorldSeen::Up {
-                    add(&sh.n.timed, 1);
-                    sh.maybe_flush(&mut st, true);
+                let waited = st.since.map(|t| t.elapsed());
+                if st.world == WorldSeen::Up {
+                    if waited.is_some_and(|w| w >= sh.opts.flush_after) {
+                        add(&sh.n.timed, 1);
+                        sh.maybe_flush(&mut st, true);
+                    } else if st.presence && waited.is_some_and(|w| w >= PRESENCE_DELAY) {
+                        sh.maybe_flush(&mut st, true);
+                    }
                 }
                 let _ = sh.cv.wait_timeout(st, tick).unwrap_or_else(|e| e.into_inner());
             }

@@ -76,6 +76,14 @@ pub trait Transport: Send + Sync {
     fn foreign_messages(&self) -> u64 {
         0
     }
+    /// Publish a message that must not be lost to congestion (a hub's batch:
+    /// large, one link, and the run waits for it). zenoh sends these from a
+    /// thread of its own that waits for room in the link's queue, so that a
+    /// caller inside a zenoh callback never waits on the runtime it occupies;
+    /// order among them is kept. By default, `publish`.
+    fn publish_reliable(&self, key: Key, payload: Vec<u8>) {
+        self.publish(key, payload)
+    }
     /// Send whatever this transport holds back to batch (a hub link: the
     /// tick's samples per hub). The world calls it after each burst of
     /// publishes; a transport that sends at once has nothing to do.

@@ -6,7 +6,8 @@ use crate::transport::{
 };
 use ikt_wire::keys::{Key, Keys, Pattern, Presence};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
@@ -16,7 +17,19 @@ pub struct ZenohTransport {
     keys: Arc<Keys>,
     foreign: Arc<AtomicU64>,
     traffic: Arc<TrafficCounter>,
+    /// The thread that puts `publish_reliable` messages, started on first use.
+    reliable: Mutex<Option<Reliable>>,
 }
+
+/// Messages waiting to be put with blocking congestion control, in order.
+struct Reliable {
+    queue: std::sync::mpsc::SyncSender<(Key, Vec<u8>)>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+/// How many reliable messages may wait (a hub sends a few chunks a tick):
+/// past it the caller waits, it never grows without bound.
+const RELIABLE_QUEUE: usize = 256;
 
 impl From<ConfigError> for TransportError {
     fn from(e: ConfigError) -> Self {
@@ -51,6 +64,7 @@ impl ZenohTransport {
             keys: Arc::new(keys),
             foreign: Arc::new(AtomicU64::new(0)),
             traffic: Arc::default(),
+            reliable: Mutex::new(None),
         })
     }
 
@@ -71,9 +85,19 @@ impl ZenohTransport {
         &self.session
     }
 
-    /// Close the session (publishers and subscriptions still held become inert).
+    /// Close the session (publishers and subscriptions still held become
+    /// inert), after the reliable messages already queued are sent.
     pub fn close(&self) {
+        self.stop_reliable();
         let _ = self.session.close().wait();
+    }
+
+    fn stop_reliable(&self) {
+        let r = self.reliable.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some(r) = r {
+            drop(r.queue);
+            let _ = r.thread.join();
+        }
     }
 }
 
@@ -83,6 +107,31 @@ impl Transport for ZenohTransport {
         self.traffic.sent(1);
         if let Err(e) = self.session.put(self.keys.key(key), payload).wait() {
             tracing::warn!("put {key:?}: {e}");
+        }
+    }
+
+    fn publish_reliable(&self, key: Key, payload: Vec<u8>) {
+        self.traffic.sent(1);
+        let mut r = self.reliable.lock().unwrap_or_else(|e| e.into_inner());
+        if r.is_none() {
+            let (queue, rx) = std::sync::mpsc::sync_channel::<(Key, Vec<u8>)>(RELIABLE_QUEUE);
+            let (session, keys) = (self.session.clone(), self.keys.clone());
+            let thread = std::thread::spawn(move || {
+                for (key, payload) in rx {
+                    // Block: wait for room in the link's queue (zenoh's default, Drop,
+                    // drops a message that does not fit, and a hub's batch often does not).
+                    let put = session.put(keys.key(key), payload).congestion_control(CongestionControl::Block);
+                    if let Err(e) = put.wait() {
+                        tracing::warn!("put {key:?}: {e}");
+                    }
+                }
+            });
+            *r = Some(Reliable { queue, thread });
+        }
+        if let Some(r) = r.as_ref() {
+            if r.queue.send((key, payload)).is_err() {
+                tracing::warn!("put {key:?}: the session is closing");
+            }
         }
     }
 
@@ -172,5 +221,11 @@ impl Transport for ZenohTransport {
 
     fn traffic(&self) -> Traffic {
         self.traffic.get()
+    }
+}
+
+impl Drop for ZenohTransport {
+    fn drop(&mut self) {
+        self.stop_reliable();
     }
 }

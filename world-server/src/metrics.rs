@@ -228,6 +228,8 @@ pub struct WorldLoad {
     pub cpu_seconds: f64,
     /// That per tick run, in milliseconds.
     pub cpu_ms_per_tick: f64,
+    /// Seconds from the world's start until tick 0 (every robot joined).
+    pub startup_seconds: f64,
 }
 
 impl WorldLoad {
@@ -240,6 +242,7 @@ impl WorldLoad {
             messages_per_tick: per((received + sent) as f64),
             cpu_seconds,
             cpu_ms_per_tick: per(cpu_seconds * 1000.0),
+            startup_seconds: 0.0,
         }
     }
 }

@@ -26,6 +26,7 @@ struct Shared {
     /// For the summary's `world` load: the transport's counts, the CPU at the start.
     transport: Arc<dyn Transport>,
     cpu_at_start: f64,
+    started: Instant,
 }
 
 impl Shared {
@@ -102,6 +103,7 @@ pub fn start(
         stop: AtomicBool::new(false),
         transport: transport.clone(),
         cpu_at_start: crate::metrics::process_cpu_seconds(),
+        started: Instant::now(),
     });
     // Every callback handles its event under the lock and publishes after
     // releasing it, so a transport that delivers from inside `put` cannot deadlock.
@@ -202,7 +204,10 @@ impl WorldHandle {
             r.map(|mut r| {
                 let t = self.shared.transport.traffic();
                 let cpu = crate::metrics::process_cpu_seconds() - self.shared.cpu_at_start;
-                r.summary.world = crate::metrics::WorldLoad::new(t.received, t.sent, cpu, r.summary.ticks_run);
+                let mut load = crate::metrics::WorldLoad::new(t.received, t.sent, cpu, r.summary.ticks_run);
+                // The run's wall time counts from tick 0; before it, robots were joining.
+                load.startup_seconds = (self.shared.started.elapsed().as_secs_f64() - r.summary.wall_seconds).max(0.0);
+                r.summary.world = load;
                 r
             })
         })
