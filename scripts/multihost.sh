@@ -5,7 +5,10 @@
 #   2. routed: a zenoh router (`ikt router`, standing in for zenohd) in ns "w",
 #      the world-server and robots 0-4 in ns "a", robots 5-9 in ns "b";
 #   3. and 4. the same two over TLS (`--tls`: mutual authentication, access
-#      control at the hub), with certificates naming the hub's addresses.
+#      control at the hub), with certificates naming the hub's addresses;
+#   5. and 6. host hubs: the world-server (`--hubs`) in ns "w", one `ikt host`
+#      in ns "a" (robots 0-4, which it starts, connected to it on a's loopback)
+#      and one in ns "b" (5-9), plain and over TLS.
 # Each run must give the same numbers as the same scenario and seed in one
 # process on the in-memory bus. Needs root and `ip netns`; skips otherwise.
 set -euo pipefail
@@ -59,7 +62,7 @@ wait_ready() { # fifo
 
 compare() { # dir
   for f in timeseries.csv trees.json; do cmp -s "$OUT/mem/$f" "$1/$f" || { echo "multihost: $f differs in $1"; exit 1; }; done
-  strip() { grep -v -E '"(wall_seconds|ticks_per_second|delivered)"' "$1"; }  # metrics::LAYOUT_DEPENDENT_FIELDS
+  strip() { grep -v -E '"(wall_seconds|ticks_per_second|delivered|messages_received|messages_sent|messages_per_tick|cpu_seconds|cpu_ms_per_tick|startup_seconds)"' "$1"; }  # metrics::layout_dependent_fields
   diff <(strip "$OUT/mem/summary.json") <(strip "$1/summary.json") >/dev/null || { echo "multihost: summary differs in $1"; exit 1; }
 }
 
@@ -103,13 +106,34 @@ routed() {
   kill -TERM $RPID; wait $RPID 2>/dev/null || true
 }
 
+# hubs RUN SCHEME [--tls DIR]: world in w, a hub with robots 0-4 in a, one with 5-9 in b
+hubs() {
+  local run=$1 sch=$2; shift 2
+  rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
+  ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run "$run" --hubs --listen "$sch/10.203.1.1:7447" --listen "$sch/10.203.2.1:7447" \
+    --out "$OUT/$run" "$@" >"$OUT/w.fifo" &
+  WPID=$!; PIDS+=($WPID)
+  exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
+  ip netns exec "$A" "$IKT" host --run "$run" --connect "$sch/10.203.1.1:7447" --robots-from 0 --robots-to 4 "$@" >/dev/null & H1=$!; PIDS+=($H1)
+  ip netns exec "$B" "$IKT" host --run "$run" --connect "$sch/10.203.2.1:7447" --robots-from 5 --robots-to 9 "$@" >/dev/null & H2=$!; PIDS+=($H2)
+  cat <&3 >/dev/null & PIDS+=($!)
+  wait $WPID
+  wait_all $H1 $H2
+  exec 3<&-
+  compare "$OUT/$run"
+}
+
 direct mh1 tcp
 echo "multihost: direct (world in ns w, robots in ns a and b) matches the in-memory run"
 routed mh2 tcp
 echo "multihost: routed (router in ns w, world and robots 0-4 in ns a, robots 5-9 in ns b) matches the in-memory run"
-"$IKT" certs "$OUT/certs" --robots 10 --host 10.203.1.1 --host 10.203.2.1 >/dev/null
+"$IKT" certs "$OUT/certs" --robots 10 --hub 0 --hub 5 --host 10.203.1.1 --host 10.203.2.1 >/dev/null
 direct mh3 tls --tls "$OUT/certs"
 echo "multihost: direct over TLS (mutual authentication, access control in the world) matches the in-memory run"
 routed mh4 tls --tls "$OUT/certs"
 echo "multihost: routed over TLS (access control in the router) matches the in-memory run"
-echo "multihost: 4 passed, 0 failed"
+hubs mh5 tcp
+echo "multihost: host hubs (world in ns w, a hub and its robots in each of ns a and b) match the in-memory run"
+hubs mh6 tls --tls "$OUT/certs"
+echo "multihost: host hubs over TLS (hub certificates, access control in the world and in each hub) match the in-memory run"
+echo "multihost: 6 passed, 0 failed"

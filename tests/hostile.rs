@@ -150,7 +150,7 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
     let world_sec = Security::Tls(Tls {
         dir: certs.clone(),
         me: Identity::World,
-        guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10 }),
+        guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10, hubs: false }),
     });
     let out = tmp.join(name);
     let log = tmp.join(format!("{name}.log"));
@@ -266,7 +266,7 @@ fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
     let tmp = tempfile::tempdir().unwrap();
     let tmp = tmp.path();
     let dir = tmp.join("certs");
-    certs::write(&CertsArgs { dir: dir.clone(), robots: 10, hosts: vec![] }).expect("certificates");
+    certs::write(&CertsArgs { dir: dir.clone(), robots: 10, hosts: vec![], hubs: vec![] }).expect("certificates");
     let certs = TlsDir::new(&dir);
     let silent = run(tmp, &certs, "silent", false);
     let hostile = run(tmp, &certs, "hostile", true);

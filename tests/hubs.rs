@@ -130,3 +130,58 @@ fn forged_and_garbage_hub_batches_are_counted_and_the_run_is_unchanged() {
     assert_eq!(ikt_world::metrics::comparable(got), ikt_world::metrics::comparable(want));
     assert_eq!(std::fs::read(out.join("trees.json")).unwrap(), std::fs::read(mem.join("trees.json")).unwrap());
 }
+
+/// A zenoh router of the user's between the world and the hubs (`ikt router`,
+/// our stand-in for zenohd): the world and both hubs connect to it as
+/// clients, each hub starts its own robots; the numbers are the in-memory
+/// run's.
+#[test]
+fn hubs_and_the_world_behind_a_zenoh_router_give_the_same_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = format!("hubs-routed-{}", std::process::id());
+    let sc = scenario("smoke.toml");
+    let mut router = Command::new(IKT)
+        .args(["router", "--listen", "tcp/127.0.0.1:0"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rout = router.stdout.take().unwrap();
+    let mut kids = Kids(vec![router]);
+    let rep = ready(BufReader::new(rout).lines().next(), "the router");
+    let out = tmp.path().join("routed");
+    let mut w = Command::new(IKT);
+    w.args(["world", sc.to_str().unwrap(), "--run", &run, "--connect", &rep, "--hubs"])
+        .args(SETS)
+        .arg("--out")
+        .arg(&out);
+    kids.0.push(w.stdin(Stdio::null()).stdout(Stdio::null()).spawn().unwrap());
+    for (from, to) in [("0", "4"), ("5", "9")] {
+        let h = ["host", "--run", &run, "--connect", &rep, "--robots-from", from, "--robots-to", to];
+        kids.0.push(Command::new(IKT).args(h).stdin(Stdio::null()).stdout(Stdio::null()).spawn().unwrap());
+    }
+    let s = wait_exit(&mut kids.0[1], Duration::from_secs(120), "the world behind the router");
+    assert!(s.success(), "world: {s}");
+    for i in [2, 3] {
+        let s = wait_exit(&mut kids.0[i], Duration::from_secs(30), "a hub after the world");
+        assert!(s.success(), "hub: {s}");
+    }
+    let mem = tmp.path().join("mem");
+    let st = Command::new(IKT)
+        .args(["run", sc.to_str().unwrap(), "--layout", "tasks", "--transport", "mem", "--quiet"])
+        .args(SETS)
+        .arg("--out")
+        .arg(&mem)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let read = |d: &std::path::Path| -> serde_json::Value {
+        ikt_world::metrics::comparable(
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap(),
+        )
+    };
+    assert_eq!(read(&out), read(&mem));
+    for f in ["timeseries.csv", "trees.json"] {
+        assert_eq!(std::fs::read(out.join(f)).unwrap(), std::fs::read(mem.join(f)).unwrap(), "{f}");
+    }
+}

@@ -4,9 +4,10 @@
 use ikt_launch::certs::{self, CertsArgs};
 use ikt_net::config::{loopback_any, zenoh_config, Endpoints, Role, Security, Tls};
 use ikt_net::tls::{Guard, Identity, TlsDir};
+use ikt_net::transport::Transport;
 use ikt_net::zenoh_transport::ZenohTransport;
 use ikt_wire::cells::Cell;
-use ikt_wire::keys::{Key, Keys, Presence, RadioKind, RunName};
+use ikt_wire::keys::{Key, Keys, Pattern, Presence, RadioKind, RunName};
 use ikt_wire::RobotId;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -24,7 +25,7 @@ fn smoke() -> PathBuf {
 }
 
 fn write_certs(dir: &Path, robots: u16) -> TlsDir {
-    certs::write(&CertsArgs { dir: dir.to_path_buf(), robots, hosts: vec![] }).expect("certificates");
+    certs::write(&CertsArgs { dir: dir.to_path_buf(), robots, hosts: vec![], hubs: vec![0, 5] }).expect("certificates");
     TlsDir::new(dir)
 }
 
@@ -45,7 +46,7 @@ fn only_a_certificate_of_the_run_ca_joins() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = write_certs(&tmp.path().join("certs"), 4);
     let keys = Keys::new(RunName::new("trust-join").unwrap());
-    let guard = Guard { keys: keys.clone(), robots: 4 };
+    let guard = Guard { keys: keys.clone(), robots: 4, hubs: false };
     let plain = Security::Plain;
     let hub_sec = tls(&dir, Identity::World, Some(guard));
     let hub = ZenohTransport::open(
@@ -181,7 +182,7 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
     let run = format!("{name}-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run).unwrap());
     let world_sec = match certs {
-        Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10 })),
+        Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10, hubs: false })),
         None => Security::Plain,
     };
     let out = tmp.join(name);
@@ -275,11 +276,11 @@ fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
     ikt_net::config::default_zenoh_runtime();
     let tmp = tempfile::tempdir().unwrap();
     let certs = write_certs(&tmp.path().join("certs"), 10);
-    let run = |name: &str, tls: Option<&Path>| {
+    let run = |name: &str, tls: Option<&Path>, extra: &[&str]| {
         let out = tmp.path().join(name);
         let mut c = Command::new(IKT);
         c.arg("run").arg(smoke()).args(["--seed", "9", "--set", "modality=EBU", "--set", "ticks=2000", "--out"]);
-        c.arg(&out);
+        c.arg(&out).args(extra);
         if let Some(d) = tls {
             c.arg("--tls").arg(d);
         }
@@ -289,9 +290,13 @@ fn ikt_run_with_tls_gives_the_numbers_of_a_plain_run() {
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
         ikt_world::metrics::comparable(s)
     };
-    let plain = run("plain", None);
-    let secure = run("secure", Some(certs.path()));
+    let plain = run("plain", None, &[]);
+    let secure = run("secure", Some(certs.path()), &[]);
     assert_eq!(plain, secure);
+    // Through two host hubs (hub certificates 0 and 5): the world's rules let
+    // each hub send its own batches, each hub's rules its own robots' keys.
+    let hubs = run("secure-hubs", Some(certs.path()), &["--hosts", "2"]);
+    assert_eq!(plain, hubs);
     assert!(plain["queries"].as_u64().unwrap() > 0);
 
     // A missing certificate is named before anything starts.
@@ -403,4 +408,65 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
     for s in [world, robot3, robot4, observer] {
         let _ = s.close().wait();
     }
+}
+
+/// The world's rules for host hubs: hub 5's certificate may send only hub
+/// 5's batches and hear only its own; hub 0's keys are closed to it. Each
+/// denial is checked by its absence next to a control message that arrives
+/// after it on the same link.
+#[test]
+fn hub_5s_certificate_cannot_send_or_hear_hub_0s_batches() {
+    ikt_net::config::default_zenoh_runtime();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = write_certs(&tmp.path().join("certs"), 10);
+    let keys = Keys::new(RunName::new("trust-hubs").unwrap());
+    let sec = tls(&dir, Identity::World, Some(Guard { keys: keys.clone(), robots: 10, hubs: true }));
+    let world = ZenohTransport::open(
+        keys.clone(),
+        Role::Router,
+        &Endpoints { listen: vec![loopback_any(&sec)], connect: vec![] },
+        &sec,
+    )
+    .expect("TLS world");
+    let ep = world.endpoint().unwrap();
+    let ups: Arc<std::sync::Mutex<Vec<Key>>> = Arc::default();
+    let u = ups.clone();
+    let _ups = world.subscribe(Pattern::AllHubUp, Box::new(move |k, _| u.lock().unwrap().push(k))).unwrap();
+    let hub_sec = tls(&dir, Identity::Hub(ikt_wire::HubId(5)), None);
+    let hub = ZenohTransport::open(
+        keys.clone(),
+        Role::Client,
+        &Endpoints { listen: vec![], connect: vec![ep.clone()] },
+        &hub_sec,
+    )
+    .expect("hub 5's certificate joins");
+    let downs: Arc<std::sync::Mutex<Vec<Key>>> = Arc::default();
+    let mut subs = Vec::new();
+    for h in [0u16, 5] {
+        let d = downs.clone();
+        let p = Pattern::Exact(Key::HubDown(ikt_wire::HubId(h)));
+        subs.push(hub.subscribe(p, Box::new(move |k, _| d.lock().unwrap().push(k))).unwrap());
+    }
+    let (up0, up5) = (Key::HubUp(ikt_wire::HubId(0)), Key::HubUp(ikt_wire::HubId(5)));
+    let (down0, down5) = (Key::HubDown(ikt_wire::HubId(0)), Key::HubDown(ikt_wire::HubId(5)));
+    let end = Instant::now() + Duration::from_secs(20);
+    // Up: hub 0's key, then hub 5's, until hub 5's arrives.
+    while !ups.lock().unwrap().contains(&up5) {
+        assert!(Instant::now() < end, "hub 5's own batch never arrived");
+        hub.publish(up0, b"forged".to_vec());
+        hub.publish(up5, b"mine".to_vec());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(!ups.lock().unwrap().contains(&up0), "hub 5 sent on hub 0's key");
+    // Down: the world sends hub 0's batch, then hub 5's, until hub 5 hears its own.
+    while !downs.lock().unwrap().contains(&down5) {
+        assert!(Instant::now() < end, "hub 5 never heard its own batch");
+        world.publish(down0, b"not yours".to_vec());
+        world.publish(down5, b"yours".to_vec());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(!downs.lock().unwrap().contains(&down0), "hub 5 heard hub 0's batch");
+    drop(subs);
+    hub.close();
+    world.close();
 }

@@ -259,7 +259,12 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let mut plain_best = sim_tps;
     if a.tls {
         let certs = dir.join("certs");
-        crate::certs::write(&crate::certs::CertsArgs { dir: certs.clone(), robots: a.robots, hosts: vec![] })?;
+        crate::certs::write(&crate::certs::CertsArgs {
+            dir: certs.clone(),
+            robots: a.robots,
+            hosts: vec![],
+            hubs: vec![],
+        })?;
         let secure = RunArgs { tls: Some(certs), ..args(Layout::Processes, TransportKind::Zenoh) };
         let mut best = 0f64;
         for round in 0..2 {

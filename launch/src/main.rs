@@ -72,6 +72,9 @@ struct RouterArgs {
     /// How many robots the run has (with --tls)
     #[arg(long)]
     robots: Option<u16>,
+    /// Host hubs (`ikt host`) take part (with --tls): each may send its batches
+    #[arg(long)]
+    hubs: bool,
 }
 
 #[derive(Subcommand)]
@@ -137,7 +140,7 @@ fn router(a: &RouterArgs) -> i32 {
     let e = Endpoints { listen: a.listen.clone(), connect: vec![] };
     let guard = match (&a.run, a.robots) {
         (Some(run), Some(robots)) => match RunName::new(run) {
-            Ok(r) => Some(Guard { keys: Keys::new(r), robots }),
+            Ok(r) => Some(Guard { keys: Keys::new(r), robots, hubs: a.hubs }),
             Err(e) => {
                 eprintln!("ikt router: {e}");
                 return 2;

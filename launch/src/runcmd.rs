@@ -341,7 +341,16 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let out = &args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
     procs::install_signal_handlers();
     let n = sc.robots.total() as u16;
-    check_tls(args.tls.as_deref(), [Identity::World].into_iter().chain((0..n).map(|r| Identity::Robot(RobotId(r)))))?;
+    let hubs: Vec<Identity> = match args.hosts {
+        Some(k) => {
+            ikt_net::relay::split(n, k)?.into_iter().map(|r| Identity::Hub(ikt_wire::HubId(*r.start()))).collect()
+        }
+        None => vec![],
+    };
+    check_tls(
+        args.tls.as_deref(),
+        [Identity::World].into_iter().chain((0..n).map(|r| Identity::Robot(RobotId(r)))).chain(hubs),
+    )?;
     let security = Security::from_option(args.tls.as_deref(), Identity::World, None);
     // By default port 0: the world binds a free port and names it on its READY line.
     let listen = args.listen.clone().unwrap_or_else(|| ikt_net::config::loopback_any(&security));

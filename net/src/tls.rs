@@ -2,7 +2,7 @@
 //! their files live in a certificate folder, and the access-control rules the
 //! hub enforces for them. `ikt certs` writes the folder; `config` reads it.
 
-use ikt_wire::keys::{Key, Keys, Pattern};
+use ikt_wire::keys::{Key, Keys, Pattern, Presence};
 use ikt_wire::types::{HubId, RobotId};
 use serde_json::{json, Value};
 use std::fmt;
@@ -108,6 +108,9 @@ pub struct Guard {
     pub keys: Keys,
     /// Robots 0..robots have certificates that may take part.
     pub robots: u16,
+    /// Host hubs may speak for robots (the world of `--hubs`): the hub named
+    /// by any robot id may send its batches and receive its own.
+    pub hubs: bool,
 }
 
 /// Every message kind zenoh's access control knows.
@@ -171,7 +174,7 @@ impl Guard {
                 &format!("{id}-token"),
                 "ingress",
                 &["liveliness_token"],
-                vec![k.presence(ikt_wire::keys::Presence::Robot(r))],
+                vec![k.presence(Presence::Robot(r))],
             ));
             rules.push(rule(&format!("{id}-in"), "egress", &["put"], vec![k.key(Key::Sense(r))]));
             subjects.push(json!({ "id": id, "cert_common_names": [Identity::Robot(r).common_name()] }));
@@ -181,6 +184,33 @@ impl Guard {
                 "subjects": [id],
             }));
             robot_subjects.push(id);
+        }
+        if self.hubs {
+            let alive_read = ["declare_liveliness_subscriber", "liveliness_query"];
+            let mut hub_subjects = Vec::new();
+            for h in (0..self.robots).map(ikt_wire::HubId) {
+                let id = format!("hub-{h}");
+                let up = k.key(Key::HubUp(h));
+                let down = k.key(Key::HubDown(h));
+                rules.push(rule(&format!("{id}-put"), "ingress", &["put"], vec![up]));
+                rules.push(rule(&format!("{id}-sub"), "ingress", &["declare_subscriber"], vec![down.clone()]));
+                rules.push(rule(
+                    &format!("{id}-token"),
+                    "ingress",
+                    &["liveliness_token"],
+                    vec![k.presence(Presence::Hub(h))],
+                ));
+                rules.push(rule(&format!("{id}-in"), "egress", &["put"], vec![down]));
+                subjects.push(json!({ "id": id, "cert_common_names": [Identity::Hub(h).common_name()] }));
+                policies.push(json!({
+                    "id": id,
+                    "rules": [format!("{id}-put"), format!("{id}-sub"), format!("{id}-token"), format!("{id}-in")],
+                    "subjects": [id],
+                }));
+                hub_subjects.push(id);
+            }
+            rules.push(rule("hub-presence", "ingress", &alive_read, vec![alive.clone()]));
+            policies.push(json!({ "id": "hubs", "rules": ["hub-presence", "anyone-out"], "subjects": hub_subjects }));
         }
         if !robot_subjects.is_empty() {
             policies.push(json!({
@@ -260,7 +290,7 @@ mod tests {
 
     #[test]
     fn acl_gives_each_robot_its_own_keys_only() {
-        let g = Guard { keys: Keys::new(RunName::new("r1").unwrap()), robots: 2 };
+        let g = Guard { keys: Keys::new(RunName::new("r1").unwrap()), robots: 2, hubs: true };
         let acl = g.access_control();
         assert_eq!(acl["default_permission"], "deny");
         let rules = acl["rules"].as_array().unwrap();
@@ -268,6 +298,11 @@ mod tests {
         assert_eq!(find("robot-1-put")["key_exprs"], json!(["ikt/r1/world/act/1", "ikt/r1/radio/*/*/*/1"]));
         assert_eq!(find("robot-0-sub")["key_exprs"], json!(["ikt/r1/world/sense/0"]));
         assert_eq!(find("robot-0-in")["flows"], json!(["egress"]));
+        assert_eq!(find("hub-1-put")["key_exprs"], json!(["ikt/r1/hub/1/up"]));
+        assert_eq!(find("hub-1-sub")["key_exprs"], json!(["ikt/r1/hub/1/down"]));
+        assert_eq!(find("hub-0-token")["key_exprs"], json!(["ikt/r1/alive/hub/0"]));
+        let no_hubs = Guard { hubs: false, ..g.clone() }.access_control();
+        assert!(!no_hubs["rules"].as_array().unwrap().iter().any(|r| r["id"] == "hub-0-put"), "no hubs, no hub rules");
         let subjects = acl["subjects"].as_array().unwrap();
         assert!(subjects.iter().any(|s| s["cert_common_names"] == json!(["ikt-robot-1"])));
         // It is a valid zenoh access_control section.

@@ -92,7 +92,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     } else {
         (Role::Client, Endpoints { listen: vec![], connect: args.connect.clone() })
     };
-    let guard = Guard { keys: keys.clone(), robots: scenario.robots.total() as u16 };
+    let guard = Guard { keys: keys.clone(), robots: scenario.robots.total() as u16, hubs: args.hubs };
     let security = Security::from_option(args.tls.as_deref(), Identity::World, Some(guard));
     let n = scenario.robots.total();
     let t =
