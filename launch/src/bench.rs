@@ -48,9 +48,19 @@ pub struct BenchArgs {
     /// Robot process counts (with --scale; empty: none)
     #[arg(long, value_delimiter = ',', default_value = "40,200,400")]
     pub process_sizes: Vec<u32>,
-    /// Where --scale writes fast.csv, processes.csv and scale.png
+    /// Where --scale writes fast.csv, processes.csv and scale.png (--hubs: hubs.csv, hubs.png)
     #[arg(long, default_value = "results/scale")]
     pub out: PathBuf,
+    /// Measure host hubs instead: robot processes at --hub-sizes, each size
+    /// direct and through --hub-count hubs, the world's messages and CPU per tick
+    #[arg(long)]
+    pub hubs: bool,
+    /// Robot process counts (with --hubs)
+    #[arg(long, value_delimiter = ',', default_value = "40,200,400,1000,1500")]
+    pub hub_sizes: Vec<u32>,
+    /// Host hubs of the hub runs (with --hubs)
+    #[arg(long, default_value_t = 3)]
+    pub hub_count: u16,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -231,6 +241,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     ikt_net::config::default_zenoh_runtime();
     if a.scale {
         return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes);
+    }
+    if a.hubs {
+        return crate::hubbench::run(exe, &a.out, &a.hub_sizes, a.hub_count);
     }
     let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
     let scen = bench_scenario(&dir, a.robots, a.ticks)?;

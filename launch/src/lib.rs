@@ -19,6 +19,7 @@ pub mod btexport;
 pub mod certs;
 pub mod claims;
 pub mod host;
+pub mod hubbench;
 pub mod inproc;
 pub mod plots;
 pub mod procs;
