@@ -1,19 +1,34 @@
 //! The Markdown report: every claim of the paper's section 5 that a study can
 //! test, with the paper's sentence, the measured numbers (mean ± 95% CI over
-//! trials) and a verdict from a statistical test on the per-trial values.
+//! trials) and a verdict from one statistical test per claim.
 //!
-//! Verdicts: a claim **holds** when every comparison it makes is significant
-//! in the claimed direction, is **contradicted** when any is significant
-//! against it, and is **not significant** otherwise. Orders use Welch's
-//! t-test (paired when both values come from the same trials); "at least"
-//! adds a non-inferiority test; "no difference" is an equivalence test
-//! (TOST); trends test the slope fitted to every trial. Every p-value of a
-//! report is one family, adjusted by Holm–Bonferroni, at α = 0.05. The margin
-//! of equivalence and non-inferiority is 10% of the mean of the two groups
-//! (10 points for a share).
+//! **A claim is one test.** Each comparison a claim makes gives a one-sided
+//! p for the claimed direction and one against it. A claim of several parts
+//! holds only if every part does, so its p is the largest of its parts'
+//! (an intersection-union test); it is contradicted if any part is
+//! significantly against it, so its p against is the smallest of its parts'
+//! times their number (Bonferroni within the claim). Holm–Bonferroni then
+//! runs over the claims of a study, at α = 0.05: one family per study, the
+//! same in the study's own report and in REPORT.md, so both give a claim the
+//! same verdict.
+//!
+//! **Verdicts**: *holds* (the claim's adjusted p < α), *contradicted* (its
+//! adjusted p against < α: an effect significantly in the opposite
+//! direction, or for "no difference" a difference significantly beyond the
+//! margin), *not shown* otherwise.
+//!
+//! **Tests**: grid points of a study share their seeds (trial i of every
+//! point has the same seed), so two points are compared by a paired t-test
+//! over the seeds both have (Welch when they share fewer than two); two
+//! metrics of the same trials, paired; "at least" by non-inferiority; "no
+//! difference" by two one-sided tests (TOST); "grows" by Spearman's rank
+//! correlation over every trial; "linear" by the slope fitted to every trial
+//! and a lack-of-fit F test against the grid's x values. The margin of
+//! equivalence and non-inferiority is 10% of the two groups' mean (an
+//! absolute ±0.1 for a share).
 
 pub use crate::claims::Claim;
-use crate::stats::{estimate, holm, linear_fit, slope_test, Diff, Estimate};
+use crate::stats::{estimate, holm, lack_of_fit, slope_test, spearman, Diff, Estimate};
 use crate::study::{Point, StudyResult};
 use std::fmt::Write;
 
@@ -27,12 +42,12 @@ pub const SHARE_MARGIN: f64 = 0.10;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 /// What the data say about a claim.
 pub enum Verdict {
-    /// Significant in the claimed direction.
+    /// Significant in the claimed direction (every part of it).
     Holds,
-    /// Significant against it.
+    /// Significant against it: an opposite effect, or a difference beyond the margin.
     Contradicted,
     /// Neither.
-    NotSignificant,
+    NotShown,
 }
 
 impl Verdict {
@@ -41,39 +56,56 @@ impl Verdict {
         match self {
             Verdict::Holds => "**holds**",
             Verdict::Contradicted => "**contradicted**",
-            Verdict::NotSignificant => "**not significant**",
-        }
-    }
-    /// All of them: contradicted if any is, holds only if all do.
-    pub fn all(vs: &[Verdict]) -> Verdict {
-        if vs.contains(&Verdict::Contradicted) {
-            Verdict::Contradicted
-        } else if vs.is_empty() || vs.contains(&Verdict::NotSignificant) {
-            Verdict::NotSignificant
-        } else {
-            Verdict::Holds
+            Verdict::NotShown => "**not shown**",
         }
     }
 }
 
-/// What one comparison asserts about a - b (or a slope).
+/// What one comparison asserts about a - b (or a trend).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Assert {
     /// a > b.
     Greater,
-    /// a ≥ b: not below by the margin, and not significantly below.
+    /// a ≥ b: not below by the margin.
     AtLeast,
     /// a = b within the margin.
     Same,
     /// The mean of a equals this value within `SHARE_MARGIN`.
     Near(f64),
-    /// A positive slope.
+    /// Grows with x (a rank correlation).
     Rising,
-    /// A positive slope, and the means on a line (R² ≥ 0.9).
+    /// Grows with x along a line (a positive slope, and no lack of fit).
     Linear,
 }
 
-/// One comparison of a claim, with its raw and adjusted p-values.
+/// Which test a comparison used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Paired t-test over the seeds both points share.
+    Paired,
+    /// Welch's t-test (the points share fewer than two seeds).
+    Welch,
+    /// One-sample t-test against a value.
+    OneSample,
+    /// Spearman's rank correlation over every trial.
+    Spearman,
+    /// Slope of a line fitted to every trial, and a lack-of-fit F test.
+    SlopeAndLackOfFit,
+}
+
+impl Method {
+    fn text(self) -> &'static str {
+        match self {
+            Method::Paired => "paired t (same seeds)",
+            Method::Welch => "Welch t",
+            Method::OneSample => "one-sample t",
+            Method::Spearman => "Spearman rank",
+            Method::SlopeAndLackOfFit => "slope t, lack-of-fit F",
+        }
+    }
+}
+
+/// One comparison of a claim: its one-sided p-values for and against.
 #[derive(Clone, Debug)]
 pub struct Test {
     /// Where it was measured (the other grid keys).
@@ -82,93 +114,59 @@ pub struct Test {
     pub label: String,
     /// What the claim says of it.
     pub assert: Assert,
-    /// a - b (or the slope).
+    /// The test used.
+    pub method: Method,
+    /// a - b (or the slope, or rho).
     pub diff: f64,
     /// The equivalence or non-inferiority margin.
     pub margin: f64,
-    /// The p of a difference (two-sided), and for AtLeast/Same/Near the p of
-    /// non-inferiority/equivalence.
-    pub p: Vec<f64>,
-    /// The p-values after Holm–Bonferroni, in `p`'s order.
-    pub adj: Vec<f64>,
-    /// R² of the means (Linear).
-    pub r2: f64,
+    /// p of the claimed direction (one-sided; TOST's for "no difference").
+    pub p_for: f64,
+    /// p of the opposite (one-sided; beyond the margin for "no difference";
+    /// for "linear", the smaller of a falling slope's and the lack of fit's, doubled).
+    pub p_against: f64,
     /// Means shown beside the test.
     pub shown: String,
 }
 
 impl Test {
-    fn new(context: String, label: String, assert: Assert, d: Option<Diff>, margin: f64, shown: String) -> Test {
-        let (diff, p) = match d {
-            None => (f64::NAN, vec![1.0]),
-            Some(d) => {
-                let mut p = vec![d.p_two_sided()];
-                match assert {
-                    Assert::AtLeast => p.push(d.p_not_below(margin)),
-                    Assert::Same | Assert::Near(_) => p.push(d.p_equivalent(margin)),
-                    _ => {}
-                }
-                (d.d, p)
+    /// A comparison of two means (or a mean and a value) by `d`.
+    pub fn of_diff(
+        context: String,
+        label: String,
+        assert: Assert,
+        d: Option<(Diff, Method)>,
+        margin: f64,
+        shown: String,
+    ) -> Test {
+        let (diff, method, p_for, p_against) = match d {
+            None => (f64::NAN, Method::Welch, 1.0, 1.0),
+            Some((d, m)) => {
+                let (f, a) = match assert {
+                    Assert::Greater | Assert::Rising | Assert::Linear => (d.p_greater(), d.p_less()),
+                    Assert::AtLeast => (d.p_not_below(margin), d.p_inferior(margin)),
+                    Assert::Same | Assert::Near(_) => (d.p_equivalent(margin), d.p_beyond(margin)),
+                };
+                (d.d, m, f, a)
             }
         };
-        let adj = p.clone();
-        Test { context, label, assert, diff, margin, p, adj, r2: f64::NAN, shown }
-    }
-
-    /// The verdict of this comparison, from its adjusted p-values.
-    pub fn verdict(&self) -> Verdict {
-        let sig = |i: usize| self.adj.get(i).is_some_and(|p| *p < ALPHA);
-        match self.assert {
-            Assert::Greater | Assert::Rising => match (sig(0), self.diff > 0.0) {
-                (true, true) => Verdict::Holds,
-                (true, false) => Verdict::Contradicted,
-                _ => Verdict::NotSignificant,
-            },
-            Assert::Linear => {
-                if sig(0) && self.diff < 0.0 || self.r2 < 0.7 {
-                    Verdict::Contradicted
-                } else if sig(0) && self.diff > 0.0 && self.r2 >= 0.9 {
-                    Verdict::Holds
-                } else {
-                    Verdict::NotSignificant
-                }
-            }
-            Assert::AtLeast => {
-                if sig(0) && self.diff < 0.0 {
-                    Verdict::Contradicted
-                } else if sig(0) && self.diff > 0.0 || sig(1) {
-                    Verdict::Holds
-                } else {
-                    Verdict::NotSignificant
-                }
-            }
-            Assert::Same | Assert::Near(_) => {
-                if sig(1) {
-                    Verdict::Holds
-                } else if sig(0) && self.diff.abs() > self.margin {
-                    Verdict::Contradicted
-                } else {
-                    Verdict::NotSignificant
-                }
-            }
-        }
+        Test { context, label, assert, method, diff, margin, p_for, p_against, shown }
     }
 
     fn p_text(&self) -> String {
-        let f = |p: f64| if p < 1e-4 { "<0.0001".to_string() } else { format!("{p:.4}") };
-        match self.assert {
-            Assert::AtLeast => {
-                format!("diff {} · non-inferior {}", f(self.adj[0]), f(*self.adj.get(1).unwrap_or(&1.0)))
-            }
-            Assert::Same | Assert::Near(_) => {
-                format!("diff {} · equivalent {}", f(self.adj[0]), f(*self.adj.get(1).unwrap_or(&1.0)))
-            }
-            _ => f(self.adj[0]),
-        }
+        format!("{} · {}", p_fmt(self.p_for), p_fmt(self.p_against))
     }
 }
 
-/// The comparisons of one claim in one study.
+fn p_fmt(p: f64) -> String {
+    if p < 1e-4 {
+        "<0.0001".to_string()
+    } else {
+        format!("{p:.4}")
+    }
+}
+
+/// One claim tested in one study: its parts, and the claim's own p-values.
 #[derive(Clone, Debug)]
 pub struct Evaluated {
     /// Which claim.
@@ -179,27 +177,58 @@ pub struct Evaluated {
     pub intro: String,
     /// Its comparisons.
     pub tests: Vec<Test>,
+    /// The claim's p for, after Holm over the family.
+    pub adj_for: f64,
+    /// The claim's p against, after Holm over the family.
+    pub adj_against: f64,
 }
 
 impl Evaluated {
-    /// Holds only if every comparison holds; contradicted if any is contradicted.
+    /// A claim with these parts, not yet adjusted.
+    pub fn new(claim: Claim, study: String, intro: String, tests: Vec<Test>) -> Evaluated {
+        let mut e = Evaluated { claim, study, intro, tests, adj_for: 1.0, adj_against: 1.0 };
+        e.adj_for = e.p_for();
+        e.adj_against = e.p_against();
+        e
+    }
+
+    /// Intersection-union: the claim holds only if every part does, so its p
+    /// is the largest (1 with no part).
+    pub fn p_for(&self) -> f64 {
+        if self.tests.is_empty() {
+            return 1.0;
+        }
+        self.tests.iter().map(|t| t.p_for).fold(0.0, f64::max)
+    }
+
+    /// Any part against it contradicts it: the smallest p against, times the parts.
+    pub fn p_against(&self) -> f64 {
+        let k = self.tests.len() as f64;
+        self.tests.iter().map(|t| t.p_against).fold(1.0, f64::min).mul_add(k, 0.0).min(1.0)
+    }
+
+    /// Contradicted if significantly against (after Holm), holds if significantly for, else not shown.
     pub fn verdict(&self) -> Verdict {
-        Verdict::all(&self.tests.iter().map(Test::verdict).collect::<Vec<_>>())
+        if self.tests.is_empty() {
+            Verdict::NotShown
+        } else if self.adj_against < ALPHA {
+            Verdict::Contradicted
+        } else if self.adj_for < ALPHA {
+            Verdict::Holds
+        } else {
+            Verdict::NotShown
+        }
     }
 }
 
-/// Adjust every p-value of these claims as one family (Holm–Bonferroni).
-pub fn adjust(all: &mut [Evaluated]) {
-    let ps: Vec<f64> = all.iter().flat_map(|e| e.tests.iter().flat_map(|t| t.p.iter().copied())).collect();
-    let adj = holm(&ps);
-    let mut i = 0;
-    for e in all.iter_mut() {
-        for t in &mut e.tests {
-            for a in &mut t.adj {
-                *a = adj[i];
-                i += 1;
-            }
-        }
+/// Adjust these claims as one family (Holm–Bonferroni over claims, the p
+/// for and the p against each as their own family).
+pub fn adjust(family: &mut [Evaluated]) {
+    let fors = holm(&family.iter().map(Evaluated::p_for).collect::<Vec<_>>());
+    let againsts = holm(&family.iter().map(Evaluated::p_against).collect::<Vec<_>>());
+    for ((e, f), a) in family.iter_mut().zip(fors).zip(againsts) {
+        e.adj_for = f;
+        e.adj_against = a;
     }
 }
 
@@ -252,6 +281,33 @@ fn margin_of(a: &[f64], b: &[f64]) -> f64 {
     MARGIN * (estimate(a).mean.abs() + estimate(b).mean.abs()) / 2.0
 }
 
+/// Metric `ma` at point `pa` against `mb` at `pb`: paired over the seeds both
+/// have when there are at least two, Welch otherwise. Returns the test and
+/// the two samples (every trial, for the shown means).
+pub fn compare(
+    r: &StudyResult,
+    pa: usize,
+    ma: &str,
+    pb: usize,
+    mb: &str,
+) -> (Option<(Diff, Method)>, Vec<f64>, Vec<f64>) {
+    let (sa, sb) = (r.seeded(pa, ma), r.seeded(pb, mb));
+    let (xa, xb): (Vec<f64>, Vec<f64>) = (sa.iter().map(|x| x.1).collect(), sb.iter().map(|x| x.1).collect());
+    let (mut ya, mut yb) = (Vec::new(), Vec::new());
+    for (s, v) in &sa {
+        if let Some((_, w)) = sb.iter().find(|(t, _)| t == s) {
+            ya.push(*v);
+            yb.push(*w);
+        }
+    }
+    let d = if ya.len() >= 2 {
+        Diff::paired(&ya, &yb).map(|d| (d, Method::Paired))
+    } else {
+        Diff::welch(&xa, &xb).map(|d| (d, Method::Welch))
+    };
+    (d, xa, xb)
+}
+
 /// Compare a metric between modalities (a vs b) in every context that `keep` accepts.
 fn modalities(
     r: &StudyResult,
@@ -263,7 +319,7 @@ fn modalities(
     for c in contexts(r, "modality").into_iter().filter(|c| keep(c)) {
         for (a, b, assert) in pairs {
             let (Some(pa), Some(pb)) = (at(r, &c, "modality", a), at(r, &c, "modality", b)) else { continue };
-            let (xa, xb) = (r.values(pa, m), r.values(pb, m));
+            let (d, xa, xb) = compare(r, pa, m, pb, m);
             let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
             let op = match assert {
                 Assert::Greater => ">",
@@ -271,14 +327,7 @@ fn modalities(
                 _ => "≈",
             };
             let margin = margin_of(&xa, &xb);
-            out.push(Test::new(
-                ctx_name(&c),
-                format!("{m}: {a} {op} {b}"),
-                *assert,
-                Diff::welch(&xa, &xb),
-                margin,
-                shown,
-            ));
+            out.push(Test::of_diff(ctx_name(&c), format!("{m}: {a} {op} {b}"), *assert, d, margin, shown));
         }
     }
 }
@@ -286,9 +335,9 @@ fn modalities(
 /// Two metrics of the same trials (paired), per context.
 fn within(r: &StudyResult, a: &str, b: &str, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
     for (i, p) in r.points.iter().enumerate().filter(|(_, p)| keep(p)) {
-        let (xa, xb) = (r.values(i, a), r.values(i, b));
+        let (d, xa, xb) = compare(r, i, a, i, b);
         let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
-        out.push(Test::new(ctx_name(p), format!("{a} > {b}"), Assert::Greater, Diff::paired(&xa, &xb), 0.0, shown));
+        out.push(Test::of_diff(ctx_name(p), format!("{a} > {b}"), Assert::Greater, d, 0.0, shown));
     }
 }
 
@@ -305,7 +354,9 @@ fn along(r: &StudyResult, c: &Point, key: &str) -> Vec<(f64, usize)> {
     pts
 }
 
-/// The slope of a metric against a numeric grid key, fitted to every trial, per context.
+/// A metric against a numeric grid key over every trial, per context:
+/// `Rising` by Spearman's rank correlation, `Linear` by the slope and a
+/// lack-of-fit F test.
 fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
     for c in contexts(r, key).into_iter().filter(|c| keep(c)) {
         let pts = along(r, &c, key);
@@ -313,34 +364,38 @@ fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Poi
             continue;
         }
         let (mut xs, mut ys) = (vec![], vec![]);
-        let mut means = vec![];
         let mut series = vec![];
         for (x, i) in &pts {
             let v = r.values(*i, m);
-            let est = estimate(&v);
-            means.push(est.mean);
-            series.push(format!("{x}: {}", e(est)));
+            series.push(format!("{x}: {}", e(estimate(&v))));
             xs.extend(std::iter::repeat_n(*x, v.len()));
             ys.extend(v);
         }
-        let (_, _, r2) = linear_fit(&pts.iter().map(|p| p.0).collect::<Vec<_>>(), &means);
-        let s = slope_test(&xs, &ys);
-        let mut t = Test::new(
-            ctx_name(&c),
-            format!("{m} against {key}: slope {:.4}", s.map_or(f64::NAN, |s| s.0)),
-            assert,
-            None,
-            0.0,
-            series.join("; "),
-        );
-        if let Some((slope, p)) = s {
-            t.diff = slope;
-            t.p = vec![p];
-            t.adj = vec![p];
-        }
-        t.r2 = r2;
+        let mut t = Test::of_diff(ctx_name(&c), String::new(), assert, None, 0.0, series.join("; "));
         if assert == Assert::Linear {
-            t.label.push_str(&format!(", R² of the means {r2:.3}"));
+            t.method = Method::SlopeAndLackOfFit;
+            let lof = lack_of_fit(&xs, &ys);
+            if let Some((slope, p2)) = slope_test(&xs, &ys) {
+                // One-sided from the two-sided p of the slope.
+                let (up, down) = if slope > 0.0 { (p2 / 2.0, 1.0 - p2 / 2.0) } else { (1.0 - p2 / 2.0, p2 / 2.0) };
+                let lof_p = lof.map_or(1.0, |l| l.1);
+                t.diff = slope;
+                t.p_for = up;
+                t.p_against = (2.0 * down.min(lof_p)).min(1.0);
+            }
+            t.label = format!(
+                "{m} against {key}: slope {:.4}, lack of fit F {}",
+                t.diff,
+                lof.map_or("-".into(), |l| format!("{:.2} (p {})", l.0, p_fmt(l.1)))
+            );
+        } else {
+            t.method = Method::Spearman;
+            if let Some((rho, up, down)) = spearman(&xs, &ys) {
+                t.diff = rho;
+                t.p_for = up;
+                t.p_against = down;
+            }
+            t.label = format!("{m} against {key}: Spearman rho {:.3}", t.diff);
         }
         out.push(t);
     }
@@ -356,13 +411,14 @@ fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, o
         }
         let (xl, xh) = (r.values(lo.1, m), r.values(hi.1, m));
         let shown = format!("{key}={}: {} · {key}={}: {}", lo.0, e(estimate(&xl)), hi.0, e(estimate(&xh)));
-        let ((a, b), (na, nb)) = if high_first { ((&xh, &xl), (hi.0, lo.0)) } else { ((&xl, &xh), (lo.0, hi.0)) };
+        let ((a, b), (na, nb)) = if high_first { ((hi.1, lo.1), (hi.0, lo.0)) } else { ((lo.1, hi.1), (lo.0, hi.0)) };
+        let (d, xa, xb) = compare(r, a, m, b, m);
         let op = match assert {
             Assert::Same => "≈",
             _ => ">",
         };
         let label = format!("{m}: {key}={na} {op} {key}={nb}");
-        out.push(Test::new(ctx_name(&c), label, assert, Diff::welch(a, b), margin_of(a, b), shown));
+        out.push(Test::of_diff(ctx_name(&c), label, assert, d, margin_of(&xa, &xb), shown));
     }
 }
 
@@ -426,11 +482,11 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
         }
         Claim::BufferUpdatesGrowWithRange => {
             trend(r, "comm_range", "updates_buffer", Rising, |p| is(p, "modality", "EBU"), &mut t);
-            "EBU's buffer updates against the range, a line fitted to every trial."
+            "EBU's buffer updates against the range: a rank correlation over every trial (the paper says it grows, not that it is a line)."
         }
         Claim::UpdatesLinearInOpportunities => {
             trend(r, "targets.each", "updates_total", Linear, all, &mut t);
-            "All updates against targets per colour. Holds: slope significantly positive and the means on a line (R² ≥ 0.9); contradicted: slope significantly negative or R² < 0.7. Updates cannot exceed (robots without prior knowledge) × 4 colours, so saturation bends the line."
+            "All updates against targets per colour. Holds: the slope over every trial significantly positive and no significant lack of fit; contradicted: a falling slope or a significant lack of fit (an F test of the means about the line against the spread at each x). Updates cannot exceed (robots without prior knowledge) × 4 colours, so saturation bends the line."
         }
         Claim::EuQueryShareHalf => {
             for (i, p) in r.points.iter().enumerate() {
@@ -439,8 +495,8 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
                 }
                 let xs = r.values(i, "share_query");
                 let shown = format!("EU(Q) share {}", e(estimate(&xs)));
-                let d = Diff::one_sample(&xs, 0.5);
-                t.push(Test::new(ctx_name(p), "share_query ≈ 0.5".into(), Near(0.5), d, SHARE_MARGIN, shown));
+                let d = Diff::one_sample(&xs, 0.5).map(|d| (d, Method::OneSample));
+                t.push(Test::of_diff(ctx_name(p), "share_query ≈ 0.5".into(), Near(0.5), d, SHARE_MARGIN, shown));
             }
             "EU: updates from queries over all updates, at 50 and more targets per colour; equivalent to 0.5 within ±0.1."
         }
@@ -492,15 +548,15 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
                 let (Some(eu), Some(ebu)) = (at(r, &ctx, "modality", "EU"), at(r, &ctx, "modality", "EBU")) else {
                     continue;
                 };
-                let (a, b) = (r.values(eu, "updates_eavesdrop"), r.values(ebu, "updates_buffer"));
+                let (d, a, b) = compare(r, eu, "updates_eavesdrop", ebu, "updates_buffer");
                 let shown = format!("EU eavesdrop {} · EBU buffer {}", e(estimate(&a)), e(estimate(&b)));
                 let label = "eavesdrop-derived updates: EU ≥ EBU".to_string();
-                t.push(Test::new(ctx_name(&ctx), label, AtLeast, Diff::welch(&a, &b), margin_of(&a, &b), shown));
+                t.push(Test::of_diff(ctx_name(&ctx), label, AtLeast, d, margin_of(&a, &b), shown));
             }
             "All updates, and updates derived from eavesdropping (EU's eavesdrop updates, EBU's buffer updates)."
         }
     };
-    Evaluated { claim: c, study: r.study.name.clone(), intro: intro.to_string(), tests: t }
+    Evaluated::new(c, r.study.name.clone(), intro.to_string(), t)
 }
 
 fn section(ev: &Evaluated) -> String {
@@ -509,17 +565,27 @@ fn section(ev: &Evaluated) -> String {
     if ev.tests.is_empty() {
         let _ = writeln!(s, "This study has no grid point this claim can be tested on.\n");
     } else {
-        let _ = writeln!(s, "| context | comparison | values | p (Holm) | verdict |\n|---|---|---|---|---|");
+        let _ = writeln!(
+            s,
+            "| context | comparison | values | test | p for · against (one-sided, raw) |\n|---|---|---|---|---|"
+        );
         for t in &ev.tests {
-            let _ =
-                writeln!(s, "| {} | {} | {} | {} | {} |", t.context, t.label, t.shown, t.p_text(), t.verdict().text());
+            let _ = writeln!(s, "| {} | {} | {} | {} | {} |", t.context, t.label, t.shown, t.method.text(), t.p_text());
         }
     }
-    let _ = writeln!(s, "\nVerdict: {}.", ev.verdict().text());
+    let _ = writeln!(
+        s,
+        "\nThe claim: p {} (the largest of its {} part(s)), {} after Holm; against: {} after Holm. Verdict: {}.",
+        p_fmt(ev.p_for()),
+        ev.tests.len(),
+        p_fmt(ev.adj_for),
+        p_fmt(ev.adj_against),
+        ev.verdict().text()
+    );
     s
 }
 
-const METHOD: &str = "Verdicts: **holds** when every comparison of the claim is significant in the claimed direction, **contradicted** when any is significant against it, **not significant** otherwise. Orders: Welch's t-test on the per-trial values (paired t-test when both values come from the same trials); \"at least\": also a non-inferiority test; \"no difference\": two one-sided tests (TOST) for equivalence; trends: the slope of a line fitted to every trial. Margins: 10% of the mean of the two groups (±0.1 for a share). Every p-value of this report is one family, adjusted by Holm–Bonferroni, at α = 0.05.";
+const METHOD: &str = "Method: a claim is one test. Each comparison gives a one-sided p for the claimed direction and one against it; a claim of several parts holds only if every part does, so its p is the largest of its parts' (intersection-union), and its p against is the smallest of its parts' times their number. Holm–Bonferroni runs over the claims of each study (one family per study, the same here and in the study's own report), at α = 0.05. **holds**: the claim's adjusted p < α; **contradicted**: its adjusted p against < α (an effect significantly the other way; for \"no difference\", a difference significantly beyond the margin); **not shown** otherwise. Grid points share their seeds, so two points are compared by a paired t-test over their common seeds (Welch when they share fewer than two); \"at least\" is non-inferiority, \"no difference\" two one-sided tests (TOST); \"grows\" is Spearman's rank correlation over every trial; \"linear\" is the slope over every trial with a lack-of-fit F test. Margins: 10% of the mean of the two groups (±0.1 for a share). Each comparison's row says which test it used.";
 
 /// The table of modelling choices: what each `[model]` key does, its
 /// default, and the default's source.
@@ -544,10 +610,15 @@ Other differences:
 - Each study has its own seeds (`first_seed`), so a claim tested in several studies is tested on independent trials.
 ";
 
-/// Every claim of these studies, adjusted as one family.
+/// Every claim of these studies, each study's claims adjusted as one family
+/// (so a claim gets the same verdict in its study's report and in REPORT.md).
 pub fn evaluate_all(rs: &[&StudyResult]) -> Vec<Evaluated> {
-    let mut all: Vec<Evaluated> = rs.iter().flat_map(|r| r.study.claims.iter().map(|c| evaluate(r, *c))).collect();
-    adjust(&mut all);
+    let mut all = Vec::new();
+    for r in rs {
+        let mut family: Vec<Evaluated> = r.study.claims.iter().map(|c| evaluate(r, *c)).collect();
+        adjust(&mut family);
+        all.extend(family);
+    }
     all
 }
 
@@ -585,7 +656,7 @@ pub fn study_report(r: &StudyResult) -> String {
     s
 }
 
-/// `REPORT.md` of several studies: every claim, one Holm family, the command that made it.
+/// `REPORT.md` of several studies: every claim (each study's claims one Holm family), the command that made it.
 pub fn combined(rs: &[StudyResult], command: &str) -> String {
     // A study of model variants has its own table (its report.md).
     let refs: Vec<&StudyResult> = rs.iter().filter(|r| r.study.variants.is_empty()).collect();
@@ -667,10 +738,18 @@ pub fn sensitivity(r: &StudyResult) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::{Study, Trial};
 
-    fn test_of(assert: Assert, a: &[f64], b: &[f64]) -> Test {
-        let mut t = Test::new("c".into(), "l".into(), assert, Diff::welch(a, b), margin_of(a, b), String::new());
-        t.adj = t.p.clone();
+    /// A one-part claim comparing a and b (Welch).
+    fn claim_of(assert: Assert, a: &[f64], b: &[f64]) -> Evaluated {
+        let d = Diff::welch(a, b).map(|d| (d, Method::Welch));
+        let t = Test::of_diff("c".into(), "l".into(), assert, d, margin_of(a, b), String::new());
+        Evaluated::new(Claim::EuAheadOfEbu, "s".into(), String::new(), vec![t])
+    }
+
+    fn part(p_for: f64, p_against: f64) -> Test {
+        let mut t = Test::of_diff("c".into(), "l".into(), Assert::Greater, None, 0.0, String::new());
+        (t.p_for, t.p_against) = (p_for, p_against);
         t
     }
 
@@ -679,48 +758,127 @@ mod tests {
 
     #[test]
     fn orders_hold_only_when_significant_in_their_direction() {
-        assert_eq!(test_of(Assert::Greater, &HIGH, &LOW).verdict(), Verdict::Holds);
-        assert_eq!(test_of(Assert::Greater, &LOW, &HIGH).verdict(), Verdict::Contradicted);
+        assert_eq!(claim_of(Assert::Greater, &HIGH, &LOW).verdict(), Verdict::Holds);
+        assert_eq!(claim_of(Assert::Greater, &LOW, &HIGH).verdict(), Verdict::Contradicted);
         let close: Vec<f64> = LOW.iter().rev().map(|x| x + 0.05).collect();
-        assert_eq!(test_of(Assert::Greater, &close, &LOW).verdict(), Verdict::NotSignificant);
+        assert_eq!(claim_of(Assert::Greater, &close, &LOW).verdict(), Verdict::NotShown);
     }
 
     #[test]
-    fn at_least_needs_non_inferiority_or_a_significant_excess() {
-        assert_eq!(test_of(Assert::AtLeast, &HIGH, &LOW).verdict(), Verdict::Holds);
-        assert_eq!(test_of(Assert::AtLeast, &LOW, &HIGH).verdict(), Verdict::Contradicted);
+    fn at_least_is_non_inferiority_and_contradicted_only_when_inferior_beyond_the_margin() {
+        assert_eq!(claim_of(Assert::AtLeast, &HIGH, &LOW).verdict(), Verdict::Holds);
+        assert_eq!(claim_of(Assert::AtLeast, &LOW, &HIGH).verdict(), Verdict::Contradicted);
         // Equal means with little spread: non-inferior within 10%.
-        assert_eq!(test_of(Assert::AtLeast, &LOW, &LOW).verdict(), Verdict::Holds);
-        // Two trials of wild spread: nothing can be said (the old rule said "holds").
-        assert_eq!(test_of(Assert::AtLeast, &[1.0, 30.0], &[10.0, 20.0]).verdict(), Verdict::NotSignificant);
+        assert_eq!(claim_of(Assert::AtLeast, &LOW, &LOW).verdict(), Verdict::Holds);
+        // Below by 5% (inside the 10% margin), significantly: not a contradiction, and not shown.
+        let lower: Vec<f64> = LOW.iter().map(|x| x * 0.95).collect();
+        let c = claim_of(Assert::AtLeast, &lower, &LOW);
+        assert!(c.tests[0].p_against > 0.5, "{}", c.tests[0].p_against);
+        assert_ne!(c.verdict(), Verdict::Contradicted);
+        assert_eq!(claim_of(Assert::AtLeast, &[1.0, 30.0], &[10.0, 20.0]).verdict(), Verdict::NotShown);
     }
 
     #[test]
-    fn no_difference_is_an_equivalence_test() {
-        assert_eq!(test_of(Assert::Same, &LOW, &LOW).verdict(), Verdict::Holds);
-        assert_eq!(test_of(Assert::Same, &LOW, &HIGH).verdict(), Verdict::Contradicted);
-        assert_eq!(test_of(Assert::Same, &[1.0, 30.0], &[10.0, 20.0]).verdict(), Verdict::NotSignificant);
+    fn no_difference_is_contradicted_only_by_a_difference_significantly_beyond_the_margin() {
+        assert_eq!(claim_of(Assert::Same, &LOW, &LOW).verdict(), Verdict::Holds);
+        assert_eq!(claim_of(Assert::Same, &LOW, &HIGH).verdict(), Verdict::Contradicted);
+        // Wild spread: neither equivalence nor a difference beyond the margin is shown.
+        assert_eq!(claim_of(Assert::Same, &[1.0, 30.0], &[10.0, 20.0]).verdict(), Verdict::NotShown);
+        // A real difference of 12% with a 10% margin but large noise: not shown, not contradicted.
+        let noisy_a = [8.0, 14.0, 9.0, 15.0, 10.0, 13.0];
+        let noisy_b: Vec<f64> = noisy_a.iter().map(|x| x * 1.12).collect();
+        let noisy_b: Vec<f64> = noisy_b.iter().rev().copied().collect();
+        assert_eq!(claim_of(Assert::Same, &noisy_a, &noisy_b).verdict(), Verdict::NotShown);
     }
 
     #[test]
-    fn holm_can_turn_a_holding_comparison_into_not_significant() {
-        // p about 0.02 alone; among ten comparisons it no longer passes.
-        let a = [10.0, 12.0, 11.0, 13.0, 12.5, 11.5];
-        let b = [9.0, 11.0, 10.0, 11.5, 10.5, 10.0];
-        let t = test_of(Assert::Greater, &a, &b);
-        assert!(t.p[0] < ALPHA && t.p[0] > ALPHA / 10.0, "p {}", t.p[0]);
-        let mut evs =
-            vec![Evaluated { claim: Claim::EuAheadOfEbu, study: "s".into(), intro: String::new(), tests: vec![t; 10] }];
-        assert_eq!(evs[0].tests[0].verdict(), Verdict::Holds);
-        adjust(&mut evs);
-        assert_eq!(evs[0].verdict(), Verdict::NotSignificant);
+    fn a_claim_of_several_parts_is_an_intersection_union_test() {
+        let e = Evaluated::new(Claim::QraSlowest, "s".into(), String::new(), vec![part(0.01, 0.9), part(0.04, 0.8)]);
+        assert_eq!(e.p_for(), 0.04, "the largest part's p");
+        assert_eq!(e.verdict(), Verdict::Holds);
+        let e = Evaluated::new(Claim::QraSlowest, "s".into(), String::new(), vec![part(1e-9, 0.9), part(0.2, 0.7)]);
+        assert_eq!(e.verdict(), Verdict::NotShown, "one part not shown: the claim is not shown");
+        // Against: the smallest part's p times the parts.
+        let e = Evaluated::new(Claim::QraSlowest, "s".into(), String::new(), vec![part(0.5, 0.02), part(0.5, 0.9)]);
+        assert_eq!(e.p_against(), 0.04);
+        assert_eq!(e.verdict(), Verdict::Contradicted);
+        let e = Evaluated::new(Claim::QraSlowest, "s".into(), String::new(), vec![]);
+        assert_eq!(e.verdict(), Verdict::NotShown);
     }
 
     #[test]
-    fn a_claim_holds_only_if_every_comparison_does() {
-        assert_eq!(Verdict::all(&[Verdict::Holds, Verdict::Holds]), Verdict::Holds);
-        assert_eq!(Verdict::all(&[Verdict::Holds, Verdict::NotSignificant]), Verdict::NotSignificant);
-        assert_eq!(Verdict::all(&[Verdict::NotSignificant, Verdict::Contradicted]), Verdict::Contradicted);
-        assert_eq!(Verdict::all(&[]), Verdict::NotSignificant);
+    fn holm_runs_over_claims_not_over_their_parts() {
+        let claim = |p: f64, parts: usize| {
+            Evaluated::new(Claim::QraSlowest, "s".into(), String::new(), (0..parts).map(|_| part(p, 1.0)).collect())
+        };
+        // Three claims of p 0.01, 0.02, 0.04 (however many parts): Holm gives 0.03, 0.04, 0.04.
+        let mut fam = vec![claim(0.01, 5), claim(0.02, 1), claim(0.04, 7)];
+        adjust(&mut fam);
+        let adj: Vec<f64> = fam.iter().map(|e| e.adj_for).collect();
+        assert!((adj[0] - 0.03).abs() < 1e-12 && (adj[1] - 0.04).abs() < 1e-12 && (adj[2] - 0.04).abs() < 1e-12);
+        assert!(fam.iter().all(|e| e.verdict() == Verdict::Holds));
+        // Ten claims of p 0.02 each: none holds.
+        let mut fam: Vec<Evaluated> = (0..10).map(|_| claim(0.02, 1)).collect();
+        adjust(&mut fam);
+        assert!(fam.iter().all(|e| e.verdict() == Verdict::NotShown));
+    }
+
+    /// A study result with two modality points whose trials share seeds.
+    fn paired_study(eu: &[f64], ebu: &[f64]) -> StudyResult {
+        let text = "name = \"s\"\nscenario = \"x.toml\"\nclaims = [\"eu_ahead_of_ebu\"]\n[grid]\nmodality = [\"EU\", \"EBU\"]\n";
+        let study: Study = toml::from_str(text).expect("a study");
+        let base = crate::inproc::run_mem(
+            ikt_world::scenario::Scenario::from_toml(include_str!("../../scenarios/smoke.toml"), &["ticks=5".into()])
+                .unwrap(),
+            "report-test",
+            |_| {},
+        )
+        .unwrap()
+        .summary;
+        let mut trials = vec![];
+        for (point, xs) in [eu, ebu].into_iter().enumerate() {
+            for (i, x) in xs.iter().enumerate() {
+                let mut summary = base.clone();
+                summary.collected_over_time = *x;
+                trials.push(Trial { point, seed: 100 + i as u64, summary, rows: vec![] });
+            }
+        }
+        let points = ["EU", "EBU"].iter().map(|m| Point(vec![("modality".into(), m.to_string())])).collect();
+        StudyResult { study, points, trials, failures: vec![], dir: "/nonexistent".into(), wall: 0.0, reused: 0 }
+    }
+
+    #[test]
+    fn points_that_share_seeds_are_compared_paired() {
+        // EU is EBU + 1 (± 0.1) on every seed, but seeds differ by up to 90: Welch sees
+        // nothing, the pairs see it all.
+        let ebu = [10.0, 50.0, 90.0, 30.0, 70.0, 20.0];
+        let eu: Vec<f64> = ebu.iter().zip([0.9, 1.1, 1.0, 0.95, 1.05, 1.0]).map(|(x, d)| x + d).collect();
+        let r = paired_study(&eu, &ebu);
+        let ev = evaluate(&r, Claim::EuAheadOfEbu);
+        assert_eq!(ev.tests.len(), 1);
+        assert_eq!(ev.tests[0].method, Method::Paired);
+        assert_eq!(ev.verdict(), Verdict::Holds);
+        let welch = Diff::welch(&eu, &ebu).unwrap();
+        assert!(welch.p_greater() > 0.3, "Welch would not see it: {}", welch.p_greater());
+        // Seeds not shared: Welch.
+        let mut r = paired_study(&eu, &ebu);
+        for t in r.trials.iter_mut().filter(|t| t.point == 1) {
+            t.seed += 1000;
+        }
+        let ev = evaluate(&r, Claim::EuAheadOfEbu);
+        assert_eq!(ev.tests[0].method, Method::Welch);
+        assert_eq!(ev.verdict(), Verdict::NotShown);
+    }
+
+    #[test]
+    fn a_study_report_and_the_combined_report_give_a_claim_the_same_verdict() {
+        let ebu = [10.0, 50.0, 90.0, 30.0, 70.0, 20.0];
+        let eu: Vec<f64> = ebu.iter().map(|x| x + 1.0 + x / 1000.0).collect();
+        let (a, b) = (paired_study(&eu, &ebu), paired_study(&ebu, &eu));
+        let alone = evaluate_all(&[&a]);
+        let together = evaluate_all(&[&a, &b]);
+        assert_eq!(alone[0].verdict(), together[0].verdict());
+        assert_eq!(alone[0].adj_for, together[0].adj_for, "the family is the study's claims in both");
+        assert!(study_report(&a).contains(alone[0].verdict().text()));
     }
 }

@@ -158,6 +158,29 @@ impl Diff {
         upper(t_of(self.d + margin, self.se), self.df)
     }
 
+    /// One-sided p that the difference is above 0.
+    pub fn p_greater(&self) -> f64 {
+        upper(t_of(self.d, self.se), self.df)
+    }
+
+    /// One-sided p that the difference is below 0.
+    pub fn p_less(&self) -> f64 {
+        upper(t_of(-self.d, self.se), self.df)
+    }
+
+    /// One-sided p that the difference is below -margin (inferior by more than the margin).
+    pub fn p_inferior(&self, margin: f64) -> f64 {
+        upper(t_of(-margin - self.d, self.se), self.df)
+    }
+
+    /// p that the difference lies outside ±margin: the smaller one-sided p
+    /// (above +margin, below -margin), doubled for the two sides.
+    pub fn p_beyond(&self, margin: f64) -> f64 {
+        let above = upper(t_of(self.d - margin, self.se), self.df);
+        let below = upper(t_of(-margin - self.d, self.se), self.df);
+        (2.0 * above.min(below)).min(1.0)
+    }
+
     /// TOST p of "the difference lies outside ±margin" (small p: equivalent).
     pub fn p_equivalent(&self, margin: f64) -> f64 {
         let lower = upper(t_of(self.d + margin, self.se), self.df);
@@ -183,6 +206,82 @@ pub fn slope_test(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     Some((b, Diff { d: b, se, df: (n - 2) as f64 }.p_two_sided()))
 }
 
+/// Ranks of `xs` from 1, ties given their mean rank.
+fn ranks(xs: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..xs.len()).collect();
+    order.sort_by(|a, b| xs[*a].total_cmp(&xs[*b]));
+    let mut r = vec![0.0; xs.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && xs[order[j + 1]] == xs[order[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for k in &order[i..=j] {
+            r[*k] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation of y with x over every pair, with one-sided
+/// p-values for a positive and for a negative association (t approximation,
+/// n - 2 degrees of freedom): `(rho, p_rising, p_falling)`.
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
+    let n = x.len();
+    if n < 3 || y.len() != n {
+        return None;
+    }
+    let (rx, ry) = (ranks(x), ranks(y));
+    let (_, _, r2) = linear_fit(&rx, &ry);
+    let mx = rx.iter().sum::<f64>() / n as f64;
+    let my = ry.iter().sum::<f64>() / n as f64;
+    let sxy: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let rho = sxy.signum() * r2.sqrt();
+    if r2 == 0.0 && sxy == 0.0 {
+        return Some((0.0, 0.5, 0.5));
+    }
+    let df = (n - 2) as f64;
+    let t = if rho.abs() >= 1.0 { rho.signum() * f64::INFINITY } else { rho * (df / (1.0 - rho * rho)).sqrt() };
+    Some((rho, upper(t, df), upper(-t, df)))
+}
+
+/// The lack-of-fit F test of a straight line through (x, y) with replicates
+/// at each x: the spread of the group means about the line against the
+/// spread within groups. Returns `(F, p)`; a small p rejects a line. Needs at
+/// least 3 distinct x and more points than groups.
+pub fn lack_of_fit(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    use statrs::distribution::FisherSnedecor;
+    let n = x.len();
+    if y.len() != n {
+        return None;
+    }
+    let mut groups: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (a, b) in x.iter().zip(y) {
+        match groups.iter_mut().find(|g| g.0 == *a) {
+            Some(g) => g.1.push(*b),
+            None => groups.push((*a, vec![*b])),
+        }
+    }
+    let g = groups.len();
+    if g < 3 || n <= g {
+        return None;
+    }
+    let (a, b, _) = linear_fit(x, y);
+    let sse: f64 = x.iter().zip(y).map(|(u, v)| (v - a - b * u).powi(2)).sum();
+    let sspe: f64 = groups.iter().map(|(_, v)| mean_var(v).1 * (v.len() as f64 - 1.0)).sum();
+    let sslf = (sse - sspe).max(0.0);
+    let (df_lf, df_pe) = ((g - 2) as f64, (n - g) as f64);
+    if sspe <= 0.0 {
+        return Some(if sslf > 0.0 { (f64::INFINITY, 0.0) } else { (0.0, 1.0) });
+    }
+    let f = (sslf / df_lf) / (sspe / df_pe);
+    let p = FisherSnedecor::new(df_lf, df_pe).map_or(1.0, |d| 1.0 - d.cdf(f));
+    Some((f, p))
+}
+
 /// Holm–Bonferroni: adjusted p-values, in the input order, controlling the
 /// family-wise error over all of them.
 pub fn holm(ps: &[f64]) -> Vec<f64> {
@@ -201,6 +300,57 @@ pub fn holm(ps: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lack_of_fit_rejects_a_curve_and_keeps_a_line() {
+        // y = x² at x = 1..4, three replicates each with ±0.1 noise: no line fits the means.
+        let noise = [-0.1, 0.0, 0.1];
+        let (mut x, mut yq, mut yl) = (vec![], vec![], vec![]);
+        for xi in 1..=4 {
+            for e in noise {
+                x.push(xi as f64);
+                yq.push((xi * xi) as f64 + e);
+                yl.push(2.0 * xi as f64 + 1.0 + e);
+            }
+        }
+        let (f, p) = lack_of_fit(&x, &yq).unwrap();
+        // The line is -5 + 5x; the means 1, 4, 9, 16 miss it by 1, -1, -1, 1, three
+        // replicates each: SSLF = 12 on 2 df; SSPE = 4 × 0.02 = 0.08 on 8 df; F = 6 / 0.01.
+        assert!((f - 600.0).abs() < 1e-6, "F {f}");
+        assert!(p < 1e-6, "p {p}");
+        let (f, p) = lack_of_fit(&x, &yl).unwrap();
+        assert!(f.abs() < 1e-9 && p > 0.99, "a line: F {f}, p {p}");
+        assert!(lack_of_fit(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]).is_none(), "no replicates, no test");
+    }
+
+    #[test]
+    fn spearman_sees_a_monotone_curve_and_its_direction() {
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let y: Vec<f64> = x.iter().map(|v: &f64| v.exp()).collect();
+        let (rho, up, down) = spearman(&x, &y).unwrap();
+        assert!((rho - 1.0).abs() < 1e-12 && up < 1e-9 && down > 0.99);
+        let yr: Vec<f64> = y.iter().rev().copied().collect();
+        let (rho, up, down) = spearman(&x, &yr).unwrap();
+        assert!((rho + 1.0).abs() < 1e-12 && down < 1e-9 && up > 0.99);
+        // Ties get their mean rank: x ranks 1.5, 1.5, 3, 4.
+        assert_eq!(ranks(&[2.0, 2.0, 5.0, 9.0]), vec![1.5, 1.5, 3.0, 4.0]);
+        // rho = 0.4 for n = 5 (hand-computed ranks): t = 0.4 sqrt(3 / 0.84).
+        let (rho, up, _) = spearman(&[1.0, 2.0, 3.0, 4.0, 5.0], &[2.0, 1.0, 4.0, 5.0, 3.0]).unwrap();
+        assert!((rho - 0.6).abs() < 1e-12, "rho {rho}");
+        assert!(up > 0.05 && up < 0.5, "p {up}");
+    }
+
+    #[test]
+    fn one_sided_and_beyond_margin_p_values() {
+        let d = Diff { d: 2.0, se: 1.0, df: 1e6 };
+        // Normal limit: P(Z > 2) = 0.02275.
+        assert!((d.p_greater() - 0.02275).abs() < 1e-4);
+        assert!((d.p_less() - 0.97725).abs() < 1e-4);
+        // Beyond ±0.5: P(Z > 1.5) = 0.0668, doubled.
+        assert!((d.p_beyond(0.5) - 0.1336).abs() < 1e-3);
+        // Inferior by more than 1: P(Z > 3) for -1 - 2 = -3.
+        assert!((Diff { d: -4.0, se: 1.0, df: 1e6 }.p_inferior(1.0) - 0.00135).abs() < 1e-4);
+    }
 
     #[test]
     fn known_values() {

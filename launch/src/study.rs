@@ -417,6 +417,11 @@ impl StudyResult {
         self.points.first().map(|p| p.0.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default()
     }
 
+    /// A metric of every trial of a point with its seed, in seed order.
+    pub fn seeded(&self, p: usize, m: &str) -> Vec<(u64, f64)> {
+        self.of_point(p).filter_map(|t| metric(&t.summary, m).map(|v| (t.seed, v))).collect()
+    }
+
     /// A metric of every trial of a point, in seed order.
     pub fn values(&self, p: usize, m: &str) -> Vec<f64> {
         self.of_point(p).filter_map(|t| metric(&t.summary, m)).collect()
