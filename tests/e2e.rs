@@ -532,6 +532,39 @@ fn a_sweep_resumes_without_rerunning_finished_trials() {
     }
 }
 
+/// The committed per-trial numbers are enough: with every trial folder gone,
+/// `--report-only` rebuilds the same report (every claim, number and verdict)
+/// and the same aggregate table from `trials.csv` alone.
+#[test]
+fn a_report_rebuilt_from_trials_csv_alone_equals_the_sweeps_own() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"tiny\"\nscenario = \"{}\"\ntrials = 3\nfirst_seed = 1\nclaims = [\"proposition1\", \"eu_ahead_of_ebu\"]\n[set]\nticks = 600\n[grid]\nmodality = [\"QRA\", \"QRU\", \"EU\", \"EBU\"]\n",
+            scenario("smoke.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let s = study.to_str().unwrap();
+    ok(&["sweep", s, "--quiet", "--out", out.to_str().unwrap()]);
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    let (report, aggregate, trials) = (read("report.md"), read("aggregate.csv"), read("trials.csv"));
+    assert_eq!(trials.lines().count(), 1 + 12, "a header and one row per trial");
+    assert!(trials.lines().next().unwrap().starts_with("point,modality,seed,targets,"));
+    std::fs::remove_dir_all(out.join("trials")).unwrap();
+    ok(&["sweep", s, "--quiet", "--out", out.to_str().unwrap(), "--report-only"]);
+    // The header says how many trials ran now and were reused: every one is reused now.
+    let body = |r: &str| r.lines().filter(|l| !l.contains(" trials (")).collect::<Vec<_>>().join("\n");
+    let rebuilt = read("report.md");
+    assert!(rebuilt.contains("12 trials (0 failed or missing; 0 run now, 12 reused"), "{rebuilt}");
+    assert_eq!(body(&rebuilt), body(&report));
+    assert_eq!(read("aggregate.csv"), aggregate);
+    assert_eq!(read("trials.csv"), trials, "written back the same");
+}
+
 #[test]
 fn a_sweep_in_shards_reports_what_one_sweep_does() {
     let tmp = tempfile::tempdir().unwrap();

@@ -28,6 +28,10 @@ fn err<T: std::fmt::Display>(e: T) -> E {
 /// Draw every plot of the study's `[[plot]]` list into its folder.
 pub fn draw_all(r: &StudyResult) -> Result<(), String> {
     for spec in &r.study.plot {
+        // Trials read back from trials.csv carry no time series: keep the plot drawn from them.
+        if spec.kind == PlotKind::Timeseries && r.from_csv > 0 {
+            continue;
+        }
         let path = r.dir.join(&spec.file);
         match spec.kind {
             PlotKind::Timeseries => timeseries(r, spec, &path),
@@ -48,7 +52,7 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
     let xmax = series.iter().flat_map(|(_, s)| s.last().map(|x| x.0)).max().unwrap_or(1).max(1) as f64;
     // The band is clipped to what can be collected at most.
     let cap = match col {
-        "total" => r.trials.iter().map(|t| t.summary.targets as f64).fold(1.0f64, f64::max),
+        "total" => r.trials.iter().map(|t| t.metrics.targets as f64).fold(1.0f64, f64::max),
         _ => f64::INFINITY,
     };
     let ymax = series.iter().flat_map(|(_, s)| s.iter().map(|x| x.1.hi())).fold(1.0f64, f64::max).min(cap) * 1.05;

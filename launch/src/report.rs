@@ -840,11 +840,21 @@ mod tests {
             for (i, x) in xs.iter().enumerate() {
                 let mut summary = base.clone();
                 summary.collected_over_time = *x;
-                trials.push(Trial { point, seed: 100 + i as u64, summary, rows: vec![] });
+                let metrics = crate::study::TrialMetrics::of(&summary);
+                trials.push(Trial { point, seed: 100 + i as u64, metrics, rows: vec![] });
             }
         }
         let points = ["EU", "EBU"].iter().map(|m| Point(vec![("modality".into(), m.to_string())])).collect();
-        StudyResult { study, points, trials, failures: vec![], dir: "/nonexistent".into(), wall: 0.0, reused: 0 }
+        StudyResult {
+            study,
+            points,
+            trials,
+            failures: vec![],
+            dir: "/nonexistent".into(),
+            wall: 0.0,
+            reused: 0,
+            from_csv: 0,
+        }
     }
 
     #[test]

@@ -224,10 +224,33 @@ pub struct Trial {
     pub point: usize,
     /// Its seed.
     pub seed: u64,
-    /// Its summary.
-    pub summary: Summary,
-    /// Its time series.
+    /// Every metric of it.
+    pub metrics: TrialMetrics,
+    /// Its time series (empty when read back from `trials.csv`).
     pub rows: Vec<Row>,
+}
+
+/// Every metric of one trial, in [`metrics`] order, and its target count:
+/// all a report or a table reads of a trial. Computed from its summary, or
+/// read back from the study's `trials.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialMetrics {
+    /// The values, in `metrics()` order.
+    pub values: Vec<f64>,
+    /// Targets in the arena at the start.
+    pub targets: u32,
+}
+
+impl TrialMetrics {
+    /// From a trial's summary.
+    pub fn of(s: &Summary) -> TrialMetrics {
+        TrialMetrics { values: metrics().map(|(n, _)| metric(s, n).unwrap_or(f64::NAN)).collect(), targets: s.targets }
+    }
+
+    /// The value of metric `name`.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        metrics().position(|(n, _)| n == name).and_then(|i| self.values.get(i).copied())
+    }
 }
 
 /// A study's results, aggregated.
@@ -246,6 +269,8 @@ pub struct StudyResult {
     pub wall: f64,
     /// Trials found finished from an earlier invocation (not run again).
     pub reused: usize,
+    /// Of those, trials read back from `trials.csv` (no time series).
+    pub from_csv: usize,
 }
 
 /// A metric of a trial that is not one of the run's counters: derived here
@@ -419,12 +444,12 @@ impl StudyResult {
 
     /// A metric of every trial of a point with its seed, in seed order.
     pub fn seeded(&self, p: usize, m: &str) -> Vec<(u64, f64)> {
-        self.of_point(p).filter_map(|t| metric(&t.summary, m).map(|v| (t.seed, v))).collect()
+        self.of_point(p).filter_map(|t| t.metrics.get(m).map(|v| (t.seed, v))).collect()
     }
 
     /// A metric of every trial of a point, in seed order.
     pub fn values(&self, p: usize, m: &str) -> Vec<f64> {
-        self.of_point(p).filter_map(|t| metric(&t.summary, m)).collect()
+        self.of_point(p).filter_map(|t| t.metrics.get(m)).collect()
     }
 
     /// The points (and their trials) with these values.
@@ -444,6 +469,7 @@ impl StudyResult {
             dir: self.dir.clone(),
             wall: self.wall,
             reused: self.reused,
+            from_csv: self.from_csv,
         }
     }
 

@@ -8,7 +8,7 @@
 use crate::plots;
 use crate::report;
 use crate::runcmd::{self, Layout, RunArgs};
-use crate::study::{column, metrics, points, value_text, PlotKind, Study, StudyResult, Trial};
+use crate::study::{column, metrics, points, value_text, PlotKind, Study, StudyResult, Trial, TrialMetrics};
 use ikt_net::parallel::Pool;
 use ikt_world::metrics::{Row, Summary};
 use ikt_world::scenario::Scenario;
@@ -134,6 +134,7 @@ fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
         if a.shard.is_none() {
             plots::draw_all(&r)?;
             write_tables(&r)?;
+            write_trials_csv(&r)?;
             let text = if r.study.variants.is_empty() { report::study_report(&r) } else { report::sensitivity(&r) };
             std::fs::write(dir.join("report.md"), text).map_err(|e| e.to_string())?;
         }
@@ -184,6 +185,8 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
     let mut jobs = vec![];
     let mut done = vec![];
     let mut missing = vec![];
+    let saved = if a.report_only { read_trials_csv(&dir.join(TRIALS_CSV))? } else { Default::default() };
+    let mut from_csv = 0;
     let mut index = 0u32;
     for (pi, p) in points.iter().enumerate() {
         for k in 0..trials as u64 {
@@ -205,9 +208,16 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
                     if s.seed == seed
                         && std::fs::read_to_string(tdir.join("scenario.toml")).ok() == Some(scenario.to_toml()) =>
                 {
-                    done.push(Trial { point: pi, seed, summary: s, rows })
+                    done.push(Trial { point: pi, seed, metrics: TrialMetrics::of(&s), rows })
                 }
-                _ if a.report_only => missing.push(format!("missing: {} seed {seed} ({})", p.label(), tdir.display())),
+                _ if a.report_only => match saved.get(&(p.label(), seed)) {
+                    // The committed per-trial numbers stand in for a trial folder that is not there.
+                    Some(m) => {
+                        from_csv += 1;
+                        done.push(Trial { point: pi, seed, metrics: m.clone(), rows: vec![] })
+                    }
+                    None => missing.push(format!("missing: {} seed {seed} ({})", p.label(), tdir.display())),
+                },
                 _ => jobs.push(Job { point: pi, seed, dir: tdir, scenario }),
             }
         }
@@ -251,7 +261,7 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
                     Ok(Ok((summary, rows))) => results.lock().unwrap_or_else(|e| e.into_inner()).push(Trial {
                         point: job.point,
                         seed: job.seed,
-                        summary,
+                        metrics: TrialMetrics::of(&summary),
                         rows,
                     }),
                     Ok(Err(e)) => {
@@ -280,7 +290,66 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
         dir: dir.to_path_buf(),
         wall: started.elapsed().as_secs_f64(),
         reused,
+        from_csv,
     })
+}
+
+/// The per-trial numbers of a study (committed with its results, so that its
+/// reports can be rebuilt and its tests redone without the trial folders).
+pub const TRIALS_CSV: &str = "trials.csv";
+
+/// Write `trials.csv`: one row per trial — its grid point, each grid key, its
+/// seed, its target count and every metric.
+fn write_trials_csv(r: &StudyResult) -> Result<(), String> {
+    let path = r.dir.join(TRIALS_CSV);
+    let mut w = csv::Writer::from_path(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let keys = r.keys();
+    let mut head: Vec<String> = vec!["point".into()];
+    head.extend(keys.iter().cloned());
+    head.extend(["seed".to_string(), "targets".to_string()]);
+    head.extend(metrics().map(|(n, _)| n.to_string()));
+    w.write_record(&head).map_err(|e| e.to_string())?;
+    for t in &r.trials {
+        let p = &r.points[t.point];
+        let mut rec = vec![p.label()];
+        rec.extend(keys.iter().map(|k| p.get(k).unwrap_or("").to_string()));
+        rec.extend([t.seed.to_string(), t.metrics.targets.to_string()]);
+        // Shortest text that reads back as the same f64.
+        rec.extend(t.metrics.values.iter().map(|v| format!("{v:?}")));
+        w.write_record(&rec).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| e.to_string())
+}
+
+/// Read `trials.csv` (absent: nothing) into (point label, seed) -> metrics.
+/// Metrics are found by column name, so a column added later reads as NaN in
+/// an older file and an unknown one is ignored; a bad number is an error.
+fn read_trials_csv(path: &Path) -> Result<std::collections::HashMap<(String, u64), TrialMetrics>, String> {
+    let mut out = std::collections::HashMap::new();
+    let Ok(mut rd) = csv::Reader::from_path(path) else { return Ok(out) };
+    let head: Vec<String> =
+        rd.headers().map_err(|e| format!("{}: {e}", path.display()))?.iter().map(String::from).collect();
+    let col = |name: &str| head.iter().position(|h| h == name);
+    let (Some(pc), Some(sc), Some(tc)) = (col("point"), col("seed"), col("targets")) else {
+        return Err(format!("{}: needs point, seed and targets columns", path.display()));
+    };
+    let mcols: Vec<Option<usize>> = metrics().map(|(n, _)| col(n)).collect();
+    for (i, rec) in rd.records().enumerate() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let bad = |what: &str| format!("{}: row {}: {what}", path.display(), i + 2);
+        let field = |c: usize| rec.get(c).unwrap_or("");
+        let seed: u64 = field(sc).parse().map_err(|_| bad("seed is not a number"))?;
+        let targets: u32 = field(tc).parse().map_err(|_| bad("targets is not a number"))?;
+        let mut values = Vec::with_capacity(mcols.len());
+        for c in &mcols {
+            values.push(match c {
+                Some(c) => field(*c).parse::<f64>().map_err(|_| bad(&format!("column {}: not a number", head[*c])))?,
+                None => f64::NAN,
+            });
+        }
+        out.insert((field(pc).to_string(), seed), TrialMetrics { values, targets });
+    }
+    Ok(out)
 }
 
 /// Trials at a time and threads per trial on `cores` cores for `trials`
@@ -336,6 +405,10 @@ fn write_tables(r: &StudyResult) -> Result<(), String> {
         w.write_record(&rec).map_err(|e| e.to_string())?;
     }
     w.flush().map_err(|e| e.to_string())?;
+    if r.from_csv > 0 {
+        // Read back from trials.csv: no time series to average; the file from the run stays.
+        return Ok(());
+    }
     // Collected, updates and queries over time, and whatever a time-series plot of the study shows.
     let mut cols: Vec<&str> = vec!["collected", "updates", "queries"];
     for spec in r.study.plot.iter().filter(|p| p.kind == PlotKind::Timeseries) {
