@@ -26,7 +26,8 @@ fn main() {
     let exe = std::env::current_exe().expect("this executable");
     assert_eq!(sweep::main(&args, &exe), 0, "the sweep ran every trial");
     let report = std::fs::read_to_string(out.path().join("report.md")).expect("report.md");
-    for line in report.lines().filter(|l| l.starts_with("Verdict:") || l.starts_with("### ") || l.contains(" trials ("))
+    for line in
+        report.lines().filter(|l| l.starts_with("The claim:") || l.starts_with("### ") || l.contains(" trials ("))
     {
         println!("{line}");
     }
