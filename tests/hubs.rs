@@ -25,6 +25,26 @@ use common::{ready, scenario, wait_exit, Kids, IKT};
 
 const SETS: [&str; 6] = ["--set", "ticks=1500", "--set", "stop_when_collected=false", "--seed", "5"];
 
+/// The same trial (smoke.toml, `SETS`) on the in-memory bus: the numbers every
+/// hub set-up must give. Returns its result folder.
+fn mem_run(tmp: &std::path::Path) -> std::path::PathBuf {
+    let mem = tmp.join("mem");
+    let st = Command::new(IKT)
+        .args(["run", scenario("smoke.toml").to_str().unwrap(), "--layout", "tasks", "--transport", "mem", "--quiet"])
+        .args(SETS)
+        .arg("--out")
+        .arg(&mem)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    mem
+}
+
+/// Summary.json of a result folder.
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
 /// Put `payload` on `key` once zenoh knows someone subscribes (a new
 /// session's put before it learns of the subscriber would be dropped).
 fn put_when_heard(t: &ZenohTransport, keys: &Keys, key: Key, payload: Vec<u8>) {
@@ -108,22 +128,12 @@ fn forged_and_garbage_hub_batches_are_counted_and_the_run_is_unchanged() {
     me.close();
     let hub_said = std::fs::read_to_string(&hub_log).unwrap();
     assert!(hub_said.contains(", 2 refused"), "the hub counts both down forgeries: {hub_said}");
-    let mut got: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let mut got = summary(&out);
     assert_eq!(got["foreign_messages"], 5, "the world counts every forged up batch or item");
     assert_eq!(got["complete"], true);
     // The same trial on the in-memory bus, without any of it.
-    let mem = tmp.path().join("mem");
-    let st = Command::new(IKT)
-        .args(["run", sc.to_str().unwrap(), "--layout", "tasks", "--transport", "mem", "--quiet"])
-        .args(SETS)
-        .arg("--out")
-        .arg(&mem)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let mut want: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(mem.join("summary.json")).unwrap()).unwrap();
+    let mem = mem_run(tmp.path());
+    let mut want = summary(&mem);
     for v in [&mut got, &mut want] {
         v.as_object_mut().unwrap().remove("foreign_messages");
     }
@@ -166,21 +176,8 @@ fn hubs_and_the_world_behind_a_zenoh_router_give_the_same_numbers() {
         let s = wait_exit(&mut kids.0[i], Duration::from_secs(30), "a hub after the world");
         assert!(s.success(), "hub: {s}");
     }
-    let mem = tmp.path().join("mem");
-    let st = Command::new(IKT)
-        .args(["run", sc.to_str().unwrap(), "--layout", "tasks", "--transport", "mem", "--quiet"])
-        .args(SETS)
-        .arg("--out")
-        .arg(&mem)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let read = |d: &std::path::Path| -> serde_json::Value {
-        ikt_world::metrics::comparable(
-            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap(),
-        )
-    };
-    assert_eq!(read(&out), read(&mem));
+    let mem = mem_run(tmp.path());
+    assert_eq!(ikt_world::metrics::comparable(summary(&out)), ikt_world::metrics::comparable(summary(&mem)));
     for f in ["timeseries.csv", "trees.json"] {
         assert_eq!(std::fs::read(out.join(f)).unwrap(), std::fs::read(mem.join(f)).unwrap(), "{f}");
     }

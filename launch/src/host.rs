@@ -97,11 +97,7 @@ fn run(a: &HostArgs) -> Result<(), String> {
     let mut robots = crate::procs::Group::default();
     if !a.no_robots {
         for i in a.robots_from..=a.robots_to {
-            let mut c = crate::procs::command(&exe);
-            c.args(["agent", "--run", &a.run, "--id", &i.to_string(), "--connect", &ep]);
-            if let Some(d) = &a.tls {
-                c.arg("--tls").arg(d);
-            }
+            let c = crate::runcmd::agent_cmd(&exe, &a.run, i, &ep, a.tls.as_deref());
             let p = crate::procs::Proc::spawn(format!("robot {i}"), c, false)
                 .map_err(|e| format!("spawn robot {i}: {e}"))?;
             robots.procs.push(p);

@@ -66,7 +66,8 @@ fn drive_mem(
         record: mo.record,
         pool: mo.pool,
     };
-    let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+    // The world's traffic is counted for its summary; the agents' is not.
+    let tw: Arc<dyn Transport> = Arc::new(MemTransport::counted(&bus));
     if mo.hosts > 0 {
         return drive_mem_hubs(&bus, scenario, opts, mo.hosts, on_start);
     }
@@ -99,7 +100,7 @@ fn drive_mem_hubs(
     on_start: impl FnOnce(Arc<Progress>),
 ) -> Result<RunResult, String> {
     let n = scenario.robots.total() as u16;
-    let tw: Arc<dyn Transport> = Arc::new(MemTransport::new(bus));
+    let tw: Arc<dyn Transport> = Arc::new(MemTransport::counted(bus));
     let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw).map_err(|e| e.to_string())?);
     let world = server::start(link, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());

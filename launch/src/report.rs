@@ -204,7 +204,7 @@ impl Evaluated {
     /// Any part against it contradicts it: the smallest p against, times the parts.
     pub fn p_against(&self) -> f64 {
         let k = self.tests.len() as f64;
-        self.tests.iter().map(|t| t.p_against).fold(1.0, f64::min).mul_add(k, 0.0).min(1.0)
+        (self.tests.iter().map(|t| t.p_against).fold(1.0, f64::min) * k).min(1.0)
     }
 
     /// Contradicted if significantly against (after Holm), holds if significantly for, else not shown.

@@ -22,7 +22,7 @@
 use crate::transport::{
     Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, Transport, TransportError,
 };
-use ikt_wire::hub::{self, Down, DownChunk, RadioKey, Up};
+use ikt_wire::hub::{self, Down, DownChunk, Up};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::MAX_RADIO_PER_TICK;
 use ikt_wire::{HubId, RobotId};
@@ -131,20 +131,20 @@ impl Inner {
         for item in chunk.items {
             match item {
                 Up::Present(r) => {
-                    let fresh = {
+                    let mine = {
                         let mut st = self.lock();
                         match st.bound.get(&r) {
-                            Some(g) if *g != h => None,
-                            Some(_) => Some(false),
+                            Some(g) => *g == h,
                             None => {
                                 st.bind(r, h);
-                                Some(true)
+                                true
                             }
                         }
                     };
-                    match fresh {
-                        None => self.refuse(),
-                        Some(_) => self.presence(Presence::Robot(r), true),
+                    if mine {
+                        self.presence(Presence::Robot(r), true)
+                    } else {
+                        self.refuse()
                     }
                 }
                 Up::Gone(r) => {
@@ -173,7 +173,7 @@ impl Inner {
                     }
                 }
                 Up::Radio(rk, bytes) => {
-                    let key = Key::Radio { kind: rk.kind(), cell: rk.cell, sender: rk.sender };
+                    let key = rk.key();
                     {
                         let mut st = self.lock();
                         if st.bound.get(&rk.sender) != Some(&h) {
@@ -352,13 +352,5 @@ impl Drop for Unroute {
         routes.act.values_mut().for_each(|v| v.retain(|x| x.0 != id));
         routes.radio.retain(|x| x.0 != id);
         routes.presence.retain(|x| x.0 != id);
-    }
-}
-
-/// A radio key's parts from a key (the hub's side builds them the same way).
-pub fn radio_key(key: Key) -> Option<RadioKey> {
-    match key {
-        Key::Radio { kind, cell, sender } => Some(RadioKey::new(kind, cell, sender)),
-        _ => None,
     }
 }

@@ -351,13 +351,20 @@ impl MemBus {
 #[derive(Clone)]
 pub struct MemTransport {
     bus: Arc<MemBus>,
-    traffic: Arc<TrafficCounter>,
+    /// Counted only for a participant whose traffic is reported (the world):
+    /// an agent's deliveries are the fast layout's hot path.
+    traffic: Option<Arc<TrafficCounter>>,
 }
 
 impl MemTransport {
-    /// A handle on this bus.
+    /// A handle on this bus (its traffic not counted: `traffic` says 0).
     pub fn new(bus: &Arc<MemBus>) -> MemTransport {
-        MemTransport { bus: bus.clone(), traffic: Arc::default() }
+        MemTransport { bus: bus.clone(), traffic: None }
+    }
+
+    /// A handle that counts the messages it delivers and publishes.
+    pub fn counted(bus: &Arc<MemBus>) -> MemTransport {
+        MemTransport { bus: bus.clone(), traffic: Some(Arc::default()) }
     }
 }
 
@@ -387,28 +394,35 @@ impl Drop for Withdraw {
 
 impl Transport for MemTransport {
     fn publish(&self, key: Key, payload: Vec<u8>) {
-        self.traffic.sent(1);
+        if let Some(t) = &self.traffic {
+            t.sent(1);
+        }
         self.bus.push(Event::Msg(key, payload));
     }
 
     fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
-        let (bus, traffic) = (self.bus.clone(), self.traffic.clone());
-        Ok(Publisher::new(move |payload| {
-            traffic.sent(1);
-            bus.push(Event::Msg(key, payload))
-        }))
+        let bus = self.bus.clone();
+        Ok(match self.traffic.clone() {
+            Some(t) => Publisher::new(move |payload| {
+                t.sent(1);
+                bus.push(Event::Msg(key, payload))
+            }),
+            None => Publisher::new(move |payload| bus.push(Event::Msg(key, payload))),
+        })
     }
 
     fn traffic(&self) -> Traffic {
-        self.traffic.get()
+        self.traffic.as_ref().map_or_else(Traffic::default, |t| t.get())
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
-        let traffic = self.traffic.clone();
-        let cb: Callback = Box::new(move |k, p| {
-            traffic.received();
-            cb(k, p)
-        });
+        let cb: Callback = match self.traffic.clone() {
+            Some(t) => Box::new(move |k, p| {
+                t.received();
+                cb(k, p)
+            }),
+            None => cb,
+        };
         let id = self.bus.next_id();
         self.bus.change(Change::Subscribe(id, pattern, cb));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))

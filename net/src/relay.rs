@@ -16,7 +16,7 @@
 //! outside the hub's range, is counted and dropped.
 
 use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
-use ikt_wire::hub::{self, Down, Up, UpChunk};
+use ikt_wire::hub::{self, Down, RadioKey, Up, UpChunk};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::MAX_RADIO_PER_TICK;
 use ikt_wire::{HubId, RobotId};
@@ -182,7 +182,7 @@ impl Shared {
     }
 
     fn on_radio(&self, key: Key, payload: &[u8]) {
-        let Some(rk) = crate::hublink::radio_key(key) else { return };
+        let Some(rk) = RadioKey::of(key) else { return };
         // Radio of other hosts' robots comes back here when this hub republishes it: not ours to send.
         if !self.serves(rk.sender) {
             return;
@@ -222,8 +222,7 @@ impl Shared {
             match item {
                 Down::Radio(rk, b) => {
                     add(&self.n.down_items, 1);
-                    let key = Key::Radio { kind: rk.kind(), cell: rk.cell, sender: rk.sender };
-                    self.local.publish(key, b.into_vec());
+                    self.local.publish(rk.key(), b.into_vec());
                 }
                 Down::Sense(r, b) if self.serves(r) => {
                     add(&self.n.down_items, 1);
@@ -388,14 +387,14 @@ mod tests {
     use crate::mem::{MemBus, MemTransport};
     use ikt_wire::cells::Cell;
     use ikt_wire::codec::encode;
-    use ikt_wire::hub::{DownChunk, RadioKey};
+    use ikt_wire::hub::DownChunk;
     use ikt_wire::keys::RadioKind;
 
     type Log = Arc<Mutex<Vec<String>>>;
 
     /// A relay for robots 10..=12 between a local bus and a world bus on which
     /// this test listens to the hub's batches.
-    fn rig() -> (Arc<MemBus>, Arc<MemBus>, RelayHandle, Log) {
+    fn rig() -> (Arc<MemBus>, Arc<MemBus>, RelayHandle, Log, Subscription) {
         let (local, world) = (MemBus::new(), MemBus::new());
         let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
         let log: Log = Arc::default();
@@ -410,10 +409,9 @@ mod tests {
                 }),
             )
             .unwrap();
-        std::mem::forget(sub);
         let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60) };
         let h = start(Arc::new(MemTransport::new(&local)), up, ro, false).unwrap();
-        (local, world, h, log)
+        (local, world, h, log, sub)
     }
 
     fn act(bus: &Arc<MemBus>, r: u16) {
@@ -422,7 +420,7 @@ mod tests {
 
     #[test]
     fn nothing_goes_up_before_the_world_and_presence_goes_at_once_after() {
-        let (local, world, h, log) = rig();
+        let (local, world, h, log, _ups) = rig();
         let t = MemTransport::new(&local);
         let _a = t.declare_presence(Presence::Robot(RobotId(10))).unwrap();
         assert!(log.lock().unwrap().is_empty(), "no world yet: held");
@@ -439,7 +437,7 @@ mod tests {
 
     #[test]
     fn a_batch_goes_when_every_live_robot_has_acted_radio_first() {
-        let (local, world, h, log) = rig();
+        let (local, world, h, log, _ups) = rig();
         let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
         let t = MemTransport::new(&local);
         let _a = t.declare_presence(Presence::Robot(RobotId(10)));
@@ -467,7 +465,7 @@ mod tests {
 
     #[test]
     fn a_robot_that_floods_is_capped_per_batch() {
-        let (local, world, h, log) = rig();
+        let (local, world, h, log, _ups) = rig();
         let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
         let t = MemTransport::new(&local);
         let _a = t.declare_presence(Presence::Robot(RobotId(10)));
@@ -489,7 +487,7 @@ mod tests {
 
     #[test]
     fn down_chunks_are_republished_in_order_and_garbage_is_counted() {
-        let (local, world, h, _) = rig();
+        let (local, world, h, _, _ups) = rig();
         let seen: Log = Arc::default();
         let s = seen.clone();
         let t = MemTransport::new(&local);
@@ -525,7 +523,7 @@ mod tests {
 
     #[test]
     fn the_world_token_is_mirrored_for_the_robots() {
-        let (local, world, h, _) = rig();
+        let (local, world, h, _, _ups) = rig();
         let seen: Arc<Mutex<Vec<bool>>> = Arc::default();
         let s = seen.clone();
         let _s = MemTransport::new(&local)

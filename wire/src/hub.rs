@@ -12,7 +12,7 @@
 
 use crate::cells::Cell;
 use crate::codec::{self, DecodeError, MAX_PAYLOAD};
-use crate::keys::RadioKind;
+use crate::keys::{Key, RadioKind};
 use crate::types::{HubId, RobotId};
 use serde::{Deserialize, Serialize};
 use serde_bytes::ByteBuf;
@@ -41,6 +41,17 @@ impl RadioKey {
     /// From the parts of a radio key.
     pub fn new(kind: RadioKind, cell: Cell, sender: RobotId) -> RadioKey {
         RadioKey { response: kind == RadioKind::Response, cell, sender }
+    }
+    /// The parts of a radio key (`None` for any other key).
+    pub fn of(key: Key) -> Option<RadioKey> {
+        match key {
+            Key::Radio { kind, cell, sender } => Some(RadioKey::new(kind, cell, sender)),
+            _ => None,
+        }
+    }
+    /// The radio key these parts make.
+    pub fn key(self) -> Key {
+        Key::Radio { kind: self.kind(), cell: self.cell, sender: self.sender }
     }
     /// The kind of message.
     pub fn kind(self) -> RadioKind {
