@@ -395,10 +395,12 @@ impl Agent {
     fn move_subscriptions(&mut self, setup: &AgentSetup, out: &mut Outbox) {
         let p = self.bb.pose;
         let want = &mut self.want;
+        // Listed ascending, so the usual case (the same cells as last tick)
+        // is one comparison of two slices and a change is one merge.
         CellGrid::new(setup.radio_cell).cells_near(p.x, p.y, setup.comm_range + setup.hearing_margin, want);
-        want.sort_unstable();
-        out.extend(want.iter().filter(|c| self.cells.binary_search(c).is_err()).map(|c| Effect::Listen(*c)));
-        out.extend(self.cells.iter().filter(|c| want.binary_search(c).is_err()).map(|c| Effect::Unlisten(*c)));
+        if *want != self.cells {
+            diff_cells(&self.cells, want, out);
+        }
         if self.listening_all {
             out.push(Effect::UnlistenAll);
             self.listening_all = false;
@@ -637,6 +639,24 @@ impl Agent {
             self.bb.avoid = None;
         }
     }
+}
+
+/// `Listen` for each cell of `new` not in `old`, then `Unlisten` for each of
+/// `old` not in `new`; both lists strictly ascending.
+fn diff_cells(old: &[Cell], new: &[Cell], out: &mut Outbox) {
+    out.extend(not_in(new, old).map(Effect::Listen));
+    out.extend(not_in(old, new).map(Effect::Unlisten));
+}
+
+/// The cells of `xs` not in `ys`, both strictly ascending: one merge.
+fn not_in<'a>(xs: &'a [Cell], ys: &'a [Cell]) -> impl Iterator<Item = Cell> + 'a {
+    let mut j = 0;
+    xs.iter().copied().filter(move |x| {
+        while ys.get(j).is_some_and(|y| y < x) {
+            j += 1;
+        }
+        ys.get(j) != Some(x)
+    })
 }
 
 impl std::fmt::Debug for Agent {
@@ -983,6 +1003,28 @@ mod tests {
         let c = b.agent.report().counters;
         assert_eq!((c.decode_errors, c.radio_dropped), (2, 2));
         b.step(None);
+    }
+
+    proptest::proptest! {
+        /// The merge gives exactly the two set differences, new cells first.
+        #[test]
+        fn the_cell_diff_is_the_two_set_differences(
+            a in proptest::collection::btree_set((0u32..6, 0u32..6), 0..20),
+            b in proptest::collection::btree_set((0u32..6, 0u32..6), 0..20),
+        ) {
+            let sorted = |s: &std::collections::BTreeSet<(u32, u32)>| {
+                let mut v: Vec<Cell> = s.iter().map(|&(x, y)| Cell { x, y }).collect();
+                v.sort();
+                v
+            };
+            let (old, new) = (sorted(&a), sorted(&b));
+            let mut out = Outbox::new();
+            diff_cells(&old, &new, &mut out);
+            let want: Vec<Effect> = new.iter().filter(|c| !old.contains(c)).map(|c| Effect::Listen(*c))
+                .chain(old.iter().filter(|c| !new.contains(c)).map(|c| Effect::Unlisten(*c)))
+                .collect();
+            proptest::prop_assert_eq!(out, want);
+        }
     }
 
     /// Crossing a cell border: the agent listens to the new cells before it

@@ -6,13 +6,27 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One cell: column `x`, row `y`, counted from the arena's origin.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+/// One cell: column `x`, row `y`, counted from the arena's origin. Ordered
+/// row first, the order [`CellGrid::cells_near`] lists cells in, so that a
+/// disc's cells come out sorted and an agent diffs them without sorting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Cell {
     /// Column: `floor(x / side)`.
     pub x: u32,
     /// Row: `floor(y / side)`.
     pub y: u32,
+}
+
+impl Ord for Cell {
+    fn cmp(&self, o: &Cell) -> std::cmp::Ordering {
+        (self.y, self.x).cmp(&(o.y, o.x))
+    }
+}
+
+impl PartialOrd for Cell {
+    fn partial_cmp(&self, o: &Cell) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
 }
 
 /// Cells of side `side` (> 0) over the quadrant x, y ≥ 0.
@@ -64,7 +78,8 @@ impl CellGrid {
     }
 
     /// Every cell that a closed disc of radius `r` around (x, y) touches, in
-    /// (y, x) order. A cell touches the disc when its closest point is within `r`.
+    /// ascending order (row, then column). A cell touches the disc when its
+    /// closest point is within `r`.
     pub fn cells_near(&self, x: f64, y: f64, r: f64, out: &mut Vec<Cell>) {
         out.clear();
         let r = if r.is_finite() && r >= 0.0 { r } else { 0.0 };
@@ -134,6 +149,16 @@ mod tests {
             prop_assume!(px >= 0.0 && py >= 0.0);
             prop_assume!(v.len() < MAX_CELLS_PER_DISC);
             prop_assert!(v.contains(&g.cell_of(px, py)), "{:?} not in {:?}", g.cell_of(px, py), v);
+        }
+
+        /// Agents diff consecutive lists by merging: the list must be strictly ascending.
+        #[test]
+        fn a_disc_lists_its_cells_strictly_ascending(
+            cx in -100.0..3000.0f64, cy in -100.0..3000.0f64, r in 0.0..900.0f64, side in 20.0..800.0f64,
+        ) {
+            let mut v = Vec::new();
+            CellGrid::new(side).cells_near(cx, cy, r, &mut v);
+            prop_assert!(v.windows(2).all(|w| w[0] < w[1]), "{:?}", v);
         }
     }
 }
