@@ -230,7 +230,6 @@ enum Op {
     Inverter,
     Condition(Cond),
     Action(Act),
-    Subtree,
 }
 
 impl Flat {
@@ -250,7 +249,9 @@ impl Flat {
             Node::Inverter(_) => Op::Inverter,
             Node::Condition(c) => Op::Condition(*c),
             Node::Action(a) => Op::Action(*a),
-            Node::Subtree { .. } => Op::Subtree,
+            // A named sub-tree ticks its one child and nothing else: compiled
+            // away, it costs a tick nothing (the slots nest up to four deep).
+            Node::Subtree { child, .. } => return self.push(child),
         };
         self.nodes.push(FlatNode { op, end: 0 });
         for c in n.children() {
@@ -260,7 +261,8 @@ impl Flat {
         self.nodes[at].end = end;
     }
 
-    /// Number of nodes.
+    /// Number of nodes ticked: the tree's own, less its named sub-trees
+    /// (each is compiled into its child).
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
@@ -338,7 +340,6 @@ impl Flat {
                 }
             }
             Op::Action(a) => leaves.action(a),
-            Op::Subtree => self.tick_at(i + 1, leaves),
         }
     }
 }
@@ -411,6 +412,11 @@ impl Node {
     /// Number of nodes in the tree.
     pub fn size(&self) -> usize {
         1 + self.children().iter().map(|c| c.size()).sum::<usize>()
+    }
+
+    /// Number of named sub-trees (`Subtree` nodes) in the tree.
+    pub fn subtrees(&self) -> usize {
+        usize::from(matches!(self, Node::Subtree { .. })) + self.children().iter().map(|c| c.subtrees()).sum::<usize>()
     }
 
     /// Depth of the tree (a leaf has depth 1).
@@ -730,7 +736,7 @@ mod flat_tests {
         fn flat_ticks_like_the_tree(t in crate::stringbt::tests::arb_tree(), seed in any::<u64>()) {
             let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
             let f = Flat::new(&t);
-            prop_assert_eq!(f.len(), t.size());
+            prop_assert_eq!(f.len(), t.size() - t.subtrees());
             for _ in 0..3 {
                 prop_assert_eq!(t.tick(&mut a), f.tick(&mut b));
             }

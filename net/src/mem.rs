@@ -205,9 +205,17 @@ pub struct MemBus {
     subs: RwLock<Subs>,
     /// Someone is delivering (see `drive`).
     delivering: AtomicBool,
+    /// Subscription changes wait in the queue: the delivering thread checks
+    /// this plain flag between events instead of taking the queue's lock.
+    changed: AtomicBool,
+    /// A parallel delivery is under way: only then may a publish be
+    /// captured, so only then does it look at the thread-local capture.
+    capturing: AtomicBool,
     /// The threads a tick's samples are delivered on.
     pool: Pool,
 }
+
+type Guard<'a> = std::sync::RwLockReadGuard<'a, Subs>;
 
 impl MemBus {
     /// A new, empty bus, single-threaded.
@@ -224,28 +232,42 @@ impl MemBus {
         self.queue.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    fn read(&self) -> Guard<'_> {
+        self.subs.read().unwrap_or_else(|e| e.into_inner())
+    }
+
     fn push(&self, e: Event) {
-        let Some(e) = captured(e, |c| &mut c.events) else { return };
+        let e = if self.capturing.load(Ordering::Relaxed) {
+            let Some(e) = captured(e, |c| &mut c.events) else { return };
+            e
+        } else {
+            e
+        };
         self.queue().events.push_back(e);
         self.drive();
     }
 
     fn change(&self, ch: Change) {
-        let Some(ch) = captured(ch, |c| &mut c.changes) else { return };
+        let ch = if self.capturing.load(Ordering::Relaxed) {
+            let Some(ch) = captured(ch, |c| &mut c.changes) else { return };
+            ch
+        } else {
+            ch
+        };
         self.queue().changes.push(ch);
+        self.changed.store(true, Ordering::Release);
         self.drive();
     }
 
-    /// The sensor samples at the front of the queue after `first`, when this
+    /// The sensor samples at the front of `events` after `first`, when this
     /// bus has threads to deliver them on (else none).
-    fn take_samples(&self, first: Event) -> Result<Vec<(Key, Vec<u8>)>, Event> {
+    fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Vec<u8>)>, Event> {
         match first {
             Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
                 // Gathered whatever its size: `map` decides whether to share it out.
-                let mut q = self.queue();
                 let mut batch = vec![(k, p)];
-                while let Some(Event::Msg(Key::Sense(_), _)) = q.events.front() {
-                    if let Some(Event::Msg(k, p)) = q.events.pop_front() {
+                while let Some(Event::Msg(Key::Sense(_), _)) = events.front() {
+                    if let Some(Event::Msg(k, p)) = events.pop_front() {
                         batch.push((k, p));
                     }
                 }
@@ -278,42 +300,65 @@ impl MemBus {
         }
     }
 
+    /// Put the waiting subscription changes into the table (none may be
+    /// read-locked by this thread).
+    fn apply_changes(&self) {
+        let changes = {
+            let mut q = self.queue();
+            self.changed.store(false, Ordering::Relaxed);
+            std::mem::take(&mut q.changes)
+        };
+        if changes.is_empty() {
+            return;
+        }
+        let mut subs = self.subs.write().unwrap_or_else(|e| e.into_inner());
+        for c in changes {
+            match c {
+                Change::Subscribe(id, p, cb) => subs.add(id, p, cb),
+                Change::Unsubscribe(id) => subs.remove(id),
+            }
+        }
+    }
+
     /// Deliver queued events until none is left. Callbacks may publish,
     /// subscribe and unsubscribe (all queued); they must not call `watch_presence`.
+    ///
+    /// The queue is taken whole under one lock and delivered under one read
+    /// lock of the table: what callbacks publish meanwhile goes behind it in
+    /// the queue, which is where one event at a time would have put it, and
+    /// a subscription change still takes effect before the next event.
     fn pump(&self) {
         loop {
-            let (ev, changes) = {
-                let mut q = self.queue();
-                (q.events.pop_front(), std::mem::take(&mut q.changes))
-            };
-            if !changes.is_empty() {
-                let mut subs = self.subs.write().unwrap_or_else(|e| e.into_inner());
-                for c in changes {
-                    match c {
-                        Change::Subscribe(id, p, cb) => subs.add(id, p, cb),
-                        Change::Unsubscribe(id) => subs.remove(id),
-                    }
-                }
-            }
-            let Some(ev) = ev else {
+            self.apply_changes();
+            let mut events = std::mem::take(&mut self.queue().events);
+            if events.is_empty() {
                 if !self.pending() {
                     return;
                 }
                 continue;
-            };
-            let ev = match self.take_samples(ev) {
-                Ok(batch) => {
-                    self.deliver_parallel(&batch);
-                    continue;
+            }
+            let mut subs = Some(self.read());
+            while let Some(ev) = events.pop_front() {
+                if self.changed.load(Ordering::Acquire) {
+                    drop(subs.take());
+                    self.apply_changes();
                 }
-                Err(ev) => ev,
-            };
-            let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
-            match ev {
-                Event::Msg(k, p) => subs.deliver(k, &p),
-                Event::Presence(who, alive) => {
-                    subs.watchers.iter().for_each(|(_, cb)| cb(who, alive));
-                    subs.watch_one.get(&who).into_iter().flatten().for_each(|(_, cb)| cb(who, alive));
+                let ev = match self.take_samples(ev, &mut events) {
+                    Ok(batch) => {
+                        // The parallel delivery read-locks the table itself.
+                        drop(subs.take());
+                        self.deliver_parallel(&batch);
+                        continue;
+                    }
+                    Err(ev) => ev,
+                };
+                let subs = subs.get_or_insert_with(|| self.read());
+                match ev {
+                    Event::Msg(k, p) => subs.deliver(k, &p),
+                    Event::Presence(who, alive) => {
+                        subs.watchers.iter().for_each(|(_, cb)| cb(who, alive));
+                        subs.watch_one.get(&who).into_iter().flatten().for_each(|(_, cb)| cb(who, alive));
+                    }
                 }
             }
         }
@@ -322,8 +367,9 @@ impl MemBus {
     /// Deliver a tick's samples on the pool, then queue what each delivery
     /// asked for in the samples' order (see the module's comment).
     fn deliver_parallel(&self, batch: &[(Key, Vec<u8>)]) {
+        self.capturing.store(true, Ordering::Relaxed);
         let caps = {
-            let subs = self.subs.read().unwrap_or_else(|e| e.into_inner());
+            let subs = self.read();
             let subs: &Subs = &subs;
             self.pool.map(batch, |(k, p)| {
                 // Saved and restored, not just set: a worker waiting inside a
@@ -333,10 +379,14 @@ impl MemBus {
                 CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
             })
         };
+        self.capturing.store(false, Ordering::Relaxed);
         let mut q = self.queue();
         for c in caps {
             q.events.extend(c.events);
-            q.changes.extend(c.changes);
+            if !c.changes.is_empty() {
+                q.changes.extend(c.changes);
+                self.changed.store(true, Ordering::Release);
+            }
         }
     }
 

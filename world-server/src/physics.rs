@@ -134,7 +134,12 @@ impl Physics {
         robots: Vec<Robot>,
         targets: Vec<Target>,
     ) -> Physics {
-        let cell = (2.0 * p.radius + p.collision_sensor).max(p.target_sensor).max(8.0);
+        // Twice the largest look-up radius: every disc looked up then touches
+        // at most 2 x 2 cells. At the paper's density (a robot per ~180 000
+        // square units) cells are nearly all empty, so the cost of a look-up
+        // is the cells it visits, not the ids in them.
+        let reach = (2.0 * p.radius + p.collision_sensor).max(p.target_sensor).max(2.0 * p.radius + p.speed);
+        let cell = (2.0 * reach).max(8.0);
         let mut ph = Physics {
             robot_grid: Grid::new(p.width, p.height, cell),
             target_grid: Grid::new(p.width, p.height, cell),
@@ -225,8 +230,11 @@ impl Physics {
             if j as usize != i {
                 let o = &self.robots[j as usize];
                 let (dx, dy) = (o.x - r.x, o.y - r.y);
-                let d = dx.hypot(dy);
-                see(d - 2.0 * p.radius, dy.atan2(dx));
+                let gap = dx.hypot(dy) - 2.0 * p.radius;
+                // The bearing (an atan2) only for a robot the sensors see.
+                if gap <= p.collision_sensor {
+                    see(gap, dy.atan2(dx));
+                }
             }
         });
         see(r.x - p.radius, PI);
