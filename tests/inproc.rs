@@ -882,3 +882,26 @@ fn host_hubs_give_the_same_run() {
 fn common_root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
+
+/// Every non-default `[model]` value changes a real run: on the quick
+/// scenario, at least one modality's numbers differ from the defaults'
+/// (a switch that changed nothing would be a switch in name only).
+#[test]
+fn every_model_alternative_changes_a_built_run() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/smoke.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let summary = |modality: &str, extra: Option<&str>| {
+        let mut sets = vec![format!("modality={modality}"), "seed=1".to_string()];
+        sets.extend(extra.map(|kv| format!("model.{kv}")));
+        let sc = Scenario::from_toml(&text, &sets).unwrap();
+        let r = ikt_launch::inproc::run_mem(sc, &run_name("model"), |_| {}).unwrap();
+        ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap())
+    };
+    let modalities = ["QRA", "QRU", "EU", "EBU"];
+    let defaults: Vec<_> = modalities.iter().map(|m| summary(m, None)).collect();
+    for (name, _) in ikt_wire::model::Model::alternatives() {
+        let changed: Vec<&str> =
+            modalities.iter().zip(&defaults).filter(|(m, d)| summary(m, Some(&name)) != **d).map(|(m, _)| *m).collect();
+        assert!(!changed.is_empty(), "model {name} gives the defaults' numbers under every modality");
+    }
+}

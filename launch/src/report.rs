@@ -597,10 +597,10 @@ pub const DIFFERENCES: &str = "\
 | who pays for answering | `responders` | `all`: every free knower in range answers and pauses | `first`: only the answer taken (lowest id) keeps its pause | the original release (the paper is silent) |
 | how long a query can be answered | `query` | `once`: only in the tick after it is sent | `open`: repeated every tick for `query_wait` | the original release (the paper is silent) |
 | a pending query when its answer arrives otherwise | `cancel_on_learn` | `false`: the querier waits it out | `true`: dropped at once | this implementation (the paper and the original are silent) |
-| what QRA keeps of an answer | `qra` | `per_target`: the target asked about, then forgotten | `use_once`: kept until used once on any target of its colour | the paper (definition 5: \"immediately executed\") |
 | who can eavesdrop | `eavesdrop` | `responder`: anyone in range of the responder | `both`: only robots that also heard the query | the original release; the proof of Proposition 1 assumes `both` |
 
 Other differences:
+- A QRA answer serves the target asked about and is forgotten when the robot no longer faces it (the paper, definition 5: \"immediately executed\"). A switch that kept it until used once on any target of its colour was removed: a QRA robot stands still while it waits, so its target is still in front of it when the answer comes unless another robot takes it in those ticks, and no committed trial ever reached that case (every number was the default's).
 - EBU has a real per-message timer t_m (definition 3); the original release had no EBU message timer.
 - Received knowledge is parsed as data against the agent's registry (stringBT); the original compiled received text as C# at run time.
 - After an unanswered query a robot leaves targets alone for the no-look window (otherwise it would re-query the same target at once, forever).

@@ -14,7 +14,7 @@ use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, RadioKind};
-use ikt_wire::model::{Eavesdrop, QraKeep, QueryMode};
+use ikt_wire::model::{Eavesdrop, QueryMode};
 use ikt_wire::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, MAX_RADIO_PER_TICK,
     MAX_TICK,
@@ -441,9 +441,8 @@ impl Agent {
         if bb.held.as_ref().is_some_and(|h| h.until.is_some_and(|u| s.tick >= u)) {
             bb.held = None;
         }
-        // QRA per target: an answer serves the target it was asked for only.
-        if setup.model.qra == QraKeep::PerTarget
-            && bb.carrying.is_none()
+        // QRA: an answer serves the target it was asked for only.
+        if bb.carrying.is_none()
             && bb.held.as_ref().is_some_and(|h| h.until.is_none() && h.target != bb.target.map(|t| t.id))
         {
             bb.held = None;
@@ -847,19 +846,16 @@ mod tests {
     }
 
     #[test]
-    fn qra_per_target_forgets_the_answer_with_its_target() {
-        for (qra, kept) in [(QraKeep::PerTarget, false), (QraKeep::UseOnce, true)] {
-            let model = Model { qra, ..Model::default() };
-            let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qra, model));
-            b.step(None);
-            b.step(Some(RED));
-            b.hear(0, red_answer(3));
-            // The answer arrives as the target is gone (another robot took it).
-            b.step(None);
-            assert!(b.agent.blackboard().held.is_some(), "held on arrival");
-            b.step(None);
-            assert_eq!(b.agent.blackboard().held.is_some(), kept, "{qra:?}");
-        }
+    fn qra_forgets_the_answer_with_its_target() {
+        let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qra, Model::default()));
+        b.step(None);
+        b.step(Some(RED));
+        b.hear(0, red_answer(3));
+        // The answer arrives as the target is gone (another robot took it).
+        b.step(None);
+        assert!(b.agent.blackboard().held.is_some(), "held on arrival");
+        b.step(None);
+        assert!(b.agent.blackboard().held.is_none(), "forgotten with its target");
     }
 
     /// Subtrees a hostile answerer may send: each names a leaf outside the

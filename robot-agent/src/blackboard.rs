@@ -12,7 +12,7 @@ pub struct PendingQuery {
     pub s_q: CondSeq,
     /// The tick the wait for an answer ends.
     pub until: u64,
-    /// The target faced when asking (QRA `per_target` forgets the answer with it).
+    /// The target faced when asking (QRA forgets the answer with it).
     pub target: Option<u32>,
     /// The tick it was first sent (`query = "open"` repeats it after that).
     pub sent: u64,

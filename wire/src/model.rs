@@ -30,19 +30,6 @@ pub enum QueryMode {
     Open,
 }
 
-/// What a QRA robot keeps of an answer.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum QraKeep {
-    /// The answer serves the target it was asked for, and is forgotten when the
-    /// robot no longer faces that target (the paper: "immediately executed").
-    #[default]
-    PerTarget,
-    /// The answer is kept until it has been used once, on any target of its
-    /// colour; meanwhile the robot does not ask about that colour again.
-    UseOnce,
-}
-
 /// Who can eavesdrop an answer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -66,8 +53,6 @@ pub struct Model {
     /// A pending query is dropped (without the no-look penalty) as soon as the
     /// robot learns the same s_q by eavesdropping (EU) or holds it in its buffer (EBU).
     pub cancel_on_learn: bool,
-    /// What QRA keeps of an answer.
-    pub qra: QraKeep,
     /// Who can eavesdrop an answer.
     pub eavesdrop: Eavesdrop,
 }
@@ -81,7 +66,6 @@ impl Model {
             ("responders=first".into(), Model { responders: Responders::First, ..d }),
             ("query=open".into(), Model { query: QueryMode::Open, ..d }),
             ("cancel_on_learn=true".into(), Model { cancel_on_learn: true, ..d }),
-            ("qra=use_once".into(), Model { qra: QraKeep::UseOnce, ..d }),
             ("eavesdrop=both".into(), Model { eavesdrop: Eavesdrop::Both, ..d }),
         ]
     }
