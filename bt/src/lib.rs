@@ -1,6 +1,7 @@
 //! IKT-BT behavior trees, free of any network: the tree as data and its flat
 //! engine (`tree`), the leaf registry, the stringBT text (`stringbt`),
-//! BehaviorTree.CPP XML and Graphviz exports (`export`), and knowledge
+//! BehaviorTree.CPP XML and Graphviz exports (`export`), BehaviorTree.CPP
+//! XML in (`import`: trees authored in Groot2), and knowledge
 //! (`knowledge`: items Sequence(s_q, T_ka*), merging into T_NK, the
 //! eavesdrop buffer, algorithms 1 and 2 of the paper). A robot of one's own
 //! can use it without the rest of the project.
@@ -30,6 +31,7 @@
 #![warn(missing_docs)]
 
 pub mod export;
+pub mod import;
 pub mod knowledge;
 pub mod stringbt;
 pub mod tree;

@@ -1,5 +1,6 @@
 //! `ikt bt export`: a robot type's initial tree, or any stringBT tree, as
-//! stringBT, BehaviorTree.CPP v4 XML or Graphviz DOT.
+//! stringBT, BehaviorTree.CPP v4 XML or Graphviz DOT; `ikt bt import`: a
+//! BehaviorTree.CPP v4 XML file back to stringBT.
 
 use ikt_agent::trees::initial_tree;
 use ikt_bt::tree::{Label, Node};
@@ -75,4 +76,23 @@ pub fn render(tree: &Node, f: Format, name: &str) -> String {
         Format::Btcpp => export::to_btcpp(tree, name),
         Format::Dot => export::to_dot(tree, name),
     }
+}
+
+#[derive(clap::Args, Debug, Clone)]
+/// `ikt bt import`: a BehaviorTree.CPP v4 XML file as stringBT.
+pub struct ImportArgs {
+    /// The XML file (its main tree: `main_tree_to_execute`, or the only one)
+    pub file: std::path::PathBuf,
+    /// One node per line instead of the wire's one-line form
+    #[arg(long)]
+    pub pretty: bool,
+}
+
+/// The tree of an XML file as stringBT, or an error naming the file, the
+/// line, the column and the reason.
+pub fn import(a: &ImportArgs) -> Result<String, String> {
+    let f = a.file.display();
+    let xml = std::fs::read_to_string(&a.file).map_err(|e| format!("{f}: {e}"))?;
+    let tree = ikt_bt::import::from_btcpp(&xml).map_err(|e| format!("{f}: {e}"))?;
+    Ok(if a.pretty { stringbt::pretty(&tree).trim_end().to_string() } else { stringbt::print(&tree) })
 }

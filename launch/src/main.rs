@@ -83,6 +83,8 @@ enum BtCmd {
     Export(btexport::ExportArgs),
     /// Print the node registry: every condition and action, its concern and meaning (Markdown)
     Nodes,
+    /// Read a BehaviorTree.CPP v4 XML file (Groot2's, or `ikt bt export --format btcpp`'s) and print it as stringBT
+    Import(btexport::ImportArgs),
 }
 
 fn main() {
@@ -105,6 +107,16 @@ fn main() {
             }
             Err(e) => {
                 eprintln!("ikt bt export: {e}");
+                2
+            }
+        },
+        Cmd::Bt { cmd: BtCmd::Import(a) } => match btexport::import(&a) {
+            Ok(s) => {
+                println!("{s}");
+                0
+            }
+            Err(e) => {
+                eprintln!("ikt bt import: {e}");
                 2
             }
         },
