@@ -38,6 +38,17 @@ pub const ALPHA: f64 = 0.05;
 pub const MARGIN: f64 = 0.10;
 /// Equivalence margin of a share (absolute).
 pub const SHARE_MARGIN: f64 = 0.10;
+/// "The same knowledge levels": the probability that a robot of one point
+/// ends above one of the other, less 0.5, within ±0.1.
+pub const LEVEL_MARGIN: f64 = 0.10;
+
+const LEVELS_TEXT: &str =
+    "Knowledge levels at the end as distributions: the robots at each level 0-4 (colours known), \
+pooled over the trials, compared by a rank-sum (Mann–Whitney) test on the counts; the effect is the probability \
+that a robot of the first point ends at a higher level than one of the second, less 0.5 (ties count half), and \
+\"the same\" means within ±0.1. Robots of one trial are not independent draws, so these p-values are optimistic; \
+the level shares are printed for each point. (In this model a robot's level is its prior knowledge plus its \
+updates, so the mean level repeats the update claims; the distribution says how the updates are spread.)";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 /// What the data say about a claim.
@@ -91,6 +102,9 @@ pub enum Method {
     Spearman,
     /// Slope of a line fitted to every trial, and a lack-of-fit F test.
     SlopeAndLackOfFit,
+    /// Mann–Whitney on the robots' knowledge levels at the end, pooled over
+    /// the trials: a test on the counts at each level.
+    RankSumOnLevels,
 }
 
 impl Method {
@@ -101,6 +115,7 @@ impl Method {
             Method::OneSample => "one-sample t",
             Method::Spearman => "Spearman rank",
             Method::SlopeAndLackOfFit => "slope t, lack-of-fit F",
+            Method::RankSumOnLevels => "rank sum on level counts",
         }
     }
 }
@@ -422,6 +437,53 @@ fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, o
     }
 }
 
+/// Knowledge levels at the end: the robots at each level 0..=4, summed over
+/// the trials of a point.
+fn level_counts(r: &StudyResult, p: usize) -> Vec<f64> {
+    (0..=4).map(|l| r.values(p, &format!("level{l}")).iter().sum()).collect()
+}
+
+fn shares(c: &[f64]) -> String {
+    let n: f64 = c.iter().sum();
+    let s: Vec<String> = c.iter().map(|x| format!("{:.0}", 100.0 * x / n.max(1.0))).collect();
+    format!("[{}]%", s.join(" "))
+}
+
+/// The claim "b's robots end at higher (or the same) levels than a's" as a
+/// test on the counts at each level: the difference is the probability that
+/// a robot of `pa` is above one of `pb`, less 0.5 (0: the same distribution).
+fn level_test(r: &StudyResult, ctx: String, label: String, pa: usize, pb: usize, assert: Assert) -> Test {
+    let (ca, cb) = (level_counts(r, pa), level_counts(r, pb));
+    let d = Diff::rank_sum_counts(&ca, &cb).map(|d| (d, Method::RankSumOnLevels));
+    let shown = format!("levels 0-4 {} · {}", shares(&ca), shares(&cb));
+    Test::of_diff(ctx, label, assert, d, LEVEL_MARGIN, shown)
+}
+
+/// Robots at each level, modality a against b, per context.
+fn level_modalities(r: &StudyResult, pairs: &[(&str, &str)], out: &mut Vec<Test>) {
+    for c in contexts(r, "modality") {
+        for (a, b) in pairs {
+            let (Some(pa), Some(pb)) = (at(r, &c, "modality", a), at(r, &c, "modality", b)) else { continue };
+            out.push(level_test(r, ctx_name(&c), format!("levels: {a} > {b}"), pa, pb, Assert::Greater));
+        }
+    }
+}
+
+/// Robots at each level, the highest against the lowest value of a grid key
+/// (or the same, for `Same`), per context.
+fn level_ends(r: &StudyResult, key: &str, assert: Assert, out: &mut Vec<Test>) {
+    for c in contexts(r, key) {
+        let pts = along(r, &c, key);
+        let (Some(lo), Some(hi)) = (pts.first(), pts.last()) else { continue };
+        if lo.1 == hi.1 {
+            continue;
+        }
+        let op = if assert == Assert::Same { "≈" } else { ">" };
+        let label = format!("levels: {key}={} {op} {key}={}", hi.0, lo.0);
+        out.push(level_test(r, ctx_name(&c), label, hi.1, lo.1, assert));
+    }
+}
+
 fn range_le(p: &Point, v: f64) -> bool {
     num(p, "comm_range").is_some_and(|r| r <= v)
 }
@@ -506,12 +568,12 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             "All updates at the fewest targets (10 per colour)."
         }
         Claim::LevelsGrowWithOpportunities => {
-            trend(r, "targets.each", "mean_level", Rising, all, &mut t);
-            "Mean knowledge level of the robots (colours known, 0..4) against targets per colour."
+            level_ends(r, "targets.each", Greater, &mut t);
+            LEVELS_TEXT
         }
         Claim::IndirectHigherKnowledgeLevels => {
-            modalities(r, "mean_level", &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], all, &mut t);
-            "Mean knowledge level of the robots (colours known, 0..4) at the end."
+            level_modalities(r, &[("EU", "QRU"), ("EBU", "QRU")], &mut t);
+            LEVELS_TEXT
         }
         Claim::LongerTmMovesUpdatesToBuffer => {
             ends(r, "buffer_ttl", "updates_buffer", Greater, true, &mut t);
@@ -527,8 +589,8 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             SPEED_TEXT
         }
         Claim::BufferLevelsUnchanged => {
-            ends(r, "buffer_ttl", "mean_level", Same, false, &mut t);
-            "Mean knowledge level, shortest against longest t_m, equivalent within 10%."
+            level_ends(r, "buffer_ttl", Same, &mut t);
+            LEVELS_TEXT
         }
         Claim::Proposition1 => {
             let pairs = [

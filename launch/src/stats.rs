@@ -143,6 +143,27 @@ impl Diff {
         Some(Diff { d: m - mu, se: (v / xs.len() as f64).sqrt(), df: xs.len() as f64 - 1.0 })
     }
 
+    /// Two ordered distributions given as counts per category (robots at
+    /// knowledge level 0, 1, ...): the Mann–Whitney probability that a
+    /// draw from `a` is above one from `b` (ties count half), less 0.5, with
+    /// its standard error under no difference (ties corrected; normal).
+    pub fn rank_sum_counts(a: &[f64], b: &[f64]) -> Option<Diff> {
+        let (na, nb): (f64, f64) = (a.iter().sum(), b.iter().sum());
+        if a.len() != b.len() || na < 2.0 || nb < 2.0 {
+            return None;
+        }
+        let (mut below, mut auc) = (0.0, 0.0);
+        for (x, y) in a.iter().zip(b) {
+            auc += x * (below + 0.5 * y);
+            below += y;
+        }
+        let n = na + nb;
+        let ties: f64 = a.iter().zip(b).map(|(x, y)| (x + y).powi(3) - (x + y)).sum();
+        let var = na * nb / 12.0 * ((n + 1.0) - ties / (n * (n - 1.0)));
+        // Normal: as many degrees of freedom as robots.
+        Some(Diff { d: auc / (na * nb) - 0.5, se: var.max(0.0).sqrt() / (na * nb), df: n - 2.0 })
+    }
+
     /// Two-sided p of "no difference".
     pub fn p_two_sided(&self) -> f64 {
         let t = t_of(self.d, self.se);
@@ -412,5 +433,19 @@ mod tests {
         let flat: Vec<f64> = (0..30).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
         let (_, p) = slope_test(&x, &flat).unwrap();
         assert!(p > 0.05);
+    }
+
+    #[test]
+    fn the_rank_sum_on_counts_is_the_mann_whitney_of_the_expanded_samples() {
+        // a: levels 0,1,1,2; b: levels 0,0,1 -> pairs a>b: (1>0)x2x2 + (2>0)x2 + (2>1) = 7, ties: (0,0)x2 + (1,1)x2 = 4.
+        let d = Diff::rank_sum_counts(&[1.0, 2.0, 1.0], &[2.0, 1.0, 0.0]).unwrap();
+        assert!((d.d - ((7.0 + 0.5 * 4.0) / 12.0 - 0.5)).abs() < 1e-12, "{d:?}");
+        assert!(d.se > 0.0);
+        let same = Diff::rank_sum_counts(&[5.0, 5.0], &[5.0, 5.0]).unwrap();
+        assert_eq!(same.d, 0.0);
+        // Everyone of a above everyone of b: significant, and the other way round.
+        let up = Diff::rank_sum_counts(&[0.0, 0.0, 30.0], &[30.0, 0.0, 0.0]).unwrap();
+        assert!(up.p_greater() < 1e-6 && up.p_less() > 0.99, "{up:?}");
+        assert!(Diff::rank_sum_counts(&[1.0], &[1.0]).is_none(), "too few robots");
     }
 }
