@@ -43,6 +43,14 @@ pub enum Claim {
     LongerTmSpeedsEbu,
     /// t_m leaves knowledge levels unchanged.
     BufferLevelsUnchanged,
+    /// EBU queries more than EU (its discarded messages are asked for again).
+    EbuQueriesAboveEu,
+    /// Speed grows with the range under every modality that updates.
+    SpeedGrowsWithRange,
+    /// QRA's effective queries and QRU's EQ% grow with the range.
+    ResponsesGrowWithRange,
+    /// EU's robots end at higher knowledge levels than EBU's.
+    EuHigherLevelsThanEbu,
     /// n_q(QRA) > n_q(QRU) ≥ n_q(EU or EBU).
     Proposition1,
     /// n_u(EBU) ≤ n_u(EU).
@@ -51,7 +59,7 @@ pub enum Claim {
 
 impl Claim {
     /// Every claim, in report order.
-    pub const ALL: [Claim; 20] = [
+    pub const ALL: [Claim; 24] = [
         Claim::QraSlowest,
         Claim::IndirectFasterThanQru,
         Claim::EuAheadOfEbu,
@@ -70,6 +78,10 @@ impl Claim {
         Claim::BufferTotalUpdatesConstant,
         Claim::LongerTmSpeedsEbu,
         Claim::BufferLevelsUnchanged,
+        Claim::EbuQueriesAboveEu,
+        Claim::SpeedGrowsWithRange,
+        Claim::ResponsesGrowWithRange,
+        Claim::EuHigherLevelsThanEbu,
         Claim::Proposition1,
         Claim::Proposition2,
     ];
@@ -95,6 +107,10 @@ impl Claim {
             Claim::BufferTotalUpdatesConstant => "t_m does not change the total updates",
             Claim::LongerTmSpeedsEbu => "Longer t_m speeds EBU up",
             Claim::BufferLevelsUnchanged => "t_m does not change the knowledge levels",
+            Claim::EbuQueriesAboveEu => "EBU queries more than EU",
+            Claim::SpeedGrowsWithRange => "Every modality that updates collects faster with a longer range",
+            Claim::ResponsesGrowWithRange => "QRA's effective queries and QRU's EQ% grow with the range",
+            Claim::EuHigherLevelsThanEbu => "EU's robots reach higher knowledge levels than EBU's",
             Claim::Proposition1 => "Proposition 1: n_q(QRA) > n_q(QRU) ≥ n_q(EU), n_q(EBU)",
             Claim::Proposition2 => "Proposition 2: n_u(EBU) ≤ n_u(EU)",
         }
@@ -121,8 +137,62 @@ impl Claim {
             Claim::BufferTotalUpdatesConstant => "However, there was no significant variation in the total number of updates observed",
             Claim::LongerTmSpeedsEbu => "Hence, a higher memory duration improves the performance of the EBU group.",
             Claim::BufferLevelsUnchanged => "the counts of robots at different knowledge levels at the end of trials (averaged) remained unchanged with increasing memory duration",
+            Claim::EbuQueriesAboveEu => "This process results in repeated queries for conditions beyond t_m for messages that were initially acquired through eavesdropping, as opposed to the EU modality, where updates are instantaneous.",
+            Claim::SpeedGrowsWithRange => "The target retrieval rate analysis depicted in Fig. 6 clearly demonstrates a significant improvement in performance for all modalities incorporating the update process.",
+            Claim::ResponsesGrowWithRange => "As the communication range expanded, the number of effective queries (those that received a response) also increased [...] In contrast, the response rate in QRU groups improved as the communication range increased.",
+            Claim::EuHigherLevelsThanEbu => "Also, the relatively higher knowledge levels in EU are due to the frequent and immediate knowledge updates obtained through eavesdropping compared to EBU.",
             Claim::Proposition1 => "In an MRS group of size P, the number of cumulative queries is greater in direct transfer modalities than in indirect transfer modalities. (n_q(G_QRA/QRU) ≥ n_q(G_EU/EBU); tested here also: n_q(QRA) > n_q(QRU))",
             Claim::Proposition2 => "In an indirect knowledge transfer, the number of updates in eavesdrop-buffer-update is never greater than that of the eavesdrop-update modality.",
         }
     }
+
+    /// Where the paper says it: section and paragraph of the results (§5,
+    /// counting the paragraphs of each subsection's text from 1), or the
+    /// proposition of §3 that §5 validates.
+    pub fn place(self) -> &'static str {
+        match self {
+            Claim::QraSlowest => "§5.1 ¶2",
+            Claim::IndirectFasterThanQru => "§5.1 ¶3",
+            Claim::EuAheadOfEbu => "§5.1 ¶3",
+            Claim::EbuQueriesAboveEu => "§5.1 ¶4",
+            Claim::SpeedGrowsWithRange => "§5.2 ¶2",
+            Claim::EuAheadAtLowRangeSimilarAtHigh => "§5.2 ¶2",
+            Claim::EqLowestForQra => "§5.2 ¶3",
+            Claim::EqOrderEbuQruEu => "§5.2 ¶3",
+            Claim::ResponsesGrowWithRange => "§5.2 ¶4",
+            Claim::EbuQueryUpdatesAboveBufferAtLowRange => "§5.2 ¶5",
+            Claim::BufferUpdatesGrowWithRange => "§5.2 ¶5",
+            Claim::IndirectUpdatesAboveQru => "§5.2 ¶6",
+            Claim::UpdatesLinearInOpportunities => "§5.3 ¶3",
+            Claim::EuQueryShareHalf => "§5.3 ¶3",
+            Claim::IndirectMoreUpdatesAtFewOpportunities => "§5.3 ¶3",
+            Claim::LevelsGrowWithOpportunities => "§5.3 ¶4",
+            Claim::IndirectHigherKnowledgeLevels => "§5.3 ¶4; §6 ¶2",
+            Claim::EuHigherLevelsThanEbu => "§5.3 ¶4",
+            Claim::LongerTmMovesUpdatesToBuffer => "§5.4 ¶2",
+            Claim::BufferTotalUpdatesConstant => "§5.4 ¶2",
+            Claim::LongerTmSpeedsEbu => "§5.4 ¶3",
+            Claim::BufferLevelsUnchanged => "§5.4 ¶4",
+            Claim::Proposition1 => "Proposition 1 (§3), validated in §5.1 ¶3",
+            Claim::Proposition2 => "Proposition 2 (§3), validated in §5.2 ¶6; §6 ¶1-2",
+        }
+    }
 }
+
+/// The sentences of sections 5 and 6 that say something about the results
+/// and are not a claim above: where, the words, and why they are not tested.
+pub const UNTESTED: &[(&str, &str, &str)] = &[
+    ("§5 ¶1", "we did not introduce obstacles, as their presence did not significantly impact the relative performance of different modalities", "testable (scenarios take obstacles), but no study of the paper has obstacles, so none here does; a study of its own would be needed"),
+    ("§5.1 ¶2", "This increased duration primarily stems from the repetition of queries when encountering identical condition sequences", "a cause; its measurable part, QRA querying more than QRU, is the first part of Proposition 1"),
+    ("§5.1 ¶3", "This can be attributed to the fact that robot groups following the QRU process often pause when querying about unknown targets", "a cause; pausing is not measured apart from its effect on speed"),
+    ("§5.2 ¶2", "This can be explained by the delays caused by repeated queries at lower communication ranges following the message discard in the EBU modality", "a cause; its measurable part is \"EBU queries more than EU\""),
+    ("§5.2 ¶4", "With the addition of updates to the query-response strategy, the number of effective queries increased since more robots had access to the information being requested", "QRU's EQ% above QRA's is \"EQ% is lowest for QRA\"; the reason is not separable"),
+    ("§5.2 ¶5", "A lower EQ% observed in EBU groups can be attributed to the fact that eavesdropped messages stored in the buffer are not immediately used", "a cause; the fact is tested by the EQ% order claim"),
+    ("§5.2 ¶5", "Nevertheless, updates remained relatively stable at higher communication ranges, as the majority of the configuration space and the robots are covered in this range (around 700 units).", "\"relatively stable\" names no margin; and in the paper's arena (2667 wide) a disc of 700 covers 22% of it: the sensitivity study's half-scale arena measures what covering most of it changes"),
+    ("§5.2 ¶6", "The number of effective queries increased till they saturated, similar to the number of knowledge updates by the exclusive EU process", "saturation is not defined; the rise with range is tested for QRA and QRU"),
+    ("§5.3 ¶3", "Although the EU outperformed EBU, when memory constraints are imposed, EBU groups effectively convert information from messages into knowledge based on necessity", "no study imposes memory constraints; EBU's fewer updates are Proposition 2"),
+    ("§5.4 ¶1", "it demonstrates advantages in the scenarios when the robots are imposed with memory constraints and dynamic environments", "no study has either"),
+    ("§5.4 ¶3", "However, this may be significantly affected in dynamic environments with changing opportunities, target ratios, and compositions.", "a conjecture about environments no study has"),
+    ("§5.4 ¶4", "This contrasts the knowledge level changes observed in the EU groups [...] This also supports the argument that the EBU groups adapt to the need for knowledge updates", "a comparison across two studies of different designs (t_m against opportunities) and an interpretation"),
+    ("§6 ¶2", "This is primarily due to the fewer updates made to the knowledge represented in behavior trees.", "a cause, and ambiguous: against QRU it reverses \"EU and EBU make more updates than QRU\" (§5.2), against EU it is Proposition 2"),
+];

@@ -592,6 +592,24 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             level_ends(r, "buffer_ttl", Same, &mut t);
             LEVELS_TEXT
         }
+        Claim::EbuQueriesAboveEu => {
+            modalities(r, "queries", &[("EBU", "EU", Greater)], all, &mut t);
+            "Cumulative queries: EBU asks again for what it discarded, EU keeps what it overheard."
+        }
+        Claim::SpeedGrowsWithRange => {
+            let updating = |p: &Point| p.get("modality").is_some_and(|m| m != "QRA");
+            trend(r, "comm_range", SPEED, Rising, updating, &mut t);
+            "Speed against the range for QRU, EU and EBU: a rank correlation over every trial."
+        }
+        Claim::ResponsesGrowWithRange => {
+            trend(r, "comm_range", "effective_queries", Rising, |p| is(p, "modality", "QRA"), &mut t);
+            trend(r, "comm_range", "eq_percent", Rising, |p| is(p, "modality", "QRU"), &mut t);
+            "QRA's effective queries (queries answered) and QRU's EQ% against the range: rank correlations over every trial."
+        }
+        Claim::EuHigherLevelsThanEbu => {
+            level_modalities(r, &[("EU", "EBU")], &mut t);
+            LEVELS_TEXT
+        }
         Claim::Proposition1 => {
             let pairs = [
                 ("QRA", "QRU", Greater),
@@ -623,7 +641,7 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
 
 fn section(ev: &Evaluated) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "### {}\n\n> {}\n\n{}\n", ev.claim.title(), ev.claim.quote(), ev.intro);
+    let _ = writeln!(s, "### {}\n\n> {} ({})\n\n{}\n", ev.claim.title(), ev.claim.quote(), ev.claim.place(), ev.intro);
     if ev.tests.is_empty() {
         let _ = writeln!(s, "This study has no grid point this claim can be tested on.\n");
     } else {
@@ -728,11 +746,12 @@ pub fn combined(rs: &[StudyResult], command: &str) -> String {
     s.push_str(&header(&refs));
     let _ = writeln!(s, "{METHOD}\n");
     let all = evaluate_all(&refs);
-    let _ = writeln!(s, "| study | claim | verdict |\n|---|---|---|");
+    let _ = writeln!(s, "| study | claim | where in the paper | verdict |\n|---|---|---|---|");
     for ev in &all {
-        let _ = writeln!(s, "| {} | {} | {} |", ev.study, ev.claim.title(), ev.verdict().text());
+        let _ = writeln!(s, "| {} | {} | {} | {} |", ev.study, ev.claim.title(), ev.claim.place(), ev.verdict().text());
     }
     s.push('\n');
+    s.push_str(&untested());
     for r in rs.iter().filter(|r| !r.study.variants.is_empty()) {
         let _ = writeln!(s, "Study {} compares model variants: see {}/report.md.\n", r.study.name, r.study.name);
     }
@@ -747,6 +766,20 @@ pub fn combined(rs: &[StudyResult], command: &str) -> String {
         }
     }
     s.push_str(DIFFERENCES);
+    s
+}
+
+/// The sentences of sections 5 and 6 about the results that no claim tests, each with the reason.
+fn untested() -> String {
+    let mut s = String::from(
+        "**Not tested**: every other sentence of sections 5 and 6 that says something about the results \
+         (the claims above are the rest; paragraphs counted from 1 within each subsection):\n\n\
+         | where | the paper | why not tested |\n|---|---|---|\n",
+    );
+    for (place, words, why) in crate::claims::UNTESTED {
+        let _ = writeln!(s, "| {place} | \"{words}\" | {why} |");
+    }
+    s.push('\n');
     s
 }
 
@@ -765,9 +798,12 @@ pub fn sensitivity(r: &StudyResult) -> String {
         v
     };
     let mut s = String::new();
-    let _ = writeln!(s, "# Sensitivity: which claims depend on which modelling choice\n");
+    let _ = writeln!(s, "# Sensitivity: which claims depend on which set-up choice\n");
     s.push_str(&header(&[r]));
-    let _ = writeln!(s, "Each column changes one `[model]` key from the defaults (first column). {METHOD}\n");
+    let _ = writeln!(
+        s,
+        "Each column changes one set-up choice from the defaults (first column): a `[model]` key, a timer or the arena's scale (the study file's `[variants]`). {METHOD}\n"
+    );
     let mut all = vec![];
     for v in &variants {
         let sub = r.only(&[("model", v.as_str())]);
