@@ -38,6 +38,18 @@ try {
   const lagged = await page.evaluate(() => window.viewer.lagged);
   console.log(`viewer: ${((p1 - p0) / 5).toFixed(0)} frames/s produced, ${((f1 - f0) / 5).toFixed(0)} delivered, ${lagged} skipped`);
   check(f1 >= want && lagged === 0, "the page keeps up with the telemetry: every frame produced arrives, none skipped");
+  // What a person reads: a rate once it can be computed, never Infinity or NaN.
+  const tpsText = await page.evaluate(() => document.getElementById("tps").textContent);
+  check(/^\d+$/.test(tpsText) && Number(tpsText) > 0, `ticks/s shown as a number after 5 s: "${tpsText}"`);
+  // A page opened late shows the run from its start, not from the moment it opened.
+  const late = await browser.newPage();
+  await late.goto(live);
+  await late.waitForFunction(() => window.viewer.frames > 0, null, { timeout: 30000 });
+  const lt = await late.evaluate(() => ({ first: window.viewer.history.length ? window.viewer.history[0].tick : -1,
+    n: window.viewer.history.length, tick: window.viewer.tick, tps: document.getElementById("tps").textContent }));
+  check(lt.first >= 0 && lt.first <= 20 && lt.n > 10, `a late page's charts start at tick ${lt.first} (${lt.n} points, the run at tick ${lt.tick})`);
+  check(!/Infinity|NaN/.test(lt.tps), `a late page's first ticks/s reads "${lt.tps}", not Infinity`);
+  await late.close();
   await page.screenshot({ path: shot });
   check(true, `screenshot ${shot}`);
   // A recording with a broken line: the page says so instead of going blank.

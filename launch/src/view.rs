@@ -50,9 +50,15 @@ struct Replay {
     speed: f64,
 }
 
+/// The most chart points kept for a page that joins a live run late: when
+/// full, every other point is dropped, so the whole run stays in view.
+const HISTORY: usize = 2000;
+
 struct Hub {
     /// The latest stringBT tree of every robot seen (live), for pages that join late.
     trees: Mutex<std::collections::BTreeMap<u64, serde_json::Value>>,
+    /// The run so far as chart points (tick, collected, counters), live only.
+    history: Mutex<Vec<serde_json::Value>>,
     tx: broadcast::Sender<Arc<str>>,
     last: Mutex<Option<Arc<str>>>,
     produced: AtomicU64,
@@ -63,18 +69,39 @@ struct Hub {
 impl Hub {
     fn push(&self, frame: Arc<str>) {
         self.produced.fetch_add(1, Ordering::Relaxed);
-        if self.live && frame.contains("\"stringbt\"") {
+        if self.live {
             if let Ok(v) = serde_json::from_str::<serde_json::Value>(&frame) {
-                let mut trees = self.trees.lock().unwrap_or_else(|e| e.into_inner());
-                for t in v["trees"].as_array().into_iter().flatten() {
-                    if let Some(id) = t["id"].as_u64() {
-                        trees.insert(id, t.clone());
-                    }
-                }
+                self.remember(&v);
             }
         }
         *self.last.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());
         let _ = self.tx.send(frame);
+    }
+
+    /// Keep what a late page needs from a live frame: the trees, a chart point.
+    fn remember(&self, v: &serde_json::Value) {
+        let mut trees = self.trees.lock().unwrap_or_else(|e| e.into_inner());
+        for t in v["trees"].as_array().into_iter().flatten() {
+            if let Some(id) = t["id"].as_u64() {
+                trees.insert(id, t.clone());
+            }
+        }
+        drop(trees);
+        let (Some(tick), n) = (v["tick"].as_u64(), &v["counters"]) else { return };
+        let point = serde_json::json!({
+            "tick": tick, "c": v["collected"], "q": n["queries"],
+            "u": [n["updates_query"], n["updates_eavesdrop"], n["updates_buffer"]],
+        });
+        let mut h = self.history.lock().unwrap_or_else(|e| e.into_inner());
+        if h.len() >= HISTORY {
+            // The first point stays: the charts start where the run did.
+            let mut i = 0;
+            h.retain(|_| {
+                i += 1;
+                i % 2 == 1
+            });
+        }
+        h.push(point);
     }
 
     fn hello(&self) -> String {
@@ -136,6 +163,7 @@ pub fn start(
     }
     let hub = Arc::new(Hub {
         trees: Mutex::new(Default::default()),
+        history: Mutex::new(Vec::new()),
         tx,
         last: Mutex::new(None),
         produced: AtomicU64::new(0),
@@ -225,6 +253,10 @@ async fn client(socket: WebSocket, hub: Arc<Hub>) {
         let trees: Vec<serde_json::Value> =
             hub.trees.lock().unwrap_or_else(|e| e.into_inner()).values().cloned().collect();
         let msg = serde_json::json!({"type": "trees", "trees": trees}).to_string();
+        let _ = tx.send(Message::Text(msg.into())).await;
+        // The run so far, for the charts of a page opened late.
+        let points = hub.history.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        let msg = serde_json::json!({"type": "history", "points": points}).to_string();
         let _ = tx.send(Message::Text(msg.into())).await;
         let last = hub.last.lock().unwrap_or_else(|e| e.into_inner()).clone();
         if let Some(f) = last {
@@ -396,5 +428,33 @@ mod tests {
         assert_eq!(get(&v, "/stats").1, r#"{"produced":3}"#);
         ws.send(r#"{"cmd":"seek","tick":10}"#);
         assert_eq!(ws.recv(), lines[2], "seek to tick 10 replays from its frame");
+    }
+
+    /// A page that joins a live run late gets its chart points from the
+    /// start, bounded: thinning keeps the first point and the order.
+    #[test]
+    fn a_late_page_gets_the_run_so_far_bounded_from_its_start() {
+        let (tx, _) = broadcast::channel(4);
+        let hub = Hub {
+            trees: Mutex::default(),
+            history: Mutex::default(),
+            tx,
+            last: Mutex::new(None),
+            produced: AtomicU64::new(0),
+            live: true,
+            replay: Mutex::default(),
+        };
+        let n = HISTORY as u64 * 3;
+        for t in 0..n {
+            let f = format!(r#"{{"tick":{},"robots":[],"collected":[1,0,0,0],"counters":{{"queries":{t}}}}}"#, t * 10);
+            hub.push(Arc::from(f.as_str()));
+        }
+        hub.push(Arc::from("not json"));
+        let h = hub.history.lock().unwrap();
+        assert!(h.len() <= HISTORY && h.len() > HISTORY / 4, "{}", h.len());
+        assert_eq!(h[0]["tick"], 0, "the charts start where the run did");
+        assert_eq!(h[h.len() - 1]["tick"], (n - 1) * 10, "and end at the latest frame");
+        assert!(h.windows(2).all(|w| w[0]["tick"].as_u64() < w[1]["tick"].as_u64()));
+        assert_eq!(h[5]["q"], h[5]["tick"].as_u64().unwrap() / 10, "each point is its frame's");
     }
 }
