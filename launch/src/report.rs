@@ -783,6 +783,61 @@ fn untested() -> String {
     s
 }
 
+/// Each variant against the default, cell by cell (the other grid keys),
+/// paired by seed: what the choice changes, apart from any claim.
+fn against_default(r: &StudyResult, variants: &[String]) -> String {
+    let mut s = String::from("## Each variant against the default, paired by seed\n\n");
+    let Some(default) = variants.first() else { return s };
+    let cells: Vec<Point> = contexts(r, "model");
+    let _ = writeln!(
+        s,
+        "The variant's mean less the default's over the seeds they share (paired t), in each cell of the other \
+         grid keys; **bold**: two-sided p below 0.05 over the number of cells in the table (Bonferroni). The \
+         default's own mean heads each column.\n"
+    );
+    for (m, what) in [(SPEED, "speed"), ("eq_percent", "EQ%"), ("updates_total", "updates"), ("queries", "queries")] {
+        let n = cells.len() * variants.len().saturating_sub(1);
+        let alpha = 0.05 / n.max(1) as f64;
+        let names: Vec<String> = cells.iter().map(ctx_name).collect();
+        let _ = writeln!(
+            s,
+            "**{what}** (`{m}`)\n\n| variant | {} |\n|---|{}",
+            names.join(" | "),
+            "---|".repeat(cells.len())
+        );
+        let base: Vec<String> = cells
+            .iter()
+            .map(|c| at(r, c, "model", default).map_or("-".into(), |p| e(estimate(&r.values(p, m)))))
+            .collect();
+        let _ = writeln!(s, "| {default} | {} |", base.join(" | "));
+        for v in variants.iter().skip(1) {
+            let row: Vec<String> = cells
+                .iter()
+                .map(|c| {
+                    let (Some(pv), Some(pd)) = (at(r, c, "model", v), at(r, c, "model", default)) else {
+                        return "-".into();
+                    };
+                    match compare(r, pv, m, pd, m).0 {
+                        Some((d, _)) => {
+                            let p = d.p_two_sided();
+                            let cell = format!("{:+.3} (p {})", d.d, p_fmt(p));
+                            if p < alpha {
+                                format!("**{cell}**")
+                            } else {
+                                cell
+                            }
+                        }
+                        None => "-".into(),
+                    }
+                })
+                .collect();
+            let _ = writeln!(s, "| {v} | {} |", row.join(" | "));
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// The sensitivity table: every claim of the study under every model variant
 /// (grid key `model`), one family of p-values for the whole table.
 pub fn sensitivity(r: &StudyResult) -> String {
@@ -823,6 +878,7 @@ pub fn sensitivity(r: &StudyResult) -> String {
         let _ = writeln!(s, "| {} | {} |", c.title(), cells.join(" | "));
     }
     s.push('\n');
+    s.push_str(&against_default(r, &variants));
     for v in &variants {
         let _ = writeln!(s, "## model: {v}\n");
         for ev in all.iter().filter(|e| e.study == *v) {

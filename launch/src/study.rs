@@ -93,12 +93,18 @@ fn twenty() -> u32 {
 }
 
 impl Study {
-    /// What serde cannot check: every plot's `at` names a grid key.
+    /// What serde cannot check: every plot's `x`, `series` and `at` name a
+    /// grid key, and its `y` a metric.
     pub fn check(&self) -> Result<(), String> {
         let is_key = |k: &str| self.grid.contains_key(k) || (k == "model" && !self.variants.is_empty());
         for p in &self.plot {
             if let Some(k) = p.at.keys().find(|k| !is_key(k)) {
                 return Err(format!("plot {}: at.{k} is not a grid key", p.file));
+            }
+            for (what, k) in [("x", &p.x), ("series", &p.series)] {
+                if let Some(k) = k.as_deref().filter(|k| !is_key(k)) {
+                    return Err(format!("plot {}: {what} = {k:?} is not a grid key", p.file));
+                }
             }
             let known = |m: &str| match p.kind {
                 PlotKind::Timeseries => Row::default().value(column(m)).is_some(),
