@@ -41,6 +41,8 @@ pub const SHARE_MARGIN: f64 = 0.10;
 /// "The same knowledge levels": the probability that a robot of one point
 /// ends above one of the other, less 0.5, within ±0.1.
 pub const LEVEL_MARGIN: f64 = 0.10;
+/// "The same speed": within 2% of the targets (2 of the paper's 100).
+pub const SPEED_SAME_MARGIN: f64 = 0.02;
 
 const LEVELS_TEXT: &str =
     "Knowledge levels at the end as distributions: the robots at each level 0-4 (colours known), \
@@ -296,6 +298,17 @@ fn margin_of(a: &[f64], b: &[f64]) -> f64 {
     MARGIN * (estimate(a).mean.abs() + estimate(b).mean.abs()) / 2.0
 }
 
+/// The margin of "about the same" for metric `m` at point `p`: 10% of the
+/// mean, except for speed, which lives under a ceiling (the targets): there
+/// 10% of a mean of 93 would pass any difference the headroom allows, so the
+/// margin is absolute, [`SPEED_SAME_MARGIN`] of the targets.
+fn same_margin(r: &StudyResult, p: usize, m: &str, a: &[f64], b: &[f64]) -> f64 {
+    match (m, r.of_point(p).next()) {
+        (SPEED, Some(t)) => SPEED_SAME_MARGIN * t.metrics.targets as f64,
+        _ => margin_of(a, b),
+    }
+}
+
 /// Metric `ma` at point `pa` against `mb` at `pb`: paired over the seeds both
 /// have when there are at least two, Welch otherwise. Returns the test and
 /// the two samples (every trial, for the shown means).
@@ -341,7 +354,7 @@ fn modalities(
                 Assert::AtLeast => "≥",
                 _ => "≈",
             };
-            let margin = margin_of(&xa, &xb);
+            let margin = if *assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
             out.push(Test::of_diff(ctx_name(&c), format!("{m}: {a} {op} {b}"), *assert, d, margin, shown));
         }
     }
@@ -536,7 +549,7 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
         Claim::EuAheadAtLowRangeSimilarAtHigh => {
             modalities(r, SPEED, &[("EU", "EBU", Greater)], |p| range_le(p, 200.0), &mut t);
             modalities(r, SPEED, &[("EU", "EBU", Same)], |p| range_ge(p, 800.0), &mut t);
-            "Speed, EU > EBU at ranges ≤ 200 and EU ≈ EBU at ranges ≥ 800."
+            "Speed, EU > EBU at ranges ≤ 200 and EU ≈ EBU at ranges ≥ 800. Speed is near its ceiling (the targets) at large ranges, so \"similar\" is an absolute margin there: within 2% of the targets (2 of 100), not 10% of the mean."
         }
         Claim::EbuQueryUpdatesAboveBufferAtLowRange => {
             within(r, "updates_query", "updates_buffer", |p| is(p, "modality", "EBU") && range_le(p, 200.0), &mut t);
