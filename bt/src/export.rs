@@ -31,20 +31,38 @@ pub fn to_btcpp(root: &Node, main_id: &str) -> String {
         out.push_str(b);
         let _ = writeln!(out, "  </BehaviorTree>");
     }
-    let _ = writeln!(out, "  <TreeNodesModel>");
-    // Each leaf's meaning from the registry table, as BehaviorTree.CPP v4 metadata.
+    out.push_str(&nodes_model(&conds, &acts));
+    let _ = writeln!(out, "</root>");
+    out
+}
+
+/// Groot2's palette: a BehaviorTree.CPP v4 document with every leaf of the
+/// registry in its `<TreeNodesModel>` (and no tree), so that a tree drawn in
+/// Groot2 can use any of them and `ikt bt import` reads it back.
+pub fn palette() -> String {
+    let conds: BTreeSet<Cond> = Cond::all().into_iter().collect();
+    let acts: BTreeSet<Act> = Act::all().into_iter().collect();
+    let mut out = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<root BTCPP_format=\"4\">\n");
+    out.push_str(&nodes_model(&conds, &acts));
+    out.push_str("</root>\n");
+    out
+}
+
+/// The `<TreeNodesModel>` of these leaves, each with its meaning from the
+/// registry as BehaviorTree.CPP v4 metadata.
+fn nodes_model(conds: &BTreeSet<Cond>, acts: &BTreeSet<Act>) -> String {
+    let mut out = String::from("  <TreeNodesModel>\n");
     let meta = |doc: &str| {
         let doc = doc.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;");
         format!("<MetadataFields><Metadata description=\"{doc}\"/></MetadataFields>")
     };
-    for c in &conds {
+    for c in conds {
         let _ = writeln!(out, "    <Condition ID=\"{}\">{}</Condition>", Cond::name(*c), meta(c.doc()));
     }
-    for a in &acts {
+    for a in acts {
         let _ = writeln!(out, "    <Action ID=\"{}\">{}</Action>", Act::name(*a), meta(a.doc()));
     }
-    let _ = writeln!(out, "  </TreeNodesModel>");
-    let _ = writeln!(out, "</root>");
+    out.push_str("  </TreeNodesModel>\n");
     out
 }
 

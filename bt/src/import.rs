@@ -336,6 +336,26 @@ mod tests {
     const HEAD: &str = "<root BTCPP_format=\"4\">\n  <BehaviorTree ID=\"main\">\n";
     const TAIL: &str = "  </BehaviorTree>\n</root>\n";
 
+    /// A tree drawn with Groot2's palette (`export::palette`) keeps the
+    /// palette in the file: it is read past, and every leaf in it is one of ours.
+    #[test]
+    fn a_tree_saved_with_the_palette_loads_and_the_palette_names_every_leaf() {
+        let pal = crate::export::palette();
+        let doc = roxmltree::Document::parse(&pal).unwrap();
+        let ids: Vec<&str> = doc.descendants().filter_map(|n| n.attribute("ID")).collect();
+        assert_eq!(ids.len(), Cond::all().len() + Act::all().len());
+        assert!(ids.iter().all(|id| Cond::from_name(id).is_some() || Act::from_name(id).is_some()));
+        let saved = pal.replace(
+            "<root BTCPP_format=\"4\">",
+            "<root BTCPP_format=\"4\" main_tree_to_execute=\"scout\">\n  <BehaviorTree ID=\"scout\"><Fallback><Sequence><Condition ID=\"target_seen\"/><Action ID=\"pick\"/></Sequence><random_walk/></Fallback></BehaviorTree>",
+        );
+        assert_eq!(
+            stringbt::print(&from_btcpp(&saved).unwrap()),
+            "<sl><sq><c>(target_seen)<a>(pick)<e><a>(random_walk)<e>"
+        );
+        assert!(err(&pal).reason.contains("no <BehaviorTree>"), "the palette alone holds no tree");
+    }
+
     #[test]
     fn a_hand_written_tree_with_generic_leaves_and_a_plain_subtree_loads() {
         let xml = format!(

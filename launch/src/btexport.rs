@@ -39,6 +39,10 @@ pub struct ExportArgs {
     /// `@FILE` reads it from a file
     #[arg(long)]
     pub tree: Option<String>,
+    /// Print Groot2's palette instead: every leaf of the registry as a
+    /// BehaviorTree.CPP v4 TreeNodesModel (load it in Groot2, draw, save, `ikt bt import`)
+    #[arg(long)]
+    pub palette: bool,
 }
 
 fn parse_type(s: &str) -> Result<RobotType, String> {
@@ -51,6 +55,9 @@ fn parse_modality(s: &str) -> Result<Modality, String> {
 
 /// The tree `a` asks for, rendered.
 pub fn export(a: &ExportArgs) -> Result<String, String> {
+    if a.palette {
+        return Ok(export::palette());
+    }
     let (text, name) = match &a.tree {
         Some(t) => {
             let t = match t.strip_prefix('@') {
