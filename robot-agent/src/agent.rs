@@ -128,6 +128,9 @@ pub struct Agent {
     cells: Vec<Cell>,
     /// The cells wanted this tick (kept between ticks: no allocation per step).
     want: Vec<Cell>,
+    /// Where `cells` was computed: a robot that has not moved (waiting,
+    /// querying, turning on the spot) keeps its cells without recomputing.
+    cells_at: Option<(f64, f64)>,
     listening_all: bool,
     last_done: Option<u64>,
     finished: bool,
@@ -156,6 +159,7 @@ impl Agent {
             outgoing: Vec::new(),
             cells: Vec::new(),
             want: Vec::new(),
+            cells_at: None,
             listening_all: true,
             last_done: None,
             finished: false,
@@ -394,6 +398,10 @@ impl Agent {
     /// ones left behind, so that the agent never listens to less than it needs.
     fn move_subscriptions(&mut self, setup: &AgentSetup, out: &mut Outbox) {
         let p = self.bb.pose;
+        if self.cells_at == Some((p.x, p.y)) && !self.listening_all {
+            return;
+        }
+        self.cells_at = Some((p.x, p.y));
         let want = &mut self.want;
         // Listed ascending, so the usual case (the same cells as last tick)
         // is one comparison of two slices and a change is one merge.
