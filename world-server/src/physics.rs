@@ -125,6 +125,15 @@ pub fn wrap(a: f64) -> f64 {
     a
 }
 
+/// Whether (dx, dy) is certainly farther than `r` from the origin, by squares
+/// with a margin far above their rounding: only then is the exact distance
+/// (a `hypot`, the costly part of a look-up) skipped, so every decision that
+/// compares `hypot` with a bound is the same as without the shortcut.
+fn surely_beyond(dx: f64, dy: f64, r: f64) -> bool {
+    let far = r * (1.0 + 1e-6) + 1e-9;
+    dx * dx + dy * dy > far * far
+}
+
 impl Physics {
     /// An arena with these bodies.
     pub fn new(
@@ -230,6 +239,9 @@ impl Physics {
             if j as usize != i {
                 let o = &self.robots[j as usize];
                 let (dx, dy) = (o.x - r.x, o.y - r.y);
+                if surely_beyond(dx, dy, reach) {
+                    return;
+                }
                 let gap = dx.hypot(dy) - 2.0 * p.radius;
                 // The bearing (an atan2) only for a robot the sensors see.
                 if gap <= p.collision_sensor {
@@ -250,6 +262,9 @@ impl Physics {
         if r.carrying.is_none() {
             self.target_grid.for_each_near(r.x, r.y, p.target_sensor, |t| {
                 let tg = &self.targets[t as usize];
+                if surely_beyond(tg.x - r.x, tg.y - r.y, p.target_sensor) {
+                    return;
+                }
                 let d = (tg.x - r.x).hypot(tg.y - r.y);
                 // Nearest; ties go to the lower target id, whatever the grid order.
                 if d <= p.target_sensor && target.is_none_or(|(bd, bt)| d < bd || (d == bd && t < bt)) {
@@ -316,7 +331,7 @@ impl Physics {
         self.robot_grid.for_each_near(x, y, 2.0 * rad + self.p.speed, |j| {
             if j as usize != i {
                 let o = &self.robots[j as usize];
-                if (o.x - x).hypot(o.y - y) < 2.0 * rad {
+                if !surely_beyond(o.x - x, o.y - y, 2.0 * rad) && (o.x - x).hypot(o.y - y) < 2.0 * rad {
                     hit = true;
                 }
             }
@@ -381,6 +396,18 @@ pub fn rect_gap(o: &Obstacle, x: f64, y: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    proptest::proptest! {
+        /// The shortcut never skips a point that `hypot` puts within the bound.
+        #[test]
+        fn surely_beyond_means_beyond(dx in -3000.0..3000.0f64, dy in -3000.0..3000.0f64, r in 0.0..600.0f64, k in 0.999..1.001f64) {
+            // Also points near the bound itself, where rounding decides.
+            let (dx, dy) = if dx.abs() < 1000.0 { (dx, dy) } else { (r * k * dy.signum() * 0.6, r * k * 0.8) };
+            if super::surely_beyond(dx, dy, r) {
+                proptest::prop_assert!(dx.hypot(dy) > r, "{dx} {dy} {r}");
+            }
+        }
+    }
+
     use super::*;
 
     fn params() -> Params {
