@@ -429,14 +429,27 @@ fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Poi
     }
 }
 
-/// The lowest against the highest value of a numeric grid key, per context.
-fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, out: &mut Vec<Test>) {
+/// A grid key's value and the point that has it.
+type At = (f64, usize);
+
+/// Per context, the points at the lowest and the highest value of a numeric
+/// grid key, where they differ.
+fn end_points(r: &StudyResult, key: &str) -> Vec<(Point, At, At)> {
+    let mut v = vec![];
     for c in contexts(r, key) {
         let pts = along(r, &c, key);
-        let (Some(lo), Some(hi)) = (pts.first(), pts.last()) else { continue };
-        if lo.1 == hi.1 {
-            continue;
+        if let (Some(&lo), Some(&hi)) = (pts.first(), pts.last()) {
+            if lo.1 != hi.1 {
+                v.push((c, lo, hi));
+            }
         }
+    }
+    v
+}
+
+/// The lowest against the highest value of a numeric grid key, per context.
+fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, out: &mut Vec<Test>) {
+    for (c, lo, hi) in end_points(r, key) {
         let (xl, xh) = (r.values(lo.1, m), r.values(hi.1, m));
         let shown = format!("{key}={}: {} · {key}={}: {}", lo.0, e(estimate(&xl)), hi.0, e(estimate(&xh)));
         let ((a, b), (na, nb)) = if high_first { ((hi.1, lo.1), (hi.0, lo.0)) } else { ((lo.1, hi.1), (lo.0, hi.0)) };
@@ -485,12 +498,7 @@ fn level_modalities(r: &StudyResult, pairs: &[(&str, &str)], out: &mut Vec<Test>
 /// Robots at each level, the highest against the lowest value of a grid key
 /// (or the same, for `Same`), per context.
 fn level_ends(r: &StudyResult, key: &str, assert: Assert, out: &mut Vec<Test>) {
-    for c in contexts(r, key) {
-        let pts = along(r, &c, key);
-        let (Some(lo), Some(hi)) = (pts.first(), pts.last()) else { continue };
-        if lo.1 == hi.1 {
-            continue;
-        }
+    for (c, lo, hi) in end_points(r, key) {
         let op = if assert == Assert::Same { "≈" } else { ">" };
         let label = format!("levels: {key}={} {op} {key}={}", hi.0, lo.0);
         out.push(level_test(r, ctx_name(&c), label, hi.1, lo.1, assert));
@@ -808,10 +816,9 @@ fn against_default(r: &StudyResult, variants: &[String]) -> String {
          grid keys; **bold**: two-sided p below 0.05 over the number of cells in the table (Bonferroni). The \
          default's own mean heads each column.\n"
     );
+    let names: Vec<String> = cells.iter().map(ctx_name).collect();
+    let alpha = ALPHA / (cells.len() * variants.len().saturating_sub(1)).max(1) as f64;
     for (m, what) in [(SPEED, "speed"), ("eq_percent", "EQ%"), ("updates_total", "updates"), ("queries", "queries")] {
-        let n = cells.len() * variants.len().saturating_sub(1);
-        let alpha = 0.05 / n.max(1) as f64;
-        let names: Vec<String> = cells.iter().map(ctx_name).collect();
         let _ = writeln!(
             s,
             "**{what}** (`{m}`)\n\n| variant | {} |\n|---|{}",

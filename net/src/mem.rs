@@ -328,9 +328,12 @@ impl MemBus {
     /// the queue, which is where one event at a time would have put it, and
     /// a subscription change still takes effect before the next event.
     fn pump(&self) {
+        // Swapped with the queue's, so both keep their capacity (no
+        // allocation per batch).
+        let mut events = VecDeque::new();
         loop {
             self.apply_changes();
-            let mut events = std::mem::take(&mut self.queue().events);
+            std::mem::swap(&mut self.queue().events, &mut events);
             if events.is_empty() {
                 if !self.pending() {
                     return;
