@@ -58,6 +58,13 @@ try {
   await r.waitForFunction(() => window.viewer.errors > 0 && window.viewer.frames > 0, null, { timeout: 30000 });
   const b = await r.evaluate(() => document.getElementById("banner").textContent);
   check(/did not parse|bad telemetry/.test(b), `a bad frame is shown on the page: "${b}"`);
+  // Robot groups: the legend names each with its robots, hover names a robot's group.
+  const legend = await r.evaluate(() => document.getElementById("groups").textContent);
+  check(/scouts \(2, ids 6-7/.test(legend) && /sorter \(1, ids 9-9/.test(legend) && legend.includes("ignorant (6"),
+    `the legend lists the run's groups: "${legend}"`);
+  await r.evaluate(() => { selectFirst(); });
+  const ri = await r.evaluate(() => document.getElementById("info").textContent);
+  check(/group: ignorant/.test(ri), `a selected robot names its group: "${ri.split("\n").slice(0, 2).join(" / ")}"`);
   await r.waitForFunction(() => window.viewer.ended, null, { timeout: 30000 });
   check(true, "the end of a run is shown on the page");
   // 1 000 robots, replayed at 30 frames/s: every frame reaches the page.

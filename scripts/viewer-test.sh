@@ -24,8 +24,8 @@ url_in() { for _ in $(seq 300); do u=$(grep -o 'viewer at http://[0-9.:]*/' "$1"
 # A long live run (stopped by this script), telemetry every 10 ticks.
 "$IKT" run scenarios/paper.toml --set ticks=5000000 --set stop_when_collected=false --view --view-port 0 --quiet --out "$PW/live" </dev/null 2>"$PW/live.log" &
 PIDS+=($!)
-# A short recorded run, with one broken line spliced in, replayed.
-"$IKT" run scenarios/smoke.toml --set ticks=400 --record --quiet --out "$PW/rec" </dev/null
+# A short recorded run of robot groups, with one broken line spliced in, replayed.
+"$IKT" run scenarios/groups.toml --set ticks=400 --record --quiet --out "$PW/rec" </dev/null
 sed -i '5i {"tick": "this is not a telemetry frame"' "$PW/rec/telemetry.jsonl"
 "$IKT" view --replay "$PW/rec" --port 0 >"$PW/rec.url" &
 PIDS+=($!)

@@ -96,7 +96,9 @@ fn every_modality_runs_end_to_end_as_processes() {
 #[test]
 fn same_seed_same_numbers_as_processes_tasks_in_memory_and_through_host_hubs() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = scenario("smoke.toml");
+    // The smoke scenario's set-up with robot groups of one's own: a tree
+    // from XML, colours, inline stringBT (their items travel in tick 0's setup).
+    let sc = scenario("groups.toml");
     let mut dirs = vec![];
     for (name, layout) in [
         ("p", &["--layout", "processes", "--transport", "zenoh"][..]),
@@ -132,6 +134,9 @@ fn same_seed_same_numbers_as_processes_tasks_in_memory_and_through_host_hubs() {
     }
     let base = comparable(&dirs[0]);
     assert!(base["queries"].as_u64().unwrap() > 0);
+    let groups: Vec<&str> = base["groups"].as_array().unwrap().iter().map(|g| g["name"].as_str().unwrap()).collect();
+    assert_eq!(groups, ["ignorant", "scouts", "blue-green", "sorter"]);
+    assert!(base["updates"]["total"].as_u64().unwrap() > 0, "the groups' knowledge spread");
     for d in &dirs {
         let s = summary(d);
         assert_eq!(s["missing_radio"], 0, "{}: an agent waited for a message its subscriptions missed", d.display());

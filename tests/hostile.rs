@@ -117,7 +117,10 @@ fn reply(
         t.publish(Key::Radio { kind: kind(&old), cell, sender: ME }, encode(&old));
         extra += 1;
     }
-    t.publish(Key::Radio { kind: RadioKind::Response, cell, sender: ME }, b"IK\x06\xff\xff\xff garbage".to_vec());
+    t.publish(
+        Key::Radio { kind: RadioKind::Response, cell, sender: ME },
+        ikt_wire::codec::header_then(b"\xff\xff\xff garbage"),
+    );
     extra += 1;
     sent.uncounted.fetch_add(extra, Ordering::Relaxed);
     past.extend(mine.iter().take(1).cloned());
@@ -132,7 +135,7 @@ fn reply(
     // tick k+1: a robot may choose its next action early, and its body must
     // do in both runs what it does in the silent one.)
     t.publish(Key::Act(ME), encode(&Action { tick: k + 1, ..still.clone() }));
-    t.publish(Key::Act(ME), vec![0x49, 0x4b, 0x06, 0x00]);
+    t.publish(Key::Act(ME), ikt_wire::codec::header_then(&[0]));
     sent.actions.fetch_add(4, Ordering::Relaxed);
 }
 

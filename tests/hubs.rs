@@ -102,7 +102,7 @@ fn forged_and_garbage_hub_batches_are_counted_and_the_run_is_unchanged() {
         &Security::Plain,
     )
     .unwrap();
-    let junk = b"IK\x06\xff\xff\xff\xff junk".to_vec();
+    let junk = ikt_wire::codec::header_then(b"\xff\xff\xff\xff junk");
     let rk = RadioKey::new(RadioKind::Query, Cell { x: 0, y: 0 }, RobotId(3));
     // Up: garbage (1), a chunk naming hub 5 on hub 0's key (1), hub 5 speaking
     // for robot 3, which hub 0 serves: its presence, action and radio (3).

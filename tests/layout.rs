@@ -53,6 +53,7 @@ fn crates_depend_only_as_the_dependency_rule_says() {
         ("ikt-launch", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent"][..]),
         ("ikt-fuzz", &["ikt-wire", "ikt-bt", "ikt-world", "ikt-agent"][..]),
         ("ikt-examples", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent", "ikt-launch"][..]),
+        ("ikt-python", &["ikt-net", "ikt-world", "ikt-launch"][..]),
     ]);
     for member in &members {
         let rule = allowed.get(member.as_str()).unwrap_or_else(|| panic!("{member} is not in the dependency rule"));

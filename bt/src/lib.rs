@@ -3,7 +3,8 @@
 //! BehaviorTree.CPP XML and Graphviz exports (`export`), BehaviorTree.CPP
 //! XML in (`import`: trees authored in Groot2), and knowledge
 //! (`knowledge`: items Sequence(s_q, T_ka*), merging into T_NK, the
-//! eavesdrop buffer, algorithms 1 and 2 of the paper). A robot of one's own
+//! eavesdrop buffer, algorithms 1 and 2 of the paper), and a robot group's
+//! own tree read into items (`group`). A robot of one's own
 //! can use it without the rest of the project.
 //!
 //! ```
@@ -31,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod export;
+pub mod group;
 pub mod import;
 pub mod knowledge;
 pub mod stringbt;

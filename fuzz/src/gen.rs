@@ -226,7 +226,14 @@ pub fn setup(u: &mut Unstructured, robot_type: RobotType, modality: Modality, ro
     let mut s = ikt_agent::fixtures::setup(robot_type, modality, robots);
     s.seed = u.arbitrary().unwrap_or(1);
     for _ in 0..u.int_in_range(0..=3u8).unwrap_or(0) {
-        match u.int_in_range(0..=14u8).unwrap_or(0) {
+        match u.int_in_range(0..=15u8).unwrap_or(0) {
+            15 => {
+                // A group's own items: valid, invalid or garbage text.
+                let n = u.int_in_range(0..=3usize).unwrap_or(0);
+                s.prior = ikt_wire::msg::Prior::Items(
+                    (0..n).map(|_| ikt_wire::msg::PriorItem { s_q: s_q_text(u), t_ka: tree_text(u, 3) }).collect(),
+                )
+            }
             0 => s.robots = u.arbitrary().unwrap_or(0),
             1 => s.arena = [f64_edge(u), f64_edge(u)],
             2 => s.comm_range = f64_edge(u),

@@ -194,7 +194,7 @@ pub fn agent_bytes(data: &[u8]) {
     } else {
         ikt_agent::fixtures::setup(rt, m, 10)
     };
-    let valid = setup.validate().is_ok();
+    let valid = ikt_agent::agent::knowledge_for(&setup).is_ok();
     let mut a = Agent::new(me);
     let mut out = Outbox::new();
     let first = sample(&mut u, 0, Some(setup), vec![]);

@@ -100,7 +100,7 @@ fn write_seed_corpus() {
             body: RadioBody::Response { querier: RobotId(1), s_q: item.s_q_text(), subtree: item.t_ka_text() },
         }),
         encode(&ikt_wire::msg::Report::default()),
-        b"IK\x06".to_vec(),
+        ikt_wire::codec::header_then(b""),
     ];
     for (i, b) in codec.into_iter().enumerate() {
         write("codec", i, &raw(b));

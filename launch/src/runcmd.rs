@@ -132,10 +132,12 @@ pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<
     if let Some(s) = seed {
         sets.push(format!("seed={s}"));
     }
-    Scenario::from_toml(&text, &sets).map_err(|e| format!("{}: {e}", path.display()))
+    let dir = path.parent().unwrap_or(Path::new("."));
+    Scenario::from_toml_in(&text, &sets, dir).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-fn bar(total: u64, quiet: bool) -> ProgressBar {
+/// The run's progress bar (hidden when `quiet`).
+pub fn bar(total: u64, quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }

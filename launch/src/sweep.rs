@@ -76,14 +76,21 @@ fn parse_shard(s: &str) -> Result<Shard, String> {
     Ok(Shard { index, of })
 }
 
-fn load_study(path: &Path) -> Result<(Study, Scenario, String), String> {
+/// A study's base scenario: its text and the folder a group's `tree` is relative to.
+struct Base {
+    text: String,
+    dir: std::path::PathBuf,
+}
+
+fn load_study(path: &Path) -> Result<(Study, Scenario, Base), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let study: Study = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     study.check().map_err(|e| format!("{}: {e}", path.display()))?;
     let base = path.parent().unwrap_or(Path::new(".")).join(&study.scenario);
     let base_text = std::fs::read_to_string(&base).map_err(|e| format!("{}: {e}", base.display()))?;
-    let sc = Scenario::from_toml(&base_text, &[]).map_err(|e| format!("{}: {e}", base.display()))?;
-    Ok((study, sc, base_text))
+    let dir = base.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let sc = Scenario::from_toml_in(&base_text, &[], &dir).map_err(|e| format!("{}: {e}", base.display()))?;
+    Ok((study, sc, Base { text: base_text, dir }))
 }
 
 fn read_trial(dir: &Path) -> Option<(Summary, Vec<Row>)> {
@@ -105,7 +112,7 @@ struct Job {
 /// `ikt sweep`: exit status 0 when every trial finished and the report was written.
 pub fn main(a: &SweepArgs, exe: &Path) -> i32 {
     match sweep(a, exe) {
-        Ok(failed) => i32::from(failed > 0),
+        Ok(done) => i32::from(done.failed > 0),
         Err(e) => {
             eprintln!("ikt sweep: {e}");
             2
@@ -113,7 +120,17 @@ pub fn main(a: &SweepArgs, exe: &Path) -> i32 {
     }
 }
 
-fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
+/// What a sweep did: its studies' folders (in the order given) and how many trials failed.
+#[derive(Clone, Debug)]
+pub struct Swept {
+    /// Each study's name and result folder.
+    pub dirs: Vec<(String, PathBuf)>,
+    /// Trials that failed or were stopped (kept on disk, run again next time).
+    pub failed: usize,
+}
+
+/// Run the studies (`exe` is the `ikt` binary, needed only with `--layout processes`).
+pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
     let mut loaded = vec![];
     for p in &a.studies {
         loaded.push(load_study(p)?);
@@ -127,9 +144,9 @@ fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
     });
     let mut results = vec![];
     let mut failed = 0;
-    for (study, _, base_text) in loaded {
+    for (study, _, base) in loaded {
         let dir = if a.studies.len() == 1 { out.clone() } else { out.join(&study.name) };
-        let r = run_study(a, exe, study, &base_text, &dir)?;
+        let r = run_study(a, exe, study, &base, &dir)?;
         failed += r.failures.len();
         if a.shard.is_none() {
             plots::draw_all(&r)?;
@@ -148,7 +165,7 @@ fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
                 sh.index, sh.of
             );
         }
-        return Ok(failed);
+        return Ok(Swept { dirs: results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect(), failed });
     }
     if results.len() > 1 {
         let text = report::combined(&results, &command_line());
@@ -166,14 +183,14 @@ fn sweep(a: &SweepArgs, exe: &Path) -> Result<usize, String> {
             );
         }
     }
-    Ok(failed)
+    Ok(Swept { dirs: results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect(), failed })
 }
 
 fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
 
-fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Path) -> Result<StudyResult, String> {
+fn run_study(a: &SweepArgs, exe: &Path, study: Study, base: &Base, dir: &Path) -> Result<StudyResult, String> {
     let started = Instant::now();
     let points = points(&study.grid, &study.variants)?;
     let trials = a.trials.unwrap_or(study.trials);
@@ -200,8 +217,8 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base_text: &str, dir: &Pat
             let mut sets = fixed.clone();
             sets.extend(p.sets(&study.variants));
             sets.push(format!("seed={seed}"));
-            let scenario =
-                Scenario::from_toml(base_text, &sets).map_err(|e| format!("{} {}: {e}", study.name, p.label()))?;
+            let scenario = Scenario::from_toml_in(&base.text, &sets, &base.dir)
+                .map_err(|e| format!("{} {}: {e}", study.name, p.label()))?;
             match read_trial(&tdir) {
                 // Resumable: a finished trial of the same scenario is not run again.
                 Some((s, rows))

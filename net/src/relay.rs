@@ -511,7 +511,7 @@ mod tests {
             ],
         };
         w.publish(Key::HubDown(HubId(10)), encode(&chunk));
-        w.publish(Key::HubDown(HubId(10)), b"IK\x06\xff garbage".to_vec());
+        w.publish(Key::HubDown(HubId(10)), ikt_wire::codec::header_then(b"\xff garbage"));
         w.publish(Key::HubDown(HubId(10)), vec![]);
         assert_eq!(
             *seen.lock().unwrap(),

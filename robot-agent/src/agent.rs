@@ -9,15 +9,14 @@
 use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
 use crate::leaves::Ctx;
 use crate::modality::{self, OnAnswer};
-use crate::trees::initial_tree;
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
 use ikt_wire::msg::{
-    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, MAX_RADIO_PER_TICK,
-    MAX_TICK,
+    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, SetupField,
+    MAX_RADIO_PER_TICK, MAX_TICK,
 };
 use ikt_wire::RobotId;
 use rand::SeedableRng;
@@ -94,6 +93,19 @@ impl Queues {
             && self.buffer_bytes <= knowledge::MAX_BUFFERED_BYTES
             && self.recent_queries <= MAX_RECENT_QUERIES
     }
+}
+
+/// The knowledge a robot starts with under this setup, or why the setup is
+/// refused: a field out of bounds, or prior items that are not control
+/// knowledge or break a limit (a group's items come over the network too).
+pub fn knowledge_for(setup: &AgentSetup) -> Result<Knowledge, SetupError> {
+    setup.validate()?;
+    let refused = |reason: String| SetupError { field: SetupField::Prior, reason };
+    let prior = crate::trees::prior_items(&setup.prior).map_err(|e| refused(format!("a prior item: {e}")))?;
+    // The layout is built in and the items were checked; a tree over the
+    // stringBT limits (items near every cap) is refused here.
+    Knowledge::new(crate::trees::tree_with(&prior, setup.modality), prior)
+        .map_err(|e| refused(format!("the tree with these items: {e:?}")))
 }
 
 /// The per-robot generator: ChaCha8 seeded from (seed, robot id).
@@ -234,17 +246,11 @@ impl Agent {
     }
 
     fn init(&mut self, setup: AgentSetup) {
-        if let Err(e) = setup.validate() {
-            tracing::error!(robot = %self.id, "refusing the setup of tick 0: {e}");
-            self.fault = Some(e);
-            return;
-        }
-        let (text, prior) = initial_tree(setup.robot_type, setup.modality);
-        match Knowledge::new(text, prior) {
+        match knowledge_for(&setup) {
             Ok(k) => self.kn = Some(k),
             Err(e) => {
-                // Every built-in tree parses (tested); this only guards the type.
-                tracing::error!(robot = %self.id, "built-in tree for {:?}: {e:?}", setup.robot_type);
+                tracing::error!(robot = %self.id, "refusing the setup of tick 0: {e}");
+                self.fault = Some(e);
                 return;
             }
         }
@@ -680,6 +686,7 @@ mod tests {
     use ikt_bt::knowledge::s_q_for;
     use ikt_wire::model::{Model, Responders};
     use ikt_wire::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
+    use ikt_wire::msg::{Prior, MAX_PRIOR_BYTES, MAX_PRIOR_ITEMS};
     use ikt_wire::Modality;
     use ikt_wire::{Colour, RobotType};
 
@@ -948,6 +955,27 @@ mod tests {
         (a, out)
     }
 
+    const SEEN: &str = "<sq><c>(target_seen)<e>";
+    fn item(s_q: &str, t_ka: &str) -> ikt_wire::msg::PriorItem {
+        ikt_wire::msg::PriorItem { s_q: s_q.into(), t_ka: t_ka.into() }
+    }
+
+    #[test]
+    fn a_group_of_ones_own_starts_with_its_items_and_answers_with_them() {
+        let yellow = "<sq><iv><c>(obstacle_near)<e><a>(pick)<a>(dest_yellow)<e>";
+        let s = AgentSetup {
+            prior: Prior::Items(vec![item("<sq><c>(target_seen)<c>(target_is_yellow)<e>", yellow)]),
+            ..setup(RobotType::Ignorant, Modality::Qru, Model::default())
+        };
+        let (a, _) = with_setup(s);
+        assert!(a.fault().is_none());
+        let k = a.knowledge().unwrap();
+        assert_eq!(k.known_colours().iter().collect::<Vec<_>>(), [Colour::Yellow]);
+        let t_ka = k.subtree_for(&knowledge::s_q_for(Colour::Yellow)).unwrap();
+        assert_eq!(ikt_bt::stringbt::print(t_ka), yellow, "what it teaches is its own T_ka*");
+        assert!(k.text().contains(yellow), "and it is in its T_PK");
+    }
+
     #[test]
     fn every_bad_setup_field_is_refused_by_name_and_nothing_runs() {
         use ikt_wire::msg::SetupField as F;
@@ -978,6 +1006,12 @@ mod tests {
             // A huge hearing disc over tiny cells: billions of cells.
             (F::RadioCell, AgentSetup { comm_range: 1e12, radio_cell: 1.0, ..ok() }),
             (F::HearingMargin, AgentSetup { hearing_margin: f64::NAN, ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Colours(ikt_wire::types::ColourSet(0x10)), ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Items(vec![item("<sq><c>(target_seen)<e>", "<a>(query)")]), ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Items(vec![item("<a>(pick)", "<a>(pick)")]), ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Items(vec![item("<sq><c>(target_seen)<e>", "<a>(pi")]), ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Items(vec![item(SEEN, "<a>(pick)"); MAX_PRIOR_ITEMS + 1]), ..ok() }),
+            (F::Prior, AgentSetup { prior: Prior::Items(vec![item(SEEN, &"x".repeat(MAX_PRIOR_BYTES))]), ..ok() }),
         ];
         for (field, s) in cases {
             let (a, out) = with_setup(s.clone());

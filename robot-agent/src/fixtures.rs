@@ -11,7 +11,7 @@ use ikt_wire::{Modality, RobotType};
 /// radio range 200, no zones, waits of 50 ticks, the default model.
 pub fn setup(robot_type: RobotType, modality: Modality, robots: u16) -> AgentSetup {
     AgentSetup {
-        robot_type,
+        prior: robot_type.prior(),
         modality,
         seed: 1,
         robots,

@@ -10,8 +10,9 @@
 //! T_Mod: the modality's sub-tree (pre-coded per modality, as in the paper;
 //!       `crate::modality`).
 
-use ikt_bt::knowledge::Item;
+use ikt_bt::knowledge::{Item, Rejected};
 use ikt_bt::stringbt;
+use ikt_wire::msg::Prior;
 use ikt_wire::{Modality, RobotType};
 
 const T_C: &str = "<st:T_C><sl><sq><c>(waiting)<a>(wait)<e><sq><c>(obstacle_near)<a>(avoid)<e><e><e>";
@@ -23,9 +24,23 @@ const T_F: &str = "<st:T_F><a>(random_walk)<e>";
 /// The initial T_ikt text of a robot type and modality, with its prior items.
 pub fn initial_tree(t: RobotType, m: Modality) -> (String, Vec<Item>) {
     let prior: Vec<Item> = t.prior_knowledge().iter().map(Item::for_colour).collect();
+    (tree_with(&prior, m), prior)
+}
+
+/// The initial T_ikt text with these items in T_PK, under modality `m`.
+pub fn tree_with(prior: &[Item], m: Modality) -> String {
     let pk: String = prior.iter().map(|i| stringbt::print(&i.tree())).collect();
     let control = format!("<st:T_Control><sl>{T_C}{T_CK}<st:T_PK><sl>{pk}<e><e>{T_NK}{T_F}<e><e>");
-    (format!("<st:T_ikt><pl:1>{control}{}<e><e>", crate::modality::tree(m)), prior)
+    format!("<st:T_ikt><pl:1>{control}{}<e><e>", crate::modality::tree(m))
+}
+
+/// The items of a setup's prior knowledge; a group's own items are checked
+/// as received knowledge is (the setup came over the network).
+pub fn prior_items(p: &Prior) -> Result<Vec<Item>, Rejected> {
+    match p {
+        Prior::Colours(c) => Ok(c.iter().map(Item::for_colour).collect()),
+        Prior::Items(v) => v.iter().map(|i| Item::from_wire(&i.s_q, &i.t_ka)).collect(),
+    }
 }
 
 #[cfg(test)]

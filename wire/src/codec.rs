@@ -7,11 +7,21 @@ use std::fmt;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"IK";
 /// The third byte: bumped whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u8 = 6;
+pub const PROTOCOL_VERSION: u8 = 7;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;
 const HEADER: usize = 3;
+
+/// The header of every message of this protocol version, for tests that
+/// forge bytes after a valid header (no literal to bump with the version).
+pub fn header_then(rest: &[u8]) -> Vec<u8> {
+    let mut v = Vec::with_capacity(HEADER + rest.len());
+    v.extend_from_slice(&MAGIC);
+    v.push(PROTOCOL_VERSION);
+    v.extend_from_slice(rest);
+    v
+}
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 /// Why received bytes were not a message.
@@ -124,7 +134,7 @@ mod tests {
             any::<[u64; 6]>(),
         )
             .prop_map(|(robot_type, modality, seed, robots, zones, w)| AgentSetup {
-                robot_type,
+                prior: robot_type.prior(),
                 modality,
                 seed,
                 robots,

@@ -199,7 +199,7 @@ mod tests {
 
     #[test]
     fn garbage_and_oversized_chunks_are_errors() {
-        assert!(decode_up(b"IK\x06\xff\xff\xff").is_err());
+        assert!(decode_up(&crate::codec::header_then(b"\xff\xff\xff")).is_err());
         assert!(decode_down(&[]).is_err());
         let mut big = codec::encode(&DownChunk { items: vec![] });
         big.resize(MAX_BATCH + 1, 0);

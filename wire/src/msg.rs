@@ -2,7 +2,7 @@
 //! keys, robot <-> robot messages on `radio/...` keys, telemetry as JSON.
 
 use crate::counters::Counters;
-use crate::types::{Colour, ColourSet, Modality, RobotId, RobotType};
+use crate::types::{Colour, ColourSet, Modality, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Position and heading (radians, 0 = +x, counter-clockwise) in arena units.
@@ -69,8 +69,8 @@ impl Zone {
 /// so a robot process needs only its run name, its id and an endpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentSetup {
-    /// What the robot knows at the start.
-    pub robot_type: RobotType,
+    /// What the robot knows at the start (its T_PK).
+    pub prior: Prior,
     /// The knowledge-transfer modality.
     pub modality: Modality,
     /// The scenario seed (the robot seeds its generator from it and its id).
@@ -110,6 +110,41 @@ pub struct AgentSetup {
     pub model: crate::model::Model,
 }
 
+/// What a robot knows before the mission starts: the items of its T_PK.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Prior {
+    /// The foraging item of each of these colours (the built-in robot types,
+    /// and groups given `colours`).
+    Colours(ColourSet),
+    /// A group's own items, from its tree (stringBT), checked by the agent as
+    /// received knowledge is: control leaves only, within the limits.
+    Items(Vec<PriorItem>),
+}
+
+/// One item of a group's own tree, as stringBT.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PriorItem {
+    /// s_q: a Sequence of conditions.
+    pub s_q: String,
+    /// T_ka*: the action sub-tree.
+    pub t_ka: String,
+}
+
+/// At most this many items in a group's own tree.
+pub const MAX_PRIOR_ITEMS: usize = 64;
+/// At most this many bytes of them (s_q and T_ka* text).
+pub const MAX_PRIOR_BYTES: usize = 32 * 1024;
+
+impl Prior {
+    /// The bytes of its items' text (0 for colours).
+    pub fn bytes(&self) -> usize {
+        match self {
+            Prior::Colours(_) => 0,
+            Prior::Items(v) => v.iter().map(|i| i.s_q.len() + i.t_ka.len()).sum(),
+        }
+    }
+}
+
 /// The latest tick a sample may name: far beyond any run (about 8900 years
 /// at 1000 ticks/s), and low enough that a tick plus two timers cannot overflow.
 pub const MAX_TICK: u64 = 1 << 48;
@@ -122,6 +157,8 @@ pub const MAX_RADIO_WAIT_MS: u64 = 3_600_000;
 /// A field of [`AgentSetup`], as named in errors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SetupField {
+    /// `prior`.
+    Prior,
     /// `robots`.
     Robots,
     /// `arena`.
@@ -158,6 +195,7 @@ impl SetupField {
     /// The field's name in [`AgentSetup`].
     pub fn name(self) -> &'static str {
         match self {
+            SetupField::Prior => "prior",
             SetupField::Robots => "robots",
             SetupField::Arena => "arena",
             SetupField::Zones => "zones",
@@ -226,6 +264,16 @@ impl AgentSetup {
         };
         if self.robots == 0 {
             return bad(F::Robots, "must be at least 1".into());
+        }
+        match &self.prior {
+            Prior::Colours(c) if c.0 > 0x0f => return bad(F::Prior, format!("colour mask {:#x} names no colour", c.0)),
+            Prior::Items(v) if v.len() > MAX_PRIOR_ITEMS => {
+                return bad(F::Prior, format!("{} items, at most {MAX_PRIOR_ITEMS}", v.len()))
+            }
+            p if p.bytes() > MAX_PRIOR_BYTES => {
+                return bad(F::Prior, format!("{} bytes of items, at most {MAX_PRIOR_BYTES}", p.bytes()))
+            }
+            _ => {}
         }
         positive(F::Arena, self.arena[0])?;
         positive(F::Arena, self.arena[1])?;
@@ -445,6 +493,20 @@ pub struct Telemetry {
     /// The stringBT trees that changed since the previous frame.
     #[serde(default)]
     pub trees: Vec<TreeView>,
+    /// The run's groups (built-in types with robots, then the scenario's own).
+    #[serde(default)]
+    pub groups: Vec<GroupView>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A group in a telemetry frame.
+pub struct GroupView {
+    /// Its name.
+    pub name: String,
+    /// Its first robot id.
+    pub first: u16,
+    /// How many robots.
+    pub count: u16,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -475,6 +537,9 @@ pub struct RobotView {
     pub known: Vec<Colour>,
     /// False once the world has recorded it dead.
     pub alive: bool,
+    /// Its group: an index into the frame's `groups`.
+    #[serde(default)]
+    pub group: u16,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

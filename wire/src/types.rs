@@ -179,6 +179,11 @@ impl RobotType {
         }
     }
 
+    /// What a robot of this type is told it knows (tick 0's setup).
+    pub fn prior(self) -> crate::msg::Prior {
+        crate::msg::Prior::Colours(self.prior_knowledge())
+    }
+
     /// The colours this type knows before the mission starts.
     pub fn prior_knowledge(self) -> ColourSet {
         match self {

@@ -85,7 +85,8 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     if let Some(s) = args.seed {
         sets.push(format!("seed={s}"));
     }
-    let scenario = Scenario::from_toml(&text, &sets).map_err(|e| bad(e.to_string()))?;
+    let dir = args.scenario.parent().unwrap_or(std::path::Path::new("."));
+    let scenario = Scenario::from_toml_in(&text, &sets, dir).map_err(|e| bad(e.to_string()))?;
     let keys = Keys::new(RunName::new(&args.run).map_err(bad)?);
     let (role, endpoints) = if args.connect.is_empty() {
         (Role::Router, Endpoints { listen: args.listen.clone(), connect: vec![] })

@@ -6,6 +6,7 @@
 
 use ikt_wire::counters::Counters;
 use ikt_wire::msg::RobotState;
+use ikt_wire::Colour;
 use serde::{Deserialize, Serialize};
 
 /// One row of `timeseries.csv`.
@@ -17,6 +18,8 @@ pub struct Row {
     pub collected: [u32; 4],
     /// Robots knowing 0, 1, .. 4 colours.
     pub levels: [u32; 5],
+    /// The same per group, in the world's group order (columns `<group>/level0` ..).
+    pub group_levels: Vec<[u32; 5]>,
     /// Robots per state, in `RobotState::ALL` order.
     pub states: [u32; 7],
     /// Robots the world has declared dead.
@@ -39,8 +42,8 @@ impl Row {
         Counters::ALL.iter().filter(|c| !c.layout_dependent)
     }
 
-    /// The column names, in order.
-    pub fn header() -> Vec<&'static str> {
+    /// The column names, in order, for a run with these groups.
+    pub fn header(groups: &[&str]) -> Vec<String> {
         let mut h = vec!["tick"];
         h.extend(COLOURS);
         h.push("total");
@@ -48,6 +51,10 @@ impl Row {
         h.extend(RobotState::ALL.iter().map(|s| s.name()));
         h.push("dead");
         h.extend(Row::written().map(|c| c.name));
+        let mut h: Vec<String> = h.into_iter().map(str::to_string).collect();
+        for g in groups {
+            h.extend(LEVELS.iter().map(|l| format!("{g}/{l}")));
+        }
         h
     }
 
@@ -60,6 +67,7 @@ impl Row {
         v.extend(self.states.iter().map(u32::to_string));
         v.push(self.dead.to_string());
         v.extend(Row::written().map(|c| (c.get)(&self.counters).to_string()));
+        v.extend(self.group_levels.iter().flatten().map(u32::to_string));
         v
     }
 
@@ -84,10 +92,14 @@ impl Row {
         })
     }
 
-    /// Write rows (with the header if `header`).
-    pub fn write_csv<W: std::io::Write>(w: &mut csv::Writer<W>, rows: &[Row], header: bool) -> csv::Result<()> {
-        if header {
-            w.write_record(Row::header())?;
+    /// Write rows, after the header for these groups if one is given.
+    pub fn write_csv<W: std::io::Write>(
+        w: &mut csv::Writer<W>,
+        rows: &[Row],
+        header: Option<&[&str]>,
+    ) -> csv::Result<()> {
+        if let Some(groups) = header {
+            w.write_record(Row::header(groups))?;
         }
         for r in rows {
             w.write_record(r.record())?;
@@ -96,18 +108,37 @@ impl Row {
     }
 
     /// Read `timeseries.csv`, columns by name: a column missing from an older
-    /// file reads as 0, an unknown column is ignored, a bad number is an error.
+    /// file reads as 0, an unknown column is ignored, a bad number is an error;
+    /// group columns fill `group_levels` in the order the groups come.
     pub fn read_csv<R: std::io::Read>(r: R) -> Result<Vec<Row>, String> {
         let mut rd = csv::Reader::from_reader(r);
         let header: Vec<String> = rd.headers().map_err(|e| e.to_string())?.iter().map(str::to_string).collect();
+        let mut groups: Vec<&str> = Vec::new();
+        // Per column: (group index, level) if it is a group's level column.
+        let group_col: Vec<Option<(usize, usize)>> = header
+            .iter()
+            .map(|h| {
+                let (g, l) = h.rsplit_once('/')?;
+                let l = LEVELS.iter().position(|x| *x == l)?;
+                let k = groups.iter().position(|x| *x == g).unwrap_or_else(|| {
+                    groups.push(g);
+                    groups.len() - 1
+                });
+                Some((k, l))
+            })
+            .collect();
         let mut rows = Vec::new();
         for rec in rd.records() {
             let rec = rec.map_err(|e| e.to_string())?;
-            let mut row = Row::default();
-            for (name, v) in header.iter().zip(rec.iter()) {
+            let mut row = Row { group_levels: vec![[0; 5]; groups.len()], ..Row::default() };
+            for ((name, v), gc) in header.iter().zip(rec.iter()).zip(&group_col) {
                 let n: u64 = v.parse().map_err(|_| format!("timeseries.csv: column {name}: {v:?} is not a count"))?;
                 let small = u32::try_from(n).unwrap_or(u32::MAX);
                 let pos = |names: &[&str]| names.iter().position(|x| x == name);
+                if let Some(l) = gc.and_then(|(k, l)| row.group_levels.get_mut(k).and_then(|g| g.get_mut(l))) {
+                    *l = small;
+                    continue;
+                }
                 match name.as_str() {
                     "tick" => row.tick = n,
                     "total" | "" => {}
@@ -197,6 +228,9 @@ pub struct Summary {
     pub eq_percent: f64,
     /// Robots knowing 0, 1, .. 4 colours at the end.
     pub knowledge_levels: [u32; 5],
+    /// The run's groups (the built-in types with robots, then the scenario's own).
+    #[serde(default)]
+    pub groups: Vec<GroupSummary>,
     /// Robots recorded dead, by id.
     pub dead_robots: Vec<u16>,
     /// Seconds from tick 0 to the end.
@@ -210,6 +244,25 @@ pub struct Summary {
     /// `"updates": {"query": ..}`).
     #[serde(flatten, with = "ikt_wire::counters::nested")]
     pub counters: Counters,
+}
+
+/// A group in `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroupSummary {
+    /// Its name.
+    pub name: String,
+    /// Its robots' ids: `first` .. `first + count - 1`.
+    pub first: u16,
+    /// How many robots.
+    pub count: u16,
+    /// The colours it knew at the start.
+    pub known_at_start: Vec<Colour>,
+    /// Its prior items (T_k in stringBT): what the others can learn from it.
+    pub items: Vec<String>,
+    /// Its robots knowing 0, 1, .. 4 colours at the end.
+    pub knowledge_levels: [u32; 5],
+    /// Their mean knowledge level at the end.
+    pub mean_level: f64,
 }
 
 /// The world's network handling in a run: messages through its transport
@@ -292,12 +345,13 @@ mod tests {
             tick: 300,
             collected: [1, 2, 3, 4],
             levels: [5, 6, 7, 8, 9],
+            group_levels: vec![[1, 2, 0, 0, 0], [0, 0, 0, 0, 4]],
             states: [1, 0, 2, 0, 3, 0, 4],
             dead: 1,
             counters: c,
         };
         let mut w = csv::Writer::from_writer(Vec::new());
-        Row::write_csv(&mut w, &[row.clone(), row.clone()], true).unwrap();
+        Row::write_csv(&mut w, &[row.clone(), row.clone()], Some(&["ignorant", "scouts"])).unwrap();
         let bytes = w.into_inner().unwrap();
         assert_eq!(Row::read_csv(&bytes[..]).unwrap(), vec![row.clone(), row.clone()]);
         assert_eq!(row.value("updates_query"), Some(c.updates_query as f64));
@@ -309,6 +363,7 @@ mod tests {
         for e in Counters::ALL {
             assert_eq!(header.split(',').any(|h| h == e.name), !e.layout_dependent, "{}", e.name);
         }
+        assert!(header.ends_with("scouts/level3,scouts/level4"), "{header}");
     }
 
     #[test]
@@ -337,6 +392,15 @@ mod tests {
             collected: Collected::of([1, 0, 0, 0]),
             eq_percent: 50.0,
             knowledge_levels: [1, 1, 0, 0, 0],
+            groups: vec![GroupSummary {
+                name: "scouts".into(),
+                first: 0,
+                count: 2,
+                known_at_start: vec![Colour::Red],
+                items: vec!["<st:T_k><sq><c>(target_seen)<c>(target_is_red)<a>(pick)<e><e>".into()],
+                knowledge_levels: [0, 1, 1, 0, 0],
+                mean_level: 1.5,
+            }],
             dead_robots: vec![],
             wall_seconds: 1.0,
             ticks_per_second: 10.0,
@@ -354,6 +418,8 @@ mod tests {
         assert_eq!(j["updates"]["total"], 3);
         assert_eq!(j["radio"]["sent"], 4);
         assert_eq!(j["collected"]["total"], 1);
+        assert_eq!(j["groups"][0]["name"], "scouts");
+        assert_eq!(j["groups"][0]["known_at_start"][0], "red");
         let back: Summary = serde_json::from_value(j.clone()).unwrap();
         assert_eq!(back, s);
         assert_eq!(j["world"]["messages_per_tick"], 8.0);

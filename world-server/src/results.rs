@@ -22,7 +22,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 pub fn timeseries_csv(r: &RunResult) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     // Writing to memory cannot fail.
-    let _ = crate::metrics::Row::write_csv(&mut w, &r.rows, true);
+    let names: Vec<&str> = r.summary.groups.iter().map(|g| g.name.as_str()).collect();
+    let _ = crate::metrics::Row::write_csv(&mut w, &r.rows, Some(&names));
     w.into_inner().unwrap_or_default()
 }
 
@@ -45,14 +46,16 @@ impl TrialWriter {
         }
         write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
         let mut csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
-        crate::metrics::Row::write_csv(&mut csv, &[], true).map_err(std::io::Error::other)?;
+        let groups = scenario.groups();
+        let names: Vec<&str> = groups.iter().map(|g| g.name.as_str()).collect();
+        crate::metrics::Row::write_csv(&mut csv, &[], Some(&names)).map_err(std::io::Error::other)?;
         csv.flush()?;
         Ok(TrialWriter { dir: dir.to_path_buf(), csv })
     }
 
     /// Append rows and flush them to the file.
     pub fn rows(&mut self, rows: &[crate::metrics::Row]) -> std::io::Result<()> {
-        crate::metrics::Row::write_csv(&mut self.csv, rows, false).map_err(std::io::Error::other)?;
+        crate::metrics::Row::write_csv(&mut self.csv, rows, None).map_err(std::io::Error::other)?;
         self.csv.flush()
     }
 

@@ -2,11 +2,15 @@
 //! (the original simulator's, divided by 3), read from TOML, overridden with
 //! `--set key=value`, and validated with errors that name the key.
 
+use ikt_bt::group::{self, Format};
+use ikt_bt::knowledge::Item;
 use ikt_wire::model::Model;
-use ikt_wire::msg::{AgentSetup, SetupField, Zone, MAX_TICK};
+use ikt_wire::msg::{AgentSetup, Prior, PriorItem, SetupField, Zone, MAX_TICK};
+use ikt_wire::types::ColourSet;
 use ikt_wire::{Colour, Modality, RobotType};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::path::Path;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -63,6 +67,49 @@ pub struct Robots {
     pub yellow: u16,
     /// Knowing blue.
     pub blue: u16,
+    /// Groups of one's own (`[[robots.group]]`), after the built-in types.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub group: Vec<Group>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+/// A group of robots of one's own: a name, a count, and what they know at the
+/// start, either colours (the built-in item for each) or a tree of their own.
+pub struct Group {
+    /// Its name in `summary.json`, `timeseries.csv` and the viewer.
+    pub name: String,
+    /// How many robots.
+    pub count: u16,
+    /// The colours it knows (the foraging item of each).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colours: Option<Vec<Colour>>,
+    /// A file holding its T_PK items (BehaviorTree.CPP XML or stringBT),
+    /// relative to the scenario file; read when the scenario is loaded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tree: Option<String>,
+    /// Its items as stringBT, written inline or filled from `tree` on load
+    /// (so a run's `scenario.toml` carries the tree it ran; this one counts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stringbt: Option<String>,
+}
+
+/// A group as a run uses it: the built-in types with robots, then the
+/// scenario's own groups, with ids given out in that order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupPlan {
+    /// Its name (a built-in type's is the type's).
+    pub name: String,
+    /// Its first robot id.
+    pub first: u16,
+    /// How many robots.
+    pub count: u16,
+    /// What its robots are told they know.
+    pub prior: Prior,
+    /// The colours that knowledge is about (the level at the start).
+    pub known: ColourSet,
+    /// Its items in stringBT (T_k each), for the summary.
+    pub items: Vec<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -180,7 +227,7 @@ impl Default for Scenario {
 
 impl Default for Robots {
     fn default() -> Self {
-        Robots { ignorant: 39, multi: 1, red: 0, green: 0, yellow: 0, blue: 0 }
+        Robots { ignorant: 39, multi: 1, red: 0, green: 0, yellow: 0, blue: 0, group: vec![] }
     }
 }
 
@@ -261,7 +308,57 @@ fn err(key: &str, reason: impl Into<String>) -> ScenarioError {
 impl Robots {
     /// All robots.
     pub fn total(&self) -> usize {
-        [self.ignorant, self.multi, self.red, self.green, self.yellow, self.blue].iter().map(|n| *n as usize).sum()
+        [self.ignorant, self.multi, self.red, self.green, self.yellow, self.blue]
+            .iter()
+            .map(|n| *n as usize)
+            .sum::<usize>()
+            + self.group.iter().map(|g| g.count as usize).sum::<usize>()
+    }
+
+    /// Robots per built-in type, in id order.
+    pub fn of_types(&self) -> [(RobotType, u16); 6] {
+        [
+            (RobotType::Ignorant, self.ignorant),
+            (RobotType::Multi, self.multi),
+            (RobotType::Red, self.red),
+            (RobotType::Green, self.green),
+            (RobotType::Yellow, self.yellow),
+            (RobotType::Blue, self.blue),
+        ]
+    }
+}
+
+/// Longest group name.
+pub const MAX_GROUP_NAME: usize = 32;
+
+impl Group {
+    /// Its items: the built-in one per colour, or its tree's.
+    fn items(&self) -> Result<Vec<Item>, String> {
+        match (&self.colours, &self.stringbt) {
+            (Some(c), None) => Ok(c.iter().map(|c| Item::for_colour(*c)).collect()),
+            (None, Some(text)) => group::items_from_text(text, Format::StringBt).map_err(|e| e.to_string()),
+            _ => Err("give either `colours` or a tree (`tree` or `stringbt`)".into()),
+        }
+    }
+
+    /// Read `tree` (relative to `dir`) into `stringbt`, unless it is there.
+    fn resolve(&mut self, key: &str, dir: &Path) -> Result<(), ScenarioError> {
+        let (Some(file), None) = (&self.tree, &self.stringbt) else { return Ok(()) };
+        let path = dir.join(file);
+        let shown = path.display();
+        let meta = std::fs::metadata(&path).map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
+        if meta.len() > ikt_bt::import::MAX_XML_BYTES as u64 {
+            return Err(err(
+                &format!("{key}.tree"),
+                format!("{shown}: {} bytes, at most {}", meta.len(), ikt_bt::import::MAX_XML_BYTES),
+            ));
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
+        let items = group::items_from_text(&text, Format::guess(&text))
+            .map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
+        let body: String = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
+        self.stringbt = Some(format!("<sl>{body}<e>"));
+        Ok(())
     }
 }
 
@@ -282,15 +379,25 @@ impl Targets {
 }
 
 impl Scenario {
-    /// Parse TOML text, apply `key=value` overrides, validate.
+    /// Parse TOML text, apply `key=value` overrides, validate; a group's
+    /// `tree` file is looked for from the current directory.
     pub fn from_toml(text: &str, sets: &[String]) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_in(text, sets, Path::new("."))
+    }
+
+    /// [`Scenario::from_toml`] for the text of a file in `dir`: a group's
+    /// `tree` is relative to it.
+    pub fn from_toml_in(text: &str, sets: &[String], dir: &Path) -> Result<Scenario, ScenarioError> {
         let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(e, text))?;
         for s in sets {
             apply_set(&mut table, s)?;
         }
         // Deserialize from text so that errors carry a position, hence a key.
         let merged = toml::to_string(&table).map_err(|e| err("", e.to_string()))?;
-        let sc: Scenario = toml::from_str(&merged).map_err(|e| toml_error(e, &merged))?;
+        let mut sc: Scenario = toml::from_str(&merged).map_err(|e| toml_error(e, &merged))?;
+        for (i, g) in sc.robots.group.iter_mut().enumerate() {
+            g.resolve(&format!("robots.group[{i}]"), dir)?;
+        }
         sc.validate()?;
         Ok(sc)
     }
@@ -326,11 +433,51 @@ impl Scenario {
         2.0 * self.body.speed
     }
 
-    /// What a robot of this type is told with tick 0.
-    pub fn agent_setup(&self, robot_type: RobotType) -> AgentSetup {
+    /// Every group of the run, built-in types first (ids in this order).
+    /// Only a validated scenario's groups all parse; one that does not is
+    /// left out, which `validate` refuses.
+    pub fn groups(&self) -> Vec<GroupPlan> {
+        let mut v = Vec::new();
+        let mut first = 0u16;
+        for (t, n) in self.robots.of_types() {
+            if n > 0 {
+                let items = t.prior_knowledge().iter().map(|c| ikt_bt::stringbt::print(&Item::for_colour(c).tree()));
+                let items = items.collect();
+                v.push(GroupPlan {
+                    name: t.name().into(),
+                    first,
+                    count: n,
+                    prior: t.prior(),
+                    known: t.prior_knowledge(),
+                    items,
+                });
+                first = first.saturating_add(n);
+            }
+        }
+        for g in &self.robots.group {
+            let Ok(items) = g.items() else { continue };
+            let mut known = ColourSet::default();
+            for c in items.iter().filter_map(Item::colour) {
+                known.insert(c);
+            }
+            let prior = match &g.colours {
+                Some(_) => Prior::Colours(known),
+                None => {
+                    Prior::Items(items.iter().map(|i| PriorItem { s_q: i.s_q_text(), t_ka: i.t_ka_text() }).collect())
+                }
+            };
+            let printed = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
+            v.push(GroupPlan { name: g.name.clone(), first, count: g.count, prior, known, items: printed });
+            first = first.saturating_add(g.count);
+        }
+        v
+    }
+
+    /// What a robot with this prior knowledge is told with tick 0.
+    pub fn agent_setup(&self, prior: Prior) -> AgentSetup {
         let s = self;
         AgentSetup {
-            robot_type,
+            prior,
             modality: s.modality,
             seed: s.seed,
             robots: s.robots.total().min(u16::MAX as usize) as u16,
@@ -400,6 +547,7 @@ impl Scenario {
         if !self.arena.zone_offset.is_finite() || self.arena.zone_offset < 0.0 {
             return Err(err("arena.zone_offset", "must be a non-negative number"));
         }
+        self.validate_groups()?;
         let n = self.robots.total();
         if n == 0 {
             return Err(err("robots", "a scenario needs at least one robot"));
@@ -462,8 +610,56 @@ impl Scenario {
         }
         // The robots check their setup too (a forged one must not crash
         // them): a scenario the world accepts gives a setup they accept.
-        if let Err(e) = self.agent_setup(RobotType::Ignorant).validate() {
-            return Err(err(setup_key(e.field), e.reason));
+        for g in self.groups() {
+            if let Err(e) = self.agent_setup(g.prior).validate() {
+                return Err(err(setup_key(e.field), e.reason));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_groups(&self) -> Result<(), ScenarioError> {
+        for (i, g) in self.robots.group.iter().enumerate() {
+            let k = |f: &str| format!("robots.group[{i}].{f}");
+            let good = g.name.len() <= MAX_GROUP_NAME
+                && g.name.starts_with(|c: char| c.is_ascii_lowercase())
+                && g.name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '-');
+            if !good {
+                return Err(err(
+                    &k("name"),
+                    format!(
+                        "{:?}: a group name is 1-{MAX_GROUP_NAME} of a-z, 0-9, _ and -, starting with a letter",
+                        g.name
+                    ),
+                ));
+            }
+            if RobotType::ALL.iter().any(|t| t.name() == g.name) {
+                return Err(err(&k("name"), format!("{:?} is a built-in robot type (`robots.{}`)", g.name, g.name)));
+            }
+            if self.robots.group[..i].iter().any(|o| o.name == g.name) {
+                return Err(err(&k("name"), format!("a second group named {:?}", g.name)));
+            }
+            if g.count == 0 {
+                return Err(err(&k("count"), "a group needs at least one robot"));
+            }
+            if let Some(c) = &g.colours {
+                if g.tree.is_some() || g.stringbt.is_some() {
+                    return Err(err(&k("colours"), "give either `colours` or a tree (`tree` or `stringbt`), not both"));
+                }
+                if let Some(d) = c.iter().enumerate().find_map(|(j, x)| c[..j].contains(x).then_some(x)) {
+                    return Err(err(&k("colours"), format!("{d} is named twice")));
+                }
+            }
+            if let Err(e) = g.items() {
+                let field = if g.colours.is_none() && g.stringbt.is_none() && g.tree.is_none() {
+                    "name"
+                } else if g.tree.is_some() {
+                    "tree"
+                } else {
+                    "stringbt"
+                };
+                return Err(err(&k(field), e));
+            }
         }
         Ok(())
     }
@@ -472,6 +668,7 @@ impl Scenario {
 /// The scenario key an agent-setup field comes from.
 fn setup_key(f: SetupField) -> &'static str {
     match f {
+        SetupField::Prior => "robots.group",
         SetupField::Robots => "robots",
         SetupField::Arena => "arena.width",
         SetupField::Zones => "arena.zone_offset",
@@ -634,5 +831,74 @@ mod tests {
         assert_eq!(s.robots.ignorant, 9);
         assert_eq!(s.comm_range, 500.0);
         assert_eq!(s.modality, Modality::Qra);
+    }
+
+    const ITEM: &str = "<sq><c>(target_seen)<c>(target_is_red)<a>(pick)<a>(dest_red)<e>";
+
+    fn group(body: &str) -> String {
+        format!("[robots]\nignorant = 3\n[[robots.group]]\n{body}\n")
+    }
+
+    #[test]
+    fn groups_get_ids_after_the_built_in_types_and_round_trip_resolved() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("trees")).unwrap();
+        std::fs::write(dir.path().join("trees/t.sbt"), format!("\n  {ITEM}\n")).unwrap();
+        let text = format!(
+            "{}[[robots.group]]\nname = \"b\"\ncount = 2\ncolours = [\"blue\", \"green\"]\n",
+            group("name = \"a\"\ncount = 4\ntree = \"trees/t.sbt\"")
+        );
+        let s = Scenario::from_toml_in(&text, &[], dir.path()).unwrap();
+        assert_eq!(s.robots.total(), 3 + 1 + 4 + 2);
+        let g = s.groups();
+        let names: Vec<(&str, u16, u16)> = g.iter().map(|g| (g.name.as_str(), g.first, g.count)).collect();
+        assert_eq!(names, [("ignorant", 0, 3), ("multi", 3, 1), ("a", 4, 4), ("b", 8, 2)]);
+        assert_eq!(g[2].known.iter().collect::<Vec<_>>(), [Colour::Red]);
+        assert!(matches!(&g[2].prior, Prior::Items(v) if v.len() == 1));
+        assert_eq!(g[3].prior, Prior::Colours(g[3].known));
+        // The run's scenario.toml carries the tree: it loads anywhere, file or not.
+        let back = Scenario::from_toml_in(&s.to_toml(), &[], Path::new("/nonexistent")).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.groups(), g);
+    }
+
+    #[test]
+    fn a_bad_group_names_its_key_and_a_bad_file_its_position() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("bad.xml"),
+            "<root BTCPP_format=\"4\">\n <BehaviorTree ID=\"x\">\n  <fly/>\n </BehaviorTree>\n</root>\n",
+        )
+        .unwrap();
+        std::fs::write(dir.path().join("bad.sbt"), "<sq><c>(target_seen)\n<a>(fly)<e>").unwrap();
+        for (body, key, says) in [
+            ("name = \"Bad Name\"\ncount = 1\ncolours = []", "robots.group[0].name", "a-z"),
+            ("name = \"multi\"\ncount = 1\ncolours = []", "robots.group[0].name", "built-in"),
+            ("name = \"a\"\ncount = 0\ncolours = []", "robots.group[0].count", "at least one"),
+            ("name = \"a\"\ncount = 1", "robots.group[0].name", "either"),
+            ("name = \"a\"\ncount = 1\ncolours = [\"red\", \"red\"]", "robots.group[0].colours", "twice"),
+            ("name = \"a\"\ncount = 1\ncolours = [\"red\"]\nstringbt = \"x\"", "robots.group[0].colours", "not both"),
+            ("name = \"a\"\ncount = 1\nstringbt = \"<a>(pick)\"", "robots.group[0].stringbt", "Sequence"),
+            ("name = \"a\"\ncount = 1\ntree = \"missing.xml\"", "robots.group[0].tree", "missing.xml"),
+            ("name = \"a\"\ncount = 1\ntree = \"bad.xml\"", "robots.group[0].tree", "bad.xml: line 3, column"),
+            ("name = \"a\"\ncount = 1\ntree = \"bad.sbt\"", "robots.group[0].tree", "fly"),
+            (
+                "name = \"a\"\ncount = 1\nstringbt = \"<sq><c>(target_seen)<a>(query)<e>\"",
+                "robots.group[0].stringbt",
+                "control task",
+            ),
+            ("name = \"a\"\ncount = 1\ncolour = [\"red\"]", "robots.group", "colour"),
+        ] {
+            let e = Scenario::from_toml_in(&group(body), &[], dir.path()).unwrap_err();
+            assert!(e.key.starts_with(key) && e.to_string().contains(says), "{body}: {e}");
+        }
+        let two = format!(
+            "{}[[robots.group]]\nname = \"a\"\ncount = 1\ncolours = []\n",
+            group("name = \"a\"\ncount = 1\ncolours = []")
+        );
+        assert!(Scenario::from_toml(&two, &[]).unwrap_err().to_string().contains("second group"));
+        let e =
+            Scenario::from_toml_in(&group("name = \"a\"\ncount = 1\ntree = \"bad.sbt\""), &[], dir.path()).unwrap_err();
+        assert!(e.reason.contains("line 2, column 5"), "{e}");
     }
 }

@@ -22,3 +22,14 @@ pub fn install() {
 pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
+
+/// Ask the run to stop as Ctrl-C does (a library caller's own interrupt,
+/// e.g. Python's KeyboardInterrupt): it ends with what it measured.
+pub fn request_stop() {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+/// Forget an earlier interrupt, so that the next run in this process runs.
+pub fn clear() {
+    INTERRUPTED.store(false, Ordering::SeqCst);
+}

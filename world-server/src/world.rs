@@ -1,19 +1,20 @@
 //! The world: physics, radio and metrics advanced one tick at a time from
 //! the robots' actions. Pure: no I/O, no clock.
 
-use crate::metrics::{state_counts, Collected, Row, Summary};
+use crate::metrics::{state_counts, Collected, GroupSummary, Row, Summary};
 use crate::physics::Physics;
 use crate::radio::RadioModel;
+use crate::scenario::GroupPlan;
 use crate::scenario::Scenario;
 use ikt_wire::cells::CellGrid;
 use ikt_wire::codec::decode;
 use ikt_wire::counters::Counters;
 use ikt_wire::keys::{Key, RadioKind};
+use ikt_wire::msg::Prior;
 use ikt_wire::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
     Telemetry, MAX_RADIO_PER_TICK,
 };
-use ikt_wire::RobotType;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -28,8 +29,8 @@ pub const ROW_EVERY: u64 = 100;
 #[derive(Clone, Debug)]
 /// What the world keeps of one robot.
 pub struct Slot {
-    /// Its type.
-    pub robot_type: RobotType,
+    /// Its group: an index into [`World::groups`].
+    pub group: u16,
     /// False once recorded dead.
     pub alive: bool,
     /// What it said it was doing.
@@ -44,6 +45,8 @@ pub struct Slot {
 pub struct World {
     /// The scenario.
     pub scenario: Scenario,
+    /// Its groups (built-in types with robots first), robot ids in order.
+    pub groups: Vec<GroupPlan>,
     /// The bodies.
     pub phys: Physics,
     radio: RadioModel,
@@ -74,23 +77,6 @@ pub struct World {
     trees_changed: Vec<u16>,
 }
 
-/// Robot types by id: ignorant first, then multi, red, green, yellow, blue.
-pub fn robot_types(s: &Scenario) -> Vec<RobotType> {
-    let r = &s.robots;
-    let mut v = Vec::with_capacity(r.total());
-    for (t, n) in [
-        (RobotType::Ignorant, r.ignorant),
-        (RobotType::Multi, r.multi),
-        (RobotType::Red, r.red),
-        (RobotType::Green, r.green),
-        (RobotType::Yellow, r.yellow),
-        (RobotType::Blue, r.blue),
-    ] {
-        v.extend(std::iter::repeat_n(t, n as usize));
-    }
-    v
-}
-
 impl World {
     /// The world at tick 0 (bodies placed by the seed).
     pub fn new(scenario: Scenario) -> World {
@@ -100,20 +86,28 @@ impl World {
         radio_rng.set_stream(1);
         let radio =
             RadioModel::new(scenario.comm_range, scenario.loss, scenario.arena.width, scenario.arena.height, radio_rng);
-        let slots: Vec<Slot> = robot_types(&scenario)
-            .into_iter()
-            .map(|t| Slot {
-                robot_type: t,
-                alive: true,
-                state: RobotState::RandomWalk,
-                report: Report { known: t.prior_knowledge(), ..Report::default() },
-                tree: None,
+        let groups = scenario.groups();
+        let slots: Vec<Slot> = groups
+            .iter()
+            .enumerate()
+            .flat_map(|(k, g)| {
+                std::iter::repeat_n(
+                    Slot {
+                        group: k as u16,
+                        alive: true,
+                        state: RobotState::RandomWalk,
+                        report: Report { known: g.known, ..Report::default() },
+                        tree: None,
+                    },
+                    g.count as usize,
+                )
             })
             .collect();
         let n = slots.len();
         let scenario_cell = scenario.cell_side();
         let mut w = World {
             scenario,
+            groups,
             phys,
             radio,
             tick: 0,
@@ -142,7 +136,8 @@ impl World {
 
     /// What robot `i` needs to know, sent with tick 0.
     pub fn setup_for(&self, i: usize) -> AgentSetup {
-        self.scenario.agent_setup(self.slots[i].robot_type)
+        let g = self.slots.get(i).and_then(|s| self.groups.get(s.group as usize));
+        self.scenario.agent_setup(g.map_or(Prior::Colours(Default::default()), |g| g.prior.clone()))
     }
 
     /// A radio message reached the world (it hears every cell). It counts only
@@ -301,11 +296,23 @@ impl World {
         l
     }
 
+    /// Robots knowing 0, 1, .. 4 colours, per group.
+    pub fn group_levels(&self) -> Vec<[u32; 5]> {
+        let mut v = vec![[0u32; 5]; self.groups.len()];
+        for s in &self.slots {
+            if let Some(l) = v.get_mut(s.group as usize) {
+                l[s.report.known.len().min(4)] += 1;
+            }
+        }
+        v
+    }
+
     fn row(&self) -> Row {
         Row {
             tick: self.tick,
             collected: self.collected(),
             levels: self.levels(),
+            group_levels: self.group_levels(),
             states: state_counts(self.slots.iter().map(|s| s.state)),
             dead: self.dead_robots.len() as u32,
             counters: self.totals(),
@@ -364,6 +371,21 @@ impl World {
             collected: Collected::of(self.collected()),
             eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
             knowledge_levels: self.levels(),
+            groups: self
+                .groups
+                .iter()
+                .zip(self.group_levels())
+                .map(|(g, l)| GroupSummary {
+                    name: g.name.clone(),
+                    first: g.first,
+                    count: g.count,
+                    known_at_start: g.known.iter().collect(),
+                    items: g.items.clone(),
+                    knowledge_levels: l,
+                    mean_level: l.iter().enumerate().map(|(k, n)| (k as u32 * n) as f64).sum::<f64>()
+                        / (g.count.max(1) as f64),
+                })
+                .collect(),
             dead_robots: dead,
             wall_seconds,
             ticks_per_second: if wall_seconds > 0.0 { self.tick as f64 / wall_seconds } else { 0.0 },
@@ -409,6 +431,7 @@ impl World {
                     carrying: self.phys.carried_colour(i),
                     known: s.report.known.iter().collect(),
                     alive: s.alive,
+                    group: s.group,
                 })
                 .collect(),
             targets: self
@@ -420,6 +443,11 @@ impl World {
             counters: t,
             finished,
             trees: vec![],
+            groups: self
+                .groups
+                .iter()
+                .map(|g| ikt_wire::msg::GroupView { name: g.name.clone(), first: g.first, count: g.count })
+                .collect(),
         }
     }
 }
