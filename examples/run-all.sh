@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Build and run every example, checking what each prints (CI runs this).
-# 02 needs the Python zenoh client; it is installed into a venv when pip can
-# reach PyPI, and the example says SKIPPED otherwise.
+# 07 needs the ikt Python package and 02 the Python zenoh client; each is
+# installed into a venv when pip can reach PyPI (SKIPPED otherwise).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 IKT=${IKT:-target/release/ikt}
@@ -16,6 +16,14 @@ check 01_run_in_memory "same numbers twice: yes"
 check 03_custom_leaves "tick 2: Success after target_seen=true, target_is_red=true, pick, dest_red"
 check 04_new_study "Verdict:"
 check 05_two_hosts "same numbers as the in-memory run: yes"
+check 06_groot2_tree "spread under every modality: yes"
+
+# 07: a range study from Python, plotted with matplotlib.
+. scripts/python-env.sh
+PNG=target/07_python.png
+rm -f "$PNG"
+"$PYVENV/bin/python" examples/07_python.py --out "$PNG" | sed 's/^/  07_python: /'
+[ -s "$PNG" ] || { echo "examples: 07 wrote no PNG"; exit 1; }
 
 # 02: the Python telemetry reader against a real run.
 VENV=${IKT_PY_VENV:-target/py-zenoh}
@@ -24,7 +32,7 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import zenoh" 2>/dev/
   install /tmp/ikt-pip-zenoh.log sh -c "python3 -m venv '$VENV' && '$VENV/bin/pip' install -q -r examples/02_requirements.txt" || true
 fi
 if ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
-  echo "examples: 4 passed, 1 skipped"
+  echo "examples: 6 passed, 1 skipped"
   skip "  02_telemetry" "the Python zenoh client could not be installed from PyPI"
 fi
 OUT=$(mktemp -d)
@@ -42,4 +50,4 @@ head -3 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
 tail -1 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
 grep -q "run finished" "$OUT/frames.txt" || { echo "examples: 02 saw no end of run"; exit 1; }
 [ "$(grep -c '^tick ' "$OUT/frames.txt")" -ge 100 ] || { echo "examples: 02 saw too few frames"; exit 1; }
-echo "examples: 5 passed"
+echo "examples: 7 passed"

@@ -64,4 +64,33 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn every_type_and_modality_and_a_tree_after_merges_round_trips_through_btcpp_xml() {
+        use ikt_bt::{export, import, knowledge::Knowledge};
+        use ikt_wire::Colour;
+        for t in RobotType::ALL {
+            for m in Modality::ALL {
+                let tree = stringbt::parse(&initial_tree(t, m).0).unwrap();
+                let xml = export::to_btcpp(&tree, &format!("{t}_{m}"));
+                assert_eq!(import::from_btcpp(&xml).unwrap(), tree, "{t} {m}");
+            }
+        }
+        // An ignorant robot after learning every colour, a custom item first.
+        let (text, prior) = initial_tree(RobotType::Ignorant, Modality::Ebu);
+        let mut k = Knowledge::new(text, prior).unwrap();
+        let own = Item::from_wire(
+            "<sq><c>(target_seen)<c>(target_is_blue)<e>",
+            "<sq><iv><c>(obstacle_near)<e><a>(pick)<a>(dest_blue)<e>",
+        )
+        .unwrap();
+        k.merge(&own);
+        for c in Colour::ALL {
+            k.merge(&Item::for_colour(c));
+        }
+        k.refresh();
+        assert_eq!(k.new_knowledge().len(), 4);
+        let xml = export::to_btcpp(k.live(), "merged");
+        assert_eq!(&import::from_btcpp(&xml).unwrap(), k.live());
+    }
 }
