@@ -3,6 +3,8 @@
 
 use serde::Deserialize;
 
+use crate::study::GridKey;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Deserialize)]
 #[serde(rename_all = "snake_case")]
 /// A claim of the paper's section 5 that a study tests (titles and quotes below).
@@ -85,6 +87,35 @@ impl Claim {
         Claim::Proposition1,
         Claim::Proposition2,
     ];
+
+    /// The grid keys its test reads (a study that lists it must vary them).
+    pub fn needs(self) -> &'static [GridKey] {
+        use crate::study::key::*;
+        match self {
+            Claim::QraSlowest
+            | Claim::IndirectFasterThanQru
+            | Claim::EuAheadOfEbu
+            | Claim::EqLowestForQra
+            | Claim::EqOrderEbuQruEu
+            | Claim::IndirectUpdatesAboveQru
+            | Claim::IndirectHigherKnowledgeLevels
+            | Claim::EbuQueriesAboveEu
+            | Claim::EuHigherLevelsThanEbu
+            | Claim::Proposition1
+            | Claim::Proposition2 => &[MODALITY],
+            Claim::EuAheadAtLowRangeSimilarAtHigh
+            | Claim::EbuQueryUpdatesAboveBufferAtLowRange
+            | Claim::BufferUpdatesGrowWithRange
+            | Claim::SpeedGrowsWithRange
+            | Claim::ResponsesGrowWithRange => &[MODALITY, COMM_RANGE],
+            Claim::UpdatesLinearInOpportunities | Claim::LevelsGrowWithOpportunities => &[TARGETS_EACH],
+            Claim::EuQueryShareHalf | Claim::IndirectMoreUpdatesAtFewOpportunities => &[MODALITY, TARGETS_EACH],
+            Claim::LongerTmMovesUpdatesToBuffer
+            | Claim::BufferTotalUpdatesConstant
+            | Claim::LongerTmSpeedsEbu
+            | Claim::BufferLevelsUnchanged => &[BUFFER_TTL],
+        }
+    }
 
     /// A short title.
     pub fn title(self) -> &'static str {

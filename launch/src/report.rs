@@ -29,6 +29,9 @@
 
 pub use crate::claims::Claim;
 use crate::stats::{estimate, holm, lack_of_fit, slope_test, spearman, Diff, Estimate};
+use crate::study::key::{BUFFER_TTL, COMM_RANGE, MODALITY, MODEL, TARGETS_EACH};
+use crate::study::metric::*;
+use crate::study::{GridKey, Metric};
 use crate::study::{Point, StudyResult};
 use std::fmt::Write;
 
@@ -249,7 +252,6 @@ pub fn adjust(family: &mut [Evaluated]) {
     }
 }
 
-const SPEED: &str = "collected_over_time";
 const SPEED_TEXT: &str =
     "Speed: targets collected averaged over the ticks of the run (the area under the collection curve; higher is faster).";
 
@@ -264,7 +266,8 @@ fn e(x: Estimate) -> String {
 }
 
 /// Grid points grouped by every key but `key`: the contexts a comparison runs in.
-fn contexts(r: &StudyResult, key: &str) -> Vec<Point> {
+fn contexts(r: &StudyResult, key: GridKey) -> Vec<Point> {
+    let key = key.name();
     let mut v: Vec<Point> = vec![];
     for p in &r.points {
         let c = Point(p.0.iter().filter(|(k, _)| k != key).cloned().collect());
@@ -275,14 +278,15 @@ fn contexts(r: &StudyResult, key: &str) -> Vec<Point> {
     v
 }
 
-fn at(r: &StudyResult, ctx: &Point, key: &str, val: &str) -> Option<usize> {
+fn at(r: &StudyResult, ctx: &Point, key: GridKey, val: &str) -> Option<usize> {
+    let key = key.name();
     let mut want: Vec<(&str, &str)> = ctx.0.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     want.push((key, val));
     r.find(&want)
 }
 
 fn ctx_name(c: &Point) -> String {
-    let parts: Vec<String> = c.0.iter().filter(|(k, _)| k != "model").map(|(k, v)| format!("{k}={v}")).collect();
+    let parts: Vec<String> = c.0.iter().filter(|(k, _)| k != MODEL.name()).map(|(k, v)| format!("{k}={v}")).collect();
     if parts.is_empty() {
         "all".into()
     } else {
@@ -290,7 +294,8 @@ fn ctx_name(c: &Point) -> String {
     }
 }
 
-fn num(p: &Point, k: &str) -> Option<f64> {
+fn num(p: &Point, k: GridKey) -> Option<f64> {
+    let k = k.name();
     p.get(k).and_then(|v| v.parse().ok())
 }
 
@@ -302,7 +307,7 @@ fn margin_of(a: &[f64], b: &[f64]) -> f64 {
 /// mean, except for speed, which lives under a ceiling (the targets): there
 /// 10% of a mean of 93 would pass any difference the headroom allows, so the
 /// margin is absolute, [`SPEED_SAME_MARGIN`] of the targets.
-fn same_margin(r: &StudyResult, p: usize, m: &str, a: &[f64], b: &[f64]) -> f64 {
+fn same_margin(r: &StudyResult, p: usize, m: Metric, a: &[f64], b: &[f64]) -> f64 {
     match (m, r.of_point(p).next()) {
         (SPEED, Some(t)) => SPEED_SAME_MARGIN * t.metrics.targets as f64,
         _ => margin_of(a, b),
@@ -315,10 +320,11 @@ fn same_margin(r: &StudyResult, p: usize, m: &str, a: &[f64], b: &[f64]) -> f64 
 pub fn compare(
     r: &StudyResult,
     pa: usize,
-    ma: &str,
+    ma: Metric,
     pb: usize,
-    mb: &str,
+    mb: Metric,
 ) -> (Option<(Diff, Method)>, Vec<f64>, Vec<f64>) {
+    let (ma, mb) = (ma.name(), mb.name());
     let (sa, sb) = (r.seeded(pa, ma), r.seeded(pb, mb));
     let (xa, xb): (Vec<f64>, Vec<f64>) = (sa.iter().map(|x| x.1).collect(), sb.iter().map(|x| x.1).collect());
     let (mut ya, mut yb) = (Vec::new(), Vec::new());
@@ -339,14 +345,14 @@ pub fn compare(
 /// Compare a metric between modalities (a vs b) in every context that `keep` accepts.
 fn modalities(
     r: &StudyResult,
-    m: &str,
+    m: Metric,
     pairs: &[(&str, &str, Assert)],
     keep: impl Fn(&Point) -> bool,
     out: &mut Vec<Test>,
 ) {
-    for c in contexts(r, "modality").into_iter().filter(|c| keep(c)) {
+    for c in contexts(r, MODALITY).into_iter().filter(|c| keep(c)) {
         for (a, b, assert) in pairs {
-            let (Some(pa), Some(pb)) = (at(r, &c, "modality", a), at(r, &c, "modality", b)) else { continue };
+            let (Some(pa), Some(pb)) = (at(r, &c, MODALITY, a), at(r, &c, MODALITY, b)) else { continue };
             let (d, xa, xb) = compare(r, pa, m, pb, m);
             let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
             let op = match assert {
@@ -361,7 +367,7 @@ fn modalities(
 }
 
 /// Two metrics of the same trials (paired), per context.
-fn within(r: &StudyResult, a: &str, b: &str, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
+fn within(r: &StudyResult, a: Metric, b: Metric, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
     for (i, p) in r.points.iter().enumerate().filter(|(_, p)| keep(p)) {
         let (d, xa, xb) = compare(r, i, a, i, b);
         let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
@@ -370,7 +376,7 @@ fn within(r: &StudyResult, a: &str, b: &str, keep: impl Fn(&Point) -> bool, out:
 }
 
 /// The points of context `c` along a numeric grid key: (value, point), by value.
-fn along(r: &StudyResult, c: &Point, key: &str) -> Vec<(f64, usize)> {
+fn along(r: &StudyResult, c: &Point, key: GridKey) -> Vec<(f64, usize)> {
     let mut pts: Vec<(f64, usize)> = r
         .points
         .iter()
@@ -385,7 +391,7 @@ fn along(r: &StudyResult, c: &Point, key: &str) -> Vec<(f64, usize)> {
 /// A metric against a numeric grid key over every trial, per context:
 /// `Rising` by Spearman's rank correlation, `Linear` by the slope and a
 /// lack-of-fit F test.
-fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
+fn trend(r: &StudyResult, key: GridKey, m: Metric, assert: Assert, keep: impl Fn(&Point) -> bool, out: &mut Vec<Test>) {
     for c in contexts(r, key).into_iter().filter(|c| keep(c)) {
         let pts = along(r, &c, key);
         if pts.len() < 2 {
@@ -394,7 +400,7 @@ fn trend(r: &StudyResult, key: &str, m: &str, assert: Assert, keep: impl Fn(&Poi
         let (mut xs, mut ys) = (vec![], vec![]);
         let mut series = vec![];
         for (x, i) in &pts {
-            let v = r.values(*i, m);
+            let v = r.values(*i, m.name());
             series.push(format!("{x}: {}", e(estimate(&v))));
             xs.extend(std::iter::repeat_n(*x, v.len()));
             ys.extend(v);
@@ -434,7 +440,7 @@ type At = (f64, usize);
 
 /// Per context, the points at the lowest and the highest value of a numeric
 /// grid key, where they differ.
-fn end_points(r: &StudyResult, key: &str) -> Vec<(Point, At, At)> {
+fn end_points(r: &StudyResult, key: GridKey) -> Vec<(Point, At, At)> {
     let mut v = vec![];
     for c in contexts(r, key) {
         let pts = along(r, &c, key);
@@ -448,9 +454,9 @@ fn end_points(r: &StudyResult, key: &str) -> Vec<(Point, At, At)> {
 }
 
 /// The lowest against the highest value of a numeric grid key, per context.
-fn ends(r: &StudyResult, key: &str, m: &str, assert: Assert, high_first: bool, out: &mut Vec<Test>) {
+fn ends(r: &StudyResult, key: GridKey, m: Metric, assert: Assert, high_first: bool, out: &mut Vec<Test>) {
     for (c, lo, hi) in end_points(r, key) {
-        let (xl, xh) = (r.values(lo.1, m), r.values(hi.1, m));
+        let (xl, xh) = (r.values(lo.1, m.name()), r.values(hi.1, m.name()));
         let shown = format!("{key}={}: {} · {key}={}: {}", lo.0, e(estimate(&xl)), hi.0, e(estimate(&xh)));
         let ((a, b), (na, nb)) = if high_first { ((hi.1, lo.1), (hi.0, lo.0)) } else { ((lo.1, hi.1), (lo.0, hi.0)) };
         let (d, xa, xb) = compare(r, a, m, b, m);
@@ -487,9 +493,9 @@ fn level_test(r: &StudyResult, ctx: String, label: String, pa: usize, pb: usize,
 
 /// Robots at each level, modality a against b, per context.
 fn level_modalities(r: &StudyResult, pairs: &[(&str, &str)], out: &mut Vec<Test>) {
-    for c in contexts(r, "modality") {
+    for c in contexts(r, MODALITY) {
         for (a, b) in pairs {
-            let (Some(pa), Some(pb)) = (at(r, &c, "modality", a), at(r, &c, "modality", b)) else { continue };
+            let (Some(pa), Some(pb)) = (at(r, &c, MODALITY, a), at(r, &c, MODALITY, b)) else { continue };
             out.push(level_test(r, ctx_name(&c), format!("levels: {a} > {b}"), pa, pb, Assert::Greater));
         }
     }
@@ -497,7 +503,7 @@ fn level_modalities(r: &StudyResult, pairs: &[(&str, &str)], out: &mut Vec<Test>
 
 /// Robots at each level, the highest against the lowest value of a grid key
 /// (or the same, for `Same`), per context.
-fn level_ends(r: &StudyResult, key: &str, assert: Assert, out: &mut Vec<Test>) {
+fn level_ends(r: &StudyResult, key: GridKey, assert: Assert, out: &mut Vec<Test>) {
     for (c, lo, hi) in end_points(r, key) {
         let op = if assert == Assert::Same { "≈" } else { ">" };
         let label = format!("levels: {key}={} {op} {key}={}", hi.0, lo.0);
@@ -506,14 +512,15 @@ fn level_ends(r: &StudyResult, key: &str, assert: Assert, out: &mut Vec<Test>) {
 }
 
 fn range_le(p: &Point, v: f64) -> bool {
-    num(p, "comm_range").is_some_and(|r| r <= v)
+    num(p, COMM_RANGE).is_some_and(|r| r <= v)
 }
 
 fn range_ge(p: &Point, v: f64) -> bool {
-    num(p, "comm_range").is_some_and(|r| r >= v)
+    num(p, COMM_RANGE).is_some_and(|r| r >= v)
 }
 
-fn is(p: &Point, k: &str, v: &str) -> bool {
+fn is(p: &Point, k: GridKey, v: &str) -> bool {
+    let k = k.name();
     p.get(k).is_none_or(|x| x == v)
 }
 
@@ -543,15 +550,15 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
         }
         Claim::EqLowestForQra => {
             let pairs = [("QRU", "QRA", Greater), ("EU", "QRA", Greater), ("EBU", "QRA", Greater)];
-            modalities(r, "eq_percent", &pairs, all, &mut t);
+            modalities(r, EQ_PERCENT, &pairs, all, &mut t);
             "EQ%: queries that got at least one response, in %."
         }
         Claim::EqOrderEbuQruEu => {
-            modalities(r, "eq_percent", &[("QRU", "EBU", Greater), ("EU", "QRU", Greater)], all, &mut t);
+            modalities(r, EQ_PERCENT, &[("QRU", "EBU", Greater), ("EU", "QRU", Greater)], all, &mut t);
             "EQ% at every range."
         }
         Claim::IndirectUpdatesAboveQru => {
-            modalities(r, "updates_total", &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], all, &mut t);
+            modalities(r, UPDATES_TOTAL, &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], all, &mut t);
             "All updates (query, eavesdrop and buffer), at every range."
         }
         Claim::EuAheadAtLowRangeSimilarAtHigh => {
@@ -560,23 +567,23 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             "Speed, EU > EBU at ranges ≤ 200 and EU ≈ EBU at ranges ≥ 800. Speed is near its ceiling (the targets) at large ranges, so \"similar\" is an absolute margin there: within 2% of the targets (2 of 100), not 10% of the mean."
         }
         Claim::EbuQueryUpdatesAboveBufferAtLowRange => {
-            within(r, "updates_query", "updates_buffer", |p| is(p, "modality", "EBU") && range_le(p, 200.0), &mut t);
+            within(r, UPDATES_QUERY, UPDATES_BUFFER, |p| is(p, MODALITY, "EBU") && range_le(p, 200.0), &mut t);
             "EBU, same trials (paired): updates from queries against updates from the buffer, at ranges ≤ 200."
         }
         Claim::BufferUpdatesGrowWithRange => {
-            trend(r, "comm_range", "updates_buffer", Rising, |p| is(p, "modality", "EBU"), &mut t);
+            trend(r, COMM_RANGE, UPDATES_BUFFER, Rising, |p| is(p, MODALITY, "EBU"), &mut t);
             "EBU's buffer updates against the range: a rank correlation over every trial (the paper says it grows, not that it is a line)."
         }
         Claim::UpdatesLinearInOpportunities => {
-            trend(r, "targets.each", "updates_total", Linear, all, &mut t);
+            trend(r, TARGETS_EACH, UPDATES_TOTAL, Linear, all, &mut t);
             "All updates against targets per colour. Holds: the slope over every trial significantly positive and no significant lack of fit; contradicted: a falling slope or a significant lack of fit (an F test of the means about the line against the spread at each x). Updates cannot exceed (robots without prior knowledge) × 4 colours, so saturation bends the line."
         }
         Claim::EuQueryShareHalf => {
             for (i, p) in r.points.iter().enumerate() {
-                if !is(p, "modality", "EU") || num(p, "targets.each").is_none_or(|n| n < 50.0) {
+                if !is(p, MODALITY, "EU") || num(p, TARGETS_EACH).is_none_or(|n| n < 50.0) {
                     continue;
                 }
-                let xs = r.values(i, "share_query");
+                let xs = r.values(i, SHARE_QUERY.name());
                 let shown = format!("EU(Q) share {}", e(estimate(&xs)));
                 let d = Diff::one_sample(&xs, 0.5).map(|d| (d, Method::OneSample));
                 t.push(Test::of_diff(ctx_name(p), "share_query ≈ 0.5".into(), Near(0.5), d, SHARE_MARGIN, shown));
@@ -584,12 +591,12 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             "EU: updates from queries over all updates, at 50 and more targets per colour; equivalent to 0.5 within ±0.1."
         }
         Claim::IndirectMoreUpdatesAtFewOpportunities => {
-            let few = |p: &Point| num(p, "targets.each").is_some_and(|n| n <= 10.0);
-            modalities(r, "updates_total", &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], few, &mut t);
+            let few = |p: &Point| num(p, TARGETS_EACH).is_some_and(|n| n <= 10.0);
+            modalities(r, UPDATES_TOTAL, &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], few, &mut t);
             "All updates at the fewest targets (10 per colour)."
         }
         Claim::LevelsGrowWithOpportunities => {
-            level_ends(r, "targets.each", Greater, &mut t);
+            level_ends(r, TARGETS_EACH, Greater, &mut t);
             LEVELS_TEXT
         }
         Claim::IndirectHigherKnowledgeLevels => {
@@ -597,34 +604,34 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             LEVELS_TEXT
         }
         Claim::LongerTmMovesUpdatesToBuffer => {
-            ends(r, "buffer_ttl", "updates_buffer", Greater, true, &mut t);
-            ends(r, "buffer_ttl", "updates_query", Greater, false, &mut t);
+            ends(r, BUFFER_TTL, UPDATES_BUFFER, Greater, true, &mut t);
+            ends(r, BUFFER_TTL, UPDATES_QUERY, Greater, false, &mut t);
             "Shortest against longest t_m: buffer updates rise, query updates fall."
         }
         Claim::BufferTotalUpdatesConstant => {
-            ends(r, "buffer_ttl", "updates_total", Same, false, &mut t);
+            ends(r, BUFFER_TTL, UPDATES_TOTAL, Same, false, &mut t);
             "All updates, shortest against longest t_m, equivalent within 10%."
         }
         Claim::LongerTmSpeedsEbu => {
-            ends(r, "buffer_ttl", SPEED, Greater, true, &mut t);
+            ends(r, BUFFER_TTL, SPEED, Greater, true, &mut t);
             SPEED_TEXT
         }
         Claim::BufferLevelsUnchanged => {
-            level_ends(r, "buffer_ttl", Same, &mut t);
+            level_ends(r, BUFFER_TTL, Same, &mut t);
             LEVELS_TEXT
         }
         Claim::EbuQueriesAboveEu => {
-            modalities(r, "queries", &[("EBU", "EU", Greater)], all, &mut t);
+            modalities(r, QUERIES, &[("EBU", "EU", Greater)], all, &mut t);
             "Cumulative queries: EBU asks again for what it discarded, EU keeps what it overheard."
         }
         Claim::SpeedGrowsWithRange => {
-            let updating = |p: &Point| p.get("modality").is_some_and(|m| m != "QRA");
-            trend(r, "comm_range", SPEED, Rising, updating, &mut t);
+            let updating = |p: &Point| p.get(MODALITY.name()).is_some_and(|m| m != "QRA");
+            trend(r, COMM_RANGE, SPEED, Rising, updating, &mut t);
             "Speed against the range for QRU, EU and EBU: a rank correlation over every trial."
         }
         Claim::ResponsesGrowWithRange => {
-            trend(r, "comm_range", "effective_queries", Rising, |p| is(p, "modality", "QRA"), &mut t);
-            trend(r, "comm_range", "eq_percent", Rising, |p| is(p, "modality", "QRU"), &mut t);
+            trend(r, COMM_RANGE, EFFECTIVE_QUERIES, Rising, |p| is(p, MODALITY, "QRA"), &mut t);
+            trend(r, COMM_RANGE, EQ_PERCENT, Rising, |p| is(p, MODALITY, "QRU"), &mut t);
             "QRA's effective queries (queries answered) and QRU's EQ% against the range: rank correlations over every trial."
         }
         Claim::EuHigherLevelsThanEbu => {
@@ -639,17 +646,17 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
                 ("QRA", "EU", AtLeast),
                 ("QRA", "EBU", AtLeast),
             ];
-            modalities(r, "queries", &pairs, all, &mut t);
+            modalities(r, QUERIES, &pairs, all, &mut t);
             "Cumulative queries."
         }
         Claim::Proposition2 => {
-            modalities(r, "updates_total", &[("EU", "EBU", AtLeast)], all, &mut t);
+            modalities(r, UPDATES_TOTAL, &[("EU", "EBU", AtLeast)], all, &mut t);
             // Eavesdrop-derived updates: EU merges at once, EBU from its buffer.
-            for ctx in contexts(r, "modality") {
-                let (Some(eu), Some(ebu)) = (at(r, &ctx, "modality", "EU"), at(r, &ctx, "modality", "EBU")) else {
+            for ctx in contexts(r, MODALITY) {
+                let (Some(eu), Some(ebu)) = (at(r, &ctx, MODALITY, "EU"), at(r, &ctx, MODALITY, "EBU")) else {
                     continue;
                 };
-                let (d, a, b) = compare(r, eu, "updates_eavesdrop", ebu, "updates_buffer");
+                let (d, a, b) = compare(r, eu, UPDATES_EAVESDROP, ebu, UPDATES_BUFFER);
                 let shown = format!("EU eavesdrop {} · EBU buffer {}", e(estimate(&a)), e(estimate(&b)));
                 let label = "eavesdrop-derived updates: EU ≥ EBU".to_string();
                 t.push(Test::of_diff(ctx_name(&ctx), label, AtLeast, d, margin_of(&a, &b), shown));
@@ -809,7 +816,7 @@ fn untested() -> String {
 fn against_default(r: &StudyResult, variants: &[String]) -> String {
     let mut s = String::from("## Each variant against the default, paired by seed\n\n");
     let Some(default) = variants.first() else { return s };
-    let cells: Vec<Point> = contexts(r, "model");
+    let cells: Vec<Point> = contexts(r, MODEL);
     let _ = writeln!(
         s,
         "The variant's mean less the default's over the seeds they share (paired t), in each cell of the other \
@@ -818,7 +825,7 @@ fn against_default(r: &StudyResult, variants: &[String]) -> String {
     );
     let names: Vec<String> = cells.iter().map(ctx_name).collect();
     let alpha = ALPHA / (cells.len() * variants.len().saturating_sub(1)).max(1) as f64;
-    for (m, what) in [(SPEED, "speed"), ("eq_percent", "EQ%"), ("updates_total", "updates"), ("queries", "queries")] {
+    for (m, what) in [(SPEED, "speed"), (EQ_PERCENT, "EQ%"), (UPDATES_TOTAL, "updates"), (QUERIES, "queries")] {
         let _ = writeln!(
             s,
             "**{what}** (`{m}`)\n\n| variant | {} |\n|---|{}",
@@ -827,14 +834,14 @@ fn against_default(r: &StudyResult, variants: &[String]) -> String {
         );
         let base: Vec<String> = cells
             .iter()
-            .map(|c| at(r, c, "model", default).map_or("-".into(), |p| e(estimate(&r.values(p, m)))))
+            .map(|c| at(r, c, MODEL, default).map_or("-".into(), |p| e(estimate(&r.values(p, m.name())))))
             .collect();
         let _ = writeln!(s, "| {default} | {} |", base.join(" | "));
         for v in variants.iter().skip(1) {
             let row: Vec<String> = cells
                 .iter()
                 .map(|c| {
-                    let (Some(pv), Some(pd)) = (at(r, c, "model", v), at(r, c, "model", default)) else {
+                    let (Some(pv), Some(pd)) = (at(r, c, MODEL, v), at(r, c, MODEL, default)) else {
                         return "-".into();
                     };
                     match compare(r, pv, m, pd, m).0 {
@@ -864,7 +871,7 @@ pub fn sensitivity(r: &StudyResult) -> String {
     let variants: Vec<String> = {
         let mut v: Vec<String> = vec![];
         for p in &r.points {
-            if let Some(m) = p.get("model") {
+            if let Some(m) = p.get(MODEL.name()) {
                 if !v.iter().any(|x| x == m) {
                     v.push(m.to_string());
                 }
@@ -881,7 +888,7 @@ pub fn sensitivity(r: &StudyResult) -> String {
     );
     let mut all = vec![];
     for v in &variants {
-        let sub = r.only(&[("model", v.as_str())]);
+        let sub = r.only(&[(MODEL.name(), v.as_str())]);
         for c in &r.study.claims {
             let mut ev = evaluate(&sub, *c);
             ev.study = v.clone();

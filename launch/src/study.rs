@@ -114,6 +114,17 @@ impl Study {
                 return Err(format!("plot {}: y = {m:?} is not a metric (`ikt metrics` lists them)", p.file));
             }
         }
+        // A claim reads grid keys: one the grid lacks is an error now, not
+        // "no grid point" in the report after the trials.
+        for c in &self.claims {
+            if let Some(k) = c.needs().iter().find(|k| !is_key(k.name())) {
+                return Err(format!(
+                    "claim {:?} ({}): needs `{k}` in [grid], which this study does not vary",
+                    c,
+                    c.title()
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -126,6 +137,92 @@ impl Study {
             1 + (h % 1_000_000) * 1000
         })
     }
+}
+
+/// A metric the report names. Only the constants of [`metric`] exist (the
+/// field is private), and a test checks each against [`metrics`]: a misspelt
+/// metric in a claim does not compile, an unknown one cannot be added unseen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Metric(&'static str);
+
+impl std::fmt::Display for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+impl Metric {
+    /// Its name in `trials.csv`, `aggregate.csv` and `ikt metrics`.
+    pub const fn name(self) -> &'static str {
+        self.0
+    }
+}
+
+/// The metrics the report's claims read.
+pub mod metric {
+    use super::Metric;
+    /// Targets collected over time: the paper's speed.
+    pub const SPEED: Metric = Metric("collected_over_time");
+    /// Effective queries, %.
+    pub const EQ_PERCENT: Metric = Metric("eq_percent");
+    /// Every update.
+    pub const UPDATES_TOTAL: Metric = Metric("updates_total");
+    /// Updates from answers to one's own queries.
+    pub const UPDATES_QUERY: Metric = Metric("updates_query");
+    /// EBU's updates from its buffer.
+    pub const UPDATES_BUFFER: Metric = Metric("updates_buffer");
+    /// EU's updates from overheard answers.
+    pub const UPDATES_EAVESDROP: Metric = Metric("updates_eavesdrop");
+    /// Queries.
+    pub const QUERIES: Metric = Metric("queries");
+    /// Queries that got an answer.
+    pub const EFFECTIVE_QUERIES: Metric = Metric("effective_queries");
+    /// Updates from queries over all updates.
+    pub const SHARE_QUERY: Metric = Metric("share_query");
+    /// Every one of them.
+    pub const ALL: [Metric; 9] = [
+        SPEED,
+        EQ_PERCENT,
+        UPDATES_TOTAL,
+        UPDATES_QUERY,
+        UPDATES_BUFFER,
+        UPDATES_EAVESDROP,
+        QUERIES,
+        EFFECTIVE_QUERIES,
+        SHARE_QUERY,
+    ];
+}
+
+/// A grid key the report's claims read; only the constants of [`key`] exist.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct GridKey(&'static str);
+
+impl GridKey {
+    /// Its name in a study's `[grid]` (a scenario key, or `model` for variants).
+    pub const fn name(self) -> &'static str {
+        self.0
+    }
+}
+
+impl std::fmt::Display for GridKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+/// The grid keys the report's claims read.
+pub mod key {
+    use super::GridKey;
+    /// The modality.
+    pub const MODALITY: GridKey = GridKey("modality");
+    /// The radio range.
+    pub const COMM_RANGE: GridKey = GridKey("comm_range");
+    /// t_m.
+    pub const BUFFER_TTL: GridKey = GridKey("buffer_ttl");
+    /// Targets per colour (the opportunities to learn).
+    pub const TARGETS_EACH: GridKey = GridKey("targets.each");
+    /// A sensitivity study's variant.
+    pub const MODEL: GridKey = GridKey("model");
 }
 
 /// The `timeseries.csv` column a time-series plot's `y` names.
@@ -501,6 +598,28 @@ impl StudyResult {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn every_metric_the_report_names_is_a_metric_and_every_study_loads() {
+        for m in metric::ALL {
+            assert!(is_metric(m.name()), "{m} is not in metrics()");
+        }
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut files: Vec<_> =
+            std::fs::read_dir(root.join("scenarios/studies")).unwrap().map(|e| e.unwrap().path()).collect();
+        files.push(root.join("examples/04_study.toml"));
+        for f in files {
+            let study: Study = toml::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+            study.check().unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
+        // A claim whose grid key the study does not vary is refused at load.
+        let bad: Study = toml::from_str(
+            "name = \"x\"\nscenario = \"s.toml\"\nclaims = [\"buffer_levels_unchanged\"]\n[grid]\nmodality = [\"EU\"]\n",
+        )
+        .unwrap();
+        let e = bad.check().unwrap_err();
+        assert!(e.contains("needs `buffer_ttl` in [grid]"), "{e}");
+    }
     use super::*;
 
     #[test]
