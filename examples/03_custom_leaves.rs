@@ -1,8 +1,8 @@
 //! 03: your own leaf semantics. A tree is data (stringBT text parsed into
 //! `bt::Node`); what its conditions and actions *do* is whoever implements
 //! `bt::Leaves`. Here a scripted robot: it sees a red target on tick 2 only,
-//! and every leaf the tree visits is logged. The same tree runs compiled to
-//! the flat form that the agents tick (`bt::Flat`): same statuses, same leaves.
+//! and every leaf the tree visits is logged. The tree ticks compiled to its
+//! flat form (`bt::Flat`), the one engine, as the agents tick theirs.
 //!
 //! cargo run --release -p ikt-examples --example 03_custom_leaves
 
@@ -42,12 +42,12 @@ fn main() {
         "<sl><st:T_k><sq><c>(target_seen)<c>(target_is_red)<sq><a>(pick)<a>(dest_red)<e><e><e><a>(random_walk)<e>";
     let tree = stringbt::parse(text).expect("valid stringBT");
     assert_eq!(stringbt::print(&tree), text, "stringBT round-trips");
+    // Parsed trees are data; compiled to the flat form, they tick.
     let flat = Flat::new(&tree);
     for tick in 1..=3 {
-        let (mut a, mut b) = (Scripted { tick, log: vec![] }, Scripted { tick, log: vec![] });
-        let (sa, sb) = (tree.tick(&mut a), flat.tick(&mut b));
-        assert_eq!((sa, &a.log), (sb, &b.log), "the flat tree ticks like the AST");
-        println!("tick {tick}: {sa:?} after {}", a.log.join(", "));
+        let mut leaves = Scripted { tick, log: vec![] };
+        let st = flat.tick(&mut leaves);
+        println!("tick {tick}: {st:?} after {}", leaves.log.join(", "));
     }
     // A bad tree names the byte and the reason.
     let e = stringbt::parse("<sl><c>(no_such_condition)<e>").unwrap_err();

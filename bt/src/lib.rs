@@ -8,7 +8,7 @@
 //! can use it without the rest of the project.
 //!
 //! ```
-//! use ikt_bt::{knowledge::Item, stringbt, tree::{Act, Cond, Leaves, Status}};
+//! use ikt_bt::{knowledge::Item, stringbt, tree::{Act, Cond, Flat, Leaves, Status}};
 //! use ikt_wire::Colour;
 //!
 //! // The knowledge item for red targets, printed and parsed back.
@@ -26,7 +26,8 @@
 //!         Status::Success
 //!     }
 //! }
-//! assert_eq!(item.tree().tick(&mut Seeing), Status::Success);
+//! // The tree compiled to its flat form, the one engine that ticks.
+//! assert_eq!(Flat::new(&item.tree()).tick(&mut Seeing), Status::Success);
 //! ```
 
 #![warn(missing_docs)]

@@ -209,7 +209,7 @@ pub enum Node {
 /// A tree compiled for ticking: its nodes in pre-order in one array, each
 /// with the index just past its sub-tree. One robot's tree is then a few
 /// contiguous cache lines instead of a heap allocation per node, which is what
-/// keeps a tick flat in cost with 10 000 robots. Same semantics as `Node::tick`.
+/// keeps a tick flat in cost with 10 000 robots. The only engine that ticks.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Flat {
     nodes: Vec<FlatNode>,
@@ -353,62 +353,6 @@ pub trait Leaves {
 }
 
 impl Node {
-    /// Tick this node once.
-    pub fn tick<L: Leaves + ?Sized>(&self, leaves: &mut L) -> Status {
-        match self {
-            Node::Selector(children) => {
-                for c in children {
-                    match c.tick(leaves) {
-                        Status::Failure => continue,
-                        s => return s,
-                    }
-                }
-                Status::Failure
-            }
-            Node::Sequence(children) => {
-                for c in children {
-                    match c.tick(leaves) {
-                        Status::Success => continue,
-                        s => return s,
-                    }
-                }
-                Status::Success
-            }
-            Node::Parallel { threshold, children } => {
-                let (mut ok, mut failed) = (0usize, 0usize);
-                for c in children {
-                    match c.tick(leaves) {
-                        Status::Success => ok += 1,
-                        Status::Failure => failed += 1,
-                        Status::Running => {}
-                    }
-                }
-                let need = *threshold as usize;
-                if ok >= need {
-                    Status::Success
-                } else if children.len() - failed < need {
-                    Status::Failure
-                } else {
-                    Status::Running
-                }
-            }
-            Node::Inverter(child) => match child.tick(leaves) {
-                Status::Success => Status::Failure,
-                Status::Failure => Status::Success,
-                Status::Running => Status::Running,
-            },
-            Node::Condition(c) => {
-                if leaves.condition(*c) {
-                    Status::Success
-                } else {
-                    Status::Failure
-                }
-            }
-            Node::Action(a) => leaves.action(*a),
-            Node::Subtree { child, .. } => child.tick(leaves),
-        }
-    }
-
     /// Number of nodes in the tree.
     pub fn size(&self) -> usize {
         1 + self.children().iter().map(|c| c.size()).sum::<usize>()
@@ -592,6 +536,68 @@ impl Label {
     }
 }
 
+/// The reference semantics, written straight over the tree: the oracle the
+/// flat engine is tested against (`flat_ticks_like_the_tree`). Only the flat
+/// form ticks outside tests: one engine.
+#[cfg(test)]
+impl Node {
+    /// Tick this node once.
+    pub(crate) fn tick<L: Leaves + ?Sized>(&self, leaves: &mut L) -> Status {
+        match self {
+            Node::Selector(children) => {
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Failure => continue,
+                        s => return s,
+                    }
+                }
+                Status::Failure
+            }
+            Node::Sequence(children) => {
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Success => continue,
+                        s => return s,
+                    }
+                }
+                Status::Success
+            }
+            Node::Parallel { threshold, children } => {
+                let (mut ok, mut failed) = (0usize, 0usize);
+                for c in children {
+                    match c.tick(leaves) {
+                        Status::Success => ok += 1,
+                        Status::Failure => failed += 1,
+                        Status::Running => {}
+                    }
+                }
+                let need = *threshold as usize;
+                if ok >= need {
+                    Status::Success
+                } else if children.len() - failed < need {
+                    Status::Failure
+                } else {
+                    Status::Running
+                }
+            }
+            Node::Inverter(child) => match child.tick(leaves) {
+                Status::Success => Status::Failure,
+                Status::Failure => Status::Success,
+                Status::Running => Status::Running,
+            },
+            Node::Condition(c) => {
+                if leaves.condition(*c) {
+                    Status::Success
+                } else {
+                    Status::Failure
+                }
+            }
+            Node::Action(a) => leaves.action(*a),
+            Node::Subtree { child, .. } => child.tick(leaves),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -620,33 +626,38 @@ mod tests {
 
     use Node::{Action as A, Condition as C};
 
+    /// Tick with the engine robots use.
+    fn tick(t: &Node, l: &mut impl Leaves) -> Status {
+        Flat::new(t).tick(l)
+    }
+
     #[test]
     fn selector_stops_at_first_non_failure() {
         let t = Node::Selector(vec![C(Cond::Carrying), A(Act::Pick), A(Act::Place)]);
         let mut s = script(&[], &[(Act::Pick, Status::Running)]);
-        assert_eq!(t.tick(&mut s), Status::Running);
+        assert_eq!(tick(&t, &mut s), Status::Running);
         assert_eq!(s.log, ["carrying", "pick"]);
         let mut s = script(&[(Cond::Carrying, true)], &[]);
-        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(tick(&t, &mut s), Status::Success);
         assert_eq!(s.log, ["carrying"]);
         let mut s = script(&[], &[(Act::Pick, Status::Failure), (Act::Place, Status::Failure)]);
-        assert_eq!(t.tick(&mut s), Status::Failure);
-        assert_eq!(Node::Selector(vec![]).tick(&mut s), Status::Failure);
+        assert_eq!(tick(&t, &mut s), Status::Failure);
+        assert_eq!(tick(&Node::Selector(vec![]), &mut s), Status::Failure);
     }
 
     #[test]
     fn sequence_stops_at_first_non_success() {
         let t = Node::Sequence(vec![C(Cond::Carrying), A(Act::Pick), A(Act::Place)]);
         let mut s = script(&[], &[]);
-        assert_eq!(t.tick(&mut s), Status::Failure);
+        assert_eq!(tick(&t, &mut s), Status::Failure);
         assert_eq!(s.log, ["carrying"]);
         let mut s = script(&[(Cond::Carrying, true)], &[(Act::Pick, Status::Running)]);
-        assert_eq!(t.tick(&mut s), Status::Running);
+        assert_eq!(tick(&t, &mut s), Status::Running);
         assert_eq!(s.log, ["carrying", "pick"]);
         let mut s = script(&[(Cond::Carrying, true)], &[]);
-        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(tick(&t, &mut s), Status::Success);
         assert_eq!(s.log, ["carrying", "pick", "place"]);
-        assert_eq!(Node::Sequence(vec![]).tick(&mut s), Status::Success);
+        assert_eq!(tick(&Node::Sequence(vec![]), &mut s), Status::Success);
     }
 
     #[test]
@@ -655,10 +666,10 @@ mod tests {
         let t = |threshold| Node::Parallel { threshold, children: kids.clone() };
         let acts = [(Act::Pick, Status::Success), (Act::Place, Status::Running), (Act::Query, Status::Failure)];
         let mut s = script(&[], &acts);
-        assert_eq!(t(1).tick(&mut s), Status::Success);
+        assert_eq!(tick(&t(1), &mut s), Status::Success);
         assert_eq!(s.log, ["pick", "place", "query"], "every child is ticked");
-        assert_eq!(t(2).tick(&mut s), Status::Running);
-        assert_eq!(t(3).tick(&mut s), Status::Failure);
+        assert_eq!(tick(&t(2), &mut s), Status::Running);
+        assert_eq!(tick(&t(3), &mut s), Status::Failure);
     }
 
     #[test]
@@ -668,7 +679,7 @@ mod tests {
             [(Status::Success, Status::Failure), (Status::Failure, Status::Success), (Status::Running, Status::Running)]
         {
             let mut s = script(&[], &[(Act::Pick, inner)]);
-            assert_eq!(t.tick(&mut s), outer);
+            assert_eq!(tick(&t, &mut s), outer);
         }
     }
 
@@ -677,13 +688,13 @@ mod tests {
         let mut t =
             Node::subtree(Label::Control, Node::Selector(vec![Node::subtree(Label::New, Node::Selector(vec![]))]));
         let mut s = script(&[], &[]);
-        assert_eq!(t.tick(&mut s), Status::Failure);
+        assert_eq!(tick(&t, &mut s), Status::Failure);
         assert!(t.find(Label::New).is_some());
         assert!(t.find(Label::Prior).is_none());
         if let Some(Node::Subtree { child, .. }) = t.find_mut(Label::New) {
             **child = A(Act::Wait);
         }
-        assert_eq!(t.tick(&mut s), Status::Success);
+        assert_eq!(tick(&t, &mut s), Status::Success);
         assert_eq!(t.size(), 4);
         assert_eq!(t.depth(), 4);
     }

@@ -160,7 +160,7 @@ fn progress_msg(collected: u32, targets: u32, dead: u32, levels: [u32; 5]) -> St
     format!("· collected {collected}/{targets} · knowledge levels {levels:?}{dead}")
 }
 
-fn watch(p: &Progress, pb: &ProgressBar) {
+fn watch_progress(p: &Progress, pb: &ProgressBar) {
     pb.set_position(p.tick.load(Ordering::Relaxed));
     let l = std::array::from_fn(|i| p.levels[i].load(Ordering::Relaxed));
     pb.set_message(progress_msg(
@@ -270,10 +270,10 @@ pub fn run_in_process_with(
     let drawer = std::thread::spawn(move || {
         if let Ok(p) = rx.recv() {
             while !p.done.load(Ordering::Relaxed) {
-                watch(&p, &pb2);
+                watch_progress(&p, &pb2);
                 std::thread::sleep(Duration::from_millis(100));
             }
-            watch(&p, &pb2);
+            watch_progress(&p, &pb2);
         }
     });
     let on_start = move |p: Arc<Progress>| {
@@ -336,13 +336,36 @@ pub fn children_cpu_seconds() -> f64 {
     }
 }
 
-/// A trial as the world-server process and one process per robot.
+/// A trial as the world-server process and one process per robot, in three
+/// roles: start every process ([`spawn_run`]), watch them until the world
+/// ends ([`watch`]), then collect what the world wrote ([`collect`]).
 pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Summary, ProcStats), String> {
     let cpu_before = children_cpu_seconds();
-    let sc = &load_scenario(&args.scenario, args.seed, &args.sets)?;
-    let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
-    let out = &args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
+    let sc = load_scenario(&args.scenario, args.seed, &args.sets)?;
     procs::install_signal_handlers();
+    let mut run = spawn_run(args, exe, &sc, pb)?;
+    let status = watch(&mut run, pb)?;
+    collect(run, status, pb, cpu_before)
+}
+
+/// The processes of a run and what is read from them while it goes.
+pub struct Running {
+    group: Group,
+    /// Index of the first robot in `group` (before it: the world, the hubs).
+    first_robot: usize,
+    out: PathBuf,
+    viewer: Option<crate::view::Viewer>,
+    /// The world's progress, read from its stdout by `lines`.
+    progress: Arc<Progress>,
+    lines: std::thread::JoinHandle<()>,
+    max_rss: Vec<u64>,
+}
+
+/// Start the world-server (and wait for its READY line), the host hubs if
+/// asked, the viewer if asked, then one process per robot.
+pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) -> Result<Running, String> {
+    let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
     let n = sc.robots.total() as u16;
     let hubs: Vec<Identity> = match args.hosts {
         Some(k) => {
@@ -362,7 +385,7 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
     let _ = std::fs::remove_file(out.join("summary.json"));
     let mut group = Group::default();
     let mut wc = procs::command(exe);
-    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(out);
+    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(&out);
     for s in &args.sets {
         wc.args(["--set", s]);
     }
@@ -398,9 +421,9 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
                 hc.arg("--tls").arg(d);
             }
             let mut h = Proc::spawn(label.clone(), hc, true).map_err(|e| format!("spawn {label}: {e}"))?;
-            let out = h.take_stdout().ok_or("the hub's output is not piped")?;
+            let hout = h.take_stdout().ok_or("the hub's output is not piped")?;
             group.procs.push(h);
-            let (_, words) = procs::wait_for_line(out, "READY", Duration::from_secs(60), &label)?;
+            let (_, words) = procs::wait_for_line(hout, "READY", Duration::from_secs(60), &label)?;
             let hep = words.into_iter().next().ok_or(format!("{label} listens on no endpoint"))?;
             for r in range {
                 robot_ep[r as usize] = hep.clone();
@@ -430,7 +453,7 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         let p = Proc::spawn(format!("robot {i}"), cmd, false).map_err(|e| format!("spawn robot {i}: {e}"))?;
         group.procs.push(p);
     }
-    // Progress lines from the world.
+    // The world's progress: typed lines on its stdout.
     let progress = Arc::new(Progress::default());
     let p2 = progress.clone();
     let lines = std::thread::spawn(move || {
@@ -440,35 +463,43 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
             }
         }
     });
-    let mut reported = vec![false; group.procs.len()];
-    let mut max_rss = vec![0u64; group.procs.len()];
+    let max_rss = vec![0u64; group.procs.len()];
+    Ok(Running { group, first_robot, out, viewer, progress, lines, max_rss })
+}
+
+/// Watch the processes until the world-server exits (its status): the
+/// progress bar, the robots' memory, a robot that dies (said once; the world
+/// goes on without it), and Ctrl-C (the world ends first, so that it writes
+/// what it measured; then every child is ended).
+pub fn watch(r: &mut Running, pb: &ProgressBar) -> Result<std::process::ExitStatus, String> {
+    let mut reported = vec![false; r.group.procs.len()];
     let mut polls = 0u64;
-    let status = loop {
+    loop {
         if polls.is_multiple_of(10) {
-            for (i, p) in group.procs.iter().enumerate().skip(first_robot) {
-                max_rss[i] = max_rss[i].max(rss_kib(p.pid()).unwrap_or(0));
+            for (i, p) in r.group.procs.iter().enumerate().skip(r.first_robot) {
+                r.max_rss[i] = r.max_rss[i].max(rss_kib(p.pid()).unwrap_or(0));
             }
         }
         polls += 1;
         if procs::interrupted() {
-            // The world first: it ends the run and writes what it measured.
-            group.procs[0].terminate();
+            r.group.procs[0].terminate();
             let end = Instant::now() + Duration::from_secs(15);
-            while group.procs[0].poll().is_none() && Instant::now() < end {
+            while r.group.procs[0].poll().is_none() && Instant::now() < end {
                 std::thread::sleep(Duration::from_millis(20));
             }
-            group.kill_all();
-            let tick = progress.tick.load(Ordering::Relaxed);
-            return Err(if out.join("summary.json").exists() {
-                format!("interrupted near tick {tick}: what was measured is in {}/ (summary.json says \"complete\": false); every child process was ended", out.display())
+            r.group.kill_all();
+            let tick = r.progress.tick.load(Ordering::Relaxed);
+            let out = r.out.display();
+            return Err(if r.out.join("summary.json").exists() {
+                format!("interrupted near tick {tick}: what was measured is in {out}/ (summary.json says \"complete\": false); every child process was ended")
             } else {
-                format!("interrupted near tick {tick}: the world-server wrote no summary; rows so far are in {}/timeseries.csv; every child process was ended", out.display())
+                format!("interrupted near tick {tick}: the world-server wrote no summary; rows so far are in {out}/timeseries.csv; every child process was ended")
             });
         }
-        if let Some(s) = group.procs[0].poll() {
-            break s;
+        if let Some(s) = r.group.procs[0].poll() {
+            return Ok(s);
         }
-        for (i, p) in group.procs.iter_mut().enumerate().skip(1) {
+        for (i, p) in r.group.procs.iter_mut().enumerate().skip(1) {
             if let Some(s) = p.poll() {
                 if !reported[i] && !s.success() {
                     reported[i] = true;
@@ -480,12 +511,22 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
                 }
             }
         }
-        watch(&progress, pb);
+        watch_progress(&r.progress, pb);
         std::thread::sleep(Duration::from_millis(50));
-    };
+    }
+}
+
+/// After the world-server exited: let the robots end, keep the viewer up
+/// for a person at a terminal, then read the summary the world wrote.
+pub fn collect(
+    mut r: Running,
+    status: std::process::ExitStatus,
+    pb: &ProgressBar,
+    cpu_before: f64,
+) -> Result<(Summary, ProcStats), String> {
     // Robots end by themselves after the final sample; give them a moment.
-    group.wait_all(Duration::from_secs(10));
-    if let Some(v) = viewer {
+    r.group.wait_all(Duration::from_secs(10));
+    if let Some(v) = &r.viewer {
         use std::io::IsTerminal;
         if std::io::stdin().is_terminal() {
             pb.println(format!("the run is over; the viewer stays at {} until Ctrl-C", v.url));
@@ -494,7 +535,8 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
             }
         }
     }
-    let _ = lines.join();
+    let _ = r.lines.join();
+    let out = &r.out;
     if !status.success() {
         let rows = std::fs::read_to_string(out.join("timeseries.csv")).map(|t| t.lines().count().saturating_sub(1));
         let kept = match rows {
@@ -504,11 +546,11 @@ pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Su
         return Err(format!("the world-server failed ({status}); {kept}; see its messages above"));
     }
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| format!("{}: {e}", out.display()))?;
-    let robots = max_rss.len() - first_robot;
+    let robots = r.max_rss.len() - r.first_robot;
     let stats = ProcStats {
         robots,
-        max_rss_kib: max_rss.iter().copied().max().unwrap_or(0),
-        mean_rss_kib: max_rss[first_robot..].iter().sum::<u64>() / robots.max(1) as u64,
+        max_rss_kib: r.max_rss.iter().copied().max().unwrap_or(0),
+        mean_rss_kib: r.max_rss[r.first_robot..].iter().sum::<u64>() / robots.max(1) as u64,
         cpu_seconds_all: children_cpu_seconds() - cpu_before,
     };
     Ok((serde_json::from_str(&text).map_err(|e| e.to_string())?, stats))

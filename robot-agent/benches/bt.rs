@@ -57,7 +57,7 @@ impl Leaves for Walker {
 
 #[divan::bench]
 fn tick_control_tree(b: Bencher) {
-    let tree = stringbt::parse(&full_tree()).unwrap();
+    let tree = ikt_bt::tree::Flat::new(&stringbt::parse(&full_tree()).unwrap());
     b.bench(|| black_box(&tree).tick(&mut Walker));
 }
 

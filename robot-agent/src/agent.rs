@@ -587,7 +587,7 @@ impl Agent {
                 match modality::on_answer(setup.modality) {
                     OnAnswer::Hold => {
                         let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
-                        bb.held = Some(Held { item, until, target });
+                        bb.held = Some(Held::new(item, until, target));
                     }
                     OnAnswer::Merge => bb.answer = Some(item),
                 }
@@ -935,7 +935,7 @@ mod tests {
         let t_ka = ikt_bt::stringbt::parse(HOSTILE_SUBTREES[0]).expect("parses");
         // No s_q: the held tree reaches its own `use_answer` at once.
         let item = Item { s_q: vec![], t_ka };
-        b.agent.bb.held = Some(Held { item, until: Some(1_000), target: Some(RED.id) });
+        b.agent.bb.held = Some(Held::new(item, Some(1_000), Some(RED.id)));
         for _ in 0..3 {
             b.step(Some(RED));
             assert!(b.agent.leaf_calls() < 200, "{} leaves in one tick", b.agent.leaf_calls());

@@ -2,6 +2,7 @@
 //! fed by sensor samples and radio messages, read by the behavior tree.
 
 use ikt_bt::knowledge::{CondSeq, Item};
+use ikt_bt::tree::Flat;
 use ikt_wire::msg::{Motion, Pose, SeenTarget, COLLISION_SENSORS};
 use ikt_wire::{Colour, RobotId};
 
@@ -38,11 +39,20 @@ pub const MAX_RECENT_QUERIES: usize = 64;
 pub struct Held {
     /// The answer.
     pub item: Item,
+    /// Its tree compiled, what `use_answer` ticks.
+    pub flat: Flat,
     /// Tick after which it is forgotten (the original's memory variant);
     /// `None` = forgotten once used.
     pub until: Option<u64>,
     /// The target it was asked for.
     pub target: Option<u32>,
+}
+
+impl Held {
+    /// Hold `item` (compiled once, here) until `until`, for `target`.
+    pub fn new(item: Item, until: Option<u64>, target: Option<u32>) -> Held {
+        Held { flat: Flat::new(&item.tree()), item, until, target }
+    }
 }
 
 /// Collision avoidance in progress: one heading, held until clear.

@@ -29,10 +29,12 @@ pub(super) fn update(ctx: &mut Ctx<'_>) -> Status {
 }
 
 pub(super) fn use_answer(ctx: &mut Ctx<'_>) -> Status {
-    let Some(h) = ctx.bb.held.clone() else { return Status::Failure };
-    let st = h.item.tree().tick(&mut super::ControlOnly(ctx));
-    if st == Status::Success && h.until.is_none() {
-        ctx.bb.held = None;
+    // Taken out while it ticks (control leaves never touch it), put back
+    // unless it was used up.
+    let Some(h) = ctx.bb.held.take() else { return Status::Failure };
+    let st = h.flat.tick(&mut super::ControlOnly(ctx));
+    if !(st == Status::Success && h.until.is_none()) && ctx.bb.held.is_none() {
+        ctx.bb.held = Some(h);
     }
     st
 }
