@@ -139,7 +139,7 @@ impl Study {
     }
 }
 
-/// A metric the report names. Only the constants of [`metric`] exist (the
+/// A metric the report names. Only the constants of [`metric`](mod@metric) exist (the
 /// field is private), and a test checks each against [`metrics`]: a misspelt
 /// metric in a claim does not compile, an unknown one cannot be added unseen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -193,7 +193,7 @@ pub mod metric {
     ];
 }
 
-/// A grid key the report's claims read; only the constants of [`key`] exist.
+/// A grid key the report's claims read; only the constants of [`key`](mod@key) exist.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct GridKey(&'static str);
 

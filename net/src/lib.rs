@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod driver;
 pub mod hublink;
 pub mod mem;
 pub mod parallel;

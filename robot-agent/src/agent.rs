@@ -12,7 +12,7 @@ use crate::modality::{self, OnAnswer};
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
-use ikt_wire::keys::{Key, RadioKind};
+use ikt_wire::keys::{Key, Pattern, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
 use ikt_wire::msg::{
     Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, SetupField,
@@ -34,21 +34,13 @@ pub(crate) fn wrap(a: f64) -> f64 {
     }
 }
 
-/// What the agent asks its driver to do, in this order. The order is part of
-/// the determinism argument: new radio cells are listened to before the
-/// action of the tick is published (see ARCHITECTURE.md, "Moving subscriptions").
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Effect {
-    /// Subscribe to the radio messages sent from this cell.
-    Listen(Cell),
-    /// Drop the subscription to this cell.
-    Unlisten(Cell),
-    /// Drop the subscription to every radio message, held until the agent
-    /// knows where it is (tick 0).
-    UnlistenAll,
-    /// Publish a message.
-    Publish(Key, Vec<u8>),
-}
+// What the agent asks its driver to do, in this order: the one driver's
+// effects, carried out as they are (no copy). Publish; listen to a radio
+// cell (`Pattern::RadioCell`); stop listening to one, or to all radio
+// (`Pattern::AllRadio`, held until tick 0's position is known). The order is
+// part of the determinism argument: new radio cells are listened to before
+// the action of the tick is published (ARCHITECTURE.md, "Moving subscriptions").
+pub use ikt_net::driver::Effect;
 
 /// Effects of one event, in order.
 pub type Outbox = Vec<Effect>;
@@ -416,7 +408,7 @@ impl Agent {
             diff_cells(&self.cells, want, out);
         }
         if self.listening_all {
-            out.push(Effect::UnlistenAll);
+            out.push(Effect::Unlisten(Pattern::AllRadio));
             self.listening_all = false;
         }
         std::mem::swap(&mut self.cells, &mut self.want);
@@ -657,8 +649,8 @@ impl Agent {
 /// `Listen` for each cell of `new` not in `old`, then `Unlisten` for each of
 /// `old` not in `new`; both lists strictly ascending.
 fn diff_cells(old: &[Cell], new: &[Cell], out: &mut Outbox) {
-    out.extend(not_in(new, old).map(Effect::Listen));
-    out.extend(not_in(old, new).map(Effect::Unlisten));
+    out.extend(not_in(new, old).map(|c| Effect::Listen(Pattern::RadioCell(c))));
+    out.extend(not_in(old, new).map(|c| Effect::Unlisten(Pattern::RadioCell(c))));
 }
 
 /// The cells of `xs` not in `ys`, both strictly ascending: one merge.
@@ -1058,8 +1050,8 @@ mod tests {
             let (old, new) = (sorted(&a), sorted(&b));
             let mut out = Outbox::new();
             diff_cells(&old, &new, &mut out);
-            let want: Vec<Effect> = new.iter().filter(|c| !old.contains(c)).map(|c| Effect::Listen(*c))
-                .chain(old.iter().filter(|c| !new.contains(c)).map(|c| Effect::Unlisten(*c)))
+            let want: Vec<Effect> = new.iter().filter(|c| !old.contains(c)).map(|c| Effect::Listen(Pattern::RadioCell(*c)))
+                .chain(old.iter().filter(|c| !new.contains(c)).map(|c| Effect::Unlisten(Pattern::RadioCell(*c))))
                 .collect();
             proptest::prop_assert_eq!(out, want);
         }
@@ -1083,7 +1075,10 @@ mod tests {
         let mut out = Outbox::new();
         a.on_sense(&encode(&sample(0, 1000.0, Some(s.clone()))), &mut out);
         assert_eq!(a.cells(), &disc(1000.0)[..]);
-        let listen_all = out.iter().position(|e| *e == Effect::UnlistenAll).expect("the all-radio subscription goes");
+        let listen_all = out
+            .iter()
+            .position(|e| *e == Effect::Unlisten(Pattern::AllRadio))
+            .expect("the all-radio subscription goes");
         let first_act = out.iter().position(|e| matches!(e, Effect::Publish(Key::Act(_), _))).unwrap();
         assert!(out.iter().take(listen_all).all(|e| matches!(e, Effect::Listen(_))), "cells first: {out:?}");
         assert!(listen_all < first_act);
@@ -1096,11 +1091,14 @@ mod tests {
         assert!(!added.is_empty() && !gone.is_empty(), "the move crosses borders both ways");
         let act = out.iter().position(|e| matches!(e, Effect::Publish(Key::Act(_), _))).expect("an action");
         for c in &added {
-            let at = out.iter().position(|e| *e == Effect::Listen(*c)).unwrap_or_else(|| panic!("{c:?} not listened"));
+            let at = out
+                .iter()
+                .position(|e| *e == Effect::Listen(Pattern::RadioCell(*c)))
+                .unwrap_or_else(|| panic!("{c:?} not listened"));
             assert!(at < act, "cell {c:?} listened after the action");
         }
         for c in &gone {
-            assert!(out.contains(&Effect::Unlisten(*c)), "{c:?} not dropped: {out:?}");
+            assert!(out.contains(&Effect::Unlisten(Pattern::RadioCell(*c))), "{c:?} not dropped: {out:?}");
         }
         let listens = out.iter().filter(|e| matches!(e, Effect::Listen(_))).count();
         assert_eq!(listens, added.len(), "only the new cells");

@@ -1,15 +1,14 @@
-//! Drives an `Agent` over any `Transport`: subscriptions feed it, its outbox
-//! is published from inside the callback (no runtime, no extra hop).
+//! An `Agent` over any `Transport`, as a role of the one driver
+//! (`ikt_net::driver`): subscriptions feed it, its outbox is carried out
+//! from inside the callback once its lock is released (no runtime, no extra hop).
 
-use crate::agent::{Agent, Effect, Outbox};
-use ikt_net::transport::{Outlet, Subscription, Token, Transport, TransportError};
-use ikt_wire::cells::Cell;
+use crate::agent::Agent;
+use ikt_net::driver::{Driver, Effect, Role, Spec, Watch};
+use ikt_net::transport::{Transport, TransportError};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::SetupError;
 use ikt_wire::RobotId;
-use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// How an agent's run ended.
@@ -27,82 +26,69 @@ pub enum Outcome {
     BadSetup(SetupError),
 }
 
-struct Shared {
-    agent: Mutex<Agent>,
-    /// The radio subscriptions: one per cell, and the one to all radio held
-    /// until the first tick. Changed only by `apply`, in effect order.
-    radio: Mutex<Radio>,
-    done: Mutex<Option<Outcome>>,
-    cv: Condvar,
-    stop: AtomicBool,
-    /// A sample waits for radio: the timer thread has something to time.
-    /// It sleeps on `wake` otherwise (no periodic wake-ups per process).
-    waiting: Mutex<bool>,
-    wake: Condvar,
-    world_gone: AtomicBool,
-    /// The presence token, withdrawn when the agent ends itself (bad setup) or its handle goes.
-    token: Mutex<Option<Token>>,
+/// A robot as a role of the one driver (`ikt_net::driver`): the agent, and
+/// how its run ended once it has.
+pub struct AgentRole {
+    agent: Agent,
+    outcome: Option<Outcome>,
+    world_gone: bool,
 }
 
-impl Shared {
-    fn finish(&self, o: Outcome) {
-        let mut d = self.done.lock().unwrap_or_else(|e| e.into_inner());
-        if d.is_none() {
-            *d = Some(o);
+impl AgentRole {
+    fn finish(&mut self, o: Outcome) {
+        if self.outcome.is_none() {
+            self.outcome = Some(o);
         }
-        self.cv.notify_all();
     }
 }
 
-#[derive(Default)]
-struct Radio {
-    all: Option<Subscription>,
-    cells: HashMap<Cell, Subscription>,
+impl Role for AgentRole {
+    fn on_message(&mut self, key: Key, payload: &[u8], _: &dyn Transport, out: &mut Vec<Effect>) {
+        match key {
+            Key::Sense(_) => {
+                self.agent.on_sense(payload, out);
+                if self.agent.finished() {
+                    self.finish(Outcome::Finished);
+                }
+                if let Some(e) = self.agent.fault().cloned() {
+                    // Leave the run: without our presence the world records
+                    // us dead instead of waiting for actions that never come.
+                    out.push(Effect::Leave);
+                    self.finish(Outcome::BadSetup(e));
+                }
+            }
+            k => {
+                self.agent.on_radio(k, payload, out);
+            }
+        }
+    }
+
+    fn on_presence(&mut self, who: Presence, alive: bool, _: &mut Vec<Effect>) {
+        if who == Presence::World && !alive {
+            self.world_gone = true;
+            if !self.agent.finished() {
+                self.finish(Outcome::WorldLost);
+            }
+        }
+    }
+
+    fn on_timer(&mut self, _: Instant, _: &dyn Transport, out: &mut Vec<Effect>) {
+        self.agent.on_timer(out);
+    }
+
+    /// Only while a sample waits for radio: no periodic wake-ups per process.
+    fn timer_wanted(&self) -> bool {
+        self.agent.waiting_for_radio()
+    }
+
+    fn done(&self) -> bool {
+        self.outcome.is_some()
+    }
 }
 
 /// A running agent. Dropping it withdraws its presence and subscriptions.
 pub struct AgentHandle {
-    shared: Arc<Shared>,
-    timer: Option<std::thread::JoinHandle<()>>,
-    subs: Vec<Subscription>,
-}
-
-/// Carry out the agent's effects in order, outside the agent's lock (zenoh
-/// delivers our own radio messages to our own subscriber from inside `put`).
-fn apply(sh: &Arc<Shared>, t: &Arc<Outlet>, out: &mut Outbox) {
-    for e in out.drain(..) {
-        match e {
-            Effect::Publish(k, p) => t.put(k, p),
-            Effect::Listen(c) => match subscribe_radio(sh, t, Pattern::RadioCell(c)) {
-                Ok(s) => {
-                    sh.radio.lock().unwrap_or_else(|e| e.into_inner()).cells.insert(c, s);
-                }
-                Err(e) => tracing::warn!("listen to cell {c:?}: {e}"),
-            },
-            Effect::Unlisten(c) => {
-                let s = sh.radio.lock().unwrap_or_else(|e| e.into_inner()).cells.remove(&c);
-                drop(s); // undeclared outside the lock
-            }
-            Effect::UnlistenAll => {
-                let s = sh.radio.lock().unwrap_or_else(|e| e.into_inner()).all.take();
-                drop(s);
-            }
-        }
-    }
-}
-
-fn subscribe_radio(sh: &Arc<Shared>, t: &Arc<Outlet>, p: Pattern) -> Result<Subscription, TransportError> {
-    // Weak: the subscription lives inside `Shared`, which must not keep itself alive.
-    let (w, t2) = (Arc::downgrade(sh), t.clone());
-    t.transport().subscribe(
-        p,
-        Box::new(move |key, payload| {
-            let Some(sh) = w.upgrade() else { return };
-            let mut out = Outbox::new();
-            sh.agent.lock().unwrap_or_else(|e| e.into_inner()).on_radio(key, payload, &mut out);
-            apply(&sh, &t2, &mut out);
-        }),
-    )
+    driver: Driver<AgentRole>,
 }
 
 /// Start an agent: subscribe to its sensor key and to all radio (until the
@@ -111,107 +97,24 @@ fn subscribe_radio(sh: &Arc<Shared>, t: &Arc<Outlet>, p: Pattern) -> Result<Subs
 /// the token also sees the subscriptions, declared earlier on the same link).
 /// `timer` starts a thread that lets the agent give up on missing radio messages.
 pub fn start(transport: Arc<dyn Transport>, id: RobotId, timer: bool) -> Result<AgentHandle, TransportError> {
-    let shared = Arc::new(Shared {
-        agent: Mutex::new(Agent::new(id)),
-        radio: Mutex::new(Radio::default()),
-        done: Mutex::new(None),
-        cv: Condvar::new(),
-        stop: AtomicBool::new(false),
-        waiting: Mutex::new(false),
-        wake: Condvar::new(),
-        world_gone: AtomicBool::new(false),
-        token: Mutex::new(None),
-    });
-    let outlet = Arc::new(Outlet::new(transport.clone(), [Key::Act(id)])?);
-    let mut subs = Vec::new();
-    {
-        let (sh, t) = (shared.clone(), outlet.clone());
-        subs.push(transport.subscribe(
-            Pattern::Exact(Key::Sense(id)),
-            Box::new(move |_, payload| {
-                let mut out = Outbox::with_capacity(8); // an action, radio, a few cell moves
-                let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
-                a.on_sense(payload, &mut out);
-                if a.waiting_for_radio() {
-                    *sh.waiting.lock().unwrap_or_else(|e| e.into_inner()) = true;
-                    sh.wake.notify_one();
-                }
-                let finished = a.finished();
-                let fault = a.fault().cloned();
-                // Publish without the lock: zenoh delivers our own radio
-                // messages to our own subscriber from inside `put`.
-                drop(a);
-                apply(&sh, &t, &mut out);
-                if finished {
-                    sh.finish(Outcome::Finished);
-                }
-                if let Some(e) = fault {
-                    // Leave the run: without our presence the world records
-                    // us dead instead of waiting for actions that never come.
-                    let token = sh.token.lock().unwrap_or_else(|e| e.into_inner()).take();
-                    drop(token);
-                    sh.finish(Outcome::BadSetup(e));
-                }
-            }),
-        )?);
-    }
-    let all = subscribe_radio(&shared, &outlet, Pattern::AllRadio)?;
-    shared.radio.lock().unwrap_or_else(|e| e.into_inner()).all = Some(all);
-    {
-        let sh = shared.clone();
-        subs.push(transport.watch_presence_of(
-            Presence::World,
-            Box::new(move |who, alive| {
-                if who == Presence::World && !alive {
-                    sh.world_gone.store(true, Ordering::Relaxed);
-                    if !sh.agent.lock().unwrap_or_else(|e| e.into_inner()).finished() {
-                        sh.finish(Outcome::WorldLost);
-                    }
-                }
-            }),
-        )?);
-    }
-    let token = transport.declare_presence(Presence::Robot(id))?;
-    *shared.token.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
-    let timer = timer.then(|| {
-        let (sh, t) = (shared.clone(), outlet.clone());
-        std::thread::spawn(move || loop {
-            {
-                let mut w = sh.waiting.lock().unwrap_or_else(|e| e.into_inner());
-                while !*w && !sh.stop.load(Ordering::Relaxed) {
-                    w = sh.wake.wait(w).unwrap_or_else(|e| e.into_inner());
-                }
-            }
-            if sh.stop.load(Ordering::Relaxed) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-            let mut out = Outbox::new();
-            let mut a = sh.agent.lock().unwrap_or_else(|e| e.into_inner());
-            a.on_timer(&mut out);
-            // Checked under the agent's lock, the one `on_sense` sets it under.
-            *sh.waiting.lock().unwrap_or_else(|e| e.into_inner()) = a.waiting_for_radio();
-            drop(a);
-            apply(&sh, &t, &mut out);
-        })
-    });
-    Ok(AgentHandle { shared, timer, subs })
+    let role = AgentRole { agent: Agent::new(id), outcome: None, world_gone: false };
+    let spec = Spec {
+        publishers: vec![Key::Act(id)],
+        listen: vec![Pattern::Exact(Key::Sense(id)), Pattern::AllRadio],
+        watch: Watch::Of(Presence::World),
+        presence: Some(Presence::Robot(id)),
+        timer: timer.then_some(Duration::from_millis(50)),
+    };
+    Ok(AgentHandle { driver: Driver::start(transport, role, spec)? })
 }
 
 impl AgentHandle {
     /// Block until the run ends for this agent, or `limit` passes.
     pub fn wait(&self, limit: Duration) -> Outcome {
-        let deadline = Instant::now() + limit;
-        let mut d = self.shared.done.lock().unwrap_or_else(|e| e.into_inner());
-        loop {
-            if let Some(o) = &*d {
-                return o.clone();
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Outcome::TimedOut;
-            }
-            d = self.shared.cv.wait_timeout(d, deadline - now).unwrap_or_else(|e| e.into_inner()).0;
+        if self.driver.wait(limit) {
+            self.driver.with(|r| r.outcome.clone()).unwrap_or(Outcome::TimedOut)
+        } else {
+            Outcome::TimedOut
         }
     }
 
@@ -219,33 +122,14 @@ impl AgentHandle {
     /// final action is delivered before this session closes.
     pub fn linger(&self, limit: Duration) {
         let end = Instant::now() + limit;
-        while !self.shared.world_gone.load(Ordering::Relaxed) && Instant::now() < end {
+        while !self.driver.with(|r| r.world_gone) && Instant::now() < end {
             std::thread::sleep(Duration::from_millis(10));
         }
     }
 
     /// Inspect the agent (tests, final reports).
     pub fn with<R>(&self, f: impl FnOnce(&Agent) -> R) -> R {
-        f(&self.shared.agent.lock().unwrap_or_else(|e| e.into_inner()))
-    }
-}
-
-impl Drop for AgentHandle {
-    fn drop(&mut self) {
-        self.shared.stop.store(true, Ordering::Relaxed);
-        // Under the lock the timer thread checks `stop` under: no lost wake-up.
-        drop(self.shared.waiting.lock().unwrap_or_else(|e| e.into_inner()));
-        self.shared.wake.notify_all();
-        if let Some(t) = self.timer.take() {
-            let _ = t.join();
-        }
-        // Undeclare the radio subscriptions with the agent, then the
-        // others, then withdraw the presence (the order the fields had).
-        let r = std::mem::take(&mut *self.shared.radio.lock().unwrap_or_else(|e| e.into_inner()));
-        drop(r);
-        drop(std::mem::take(&mut self.subs));
-        let token = self.shared.token.lock().unwrap_or_else(|e| e.into_inner()).take();
-        drop(token);
+        self.driver.with(|r| f(&r.agent))
     }
 }
 
@@ -256,6 +140,7 @@ mod tests {
     use ikt_wire::codec::encode;
     use ikt_wire::msg::SetupField;
     use ikt_wire::{Modality, RobotType};
+    use std::sync::Mutex;
 
     #[test]
     fn a_refused_setup_ends_the_agent_and_withdraws_its_presence() {

@@ -1,0 +1,271 @@
+//! One driver for every role that runs over a transport: the world and each
+//! robot. A role is a state machine behind one lock; subscriptions, presence
+//! changes and a timer feed it events; what it asks for (publish, listen,
+//! stop listening, flush, leave) is carried out in order after the lock is
+//! released, because zenoh and the in-memory bus may deliver from inside
+//! `put` to this same role. The host hub's relay sits between two transports
+//! and keeps its own shell (`relay.rs`).
+
+use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
+use ikt_wire::keys::{Key, Pattern, Presence};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
+use std::time::{Duration, Instant};
+
+/// What a role asks its driver to do after an event.
+#[derive(Debug, PartialEq)]
+pub enum Effect {
+    /// Publish on a key (declared publishers for the keys given at start).
+    Publish(Key, Vec<u8>),
+    /// Subscribe; the messages come back to `on_message`.
+    Listen(Pattern),
+    /// Undeclare a subscription made with `Listen` or at start.
+    Unlisten(Pattern),
+    /// A transport that batches (a hub link) sends what it holds now.
+    Flush,
+    /// Withdraw this role's presence (a robot leaving the run).
+    Leave,
+}
+
+/// A state machine the driver runs. Every method is called under the role's
+/// lock, one event at a time; `out` is carried out after it returns.
+pub trait Role: Send + 'static {
+    /// A message on a key it listens to.
+    fn on_message(&mut self, key: Key, payload: &[u8], transport: &dyn Transport, out: &mut Vec<Effect>);
+    /// A presence it watches appeared or went.
+    fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>);
+    /// The timer, every `Spec::timer` while `timer_wanted`.
+    fn on_timer(&mut self, now: Instant, transport: &dyn Transport, out: &mut Vec<Effect>);
+    /// Whether the timer has something to time; while it has not, the timer
+    /// thread sleeps until an event says otherwise (no wake-ups for nothing).
+    fn timer_wanted(&self) -> bool {
+        true
+    }
+    /// The role is over: `Driver::wait` returns.
+    fn done(&self) -> bool;
+}
+
+/// Whose presence a role watches.
+#[derive(Clone, Copy, Debug)]
+pub enum Watch {
+    /// Nobody's.
+    Nobody,
+    /// Everyone's (the world).
+    All,
+    /// One (a robot watches the world's).
+    Of(Presence),
+}
+
+/// What a driver declares at start, in this order: publishers, subscriptions,
+/// the presence watch, then its own presence (so that whoever sees the
+/// presence also sees the subscriptions, declared earlier on the same link).
+pub struct Spec {
+    /// Keys published often (declared publishers).
+    pub publishers: Vec<Key>,
+    /// Subscriptions from the start.
+    pub listen: Vec<Pattern>,
+    /// Whose presence is watched.
+    pub watch: Watch,
+    /// This role's presence, if it declares one.
+    pub presence: Option<Presence>,
+    /// The timer's period, if it has a timer.
+    pub timer: Option<Duration>,
+}
+
+struct Shared<R> {
+    role: Mutex<R>,
+    done: Condvar,
+    outlet: Outlet,
+    subs: Mutex<HashMap<Pattern, Subscription>>,
+    token: Mutex<Option<Token>>,
+    /// The timer has something to time (`Role::timer_wanted`); it sleeps on
+    /// `wake` otherwise.
+    armed: Mutex<bool>,
+    wake: Condvar,
+    /// Whether a timer thread exists (no lock taken per event without one).
+    timed: bool,
+    stop: AtomicBool,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<R: Role> Shared<R> {
+    /// One event: `f` under the role's lock, then its effects outside it.
+    fn event<T>(self: &Arc<Self>, f: impl FnOnce(&mut R, &dyn Transport, &mut Vec<Effect>) -> T) -> T {
+        let mut out = Vec::new();
+        let mut r = lock(&self.role);
+        let v = f(&mut r, &**self.outlet.transport(), &mut out);
+        let (done, wanted) = (r.done(), self.timed && r.timer_wanted());
+        if wanted {
+            // Set under the role's lock, the one the timer reads it under.
+            let mut a = lock(&self.armed);
+            if !*a {
+                *a = true;
+                self.wake.notify_one();
+            }
+        }
+        drop(r);
+        if done {
+            self.done.notify_all();
+        }
+        self.apply(out);
+        v
+    }
+
+    fn apply(self: &Arc<Self>, out: Vec<Effect>) {
+        for e in out {
+            match e {
+                Effect::Publish(k, p) => self.outlet.put(k, p),
+                Effect::Flush => self.outlet.transport().flush(),
+                Effect::Listen(p) => match self.subscribe(p) {
+                    Ok(s) => {
+                        // A subscription replaced is undeclared outside the lock.
+                        let old = lock(&self.subs).insert(p, s);
+                        drop(old);
+                    }
+                    Err(e) => tracing::warn!("listen to {p:?}: {e}"),
+                },
+                Effect::Unlisten(p) => {
+                    let s = lock(&self.subs).remove(&p);
+                    drop(s);
+                }
+                Effect::Leave => {
+                    let t = lock(&self.token).take();
+                    drop(t);
+                }
+            }
+        }
+    }
+
+    fn subscribe(self: &Arc<Self>, p: Pattern) -> Result<Subscription, TransportError> {
+        // Weak: the subscription lives inside `Shared`, which must not keep itself alive.
+        let w: Weak<Self> = Arc::downgrade(self);
+        self.outlet.transport().subscribe(
+            p,
+            Box::new(move |key, payload| {
+                if let Some(sh) = w.upgrade() {
+                    sh.event(|r, t, out| r.on_message(key, payload, t, out));
+                }
+            }),
+        )
+    }
+}
+
+/// A role running over a transport. Dropping it stops the timer, undeclares
+/// the subscriptions and withdraws the presence, in that order.
+pub struct Driver<R: Role> {
+    shared: Arc<Shared<R>>,
+    watch: Option<Subscription>,
+    timer: Option<std::thread::JoinHandle<()>>,
+}
+
+impl<R: Role> Driver<R> {
+    /// Declare what `spec` says and start feeding `role` its events.
+    pub fn start(transport: Arc<dyn Transport>, role: R, spec: Spec) -> Result<Driver<R>, TransportError> {
+        let shared = Arc::new(Shared {
+            role: Mutex::new(role),
+            done: Condvar::new(),
+            outlet: Outlet::new(transport.clone(), spec.publishers)?,
+            subs: Mutex::new(HashMap::new()),
+            token: Mutex::new(None),
+            armed: Mutex::new(false),
+            wake: Condvar::new(),
+            timed: spec.timer.is_some(),
+            stop: AtomicBool::new(false),
+        });
+        for p in spec.listen {
+            let s = shared.subscribe(p)?;
+            lock(&shared.subs).insert(p, s);
+        }
+        let on_presence = |sh: Weak<Shared<R>>| -> crate::transport::PresenceCallback {
+            Box::new(move |who, alive| {
+                if let Some(sh) = sh.upgrade() {
+                    sh.event(|r, _, out| r.on_presence(who, alive, out));
+                }
+            })
+        };
+        let watch = match spec.watch {
+            Watch::Nobody => None,
+            Watch::All => Some(transport.watch_presence(on_presence(Arc::downgrade(&shared)))?),
+            Watch::Of(p) => Some(transport.watch_presence_of(p, on_presence(Arc::downgrade(&shared)))?),
+        };
+        if let Some(p) = spec.presence {
+            *lock(&shared.token) = Some(transport.declare_presence(p)?);
+        }
+        let timer = spec.timer.map(|period| {
+            let sh = shared.clone();
+            *lock(&sh.armed) = lock(&sh.role).timer_wanted();
+            std::thread::spawn(move || loop {
+                {
+                    let mut a = lock(&sh.armed);
+                    while !*a && !sh.stop.load(Ordering::Relaxed) {
+                        a = sh.wake.wait(a).unwrap_or_else(|e| e.into_inner());
+                    }
+                }
+                if sh.stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                std::thread::sleep(period);
+                sh.event(|r, t, out| r.on_timer(Instant::now(), t, out));
+                // Checked under the role's lock, the one events arm it under.
+                let r = lock(&sh.role);
+                *lock(&sh.armed) = r.timer_wanted();
+            })
+        });
+        Ok(Driver { shared, watch, timer })
+    }
+
+    /// Block until the role is done or `limit` passes; true if done.
+    pub fn wait(&self, limit: Duration) -> bool {
+        let deadline = Instant::now() + limit;
+        let mut r = lock(&self.shared.role);
+        loop {
+            if r.done() {
+                return true;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return false;
+            }
+            // Bounded waits: an event can end a role without an effect to notify by.
+            let step = (deadline - now).min(Duration::from_millis(100));
+            r = self.shared.done.wait_timeout(r, step).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
+
+    /// Look at the role.
+    pub fn with<T>(&self, f: impl FnOnce(&R) -> T) -> T {
+        f(&lock(&self.shared.role))
+    }
+
+    /// Change the role from outside an event (e.g. stop it); its effects are
+    /// carried out as an event's are.
+    pub fn act<T>(&self, f: impl FnOnce(&mut R, &mut Vec<Effect>) -> T) -> T {
+        self.shared.event(|r, _, out| f(r, out))
+    }
+
+    /// The transport it runs over.
+    pub fn transport(&self) -> &Arc<dyn Transport> {
+        self.shared.outlet.transport()
+    }
+}
+
+impl<R: Role> Drop for Driver<R> {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        // Under the lock the timer thread checks `stop` under: no lost wake-up.
+        drop(lock(&self.shared.armed));
+        self.shared.wake.notify_all();
+        if let Some(t) = self.timer.take() {
+            let _ = t.join();
+        }
+        let subs = std::mem::take(&mut *lock(&self.shared.subs));
+        drop(subs);
+        drop(self.watch.take());
+        let t = lock(&self.shared.token).take();
+        drop(t);
+    }
+}
