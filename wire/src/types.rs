@@ -137,10 +137,10 @@ impl fmt::Display for Modality {
 impl FromStr for Modality {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Modality::ALL
-            .into_iter()
-            .find(|m| m.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| format!("unknown modality {s:?} (expected QRA, QRU, EU or EBU)"))
+        Modality::ALL.into_iter().find(|m| m.name().eq_ignore_ascii_case(s)).ok_or_else(|| {
+            let names: Vec<&str> = Modality::ALL.iter().map(|m| m.name()).collect();
+            format!("unknown modality {s:?} (expected one of {})", names.join(", "))
+        })
     }
 }
 
@@ -200,10 +200,10 @@ impl RobotType {
 impl FromStr for RobotType {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        RobotType::ALL
-            .into_iter()
-            .find(|t| t.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| format!("unknown robot type {s:?} (expected ignorant, multi, red, green, yellow or blue)"))
+        RobotType::ALL.into_iter().find(|t| t.name().eq_ignore_ascii_case(s)).ok_or_else(|| {
+            let names: Vec<&str> = RobotType::ALL.iter().map(|t| t.name()).collect();
+            format!("unknown robot type {s:?} (expected one of {})", names.join(", "))
+        })
     }
 }
 
