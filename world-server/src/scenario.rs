@@ -740,13 +740,37 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ScenarioError> {
     };
     let parts: Vec<&str> = key.split('.').collect();
     let mut cur = table;
-    for (i, p) in parts.iter().enumerate() {
+    let mut i = 0;
+    while i < parts.len() {
+        let p = parts[i];
         if i + 1 == parts.len() {
-            cur.insert((*p).to_string(), value);
+            cur.insert(p.to_string(), value);
             return Ok(());
         }
-        let entry = cur.entry((*p).to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry.as_table_mut().ok_or_else(|| err(&parts[..=i].join("."), "is not a table"))?;
+        let here = parts[..=i].join(".");
+        let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            // An array of named tables (`[[robots.group]]`): the next part
+            // names one, e.g. `robots.group.scouts.count=4`.
+            toml::Value::Array(a) => {
+                let name = parts[i + 1];
+                i += 1;
+                if i + 1 == parts.len() {
+                    return Err(err(
+                        key,
+                        format!("names one of {here}: set one of its keys, e.g. {here}.{name}.count"),
+                    ));
+                }
+                let named = |t: &&mut toml::Table| t.get("name").and_then(|n| n.as_str()) == Some(name);
+                a.iter_mut()
+                    .filter_map(|v| v.as_table_mut())
+                    .find(named)
+                    .ok_or_else(|| err(&format!("{here}.{name}"), format!("no {here} is named {name:?}")))?
+            }
+            _ => return Err(err(&here, "is not a table")),
+        };
+        i += 1;
     }
     Ok(())
 }
@@ -860,6 +884,22 @@ mod tests {
         let back = Scenario::from_toml_in(&s.to_toml(), &[], Path::new("/nonexistent")).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.groups(), g);
+    }
+
+    #[test]
+    fn a_group_is_overridden_by_its_name() {
+        let text = format!(
+            "{}[[robots.group]]\nname = \"b\"\ncount = 1\ncolours = [\"red\"]\n",
+            group("name = \"a\"\ncount = 1\ncolours = []")
+        );
+        let s =
+            Scenario::from_toml(&text, &["robots.group.b.count=4".into(), "robots.group.a.colours=[\"blue\"]".into()])
+                .unwrap();
+        assert_eq!((s.robots.group[0].count, s.robots.group[1].count), (1, 4));
+        assert_eq!(s.robots.group[0].colours, Some(vec![Colour::Blue]));
+        assert_eq!(key_of(&text, &["robots.group.c.count=2"]).key, "robots.group.c");
+        assert_eq!(key_of(&text, &["robots.group.b=2"]).key, "robots.group.b");
+        assert_eq!(key_of(&text, &["robots.group.b.count=0"]).key, "robots.group[1].count");
     }
 
     #[test]
