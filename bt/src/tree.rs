@@ -280,6 +280,23 @@ impl Flat {
         self.tick_at(0, leaves)
     }
 
+    /// A child: a leaf answered here, anything else ticked by a call. Most
+    /// children are leaves, and a call per leaf was a tenth of a tick.
+    #[inline(always)]
+    fn child<L: Leaves + ?Sized>(&self, c: usize, leaves: &mut L) -> Status {
+        match self.nodes.get(c).map(|n| n.op) {
+            Some(Op::Condition(k)) => {
+                if leaves.condition(k) {
+                    Status::Success
+                } else {
+                    Status::Failure
+                }
+            }
+            Some(Op::Action(a)) => leaves.action(a),
+            _ => self.tick_at(c, leaves),
+        }
+    }
+
     fn tick_at<L: Leaves + ?Sized>(&self, i: usize, leaves: &mut L) -> Status {
         // Indices come from `push`, so they are in bounds; `get` keeps it total.
         let Some(n) = self.nodes.get(i).copied() else { return Status::Failure };
@@ -289,7 +306,7 @@ impl Flat {
             Op::Selector => {
                 let mut c = i + 1;
                 while c < end {
-                    match self.tick_at(c, leaves) {
+                    match self.child(c, leaves) {
                         Status::Failure => c = next(c),
                         s => return s,
                     }
@@ -299,7 +316,7 @@ impl Flat {
             Op::Sequence => {
                 let mut c = i + 1;
                 while c < end {
-                    match self.tick_at(c, leaves) {
+                    match self.child(c, leaves) {
                         Status::Success => c = next(c),
                         s => return s,
                     }
@@ -310,7 +327,7 @@ impl Flat {
                 let (mut ok, mut failed, mut count) = (0usize, 0usize, 0usize);
                 let mut c = i + 1;
                 while c < end {
-                    match self.tick_at(c, leaves) {
+                    match self.child(c, leaves) {
                         Status::Success => ok += 1,
                         Status::Failure => failed += 1,
                         Status::Running => {}
@@ -327,7 +344,7 @@ impl Flat {
                     Status::Running
                 }
             }
-            Op::Inverter => match self.tick_at(i + 1, leaves) {
+            Op::Inverter => match self.child(i + 1, leaves) {
                 Status::Success => Status::Failure,
                 Status::Failure => Status::Success,
                 Status::Running => Status::Running,
