@@ -112,7 +112,8 @@ pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
 /// One robot's controller: blackboard, knowledge, buffer and T_ikt, stepped by samples and radio messages (no I/O).
 pub struct Agent {
     id: RobotId,
-    setup: Option<AgentSetup>,
+    /// Boxed: taken out and put back every step (a pointer, not the whole setup).
+    setup: Option<Box<AgentSetup>>,
     kn: Option<Knowledge>,
     buffer: Buffer,
     bb: Blackboard,
@@ -237,7 +238,7 @@ impl Agent {
         &self.cells
     }
 
-    fn init(&mut self, setup: AgentSetup) {
+    fn init(&mut self, setup: Box<AgentSetup>) {
         match knowledge_for(&setup) {
             Ok(k) => self.kn = Some(k),
             Err(e) => {
@@ -270,7 +271,7 @@ impl Agent {
         };
         if let Some(setup) = sample.setup.take() {
             if self.setup.is_none() {
-                self.init(*setup);
+                self.init(setup);
             }
         }
         if self.setup.is_none() || self.last_done.is_some_and(|d| sample.tick <= d) {
@@ -501,6 +502,8 @@ impl Agent {
         } else {
             RobotState::RandomWalk
         };
+        // Compared in place: the report is a few hundred bytes, copied only when it goes.
+        let report_changed = s.finish || self.sent_report.as_ref() != Some(&self.report);
         let action = Action {
             tick: s.tick,
             motion: bb.motion.unwrap_or(Motion::Stop),
@@ -508,11 +511,13 @@ impl Agent {
             place: bb.place,
             radio_sent,
             state,
-            report: (s.finish || self.sent_report != Some(self.report)).then_some(self.report),
+            report: report_changed.then_some(self.report),
             // The tree goes with the first action, after every change, and at the end.
             tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
         };
-        self.sent_report = Some(self.report);
+        if report_changed {
+            self.sent_report = Some(self.report);
+        }
         self.tree_sent = Some(kn.version);
         out.push(Effect::Publish(Key::Act(self.id), encode(&action)));
         self.last_done = Some(s.tick);
