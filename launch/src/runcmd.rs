@@ -127,13 +127,11 @@ impl RunArgs {
 
 /// A scenario file with the seed and `--set` overrides applied (errors name the file and key).
 pub fn load_scenario(path: &Path, seed: Option<u64>, sets: &[String]) -> Result<Scenario, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut sets = sets.to_vec();
     if let Some(s) = seed {
         sets.push(format!("seed={s}"));
     }
-    let dir = path.parent().unwrap_or(Path::new("."));
-    Scenario::from_toml_in(&text, &sets, dir).map_err(|e| format!("{}: {e}", path.display()))
+    Scenario::from_file(path, &sets).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The run's progress bar (hidden when `quiet`).

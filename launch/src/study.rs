@@ -466,10 +466,7 @@ const DERIVED: [Derived; 11] = [
         label: "colours known per robot",
         from: "mean of `knowledge_levels`",
         column: "",
-        get: |s| {
-            let l = &s.knowledge_levels;
-            ratio(l.iter().enumerate().map(|(i, c)| (i as u32 * c) as f64).sum(), l.iter().sum::<u32>() as f64)
-        },
+        get: |s| ikt_world::metrics::mean_level(&s.knowledge_levels),
     },
     // The share of updates that came from the robot's own queries (0..1).
     Derived {

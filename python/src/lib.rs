@@ -24,10 +24,7 @@ fn scenario_error(path: &Path, e: ScenarioError) -> PyErr {
 }
 
 fn load(path: &Path, sets: &[String]) -> PyResult<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| PyValueError::new_err((format!("{}: {e}", path.display()), String::new(), e.to_string())))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    Scenario::from_toml_in(&text, sets, dir).map_err(|e| scenario_error(path, e))
+    Scenario::from_file(path, sets).map_err(|e| scenario_error(path, e))
 }
 
 /// Run `work` on its own thread; Ctrl-C in Python asks it to stop. Returns

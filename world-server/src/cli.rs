@@ -80,13 +80,12 @@ pub fn ready_line(listening: &[String]) -> String {
 
 fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let bad = |e: String| (2, e);
-    let text = std::fs::read_to_string(&args.scenario).map_err(|e| bad(format!("{}: {e}", args.scenario.display())))?;
     let mut sets = args.sets.clone();
     if let Some(s) = args.seed {
         sets.push(format!("seed={s}"));
     }
-    let dir = args.scenario.parent().unwrap_or(std::path::Path::new("."));
-    let scenario = Scenario::from_toml_in(&text, &sets, dir).map_err(|e| bad(e.to_string()))?;
+    let scenario =
+        Scenario::from_file(&args.scenario, &sets).map_err(|e| bad(format!("{}: {e}", args.scenario.display())))?;
     let keys = Keys::new(RunName::new(&args.run).map_err(bad)?);
     let (role, endpoints) = if args.connect.is_empty() {
         (Role::Router, Endpoints { listen: args.listen.clone(), connect: vec![] })

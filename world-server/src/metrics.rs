@@ -9,6 +9,15 @@ use ikt_wire::msg::RobotState;
 use ikt_wire::Colour;
 use serde::{Deserialize, Serialize};
 
+/// Colours known per robot, from the robots at each level 0..4 (0 for none).
+pub fn mean_level(levels: &[u32; 5]) -> f64 {
+    let robots: u32 = levels.iter().sum();
+    if robots == 0 {
+        return 0.0;
+    }
+    levels.iter().enumerate().map(|(k, n)| (k as u32 * n) as f64).sum::<f64>() / robots as f64
+}
+
 /// One row of `timeseries.csv`.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Row {

@@ -345,17 +345,13 @@ impl Group {
     fn resolve(&mut self, key: &str, dir: &Path) -> Result<(), ScenarioError> {
         let (Some(file), None) = (&self.tree, &self.stringbt) else { return Ok(()) };
         let path = dir.join(file);
-        let shown = path.display();
-        let meta = std::fs::metadata(&path).map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
+        let bad = |reason: String| err(&format!("{key}.tree"), format!("{}: {reason}", path.display()));
+        let meta = std::fs::metadata(&path).map_err(|e| bad(e.to_string()))?;
         if meta.len() > ikt_bt::import::MAX_XML_BYTES as u64 {
-            return Err(err(
-                &format!("{key}.tree"),
-                format!("{shown}: {} bytes, at most {}", meta.len(), ikt_bt::import::MAX_XML_BYTES),
-            ));
+            return Err(bad(format!("{} bytes, at most {}", meta.len(), ikt_bt::import::MAX_XML_BYTES)));
         }
-        let text = std::fs::read_to_string(&path).map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
-        let items = group::items_from_text(&text, Format::guess(&text))
-            .map_err(|e| err(&format!("{key}.tree"), format!("{shown}: {e}")))?;
+        let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+        let items = group::items_from_text(&text, Format::guess(&text)).map_err(|e| bad(e.to_string()))?;
         let body: String = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
         self.stringbt = Some(format!("<sl>{body}<e>"));
         Ok(())
@@ -383,6 +379,14 @@ impl Scenario {
     /// `tree` file is looked for from the current directory.
     pub fn from_toml(text: &str, sets: &[String]) -> Result<Scenario, ScenarioError> {
         Scenario::from_toml_in(text, sets, Path::new("."))
+    }
+
+    /// A scenario file with `key=value` overrides; a group's `tree` is
+    /// relative to the file. A file that cannot be read is an error with no
+    /// key (callers name the file, as for every other error).
+    pub fn from_file(path: &Path, sets: &[String]) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| err("", e.to_string()))?;
+        Scenario::from_toml_in(&text, sets, path.parent().unwrap_or(Path::new(".")))
     }
 
     /// [`Scenario::from_toml`] for the text of a file in `dir`: a group's
@@ -437,40 +441,35 @@ impl Scenario {
     /// Only a validated scenario's groups all parse; one that does not is
     /// left out, which `validate` refuses.
     pub fn groups(&self) -> Vec<GroupPlan> {
-        let mut v = Vec::new();
+        // (name, count, items, told as colours rather than as items)
+        let types =
+            self.robots.of_types().into_iter().filter(|(_, n)| *n > 0).map(|(t, n)| {
+                (t.name().to_string(), n, t.prior_knowledge().iter().map(Item::for_colour).collect(), true)
+            });
+        let own = self
+            .robots
+            .group
+            .iter()
+            .filter_map(|g| Some((g.name.clone(), g.count, g.items().ok()?, g.colours.is_some())));
         let mut first = 0u16;
-        for (t, n) in self.robots.of_types() {
-            if n > 0 {
-                let items = t.prior_knowledge().iter().map(|c| ikt_bt::stringbt::print(&Item::for_colour(c).tree()));
-                let items = items.collect();
-                v.push(GroupPlan {
-                    name: t.name().into(),
-                    first,
-                    count: n,
-                    prior: t.prior(),
-                    known: t.prior_knowledge(),
-                    items,
-                });
-                first = first.saturating_add(n);
-            }
-        }
-        for g in &self.robots.group {
-            let Ok(items) = g.items() else { continue };
-            let mut known = ColourSet::default();
-            for c in items.iter().filter_map(Item::colour) {
-                known.insert(c);
-            }
-            let prior = match &g.colours {
-                Some(_) => Prior::Colours(known),
-                None => {
-                    Prior::Items(items.iter().map(|i| PriorItem { s_q: i.s_q_text(), t_ka: i.t_ka_text() }).collect())
+        types
+            .chain(own)
+            .map(|(name, count, items, as_colours): (String, u16, Vec<Item>, bool)| {
+                let mut known = ColourSet::default();
+                for c in items.iter().filter_map(Item::colour) {
+                    known.insert(c);
                 }
-            };
-            let printed = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
-            v.push(GroupPlan { name: g.name.clone(), first, count: g.count, prior, known, items: printed });
-            first = first.saturating_add(g.count);
-        }
-        v
+                let prior = if as_colours {
+                    Prior::Colours(known)
+                } else {
+                    Prior::Items(items.iter().map(|i| PriorItem { s_q: i.s_q_text(), t_ka: i.t_ka_text() }).collect())
+                };
+                let items = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
+                let plan = GroupPlan { name, first, count, prior, known, items };
+                first = first.saturating_add(count);
+                plan
+            })
+            .collect()
     }
 
     /// What a robot with this prior knowledge is told with tick 0.

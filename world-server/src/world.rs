@@ -1,7 +1,7 @@
 //! The world: physics, radio and metrics advanced one tick at a time from
 //! the robots' actions. Pure: no I/O, no clock.
 
-use crate::metrics::{state_counts, Collected, GroupSummary, Row, Summary};
+use crate::metrics::{mean_level, state_counts, Collected, GroupSummary, Row, Summary};
 use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::GroupPlan;
@@ -296,7 +296,7 @@ impl World {
         l
     }
 
-    /// Robots knowing 0, 1, .. 4 colours, per group.
+    /// Robots knowing 0, 1, .. 4 colours, per group (their sum is [`World::levels`]).
     pub fn group_levels(&self) -> Vec<[u32; 5]> {
         let mut v = vec![[0u32; 5]; self.groups.len()];
         for s in &self.slots {
@@ -308,11 +308,12 @@ impl World {
     }
 
     fn row(&self) -> Row {
+        let group_levels = self.group_levels();
         Row {
             tick: self.tick,
             collected: self.collected(),
-            levels: self.levels(),
-            group_levels: self.group_levels(),
+            levels: sum_levels(&group_levels),
+            group_levels,
             states: state_counts(self.slots.iter().map(|s| s.state)),
             dead: self.dead_robots.len() as u32,
             counters: self.totals(),
@@ -354,6 +355,7 @@ impl World {
     /// `summary.json` as of now.
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let t = self.totals();
+        let by_group = self.group_levels();
         let mut dead = self.dead_robots.clone();
         dead.sort_unstable();
         Summary {
@@ -370,11 +372,11 @@ impl World {
             collected_over_time: self.collected_over_time(),
             collected: Collected::of(self.collected()),
             eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
-            knowledge_levels: self.levels(),
+            knowledge_levels: sum_levels(&by_group),
             groups: self
                 .groups
                 .iter()
-                .zip(self.group_levels())
+                .zip(by_group)
                 .map(|(g, l)| GroupSummary {
                     name: g.name.clone(),
                     first: g.first,
@@ -382,8 +384,7 @@ impl World {
                     known_at_start: g.known.iter().collect(),
                     items: g.items.clone(),
                     knowledge_levels: l,
-                    mean_level: l.iter().enumerate().map(|(k, n)| (k as u32 * n) as f64).sum::<f64>()
-                        / (g.count.max(1) as f64),
+                    mean_level: mean_level(&l),
                 })
                 .collect(),
             dead_robots: dead,
@@ -450,6 +451,17 @@ impl World {
                 .collect(),
         }
     }
+}
+
+/// Robots at each level over every group.
+fn sum_levels(by_group: &[[u32; 5]]) -> [u32; 5] {
+    let mut l = [0u32; 5];
+    for g in by_group {
+        for (a, b) in l.iter_mut().zip(g) {
+            *a += b;
+        }
+    }
+    l
 }
 
 #[cfg(test)]
