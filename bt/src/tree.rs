@@ -254,15 +254,33 @@ impl Flat {
             Node::Subtree { child, .. } => return self.push(child),
         };
         self.nodes.push(FlatNode { op, end: 0 });
-        for c in n.children() {
-            self.push(c);
-        }
+        self.push_children(op, n);
         let end = self.nodes.len() as u32;
         self.nodes[at].end = end;
     }
 
+    /// The children of `n`, compiled under a node of kind `op`. A Selector
+    /// child of a Selector (a Sequence of a Sequence) is spliced in: the
+    /// engine is memoryless, so Selector(a, Selector(b, c), d) ticks exactly
+    /// as Selector(a, b, c, d) does, leaf for leaf, and one call and loop
+    /// less. The IKT-BT layout nests that way at every level (T_Control's
+    /// slots, each item's s_q and T_ka*).
+    fn push_children(&mut self, op: Op, n: &Node) {
+        for c in n.children() {
+            let mut c = c;
+            while let Node::Subtree { child, .. } = c {
+                c = child;
+            }
+            match (op, c) {
+                (Op::Selector, Node::Selector(_)) | (Op::Sequence, Node::Sequence(_)) => self.push_children(op, c),
+                _ => self.push(c),
+            }
+        }
+    }
+
     /// Number of nodes ticked: the tree's own, less its named sub-trees
-    /// (each is compiled into its child).
+    /// (each is compiled into its child) and the Selectors (Sequences)
+    /// spliced into a parent of their kind.
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
@@ -758,13 +776,38 @@ mod flat_tests {
         }
     }
 
+    #[test]
+    fn nested_selectors_and_sequences_are_spliced_and_tick_the_same() {
+        use Node::{Action as A, Condition as C, Selector as Sl, Sequence as Sq};
+        // The layout's shape: slots of Selectors in a Selector, items of
+        // Sequence(s_q, T_ka*), an empty slot, a named sub-tree between.
+        let item = Sq(vec![Sq(vec![C(Cond::TargetSeen), C(Cond::Carrying)]), Sq(vec![A(Act::Pick), A(Act::Place)])]);
+        let t = Sl(vec![
+            Node::subtree(Label::Critical, Sl(vec![Sq(vec![C(Cond::Waiting), A(Act::Wait)])])),
+            Node::subtree(Label::Prior, Sl(vec![])),
+            Node::subtree(Label::New, Sl(vec![Node::subtree(Label::Item, item)])),
+            Node::Inverter(Box::new(Sl(vec![A(Act::Query)]))),
+            A(Act::RandomWalk),
+        ]);
+        let f = Flat::new(&t);
+        // Selector, Sequence(waiting, wait), Sequence(4 leaves), Inverter(Selector(query)), random_walk.
+        assert_eq!(f.len(), 1 + 3 + 5 + 3 + 1, "{f:?}");
+        for seed in 0..200 {
+            let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
+            for _ in 0..3 {
+                assert_eq!(t.tick(&mut a), f.tick(&mut b));
+            }
+            assert_eq!(a.log, b.log);
+        }
+    }
+
     proptest! {
         /// The compiled tree ticks exactly as the tree: same status, same leaves called in the same order.
         #[test]
         fn flat_ticks_like_the_tree(t in crate::stringbt::tests::arb_tree(), seed in any::<u64>()) {
             let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
             let f = Flat::new(&t);
-            prop_assert_eq!(f.len(), t.size() - t.subtrees());
+            prop_assert!(f.len() <= t.size() - t.subtrees());
             for _ in 0..3 {
                 prop_assert_eq!(t.tick(&mut a), f.tick(&mut b));
             }

@@ -86,6 +86,8 @@ struct Shared<R> {
     /// Whether a timer thread exists (no lock taken per event without one).
     timed: bool,
     stop: AtomicBool,
+    /// An empty list of effects with room, for the next event.
+    spare: Mutex<Vec<Effect>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -95,7 +97,9 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 impl<R: Role> Shared<R> {
     /// One event: `f` under the role's lock, then its effects outside it.
     fn event<T>(self: &Arc<Self>, f: impl FnOnce(&mut R, &dyn Transport, &mut Vec<Effect>) -> T) -> T {
-        let mut out = Vec::new();
+        // The effects' list is kept between events: a fresh one was an
+        // allocation (and its growth) per event, 1.5% of a fast-layout tick.
+        let mut out = std::mem::take(&mut *lock(&self.spare));
         let mut r = lock(&self.role);
         let v = f(&mut r, &**self.outlet.transport(), &mut out);
         let (done, wanted) = (r.done(), self.timed && r.timer_wanted());
@@ -111,12 +115,18 @@ impl<R: Role> Shared<R> {
         if done {
             self.done.notify_all();
         }
-        self.apply(out);
+        self.apply(&mut out);
+        // An event inside `apply` (a transport that delivers a session's own
+        // publications in `put`) may have put its list back: keep the larger.
+        let mut spare = lock(&self.spare);
+        if spare.capacity() < out.capacity() {
+            *spare = out;
+        }
         v
     }
 
-    fn apply(self: &Arc<Self>, out: Vec<Effect>) {
-        for e in out {
+    fn apply(self: &Arc<Self>, out: &mut Vec<Effect>) {
+        for e in out.drain(..) {
             match e {
                 Effect::Publish(k, p) => self.outlet.put(k, p),
                 Effect::Flush => self.outlet.transport().flush(),
@@ -175,6 +185,7 @@ impl<R: Role> Driver<R> {
             wake: Condvar::new(),
             timed: spec.timer.is_some(),
             stop: AtomicBool::new(false),
+            spare: Mutex::new(Vec::new()),
         });
         for p in spec.listen {
             let s = shared.subscribe(p)?;

@@ -156,16 +156,31 @@ impl Transport for ZenohTransport {
         let keys = self.keys.clone();
         let foreign = self.foreign.clone();
         let traffic = self.traffic.clone();
+        let expr = self.keys.pattern(pattern);
+        // An exact key is the bulk of the traffic (samples, actions): its own
+        // string is recognised without parsing. Anything else that reaches
+        // the subscription (a wildcard put) is parsed and checked.
+        let exact = match pattern {
+            Pattern::Exact(k) => Some((expr.clone(), k)),
+            _ => None,
+        };
         let sub = self
             .session
-            .declare_subscriber(self.keys.pattern(pattern))
-            .callback(move |sample| match keys.parse(sample.key_expr().as_str()) {
-                Some(k) if pattern.matches(k) => {
-                    traffic.received();
-                    cb(k, &sample.payload().to_bytes())
-                }
-                _ => {
-                    foreign.fetch_add(1, Ordering::Relaxed);
+            .declare_subscriber(expr)
+            .callback(move |sample| {
+                let s = sample.key_expr().as_str();
+                let key = match &exact {
+                    Some((e, k)) if e == s => Some(*k),
+                    _ => keys.parse(s),
+                };
+                match key {
+                    Some(k) if pattern.matches(k) => {
+                        traffic.received();
+                        cb(k, &sample.payload().to_bytes())
+                    }
+                    _ => {
+                        foreign.fetch_add(1, Ordering::Relaxed);
+                    }
                 }
             })
             .wait()

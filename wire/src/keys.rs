@@ -184,8 +184,15 @@ impl Keys {
     /// Parse a key of this run; `None` for anything foreign or malformed.
     pub fn parse(&self, s: &str) -> Option<Key> {
         let rest = s.strip_prefix(self.prefix.as_str())?;
-        let parts: Vec<&str> = rest.splitn(7, '/').collect();
-        match parts.as_slice() {
+        // Every message is parsed: the parts go on the stack, not in a Vec.
+        let mut it = rest.splitn(7, '/');
+        let mut parts = [""; 7];
+        let mut n = 0;
+        for (slot, part) in parts.iter_mut().zip(&mut it) {
+            *slot = part;
+            n += 1;
+        }
+        match &parts[..n] {
             ["world", "sense", r] => parse_robot(r).map(Key::Sense),
             ["world", "act", r] => parse_robot(r).map(Key::Act),
             ["world", "telemetry"] => Some(Key::Telemetry),
