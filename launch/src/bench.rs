@@ -181,7 +181,7 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
     }
     let mut group = Group::default();
     for i in 0..n {
-        let mut c = procs::command(exe);
+        let mut c = procs::robot_command(exe, i);
         c.args(["echo", "--run", &run, "--id", &i.to_string(), "--connect", &ep]);
         group.procs.push(Proc::spawn(format!("echo {i}"), c, false).map_err(|e| e.to_string())?);
     }

@@ -30,6 +30,27 @@ pub fn command(exe: &std::path::Path) -> Command {
     c
 }
 
+/// Profiling one process of a lockstep: with `IKT_PROFILE_ROBOT0` set to a
+/// command prefix (`valgrind --tool=callgrind --callgrind-out-file=/tmp/%p.out`),
+/// robot 0 of a run and echo 0 of `ikt bench`'s bare lockstep run under it,
+/// the other processes as usual (`scripts/profile-robot.sh`).
+pub const PROFILE_ROBOT0: &str = "IKT_PROFILE_ROBOT0";
+
+/// The command of robot process `id` (an agent or a bench echo): [`command`],
+/// or for robot 0 the program of [`PROFILE_ROBOT0`] with this executable as its argument.
+pub fn robot_command(exe: &std::path::Path, id: u16) -> Command {
+    let prefix = std::env::var(PROFILE_ROBOT0).ok().filter(|_| id == 0);
+    let mut words = prefix.as_deref().unwrap_or("").split_whitespace();
+    match words.next() {
+        Some(program) => {
+            let mut c = command(std::path::Path::new(program));
+            c.args(words).arg(exe);
+            c
+        }
+        None => command(exe),
+    }
+}
+
 /// A supervised child.
 pub struct Proc {
     /// What it is, for messages.

@@ -287,7 +287,7 @@ pub fn run_in_process_with(
 
 /// The command of one robot process (`ikt agent`) joining `run` at `connect`.
 pub fn agent_cmd(exe: &Path, run: &str, id: u16, connect: &str, tls: Option<&Path>) -> std::process::Command {
-    let mut c = procs::command(exe);
+    let mut c = procs::robot_command(exe, id);
     c.args(["agent", "--run", run, "--id", &id.to_string(), "--connect", connect]);
     if let Some(d) = tls {
         c.arg("--tls").arg(d);

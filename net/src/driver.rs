@@ -86,8 +86,11 @@ struct Shared<R> {
     /// Whether a timer thread exists (no lock taken per event without one).
     timed: bool,
     stop: AtomicBool,
-    /// An empty list of effects with room, for the next event.
-    spare: Mutex<Vec<Effect>>,
+}
+
+thread_local! {
+    /// An empty list of effects with room, for this thread's next event.
+    static SPARE: std::cell::RefCell<Vec<Effect>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -97,9 +100,11 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 impl<R: Role> Shared<R> {
     /// One event: `f` under the role's lock, then its effects outside it.
     fn event<T>(self: &Arc<Self>, f: impl FnOnce(&mut R, &dyn Transport, &mut Vec<Effect>) -> T) -> T {
-        // The effects' list is kept between events: a fresh one was an
-        // allocation (and its growth) per event, 1.5% of a fast-layout tick.
-        let mut out = std::mem::take(&mut *lock(&self.spare));
+        // The effects' list is kept between events, one per thread: a fresh
+        // one was an allocation (and its growth) per event, 1.5% of a
+        // fast-layout tick; one per driver was a cold cache line per event
+        // with 10 000 robots on one thread.
+        let mut out = SPARE.with(|s| std::mem::take(&mut *s.borrow_mut()));
         let mut r = lock(&self.role);
         let v = f(&mut r, &**self.outlet.transport(), &mut out);
         let (done, wanted) = (r.done(), self.timed && r.timer_wanted());
@@ -118,10 +123,12 @@ impl<R: Role> Shared<R> {
         self.apply(&mut out);
         // An event inside `apply` (a transport that delivers a session's own
         // publications in `put`) may have put its list back: keep the larger.
-        let mut spare = lock(&self.spare);
-        if spare.capacity() < out.capacity() {
-            *spare = out;
-        }
+        SPARE.with(|s| {
+            let mut s = s.borrow_mut();
+            if s.capacity() < out.capacity() {
+                *s = out;
+            }
+        });
         v
     }
 
@@ -132,8 +139,13 @@ impl<R: Role> Shared<R> {
                 Effect::Flush => self.outlet.transport().flush(),
                 Effect::Listen(p) => match self.subscribe(p) {
                     Ok(s) => {
-                        // A subscription replaced is undeclared outside the lock.
-                        let old = lock(&self.subs).insert(p, s);
+                        // A subscription replaced is undeclared outside the
+                        // lock; one made while the driver is being dropped is
+                        // dropped at once (`stop` is read under the lock
+                        // `Drop` clears the table under), so none outlives it.
+                        let mut subs = lock(&self.subs);
+                        let old = if self.stop.load(Ordering::Relaxed) { Some(s) } else { subs.insert(p, s) };
+                        drop(subs);
                         drop(old);
                     }
                     Err(e) => tracing::warn!("listen to {p:?}: {e}"),
@@ -151,16 +163,14 @@ impl<R: Role> Shared<R> {
     }
 
     fn subscribe(self: &Arc<Self>, p: Pattern) -> Result<Subscription, TransportError> {
-        // Weak: the subscription lives inside `Shared`, which must not keep itself alive.
-        let w: Weak<Self> = Arc::downgrade(self);
-        self.outlet.transport().subscribe(
-            p,
-            Box::new(move |key, payload| {
-                if let Some(sh) = w.upgrade() {
-                    sh.event(|r, t, out| r.on_message(key, payload, t, out));
-                }
-            }),
-        )
+        // A strong reference: the subscription lives inside `Shared`, and the
+        // cycle is broken by `Driver`'s drop, which empties the table. (A weak
+        // one cost two atomic operations on a cold line per message: with
+        // 10 000 robots on one thread, a measurable part of each step.)
+        let sh = self.clone();
+        self.outlet
+            .transport()
+            .subscribe(p, Box::new(move |key, payload| sh.event(|r, t, out| r.on_message(key, payload, t, out))))
     }
 }
 
@@ -185,7 +195,6 @@ impl<R: Role> Driver<R> {
             wake: Condvar::new(),
             timed: spec.timer.is_some(),
             stop: AtomicBool::new(false),
-            spare: Mutex::new(Vec::new()),
         });
         for p in spec.listen {
             let s = shared.subscribe(p)?;
