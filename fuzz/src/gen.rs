@@ -308,7 +308,7 @@ pub fn action(u: &mut Unstructured, tick: u64, targets: u32) -> Action {
         place: u.arbitrary().unwrap_or(false),
         radio_sent: u.arbitrary().unwrap_or(0),
         state: pick(u, &RobotState::ALL),
-        report,
+        report: report.map(Box::new),
         tree,
     }
 }

@@ -511,7 +511,7 @@ impl Agent {
             place: bb.place,
             radio_sent,
             state,
-            report: report_changed.then_some(self.report),
+            report: report_changed.then(|| Box::new(self.report)),
             // The tree goes with the first action, after every change, and at the end.
             tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
         };

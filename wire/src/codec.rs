@@ -203,7 +203,7 @@ mod tests {
                     place,
                     radio_sent,
                     state,
-                    report: Some(Report { counters, known: ColourSet(k) }),
+                    report: Some(Box::new(Report { counters, known: ColourSet(k) })),
                     tree,
                 }
             })

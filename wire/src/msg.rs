@@ -421,7 +421,9 @@ pub struct Action {
     pub state: RobotState,
     /// The cumulative counters, sent only when they changed since the last
     /// action (and always with the final one); the world keeps the last.
-    pub report: Option<Report>,
+    /// Boxed (the wire is the same): an action is moved several times a
+    /// tick, and the report, a few hundred bytes, is rarely there.
+    pub report: Option<Box<Report>>,
     /// The T_ikt tree in stringBT: with the first action, whenever it changed, and with the last.
     pub tree: Option<String>,
 }

@@ -423,7 +423,7 @@ impl Barrier {
                 for (i, a) in self.actions.iter_mut().enumerate() {
                     if let Some(a) = a.take() {
                         if let Some(r) = a.report {
-                            self.world.take_report(i, r);
+                            self.world.take_report(i, *r);
                         }
                         if let Some(t) = a.tree.filter(|t| t.len() <= ikt_bt::stringbt::MAX_BYTES) {
                             self.world.slots[i].tree = Some(t);

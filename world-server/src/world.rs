@@ -222,8 +222,8 @@ impl World {
                 // announced: an over-announcing or crashed sender delays nobody.
                 let arrived = (!self.arrived[i]).trailing_zeros() as u16;
                 self.sent[i] = arrived.min(a.radio_sent);
-                if let Some(r) = a.report {
-                    self.take_report(i, r);
+                if let Some(r) = &a.report {
+                    self.take_report(i, **r);
                 }
                 self.slots[i].state = a.state;
             } else if self.slots[i].alive {
