@@ -39,8 +39,21 @@ enum Event {
 /// What the callbacks of one parallel delivery asked for, in order.
 #[derive(Default)]
 struct Captured {
-    events: Vec<Event>,
+    /// The first event inline: a delivery usually publishes one (an
+    /// action), and a list per delivery was an allocation per robot and tick,
+    /// freed on another thread.
+    first: Option<Event>,
+    more: Vec<Event>,
     changes: Vec<Change>,
+}
+
+impl Captured {
+    fn event(&mut self, e: Event) {
+        match self.first {
+            None => self.first = Some(e),
+            Some(_) => self.more.push(e),
+        }
+    }
 }
 
 thread_local! {
@@ -48,12 +61,12 @@ thread_local! {
     static CAPTURE: RefCell<Option<Captured>> = const { RefCell::new(None) };
 }
 
-/// Keep `x` in its list (`of`) of the batch this thread delivers, if it
-/// delivers one; else hand it back.
-fn captured<T>(x: T, of: fn(&mut Captured) -> &mut Vec<T>) -> Option<T> {
+/// Keep `x` in the batch this thread delivers (`keep`), if it delivers one;
+/// else hand it back.
+fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
     CAPTURE.with(|c| match c.borrow_mut().as_mut() {
         Some(cap) => {
-            of(cap).push(x);
+            keep(cap, x);
             None
         }
         None => Some(x),
@@ -238,7 +251,7 @@ impl MemBus {
 
     fn push(&self, e: Event) {
         let e = if self.capturing.load(Ordering::Relaxed) {
-            let Some(e) = captured(e, |c| &mut c.events) else { return };
+            let Some(e) = captured(e, Captured::event) else { return };
             e
         } else {
             e
@@ -249,7 +262,7 @@ impl MemBus {
 
     fn change(&self, ch: Change) {
         let ch = if self.capturing.load(Ordering::Relaxed) {
-            let Some(ch) = captured(ch, |c| &mut c.changes) else { return };
+            let Some(ch) = captured(ch, |c, ch| c.changes.push(ch)) else { return };
             ch
         } else {
             ch
@@ -385,7 +398,8 @@ impl MemBus {
         self.capturing.store(false, Ordering::Relaxed);
         let mut q = self.queue();
         for c in caps {
-            q.events.extend(c.events);
+            q.events.extend(c.first);
+            q.events.extend(c.more);
             if !c.changes.is_empty() {
                 q.changes.extend(c.changes);
                 self.changed.store(true, Ordering::Release);
