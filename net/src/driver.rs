@@ -289,3 +289,63 @@ impl<R: Role> Drop for Driver<R> {
         drop(t);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mem::{MemBus, MemTransport};
+    use ikt_wire::cells::Cell;
+    use ikt_wire::RobotId;
+    use std::sync::atomic::AtomicUsize;
+
+    /// Counts its messages, listens to one more cell per message, and says when it is dropped.
+    struct Counting {
+        seen: Arc<AtomicUsize>,
+        dropped: Arc<AtomicBool>,
+    }
+
+    impl Drop for Counting {
+        fn drop(&mut self) {
+            self.dropped.store(true, Ordering::SeqCst);
+        }
+    }
+
+    impl Role for Counting {
+        fn on_message(&mut self, _: Key, _: &[u8], _: &dyn Transport, out: &mut Vec<Effect>) {
+            let n = self.seen.fetch_add(1, Ordering::SeqCst) as u32;
+            out.push(Effect::Listen(Pattern::RadioCell(Cell { x: n, y: 0 })));
+        }
+        fn on_presence(&mut self, _: Presence, _: bool, _: &mut Vec<Effect>) {}
+        fn on_timer(&mut self, _: Instant, _: &dyn Transport, _: &mut Vec<Effect>) {}
+        fn done(&self) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn a_dropped_driver_drops_its_role_and_hears_nothing_more() {
+        // Subscriptions hold the driver's state strongly: only the driver's
+        // drop, which empties their table, may end that cycle.
+        let bus = MemBus::new();
+        let (seen, dropped) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicBool::new(false)));
+        let role = Counting { seen: seen.clone(), dropped: dropped.clone() };
+        let spec = Spec {
+            publishers: vec![],
+            listen: vec![Pattern::Exact(Key::Sense(RobotId(0)))],
+            watch: Watch::Nobody,
+            presence: None,
+            timer: None,
+        };
+        let driver = Driver::start(Arc::new(MemTransport::new(&bus)), role, spec).unwrap();
+        let world = MemTransport::new(&bus);
+        for _ in 0..3 {
+            world.publish(Key::Sense(RobotId(0)), vec![1]);
+        }
+        assert_eq!(seen.load(Ordering::SeqCst), 3, "every message reaches the role");
+        assert!(!dropped.load(Ordering::SeqCst));
+        drop(driver);
+        assert!(dropped.load(Ordering::SeqCst), "the role (and the state the subscriptions held) is freed");
+        world.publish(Key::Sense(RobotId(0)), vec![1]);
+        assert_eq!(seen.load(Ordering::SeqCst), 3, "nothing is delivered after the drop");
+    }
+}

@@ -184,11 +184,10 @@ impl Keys {
     /// Parse a key of this run; `None` for anything foreign or malformed.
     pub fn parse(&self, s: &str) -> Option<Key> {
         let rest = s.strip_prefix(self.prefix.as_str())?;
-        // Every message is parsed: the parts go on the stack, not in a Vec.
-        let mut it = rest.splitn(7, '/');
+        // On the receive path: the parts go on the stack, not in a Vec.
         let mut parts = [""; 7];
         let mut n = 0;
-        for (slot, part) in parts.iter_mut().zip(&mut it) {
+        for (slot, part) in parts.iter_mut().zip(rest.splitn(7, '/')) {
             *slot = part;
             n += 1;
         }
