@@ -30,7 +30,7 @@ use ikt_bt::knowledge::{parse_s_q, Item};
 use ikt_bt::stringbt::{self, MAX_BYTES, MAX_DEPTH, MAX_NODES};
 use ikt_bt::tree::Flat;
 use ikt_wire::cells::Cell;
-use ikt_wire::codec::{decode, encode, MAX_PAYLOAD};
+use ikt_wire::codec::{decode, encode, header_then, Message, MAX_PAYLOAD};
 use ikt_wire::keys::{Key, Presence, RadioKind};
 use ikt_wire::msg::{
     Action, AgentSetup, Radio, RadioBody, Report, SensorSample, COLLISION_SENSORS, MAX_RADIO_PER_TICK, MAX_TICK,
@@ -40,7 +40,6 @@ use ikt_world::barrier::{Barrier, Out, Output, Progress, ServerOptions};
 use ikt_world::physics::TargetState;
 use ikt_world::scenario::Scenario;
 use ikt_world::world::World;
-use serde::{de::DeserializeOwned, Serialize};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -62,11 +61,24 @@ pub const LEAF_BOUND: u32 = 2 * MAX_NODES as u32 + 64;
 
 /// decode . encode . decode is the identity on bytes: a decoded message
 /// re-encodes to bytes that decode to the same encoding (NaN-safe, unlike ==).
-fn stable<T: Serialize + DeserializeOwned>(bytes: &[u8]) {
-    if let Ok(v) = decode::<T>(bytes) {
-        let e = encode(&v);
-        let again: T = decode(&e).unwrap_or_else(|err| panic!("a decoded message re-encodes to bad bytes: {err}"));
-        assert_eq!(encode(&again), e, "decode . encode is not stable");
+/// And the codec (hand-written for the per-tick messages) takes exactly the
+/// bytes postcard alone takes, to the same value.
+fn stable<T: Message>(bytes: &[u8]) {
+    let by_postcard =
+        bytes.strip_prefix(&header_then(&[])[..]).and_then(|body| match postcard::take_from_bytes::<T>(body) {
+            Ok((v, [])) => Some(postcard::to_allocvec(&v).expect("a wire type serializes")),
+            _ => None,
+        });
+    match decode::<T>(bytes) {
+        Ok(v) => {
+            let e = encode(&v);
+            let again: T = decode(&e).unwrap_or_else(|err| panic!("a decoded message re-encodes to bad bytes: {err}"));
+            assert_eq!(encode(&again), e, "decode . encode is not stable");
+            if bytes.len() <= MAX_PAYLOAD {
+                assert_eq!(by_postcard.as_deref(), Some(&e[3..]), "the codec and postcard read different values");
+            }
+        }
+        Err(_) => assert!(by_postcard.is_none() || bytes.len() > MAX_PAYLOAD, "postcard reads what the codec refused"),
     }
 }
 

@@ -71,23 +71,44 @@ impl fmt::Display for DecodeError {
 
 impl std::error::Error for DecodeError {}
 
+/// A type that travels on the wire. Its bytes are always postcard's; the
+/// per-tick messages (sample, action) write and read them by hand
+/// (`fastpath`), the others through serde.
+pub trait Message: Serialize + DeserializeOwned {
+    /// Append the body (after the header) by hand; `false`: not handled, use postcard.
+    #[doc(hidden)]
+    fn write_fast(&self, _out: &mut Vec<u8>) -> bool {
+        false
+    }
+    /// Read the body by hand; `None`: not sure, use postcard (which then
+    /// says what is wrong, if anything). Whatever it returns, postcard
+    /// would have decoded the same bytes to.
+    #[doc(hidden)]
+    fn read_fast(_body: &[u8]) -> Option<Self> {
+        None
+    }
+}
+
 /// The bytes of a message: header, then postcard.
-pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
+pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
     // Room for a sensor sample without growing.
     let mut out = Vec::with_capacity(160);
     out.extend_from_slice(&MAGIC);
     out.push(PROTOCOL_VERSION);
+    if msg.write_fast(&mut out) {
+        return out;
+    }
     // Serializing our own types into a Vec cannot fail.
     postcard::to_extend(msg, out).expect("postcard serialization of a wire type")
 }
 
 /// A message from received bytes: header, size and body checked, nothing trailing.
-pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
     decode_bounded(bytes, MAX_PAYLOAD)
 }
 
 /// [`decode`] with another size bound (a hub's batch holds many messages).
-pub fn decode_bounded<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, DecodeError> {
+pub fn decode_bounded<T: Message>(bytes: &[u8], limit: usize) -> Result<T, DecodeError> {
     if bytes.len() < HEADER {
         return Err(DecodeError::TooShort { len: bytes.len() });
     }
@@ -99,6 +120,9 @@ pub fn decode_bounded<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result
     }
     if bytes[2] != PROTOCOL_VERSION {
         return Err(DecodeError::WrongVersion { got: bytes[2], want: PROTOCOL_VERSION });
+    }
+    if let Some(msg) = T::read_fast(&bytes[HEADER..]) {
+        return Ok(msg);
     }
     let (msg, rest) = postcard::take_from_bytes(&bytes[HEADER..]).map_err(|e| DecodeError::Body(e.to_string()))?;
     if !rest.is_empty() {
@@ -190,8 +214,9 @@ mod tests {
             proptest::collection::vec(any::<u64>(), Counters::ALL.len()),
             any::<u8>(),
             proptest::option::of(".{0,40}"),
+            any::<bool>(),
         )
-            .prop_map(|(tick, motion, pick, place, radio_sent, state, c, k, tree)| {
+            .prop_map(|(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report)| {
                 let mut counters = Counters::default();
                 for (e, v) in Counters::ALL.iter().zip(c) {
                     (e.set)(&mut counters, v);
@@ -203,7 +228,7 @@ mod tests {
                     place,
                     radio_sent,
                     state,
-                    report: Some(Box::new(Report { counters, known: ColourSet(k) })),
+                    report: with_report.then(|| Box::new(Report { counters, known: ColourSet(k) })),
                     tree,
                 }
             })
@@ -232,7 +257,7 @@ mod tests {
         format!("{a:?}") == format!("{b:?}")
     }
 
-    fn check<T: Serialize + DeserializeOwned + std::fmt::Debug>(m: &T) -> Result<(), TestCaseError> {
+    fn check<T: Message + std::fmt::Debug>(m: &T) -> Result<(), TestCaseError> {
         let bytes = encode(m);
         let back: T = decode(&bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
         prop_assert!(same(m, &back), "{:?}\n{:?}", m, back);
@@ -242,8 +267,114 @@ mod tests {
         Ok(())
     }
 
+    /// The body as postcard alone writes it.
+    fn postcard_body<T: Serialize>(m: &T) -> Vec<u8> {
+        postcard::to_allocvec(m).unwrap()
+    }
+
+    /// What postcard alone makes of a body (all of it, nothing trailing).
+    fn postcard_read<T: DeserializeOwned>(body: &[u8]) -> Option<T> {
+        match postcard::take_from_bytes::<T>(body) {
+            Ok((v, [])) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The hand-written path agrees with postcard on `m` and on `bytes` (any
+    /// body): it writes postcard's bytes, reads back what it wrote (unless
+    /// the message is one it leaves to postcard), and whatever it reads,
+    /// postcard reads the same.
+    fn agrees<T: Message + std::fmt::Debug>(m: &T, handled: bool, bytes: &[u8]) -> Result<(), TestCaseError> {
+        let ours = encode(m);
+        prop_assert_eq!(&ours[HEADER..], &postcard_body(m)[..], "hand-written bytes differ from postcard's");
+        let back = T::read_fast(&ours[HEADER..]);
+        prop_assert_eq!(back.is_some(), handled, "the hand-written reader took {:?}", back);
+        if let Some(back) = back {
+            prop_assert!(same(m, &back), "{:?}\n{:?}", m, back);
+        }
+        if let Some(v) = T::read_fast(bytes) {
+            let p: Option<T> = postcard_read(bytes);
+            prop_assert!(p.as_ref().is_some_and(|p| same(p, &v)), "hand: {:?}\npostcard: {:?}", v, p);
+        }
+        Ok(())
+    }
+
+    /// `body` with the byte at `at` replaced, or cut there.
+    fn mangle(mut body: Vec<u8>, at: prop::sample::Index, byte: u8, cut: bool) -> Vec<u8> {
+        if body.is_empty() {
+            return body;
+        }
+        let i = at.index(body.len());
+        if cut {
+            body.truncate(i);
+        } else {
+            body[i] = byte;
+        }
+        body
+    }
+
+    #[test]
+    fn the_hand_written_reader_takes_postcards_non_minimal_varints_and_refuses_wide_ones() {
+        let s = SensorSample {
+            tick: 0,
+            pose: Pose::default(),
+            target: None,
+            collision: [f32::INFINITY; COLLISION_SENSORS],
+            zone: None,
+            carrying: Some(Colour::Blue),
+            expect: vec![Expect { sender: RobotId(300), count: 1 }],
+            setup: None,
+            finish: false,
+        };
+        let body = postcard_body(&s);
+        assert_eq!(body[0], 0);
+        // tick 0 as two bytes: postcard accepts it, and so must the shortcut.
+        let mut long = vec![0x80, 0x00];
+        long.extend_from_slice(&body[1..]);
+        assert!(same(&SensorSample::read_fast(&long).unwrap(), &s));
+        assert!(same(&postcard_read::<SensorSample>(&long).unwrap(), &s));
+        // An 11-byte varint for a u64, or a u16 (the sender) whose third byte is over 16 bits: refused by both.
+        let mut wide = vec![0x80; 10];
+        wide.push(0x00);
+        wide.extend_from_slice(&body[1..]);
+        assert!(SensorSample::read_fast(&wide).is_none() && postcard_read::<SensorSample>(&wide).is_none());
+        let at = body.len() - 6; // expect: len, sender (2 bytes), count; setup tag, finish
+        assert_eq!(&body[at..at + 3], &[1, 0xac, 0x02]);
+        let mut wide = body[..at + 1].to_vec();
+        wide.extend_from_slice(&[0xff, 0xff, 0x04]);
+        wide.extend_from_slice(&body[at + 3..]);
+        assert!(SensorSample::read_fast(&wide).is_none() && postcard_read::<SensorSample>(&wide).is_none());
+        let mut edge = body[..at + 1].to_vec();
+        edge.extend_from_slice(&[0xff, 0xff, 0x03]);
+        edge.extend_from_slice(&body[at + 3..]);
+        let e = SensorSample::read_fast(&edge).unwrap();
+        assert_eq!(e.expect[0].sender, RobotId(u16::MAX));
+        assert!(same(&postcard_read::<SensorSample>(&edge).unwrap(), &e));
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(1000))]
+        #[test]
+        fn samples_by_hand_are_postcards(
+            m in sample(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
+        ) {
+            let body = mangle(postcard_body(&m), at, byte, cut);
+            agrees(&m, m.setup.is_none(), &body)?;
+        }
+        #[test]
+        fn actions_by_hand_are_postcards(
+            m in action(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
+        ) {
+            let body = mangle(postcard_body(&m), at, byte, cut);
+            agrees(&m, true, &body)?;
+        }
+        #[test]
+        fn any_body_the_hand_written_reader_takes_postcard_reads_the_same(
+            s in sample(), a in action(), bytes in proptest::collection::vec(any::<u8>(), 0..200),
+        ) {
+            agrees(&s, s.setup.is_none(), &bytes)?;
+            agrees(&a, true, &bytes)?;
+        }
         #[test]
         fn sample_round_trip(m in sample()) { check(&m)?; }
         #[test]

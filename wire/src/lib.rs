@@ -25,6 +25,7 @@
 pub mod cells;
 pub mod codec;
 pub mod counters;
+mod fastpath;
 pub mod hub;
 pub mod keys;
 pub mod model;

@@ -436,6 +436,10 @@ impl Action {
     }
 }
 
+impl crate::codec::Message for Radio {}
+// Never sent alone; its bytes are checked alone (the fuzz harness).
+impl crate::codec::Message for Report {}
+
 /// Robot -> robots in range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Radio {
