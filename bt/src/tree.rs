@@ -226,6 +226,10 @@ struct FlatNode {
 enum Op {
     Selector,
     Sequence,
+    /// A Selector (Sequence) whose children are all leaves: ticked in one
+    /// loop, with no call per child. Most of the IKT-BT layout's nodes are.
+    LeafSelector,
+    LeafSequence,
     Parallel(u16),
     Inverter,
     Condition(Cond),
@@ -256,7 +260,13 @@ impl Flat {
         self.nodes.push(FlatNode { op, end: 0 });
         self.push_children(op, n);
         let end = self.nodes.len() as u32;
-        self.nodes[at].end = end;
+        let all_leaves = self.nodes[at + 1..].iter().all(|c| matches!(c.op, Op::Condition(_) | Op::Action(_)));
+        let op = match op {
+            Op::Selector if all_leaves => Op::LeafSelector,
+            Op::Sequence if all_leaves => Op::LeafSequence,
+            op => op,
+        };
+        self.nodes[at] = FlatNode { op, end };
     }
 
     /// The children of `n`, compiled under a node of kind `op`. A Selector
@@ -311,8 +321,36 @@ impl Flat {
                 }
             }
             Some(Op::Action(a)) => leaves.action(a),
+            Some(Op::LeafSequence) => self.leaf_run(c, Status::Success, leaves),
+            Some(Op::LeafSelector) => self.leaf_run(c, Status::Failure, leaves),
             _ => self.tick_at(c, leaves),
         }
+    }
+
+    /// The node at `i`, whose children are all leaves: tick them in order
+    /// while they return `go_on` (Success for a Sequence, Failure for a
+    /// Selector), and return the first other status, or `go_on` after the last.
+    #[inline(always)]
+    fn leaf_run<L: Leaves + ?Sized>(&self, i: usize, go_on: Status, leaves: &mut L) -> Status {
+        let end = self.nodes.get(i).map_or(i, |n| n.end as usize);
+        for n in self.nodes.get(i + 1..end).unwrap_or_default() {
+            let s = match n.op {
+                Op::Condition(k) => {
+                    if leaves.condition(k) {
+                        Status::Success
+                    } else {
+                        Status::Failure
+                    }
+                }
+                Op::Action(a) => leaves.action(a),
+                // Compiled only over leaves.
+                _ => Status::Failure,
+            };
+            if s != go_on {
+                return s;
+            }
+        }
+        go_on
     }
 
     fn tick_at<L: Leaves + ?Sized>(&self, i: usize, leaves: &mut L) -> Status {
@@ -367,6 +405,8 @@ impl Flat {
                 Status::Failure => Status::Success,
                 Status::Running => Status::Running,
             },
+            Op::LeafSequence => self.leaf_run(i, Status::Success, leaves),
+            Op::LeafSelector => self.leaf_run(i, Status::Failure, leaves),
             Op::Condition(c) => {
                 if leaves.condition(c) {
                     Status::Success
@@ -792,6 +832,9 @@ mod flat_tests {
         let f = Flat::new(&t);
         // Selector, Sequence(waiting, wait), Sequence(4 leaves), Inverter(Selector(query)), random_walk.
         assert_eq!(f.len(), 1 + 3 + 5 + 3 + 1, "{f:?}");
+        // The two Sequences and the Inverter's Selector hold only leaves: each one loop.
+        let leaf_runs = f.nodes.iter().filter(|n| matches!(n.op, Op::LeafSequence | Op::LeafSelector)).count();
+        assert_eq!(leaf_runs, 3, "{f:?}");
         for seed in 0..200 {
             let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
             for _ in 0..3 {
