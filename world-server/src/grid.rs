@@ -1,13 +1,24 @@
 //! A uniform spatial grid over the arena, so that neighbourhood queries cost
 //! O(neighbours) and a tick O(N).
 
+/// No id: the end of a cell's list.
+const NONE: u32 = u32::MAX;
+
 #[derive(Clone, Debug)]
 /// A uniform grid of ids by cell, for neighbour look-ups in O(1).
+///
+/// Each cell is the head of a list threaded through `next` (by id): four
+/// bytes a cell, where a `Vec` per cell was 24 and a pointer away from its
+/// ids. With 10 000 robots the arena has some 200 000 cells, nearly all
+/// empty, so what a look-up costs is the cache lines of the heads it reads.
+/// Ids come out of a cell in no particular order: every caller's result is
+/// independent of it (minimums, any-of, or sorted afterwards).
 pub struct Grid {
     cell: f64,
     cols: usize,
     rows: usize,
-    cells: Vec<Vec<u32>>,
+    head: Vec<u32>,
+    next: Vec<u32>,
 }
 
 impl Grid {
@@ -15,7 +26,7 @@ impl Grid {
     pub fn new(width: f64, height: f64, cell: f64) -> Grid {
         let cols = ((width / cell).ceil() as usize).max(1);
         let rows = ((height / cell).ceil() as usize).max(1);
-        Grid { cell, cols, rows, cells: vec![Vec::new(); cols * rows] }
+        Grid { cell, cols, rows, head: vec![NONE; cols * rows], next: Vec::new() }
     }
 
     fn index(&self, x: f64, y: f64) -> usize {
@@ -26,22 +37,35 @@ impl Grid {
 
     /// Empty every cell.
     pub fn clear(&mut self) {
-        for c in &mut self.cells {
-            c.clear();
-        }
+        self.head.fill(NONE);
     }
 
-    /// Put `id` in the cell of (x, y).
+    /// Put `id` in the cell of (x, y) (an id is in at most one cell).
     pub fn insert(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
-        self.cells[i].push(id);
+        let slot = id as usize;
+        if self.next.len() <= slot {
+            self.next.resize(slot + 1, NONE);
+        }
+        self.next[slot] = self.head[i];
+        self.head[i] = id;
     }
 
     /// Take `id` out of the cell of (x, y).
     pub fn remove(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
-        if let Some(p) = self.cells[i].iter().position(|v| *v == id) {
-            self.cells[i].swap_remove(p);
+        let after = self.next.get(id as usize).copied().unwrap_or(NONE);
+        if self.head[i] == id {
+            self.head[i] = after;
+            return;
+        }
+        let mut j = self.head[i];
+        while let Some(&n) = self.next.get(j as usize) {
+            if n == id {
+                self.next[j as usize] = after;
+                return;
+            }
+            j = n;
         }
     }
 
@@ -53,11 +77,67 @@ impl Grid {
         let r0 = (((y - r) / self.cell).max(0.0) as usize).min(self.rows - 1);
         let r1 = (((y + r) / self.cell).max(0.0) as usize).min(self.rows - 1);
         for row in r0..=r1 {
-            for col in c0..=c1 {
-                for id in &self.cells[row * self.cols + col] {
-                    f(*id);
+            for &h in &self.head[row * self.cols + c0..=row * self.cols + c1] {
+                let mut j = h;
+                while j != NONE {
+                    f(j);
+                    j = self.next.get(j as usize).copied().unwrap_or(NONE);
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Whatever the inserts and removes, a look-up finds exactly the ids
+        /// whose cells the disc's bounding box covers (each once).
+        #[test]
+        fn look_ups_find_exactly_what_is_in_the_cells(
+            ops in proptest::collection::vec((0u32..40, 0.0..1000.0f64, 0.0..1000.0f64, any::<bool>()), 0..200),
+            (qx, qy, qr) in (0.0..1000.0f64, 0.0..1000.0f64, 0.0..300.0f64),
+        ) {
+            let mut g = Grid::new(1000.0, 1000.0, 70.0);
+            let mut at: std::collections::BTreeMap<u32, (f64, f64)> = Default::default();
+            for (id, x, y, add) in ops {
+                if let Some((ox, oy)) = at.remove(&id) {
+                    g.remove(id, ox, oy);
+                }
+                if add {
+                    g.insert(id, x, y);
+                    at.insert(id, (x, y));
+                }
+            }
+            let mut found = Vec::new();
+            g.for_each_near(qx, qy, qr, |id| found.push(id));
+            found.sort_unstable();
+            let cell = |v: f64| ((v / 70.0).max(0.0) as usize).min(14);
+            let (c0, c1, r0, r1) = (cell(qx - qr), cell(qx + qr), cell(qy - qr), cell(qy + qr));
+            let want: Vec<u32> = at
+                .iter()
+                .filter(|(_, (x, y))| (c0..=c1).contains(&cell(*x)) && (r0..=r1).contains(&cell(*y)))
+                .map(|(id, _)| *id)
+                .collect();
+            prop_assert_eq!(found, want);
+        }
+    }
+
+    #[test]
+    fn clear_empties_every_cell_and_ids_may_come_back() {
+        let mut g = Grid::new(100.0, 100.0, 10.0);
+        g.insert(3, 5.0, 5.0);
+        g.insert(7, 5.0, 5.0);
+        g.clear();
+        let mut n = 0;
+        g.for_each_near(50.0, 50.0, 100.0, |_| n += 1);
+        assert_eq!(n, 0);
+        g.insert(7, 95.0, 95.0);
+        let mut found = vec![];
+        g.for_each_near(95.0, 95.0, 1.0, |id| found.push(id));
+        assert_eq!(found, [7]);
     }
 }
