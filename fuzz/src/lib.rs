@@ -184,7 +184,8 @@ fn check_agent(a: &Agent, out: &Outbox) {
     assert!(a.leaf_calls() <= LEAF_BOUND, "{} leaves in one tick", a.leaf_calls());
     for e in out {
         if let Effect::Publish(_, p) = e {
-            assert!(p.len() <= MAX_PAYLOAD, "the agent published {} bytes", p.len());
+            let len = p.payload().to_bytes().len();
+            assert!(len <= MAX_PAYLOAD, "the agent published {len} bytes");
         }
     }
 }
@@ -307,7 +308,7 @@ pub fn agent_trees(data: &[u8]) {
         let asked: Vec<String> = out
             .iter()
             .filter_map(|e| match e {
-                Effect::Publish(Key::Radio { .. }, p) => match decode::<Radio>(p) {
+                Effect::Publish(Key::Radio { .. }, p) => match decode::<Radio>(&p.payload().to_bytes()) {
                     Ok(Radio { body: RadioBody::Query { s_q }, .. }) => Some(s_q),
                     _ => None,
                 },
@@ -461,7 +462,8 @@ pub fn world(data: &[u8]) {
         }
         for o in &out {
             if let Output::Publish(_, p) = o {
-                assert!(p.len() <= MAX_PAYLOAD, "the world published {} bytes", p.len());
+                let len = p.payload().to_bytes().len();
+                assert!(len <= MAX_PAYLOAD, "the world published {len} bytes");
             }
         }
         check_world(b.world());

@@ -94,7 +94,7 @@ pub fn echo(a: &EchoArgs) -> i32 {
         let done = Arc::new((Mutex::new(false), Condvar::new()));
         let act = t.publisher(Key::Act(id)).map_err(|e| e.to_string())?;
         let _s = t
-            .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| act.put(p.to_vec())))
+            .subscribe(Pattern::Exact(Key::Sense(id)), Box::new(move |_, p| act.put(p.to_vec().into())))
             .map_err(|e| e.to_string())?;
         let d2 = done.clone();
         let _w = t
@@ -170,7 +170,7 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
                             e2.1.notify_all();
                         } else {
                             for p in p2.iter() {
-                                p.put(s2.clone());
+                                p.put(s2.clone().into());
                             }
                         }
                     }
@@ -194,7 +194,7 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
     }
     let start = Instant::now();
     for p in sense.iter() {
-        p.put(sample.clone());
+        p.put(sample.clone().into());
     }
     let mut g = end.0.lock().unwrap_or_else(|e| e.into_inner());
     while g.is_none() {

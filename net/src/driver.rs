@@ -6,6 +6,7 @@
 //! `put` to this same role. The host hub's relay sits between two transports
 //! and keeps its own shell (`relay.rs`).
 
+use crate::payload::{Message, Payload};
 use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use std::collections::HashMap;
@@ -17,7 +18,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, PartialEq)]
 pub enum Effect {
     /// Publish on a key (declared publishers for the keys given at start).
-    Publish(Key, Vec<u8>),
+    Publish(Key, Message),
     /// Subscribe; the messages come back to `on_message`.
     Listen(Pattern),
     /// Undeclare a subscription made with `Listen` or at start.
@@ -32,7 +33,7 @@ pub enum Effect {
 /// lock, one event at a time; `out` is carried out after it returns.
 pub trait Role: Send + 'static {
     /// A message on a key it listens to.
-    fn on_message(&mut self, key: Key, payload: &[u8], transport: &dyn Transport, out: &mut Vec<Effect>);
+    fn on_message(&mut self, key: Key, payload: Payload<'_>, transport: &dyn Transport, out: &mut Vec<Effect>);
     /// A presence it watches appeared or went.
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>);
     /// The timer, every `Spec::timer` while `timer_wanted`.
@@ -168,9 +169,10 @@ impl<R: Role> Shared<R> {
         // one cost two atomic operations on a cold line per message: with
         // 10 000 robots on one thread, a measurable part of each step.)
         let sh = self.clone();
-        self.outlet
-            .transport()
-            .subscribe(p, Box::new(move |key, payload| sh.event(|r, t, out| r.on_message(key, payload, t, out))))
+        self.outlet.transport().subscribe_payload(
+            p,
+            Box::new(move |key, payload| sh.event(|r, t, out| r.on_message(key, payload, t, out))),
+        )
     }
 }
 
@@ -311,7 +313,7 @@ mod tests {
     }
 
     impl Role for Counting {
-        fn on_message(&mut self, _: Key, _: &[u8], _: &dyn Transport, out: &mut Vec<Effect>) {
+        fn on_message(&mut self, _: Key, _: Payload<'_>, _: &dyn Transport, out: &mut Vec<Effect>) {
             let n = self.seen.fetch_add(1, Ordering::SeqCst) as u32;
             out.push(Effect::Listen(Pattern::RadioCell(Cell { x: n, y: 0 })));
         }

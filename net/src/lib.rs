@@ -1,5 +1,5 @@
 //! The IKT-BT network: the transport seam the world and the agents are
-//! written against (`transport`: publish, subscribe, presence), the
+//! written against (`transport`: publish, subscribe, presence; `payload`: what a publication carries), the
 //! in-memory bus for fast sweeps (`mem`) and its threads (`parallel`), zenoh (`config`, the one builder
 //! of every session's configuration; `zenoh_transport`) and the TLS access
 //! rules (`tls`); host hubs: the world's side (`hublink`) and the hub's relay (`relay`).
@@ -31,6 +31,7 @@ pub mod driver;
 pub mod hublink;
 pub mod mem;
 pub mod parallel;
+pub mod payload;
 pub mod relay;
 pub mod tls;
 pub mod transport;

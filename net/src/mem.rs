@@ -21,8 +21,10 @@
 //! not change in callbacks.) So every thread count gives the same run.
 
 use crate::parallel::Pool;
+use crate::payload::{Message, Payload};
 use crate::transport::{
-    Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport, TransportError,
+    Callback, PayloadCallback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport,
+    TransportError,
 };
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
@@ -32,7 +34,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
 enum Event {
-    Msg(Key, Vec<u8>),
+    /// Carried as published: a sample or an action is handed over unencoded.
+    Msg(Key, Message),
     Presence(Presence, bool),
 }
 
@@ -74,7 +77,7 @@ fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
 }
 
 enum Change {
-    Subscribe(u64, Pattern, Callback),
+    Subscribe(u64, Pattern, PayloadCallback),
     Unsubscribe(u64),
 }
 
@@ -105,19 +108,19 @@ struct Queue {
 #[derive(Default)]
 struct Subs {
     routes: HashMap<u64, Route>,
-    exact: HashMap<Key, Vec<(u64, Callback)>>,
+    exact: HashMap<Key, Vec<(u64, PayloadCallback)>>,
     /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
-    sense: Vec<Vec<(u64, Callback)>>,
-    act: Vec<Vec<(u64, Callback)>>,
-    all_radio: Vec<(u64, Callback)>,
-    all_hub_up: Vec<(u64, Callback)>,
-    cells: HashMap<Cell, Vec<(u64, Callback)>>,
+    sense: Vec<Vec<(u64, PayloadCallback)>>,
+    act: Vec<Vec<(u64, PayloadCallback)>>,
+    all_radio: Vec<(u64, PayloadCallback)>,
+    all_hub_up: Vec<(u64, PayloadCallback)>,
+    cells: HashMap<Cell, Vec<(u64, PayloadCallback)>>,
     watchers: Vec<(u64, PresenceCallback)>,
     /// Watchers of one token each, by the token.
     watch_one: HashMap<Presence, Vec<(u64, PresenceCallback)>>,
 }
 
-fn slot(v: &mut Vec<Vec<(u64, Callback)>>, r: usize) -> &mut Vec<(u64, Callback)> {
+fn slot(v: &mut Vec<Vec<(u64, PayloadCallback)>>, r: usize) -> &mut Vec<(u64, PayloadCallback)> {
     if v.len() <= r {
         v.resize_with(r + 1, Vec::new);
     }
@@ -125,7 +128,7 @@ fn slot(v: &mut Vec<Vec<(u64, Callback)>>, r: usize) -> &mut Vec<(u64, Callback)
 }
 
 impl Subs {
-    fn add(&mut self, id: u64, pattern: Pattern, cb: Callback) {
+    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback) {
         let route = match pattern {
             Pattern::Exact(Key::Sense(r)) => {
                 slot(&mut self.sense, r.0 as usize).push((id, cb));
@@ -137,7 +140,7 @@ impl Subs {
             }
             Pattern::Exact(k @ Key::Radio { cell, .. }) => {
                 // An exact radio key: kept with its cell, filtered on delivery.
-                let f: Callback = Box::new(move |key: Key, p: &[u8]| {
+                let f: PayloadCallback = Box::new(move |key: Key, p: Payload<'_>| {
                     if key == k {
                         cb(key, p)
                     }
@@ -167,7 +170,7 @@ impl Subs {
 
     fn remove(&mut self, id: u64) {
         let Some(route) = self.routes.remove(&id) else { return };
-        let drop_id = |v: &mut Vec<(u64, Callback)>| v.retain(|x| x.0 != id);
+        let drop_id = |v: &mut Vec<(u64, PayloadCallback)>| v.retain(|x| x.0 != id);
         match route {
             Route::Sense(r) => self.sense.get_mut(r).into_iter().for_each(drop_id),
             Route::Act(r) => self.act.get_mut(r).into_iter().for_each(drop_id),
@@ -191,8 +194,8 @@ impl Subs {
         }
     }
 
-    fn deliver(&self, k: Key, p: &[u8]) {
-        let call = |v: &[(u64, Callback)]| v.iter().for_each(|(_, cb)| cb(k, p));
+    fn deliver(&self, k: Key, p: Payload<'_>) {
+        let call = |v: &[(u64, PayloadCallback)]| v.iter().for_each(|(_, cb)| cb(k, p));
         match k {
             Key::Radio { cell, .. } => {
                 call(&self.all_radio);
@@ -274,7 +277,7 @@ impl MemBus {
 
     /// The sensor samples at the front of `events` after `first`, when this
     /// bus has threads to deliver them on (else none).
-    fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Vec<u8>)>, Event> {
+    fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Message)>, Event> {
         match first {
             Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
                 // Gathered whatever its size: `map` decides whether to share it out.
@@ -370,7 +373,7 @@ impl MemBus {
                 };
                 let subs = subs.get_or_insert_with(|| self.read());
                 match ev {
-                    Event::Msg(k, p) => subs.deliver(k, &p),
+                    Event::Msg(k, p) => subs.deliver(k, p.payload()),
                     Event::Presence(who, alive) => {
                         subs.watchers.iter().for_each(|(_, cb)| cb(who, alive));
                         subs.watch_one.get(&who).into_iter().flatten().for_each(|(_, cb)| cb(who, alive));
@@ -382,7 +385,7 @@ impl MemBus {
 
     /// Deliver a tick's samples on the pool, then queue what each delivery
     /// asked for in the samples' order (see the module's comment).
-    fn deliver_parallel(&self, batch: &[(Key, Vec<u8>)]) {
+    fn deliver_parallel(&self, batch: &[(Key, Message)]) {
         self.capturing.store(true, Ordering::Relaxed);
         let caps = {
             let subs = self.read();
@@ -391,7 +394,7 @@ impl MemBus {
                 // Saved and restored, not just set: a worker waiting inside a
                 // delivery may run another item of the batch on this stack.
                 let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
-                subs.deliver(*k, p);
+                subs.deliver(*k, p.payload());
                 CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
             })
         };
@@ -464,18 +467,22 @@ impl Transport for MemTransport {
         if let Some(t) = &self.traffic {
             t.sent(1);
         }
-        self.bus.push(Event::Msg(key, payload));
+        self.bus.push(Event::Msg(key, Message::Bytes(payload)));
     }
 
     fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
         let bus = self.bus.clone();
         Ok(match self.traffic.clone() {
-            Some(t) => Publisher::new(move |payload| {
+            Some(t) => Publisher::of_messages(move |msg| {
                 t.sent(1);
-                bus.push(Event::Msg(key, payload))
+                bus.push(Event::Msg(key, msg))
             }),
-            None => Publisher::new(move |payload| bus.push(Event::Msg(key, payload))),
+            None => Publisher::of_messages(move |msg| bus.push(Event::Msg(key, msg))),
         })
+    }
+
+    fn hands_over_messages(&self) -> bool {
+        true
     }
 
     fn traffic(&self) -> Traffic {
@@ -483,7 +490,12 @@ impl Transport for MemTransport {
     }
 
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError> {
-        let cb: Callback = match self.traffic.clone() {
+        // A receiver of bytes gets a handed-over message encoded.
+        self.subscribe_payload(pattern, Box::new(move |k, p: Payload<'_>| cb(k, &p.to_bytes())))
+    }
+
+    fn subscribe_payload(&self, pattern: Pattern, cb: PayloadCallback) -> Result<Subscription, TransportError> {
+        let cb: PayloadCallback = match self.traffic.clone() {
             Some(t) => Box::new(move |k, p| {
                 t.received();
                 cb(k, p)
@@ -574,6 +586,36 @@ mod tests {
         drop(s2);
         t.publish(Key::Sense(RobotId(1)), vec![2]);
         assert_eq!(n.load(Ordering::SeqCst), 1, "dropped subscription hears nothing");
+    }
+
+    /// A declared publisher hands a message over as it is; a subscriber of
+    /// bytes gets what its encoding would be, and a one-off put is bytes.
+    #[test]
+    fn a_message_is_handed_over_unencoded_and_encoded_for_a_receiver_of_bytes() {
+        use ikt_wire::codec::encode;
+        use ikt_wire::msg::{Action, RobotState};
+        let bus = MemBus::new();
+        let t = MemTransport::new(&bus);
+        assert!(t.hands_over_messages());
+        let key = Key::Act(RobotId(4));
+        let typed = Arc::new(Mutex::new(Vec::new()));
+        let bytes = Arc::new(Mutex::new(Vec::new()));
+        let (t2, b2) = (typed.clone(), bytes.clone());
+        let _a = t
+            .subscribe_payload(
+                Pattern::Exact(key),
+                Box::new(move |_, p| {
+                    t2.lock().unwrap().push(matches!(p, Payload::Action(_)));
+                    assert_eq!(p.action().unwrap(), Action::idle(3, RobotState::Waiting));
+                }),
+            )
+            .unwrap();
+        let _b = t.subscribe(Pattern::Exact(key), Box::new(move |_, p| b2.lock().unwrap().push(p.to_vec()))).unwrap();
+        let a = Action::idle(3, RobotState::Waiting);
+        t.publisher(key).unwrap().put(Message::Action(Box::new(a.clone())));
+        t.publish(key, encode(&a));
+        assert_eq!(*typed.lock().unwrap(), [true, false], "handed over, then bytes");
+        assert_eq!(*bytes.lock().unwrap(), [encode(&a), encode(&a)]);
     }
 
     #[test]

@@ -226,7 +226,7 @@ impl Shared {
                 }
                 Down::Sense(r, b) if self.serves(r) => {
                     add(&self.n.down_items, 1);
-                    self.sense.put(Key::Sense(r), b.into_vec());
+                    self.sense.put(Key::Sense(r), b.into_vec().into());
                 }
                 Down::Sense(..) => add(&self.n.refused, 1),
             }

@@ -2,6 +2,7 @@
 //! agents are written against it only, so zenoh (`zenoh_transport`) and the
 //! in-memory bus for fast sweeps (`mem`) are interchangeable.
 
+use crate::payload::{Message, Payload};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use std::any::Any;
 use std::fmt;
@@ -9,6 +10,8 @@ use std::sync::Arc;
 
 /// Called with every message whose key matches; must not block for long.
 pub type Callback = Box<dyn Fn(Key, &[u8]) + Send + Sync>;
+/// A [`Callback`] that takes a message handed over in-process as it is.
+pub type PayloadCallback = Box<dyn Fn(Key, Payload<'_>) + Send + Sync>;
 /// Called when a presence token appears (`true`) or goes (`false`).
 pub type PresenceCallback = Box<dyn Fn(Presence, bool) + Send + Sync>;
 
@@ -32,17 +35,22 @@ pub struct Token(#[allow(dead_code)] pub Box<dyn Any + Send + Sync>);
 
 /// A declared publisher: puts on one key, set up once, outside any callback
 /// (a transport may route a declared key faster than a one-off put).
-pub struct Publisher(Box<dyn Fn(Vec<u8>) + Send + Sync>);
+pub struct Publisher(Box<dyn Fn(Message) + Send + Sync>);
 
 impl Publisher {
-    /// Wrap a put function.
+    /// Wrap a put function of bytes (a message not yet encoded is encoded first).
     pub fn new(put: impl Fn(Vec<u8>) + Send + Sync + 'static) -> Publisher {
+        Publisher(Box::new(move |m: Message| put(m.into_bytes())))
+    }
+
+    /// Wrap a put function that carries messages as they are (in-process only).
+    pub fn of_messages(put: impl Fn(Message) + Send + Sync + 'static) -> Publisher {
         Publisher(Box::new(put))
     }
 
     /// Publish one message (a failure is logged by the transport, never fatal).
-    pub fn put(&self, payload: Vec<u8>) {
-        (self.0)(payload)
+    pub fn put(&self, msg: Message) {
+        (self.0)(msg)
     }
 }
 
@@ -58,6 +66,11 @@ pub trait Transport: Send + Sync {
     /// Call `cb` with every message whose key matches `pattern`, until the
     /// subscription is dropped.
     fn subscribe(&self, pattern: Pattern, cb: Callback) -> Result<Subscription, TransportError>;
+    /// [`Transport::subscribe`], for a receiver that also takes a message
+    /// handed over in-process. By default everything arrives as bytes.
+    fn subscribe_payload(&self, pattern: Pattern, cb: PayloadCallback) -> Result<Subscription, TransportError> {
+        self.subscribe(pattern, Box::new(move |k, b| cb(k, Payload::Bytes(b))))
+    }
     /// Declare `who` present until the token is dropped.
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError>;
     /// Watch every presence token of the run, including those already there.
@@ -88,6 +101,12 @@ pub trait Transport: Send + Sync {
     /// tick's samples per hub). The world calls it after each burst of
     /// publishes; a transport that sends at once has nothing to do.
     fn flush(&self) {}
+    /// Whether a message published through a declared publisher reaches
+    /// the subscribers as it is, unencoded (the in-memory bus): then a
+    /// publisher need not encode it first. By default, no.
+    fn hands_over_messages(&self) -> bool {
+        false
+    }
     /// Messages this participant received and sent so far (what its network
     /// handling costs per tick). A transport that does not count says 0.
     fn traffic(&self) -> Traffic {
@@ -191,10 +210,10 @@ impl Outlet {
     }
 
     /// Publish on `key`, through its publisher if it has one.
-    pub fn put(&self, key: Key, payload: Vec<u8>) {
+    pub fn put(&self, key: Key, msg: Message) {
         match self.declared(key) {
-            Some(p) => p.put(payload),
-            None => self.transport.publish(key, payload),
+            Some(p) => p.put(msg),
+            None => self.transport.publish(key, msg.into_bytes()),
         }
     }
 
@@ -246,7 +265,7 @@ mod tests {
             Key::Act(RobotId(0)),
             Key::Act(RobotId(3)),
         ] {
-            o.put(k, vec![]);
+            o.put(k, Message::Bytes(vec![]));
         }
         let ways: Vec<&str> = seen.lock().unwrap().iter().map(|(_, w)| *w).collect();
         assert_eq!(ways, ["declared", "one-off", "one-off", "declared", "declared", "one-off"]);

@@ -10,6 +10,7 @@ use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
 use crate::leaves::Ctx;
 use crate::modality::{self, OnAnswer};
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
+use ikt_net::payload::{Message, Payload};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, Pattern, RadioKind};
@@ -251,12 +252,18 @@ impl Agent {
         self.setup = Some(setup);
     }
 
-    /// A sensor sample arrived on `world/sense/<id>`.
+    /// A sensor sample arrived on `world/sense/<id>` (any bytes).
     pub fn on_sense(&mut self, payload: &[u8], out: &mut Outbox) {
+        self.on_sample(Payload::Bytes(payload), out)
+    }
+
+    /// A sensor sample arrived, as bytes or handed over in-process (checked
+    /// the same either way).
+    pub fn on_sample(&mut self, payload: Payload<'_>, out: &mut Outbox) {
         if self.fault.is_some() {
             return;
         }
-        let mut sample: SensorSample = match decode::<SensorSample>(payload) {
+        let mut sample: SensorSample = match payload.sample() {
             Ok(s) if s.tick <= MAX_TICK => s,
             Ok(s) => {
                 self.report.counters.decode_errors += 1;
@@ -477,7 +484,7 @@ impl Agent {
             let bytes = encode(&m);
             self.report.counters.radio_sent += 1;
             self.report.counters.radio_bytes += bytes.len() as u64;
-            out.push(Effect::Publish(Key::Radio { kind, cell, sender: self.id }, bytes));
+            out.push(Effect::Publish(Key::Radio { kind, cell, sender: self.id }, bytes.into()));
         }
         let Some(kn) = self.kn.as_ref() else {
             self.setup = Some(setup);
@@ -519,7 +526,8 @@ impl Agent {
             self.sent_report = Some(self.report);
         }
         self.tree_sent = Some(kn.version);
-        out.push(Effect::Publish(Key::Act(self.id), encode(&action)));
+        // Handed over as it is; a transport that needs bytes encodes it.
+        out.push(Effect::Publish(Key::Act(self.id), Message::Action(Box::new(action))));
         self.last_done = Some(s.tick);
         if s.finish {
             self.finished = true;
@@ -751,10 +759,10 @@ mod tests {
             self.tick += 1;
             let mut o = Out::default();
             for e in out {
-                if let Effect::Publish(k, bytes) = e {
+                if let Effect::Publish(k, m) = e {
                     match k {
-                        Key::Radio { .. } => o.radio.push(decode::<Radio>(&bytes).expect("own radio").body),
-                        Key::Act(_) => o.action = Some(decode(&bytes).expect("own action")),
+                        Key::Radio { .. } => o.radio.push(m.payload().radio().expect("own radio").body),
+                        Key::Act(_) => o.action = Some(m.payload().action().expect("own action")),
                         _ => {}
                     }
                 }

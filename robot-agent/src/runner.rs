@@ -4,6 +4,7 @@
 
 use crate::agent::Agent;
 use ikt_net::driver::{Driver, Effect, Role, Spec, Watch};
+use ikt_net::payload::Payload;
 use ikt_net::transport::{Transport, TransportError};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::SetupError;
@@ -43,10 +44,10 @@ impl AgentRole {
 }
 
 impl Role for AgentRole {
-    fn on_message(&mut self, key: Key, payload: &[u8], _: &dyn Transport, out: &mut Vec<Effect>) {
+    fn on_message(&mut self, key: Key, payload: Payload<'_>, _: &dyn Transport, out: &mut Vec<Effect>) {
         match key {
             Key::Sense(_) => {
-                self.agent.on_sense(payload, out);
+                self.agent.on_sample(payload, out);
                 if self.agent.finished() {
                     self.finish(Outcome::Finished);
                 }
@@ -58,7 +59,7 @@ impl Role for AgentRole {
                 }
             }
             k => {
-                self.agent.on_radio(k, payload, out);
+                self.agent.on_radio(k, &payload.to_bytes(), out);
             }
         }
     }

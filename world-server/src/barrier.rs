@@ -14,8 +14,9 @@
 use crate::metrics::{Row, Summary};
 use crate::scenario::Scenario;
 use crate::world::World;
+use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::TransportError;
-use ikt_wire::codec::{decode, encode};
+use ikt_wire::codec::encode;
 use ikt_wire::keys::{Key, Presence};
 use ikt_wire::msg::Action;
 use ikt_wire::RobotId;
@@ -157,10 +158,10 @@ pub struct ServerOptions {
 }
 
 /// What the barrier asks its driver to do, in order.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Output {
     /// Publish this message.
-    Publish(Key, Vec<u8>),
+    Publish(Key, Message),
     /// Append this telemetry frame to the recording (`last`: the run's final frame).
     Record {
         /// The frame, JSON.
@@ -199,6 +200,8 @@ pub struct Barrier {
     wall: f64,
     progress: Arc<Progress>,
     result: Option<Result<RunResult, RunError>>,
+    /// The transport carries samples unencoded (`Transport::hands_over_messages`).
+    hand_over: bool,
     transport_foreign: u64,
     /// Emit telemetry frames to record.
     record: bool,
@@ -224,11 +227,18 @@ impl Barrier {
             wall: 0.0,
             progress,
             result: None,
+            hand_over: false,
             transport_foreign: 0,
             record: opts.record.is_some(),
             opts,
             rows_taken: 0,
         }
+    }
+
+    /// Publish samples unencoded: the transport hands messages over in-process
+    /// (else they are encoded here, on the pool, with the rest of the sample).
+    pub fn hand_over_messages(&mut self, yes: bool) {
+        self.hand_over = yes;
     }
 
     /// A radio message reached the world: counted for the next tick's samples
@@ -305,7 +315,13 @@ impl Barrier {
 
     /// An action arrived from robot `id` (any bytes: decoded and checked here).
     pub fn on_act(&mut self, id: RobotId, payload: &[u8], now: Clock, out: &mut Out) {
-        let a: Action = match decode(payload) {
+        self.on_action(id, Payload::Bytes(payload), now, out)
+    }
+
+    /// An action arrived from robot `id`, as bytes or handed over (checked
+    /// here the same either way).
+    pub fn on_action(&mut self, id: RobotId, payload: Payload<'_>, now: Clock, out: &mut Out) {
+        let a: Action = match payload.action() {
             Ok(a) => a,
             Err(e) => {
                 self.world.own.decode_errors += 1;
@@ -367,7 +383,11 @@ impl Barrier {
         self.pending = alive.len();
         // Each sample reads the world only: computed on the pool, published in id order.
         let world = &self.world;
-        let samples = self.opts.pool.map(&alive, |i| encode(&world.sample(*i, finish)));
+        let samples = if self.hand_over {
+            self.opts.pool.map(&alive, |i| Message::Sample(Box::new(world.sample(*i, finish))))
+        } else {
+            self.opts.pool.map(&alive, |i| Message::Bytes(encode(&world.sample(*i, finish))))
+        };
         for (i, p) in alive.into_iter().zip(samples) {
             out.push(Output::Publish(Key::Sense(RobotId(i as u16)), p));
         }
@@ -382,10 +402,10 @@ impl Barrier {
             match (record, publish) {
                 (true, true) => {
                     out.push(Output::Record { frame: json.clone(), last: finish });
-                    out.push(Output::Publish(Key::Telemetry, json));
+                    out.push(Output::Publish(Key::Telemetry, json.into()));
                 }
                 (true, false) => out.push(Output::Record { frame: json, last: finish }),
-                _ => out.push(Output::Publish(Key::Telemetry, json)),
+                _ => out.push(Output::Publish(Key::Telemetry, json.into())),
             }
         }
     }
@@ -482,7 +502,7 @@ mod tests {
     fn samples(out: &Out) -> Vec<(u16, SensorSample)> {
         out.iter()
             .filter_map(|o| match o {
-                Output::Publish(Key::Sense(r), p) => Some((r.0, decode(p).unwrap())),
+                Output::Publish(Key::Sense(r), p) => Some((r.0, p.payload().sample().unwrap())),
                 _ => None,
             })
             .collect()

@@ -10,6 +10,7 @@ use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
 use ikt_net::driver::{Driver, Effect, Role, Spec, Watch};
+use ikt_net::payload::Payload;
 use ikt_net::transport::Transport;
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::RobotId;
@@ -56,7 +57,7 @@ impl WorldRole {
 }
 
 impl Role for WorldRole {
-    fn on_message(&mut self, key: Key, payload: &[u8], t: &dyn Transport, out: &mut Vec<Effect>) {
+    fn on_message(&mut self, key: Key, payload: Payload<'_>, t: &dyn Transport, out: &mut Vec<Effect>) {
         match key {
             Key::Act(id) => {
                 // The transport's count as of this action, so the final
@@ -67,11 +68,11 @@ impl Role for WorldRole {
                     // no thread of its own (the in-memory bus) stops as well.
                     self.barrier.stop("interrupted", Instant::now());
                 }
-                self.barrier.on_act(id, payload, &Instant::now, &mut self.out);
+                self.barrier.on_action(id, payload, &Instant::now, &mut self.out);
             }
             // The world hears every cell: it is the one authority on who hears what.
             k => {
-                self.barrier.on_radio(k, payload);
+                self.barrier.on_radio(k, &payload.to_bytes());
             }
         }
         self.emit(out);
@@ -121,11 +122,9 @@ pub fn start(
         }
     });
     let (cpu_at_start, started) = (crate::metrics::process_cpu_seconds(), Instant::now());
-    let role = WorldRole {
-        barrier: Barrier::new(scenario, opts, progress.clone(), Instant::now()),
-        recorder,
-        out: Out::new(),
-    };
+    let mut barrier = Barrier::new(scenario, opts, progress.clone(), Instant::now());
+    barrier.hand_over_messages(transport.hands_over_messages());
+    let role = WorldRole { barrier, recorder, out: Out::new() };
     // One subscriber per robot key: zenoh routes exact keys without
     // re-matching a wildcard for every message.
     let mut listen: Vec<Pattern> = (0..n).map(|i| Pattern::Exact(Key::Act(RobotId(i as u16)))).collect();
