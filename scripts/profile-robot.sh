@@ -26,14 +26,14 @@ def totals(ticks):
         kind = "robot" if re.search(r"^cmd:.* agent ", text, re.M) else "echo"
         total = int(re.search(r"^(?:summary|totals): (\d+)", text, re.M).group(1))
         ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", f], capture_output=True, text=True).stdout
-        own = re.search(r"^\s*([\d,]+) .*ikt_agent::agent::Agent::on_sense \[", ann, re.M)
+        own = re.search(r"^\s*([\d,]+) .*ikt_agent::agent::Agent::on_sample \[", ann, re.M)
         out[kind] = (total, int(own.group(1).replace(",", "")) if own else 0)
     return out
 a, b = totals(500), totals(2500)
 for kind in ("robot", "echo"):
     per = (b[kind][0] - a[kind][0]) / 2000
     own = (b[kind][1] - a[kind][1]) / 2000
-    extra = f", of which the agent's step (Agent::on_sense) {own:.0f}" if kind == "robot" else ""
+    extra = f", of which the agent's step (Agent::on_sample) {own:.0f}" if kind == "robot" else ""
     print(f"{kind} process: {per:.0f} instructions per tick{extra}")
 print(f"robot / echo: {(b['robot'][0] - a['robot'][0]) / (b['echo'][0] - a['echo'][0]):.2f}")
 EOF

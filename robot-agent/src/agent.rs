@@ -134,9 +134,12 @@ pub struct Agent {
     cells: Vec<Cell>,
     /// The cells wanted this tick (kept between ticks: no allocation per step).
     want: Vec<Cell>,
-    /// Where `cells` was computed: a robot that has not moved (waiting,
-    /// querying, turning on the spot) keeps its cells without recomputing.
+    /// Where `cells` was computed, and how far from there they stay the
+    /// same (`CellGrid::cells_near_with_slack`): a robot within that distance
+    /// (one standing, turning, or crossing the middle of a cell) keeps its
+    /// cells without recomputing them.
     cells_at: Option<(f64, f64)>,
+    cells_slack: f64,
     listening_all: bool,
     last_done: Option<u64>,
     finished: bool,
@@ -166,6 +169,7 @@ impl Agent {
             cells: Vec::new(),
             want: Vec::new(),
             cells_at: None,
+            cells_slack: 0.0,
             listening_all: true,
             last_done: None,
             finished: false,
@@ -404,14 +408,18 @@ impl Agent {
     /// ones left behind, so that the agent never listens to less than it needs.
     fn move_subscriptions(&mut self, setup: &AgentSetup, out: &mut Outbox) {
         let p = self.bb.pose;
-        if self.cells_at == Some((p.x, p.y)) && !self.listening_all {
-            return;
+        if let (Some((x, y)), false) = (self.cells_at, self.listening_all) {
+            let (dx, dy) = (p.x - x, p.y - y);
+            if (dx == 0.0 && dy == 0.0) || dx * dx + dy * dy < self.cells_slack * self.cells_slack {
+                return;
+            }
         }
         self.cells_at = Some((p.x, p.y));
         let want = &mut self.want;
         // Listed ascending, so the usual case (the same cells as last tick)
         // is one comparison of two slices and a change is one merge.
-        CellGrid::new(setup.radio_cell).cells_near(p.x, p.y, setup.comm_range + setup.hearing_margin, want);
+        let reach = setup.comm_range + setup.hearing_margin;
+        self.cells_slack = CellGrid::new(setup.radio_cell).cells_near_with_slack(p.x, p.y, reach, want);
         if *want != self.cells {
             diff_cells(&self.cells, want, out);
         }

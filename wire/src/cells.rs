@@ -81,27 +81,67 @@ impl CellGrid {
     /// ascending order (row, then column). A cell touches the disc when its
     /// closest point is within `r`.
     pub fn cells_near(&self, x: f64, y: f64, r: f64, out: &mut Vec<Cell>) {
+        self.cells_near_with_slack(x, y, r, out);
+    }
+
+    /// [`CellGrid::cells_near`], and how far the centre may move before the
+    /// list can change (0 when this cannot say). A point's distance to a cell
+    /// changes by at most the distance the point moves, so no cell can cross
+    /// the radius, either way, within the smallest gap between a cell's
+    /// distance and `r`; cells beyond the disc's bounding box are at least
+    /// the box's gap to the next row or column away. Less a margin far above
+    /// the rounding of the distance test, so the test on the new point gives
+    /// the same answer for every cell.
+    pub fn cells_near_with_slack(&self, x: f64, y: f64, r: f64, out: &mut Vec<Cell>) -> f64 {
         out.clear();
         let r = if r.is_finite() && r >= 0.0 { r } else { 0.0 };
         let (cx, cy) = (self.index(x), self.index(y));
-        let x0 = self.index(x - r).max(cx.saturating_sub(WINDOW));
-        let x1 = self.index(x + r).min(cx.saturating_add(WINDOW));
-        let y0 = self.index(y - r).max(cy.saturating_sub(WINDOW));
-        let y1 = self.index(y + r).min(cy.saturating_add(WINDOW));
+        let (bx0, bx1, by0, by1) = (self.index(x - r), self.index(x + r), self.index(y - r), self.index(y + r));
+        let x0 = bx0.max(cx.saturating_sub(WINDOW));
+        let x1 = bx1.min(cx.saturating_add(WINDOW));
+        let y0 = by0.max(cy.saturating_sub(WINDOW));
+        let y1 = by1.min(cy.saturating_add(WINDOW));
+        let side = self.side;
+        // A window clipped to the centre's neighbourhood: no promise.
+        let mut slack = if (x0, x1, y0, y1) == (bx0, bx1, by0, by1) { f64::INFINITY } else { 0.0 };
+        if x0 > 0 {
+            slack = slack.min(x - x0 as f64 * side - r);
+        }
+        if x1 < u32::MAX {
+            slack = slack.min((x1 as f64 + 1.0) * side - x - r);
+        }
+        if y0 > 0 {
+            slack = slack.min(y - y0 as f64 * side - r);
+        }
+        if y1 < u32::MAX {
+            slack = slack.min((y1 as f64 + 1.0) * side - y - r);
+        }
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 let near = |c: u32, v: f64| {
-                    let lo = c as f64 * self.side;
-                    v.clamp(lo, lo + self.side)
+                    let lo = c as f64 * side;
+                    v.clamp(lo, lo + side)
                 };
                 let (nx, ny) = (near(cx, x), near(cy, y));
-                if (nx - x).powi(2) + (ny - y).powi(2) <= r * r && out.len() < MAX_CELLS_PER_DISC {
+                let d2 = (nx - x).powi(2) + (ny - y).powi(2);
+                if d2 <= r * r && out.len() < MAX_CELLS_PER_DISC {
                     out.push(Cell { x: cx, y: cy });
                 }
+                slack = slack.min((d2.sqrt() - r).abs());
             }
+        }
+        if out.len() >= MAX_CELLS_PER_DISC {
+            slack = 0.0; // clipped by the cap
         }
         if out.is_empty() {
             out.push(self.cell_of(x, y));
+            slack = 0.0;
+        }
+        let margin = 1e-7 * (1.0 + r + x.abs() + y.abs() + side);
+        if slack.is_finite() {
+            (slack - margin).max(0.0)
+        } else {
+            0.0
         }
     }
 }
@@ -120,6 +160,18 @@ mod tests {
         assert_eq!(g.cell_of(1e30, 450.0), Cell { x: u32::MAX, y: 2 });
         assert_eq!(CellGrid::new(0.0).side(), 1.0);
         assert_eq!(CellGrid::new(f64::NAN).side(), 1.0);
+    }
+
+    #[test]
+    fn the_slack_is_the_nearest_change() {
+        let g = CellGrid::new(100.0);
+        let mut v = Vec::new();
+        // Centre of cell (5,5), radius 60: the side neighbours are 10 inside
+        // the disc, the corners 10.7 outside, the next ring 90 away: 10.
+        let s = g.cells_near_with_slack(550.0, 550.0, 60.0, &mut v);
+        assert!((s - 10.0).abs() < 1e-3, "{s}");
+        // On a border the list changes with any move: no slack.
+        assert_eq!(g.cells_near_with_slack(550.0, 550.0, 50.0, &mut v), 0.0);
     }
 
     #[test]
@@ -149,6 +201,20 @@ mod tests {
             prop_assume!(px >= 0.0 && py >= 0.0);
             prop_assume!(v.len() < MAX_CELLS_PER_DISC);
             prop_assert!(v.contains(&g.cell_of(px, py)), "{:?} not in {:?}", g.cell_of(px, py), v);
+        }
+
+        /// Within its slack, a centre that moves keeps its list of cells.
+        #[test]
+        fn a_centre_moving_less_than_the_slack_keeps_its_cells(
+            cx in 0.0..3000.0f64, cy in 0.0..3000.0f64, r in 0.0..600.0f64, side in 20.0..800.0f64,
+            a in 0.0..std::f64::consts::TAU, f in 0.0..1.0f64,
+        ) {
+            let g = CellGrid::new(side);
+            let (mut before, mut after) = (Vec::new(), Vec::new());
+            let slack = g.cells_near_with_slack(cx, cy, r, &mut before);
+            let (mx, my) = (cx + f * slack * a.cos(), cy + f * slack * a.sin());
+            g.cells_near(mx, my, r, &mut after);
+            prop_assert_eq!(&before, &after, "moved {} of a slack of {}", f * slack, slack);
         }
 
         /// Agents diff consecutive lists by merging: the list must be strictly ascending.
