@@ -313,14 +313,7 @@ impl Flat {
     #[inline(always)]
     fn child<L: Leaves + ?Sized>(&self, c: usize, leaves: &mut L) -> Status {
         match self.nodes.get(c).map(|n| n.op) {
-            Some(Op::Condition(k)) => {
-                if leaves.condition(k) {
-                    Status::Success
-                } else {
-                    Status::Failure
-                }
-            }
-            Some(Op::Action(a)) => leaves.action(a),
+            Some(op @ (Op::Condition(_) | Op::Action(_))) => leaf(op, leaves).unwrap_or(Status::Failure),
             Some(Op::LeafSequence) => self.leaf_run(c, Status::Success, leaves),
             Some(Op::LeafSelector) => self.leaf_run(c, Status::Failure, leaves),
             _ => self.tick_at(c, leaves),
@@ -334,18 +327,8 @@ impl Flat {
     fn leaf_run<L: Leaves + ?Sized>(&self, i: usize, go_on: Status, leaves: &mut L) -> Status {
         let end = self.nodes.get(i).map_or(i, |n| n.end as usize);
         for n in self.nodes.get(i + 1..end).unwrap_or_default() {
-            let s = match n.op {
-                Op::Condition(k) => {
-                    if leaves.condition(k) {
-                        Status::Success
-                    } else {
-                        Status::Failure
-                    }
-                }
-                Op::Action(a) => leaves.action(a),
-                // Compiled only over leaves.
-                _ => Status::Failure,
-            };
+            // Compiled only over leaves.
+            let s = leaf(n.op, leaves).unwrap_or(Status::Failure);
             if s != go_on {
                 return s;
             }
@@ -407,15 +390,18 @@ impl Flat {
             },
             Op::LeafSequence => self.leaf_run(i, Status::Success, leaves),
             Op::LeafSelector => self.leaf_run(i, Status::Failure, leaves),
-            Op::Condition(c) => {
-                if leaves.condition(c) {
-                    Status::Success
-                } else {
-                    Status::Failure
-                }
-            }
-            Op::Action(a) => leaves.action(a),
+            op @ (Op::Condition(_) | Op::Action(_)) => leaf(op, leaves).unwrap_or(Status::Failure),
         }
+    }
+}
+
+/// A leaf's status (`None` for any other node).
+#[inline(always)]
+fn leaf<L: Leaves + ?Sized>(op: Op, leaves: &mut L) -> Option<Status> {
+    match op {
+        Op::Condition(c) => Some(if leaves.condition(c) { Status::Success } else { Status::Failure }),
+        Op::Action(a) => Some(leaves.action(a)),
+        _ => None,
     }
 }
 

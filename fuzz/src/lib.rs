@@ -30,7 +30,7 @@ use ikt_bt::knowledge::{parse_s_q, Item};
 use ikt_bt::stringbt::{self, MAX_BYTES, MAX_DEPTH, MAX_NODES};
 use ikt_bt::tree::Flat;
 use ikt_wire::cells::Cell;
-use ikt_wire::codec::{decode, encode, header_then, Message, MAX_PAYLOAD};
+use ikt_wire::codec::{decode, encode, header_then, Wire, MAX_PAYLOAD};
 use ikt_wire::keys::{Key, Presence, RadioKind};
 use ikt_wire::msg::{
     Action, AgentSetup, Radio, RadioBody, Report, SensorSample, COLLISION_SENSORS, MAX_RADIO_PER_TICK, MAX_TICK,
@@ -63,7 +63,7 @@ pub const LEAF_BOUND: u32 = 2 * MAX_NODES as u32 + 64;
 /// re-encodes to bytes that decode to the same encoding (NaN-safe, unlike ==).
 /// And the codec (hand-written for the per-tick messages) takes exactly the
 /// bytes postcard alone takes, to the same value.
-fn stable<T: Message>(bytes: &[u8]) {
+fn stable<T: Wire>(bytes: &[u8]) {
     let by_postcard =
         bytes.strip_prefix(&header_then(&[])[..]).and_then(|body| match postcard::take_from_bytes::<T>(body) {
             Ok((v, [])) => Some(postcard::to_allocvec(&v).expect("a wire type serializes")),

@@ -74,7 +74,7 @@ impl std::error::Error for DecodeError {}
 /// A type that travels on the wire. Its bytes are always postcard's; the
 /// per-tick messages (sample, action) write and read them by hand
 /// (`fastpath`), the others through serde.
-pub trait Message: Serialize + DeserializeOwned {
+pub trait Wire: Serialize + DeserializeOwned {
     /// Append the body (after the header) by hand; `false`: not handled, use postcard.
     #[doc(hidden)]
     fn write_fast(&self, _out: &mut Vec<u8>) -> bool {
@@ -90,7 +90,7 @@ pub trait Message: Serialize + DeserializeOwned {
 }
 
 /// The bytes of a message: header, then postcard.
-pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
+pub fn encode<T: Wire>(msg: &T) -> Vec<u8> {
     // Room for a sensor sample without growing.
     let mut out = Vec::with_capacity(160);
     out.extend_from_slice(&MAGIC);
@@ -103,12 +103,12 @@ pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
 }
 
 /// A message from received bytes: header, size and body checked, nothing trailing.
-pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
+pub fn decode<T: Wire>(bytes: &[u8]) -> Result<T, DecodeError> {
     decode_bounded(bytes, MAX_PAYLOAD)
 }
 
 /// [`decode`] with another size bound (a hub's batch holds many messages).
-pub fn decode_bounded<T: Message>(bytes: &[u8], limit: usize) -> Result<T, DecodeError> {
+pub fn decode_bounded<T: Wire>(bytes: &[u8], limit: usize) -> Result<T, DecodeError> {
     if bytes.len() < HEADER {
         return Err(DecodeError::TooShort { len: bytes.len() });
     }
@@ -257,7 +257,7 @@ mod tests {
         format!("{a:?}") == format!("{b:?}")
     }
 
-    fn check<T: Message + std::fmt::Debug>(m: &T) -> Result<(), TestCaseError> {
+    fn check<T: Wire + std::fmt::Debug>(m: &T) -> Result<(), TestCaseError> {
         let bytes = encode(m);
         let back: T = decode(&bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
         prop_assert!(same(m, &back), "{:?}\n{:?}", m, back);
@@ -284,7 +284,7 @@ mod tests {
     /// body): it writes postcard's bytes, reads back what it wrote (unless
     /// the message is one it leaves to postcard), and whatever it reads,
     /// postcard reads the same.
-    fn agrees<T: Message + std::fmt::Debug>(m: &T, handled: bool, bytes: &[u8]) -> Result<(), TestCaseError> {
+    fn agrees<T: Wire + std::fmt::Debug>(m: &T, handled: bool, bytes: &[u8]) -> Result<(), TestCaseError> {
         let ours = encode(m);
         prop_assert_eq!(&ours[HEADER..], &postcard_body(m)[..], "hand-written bytes differ from postcard's");
         let back = T::read_fast(&ours[HEADER..]);

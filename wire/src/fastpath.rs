@@ -9,7 +9,7 @@
 //! a malformed byte, a length it does not trust) it gives up and the codec
 //! decodes through postcard, so errors are always postcard's.
 
-use crate::codec::Message;
+use crate::codec::Wire;
 use crate::counters::Counters;
 use crate::msg::{Action, Expect, Motion, Pose, Report, RobotState, SeenTarget, SensorSample, COLLISION_SENSORS};
 use crate::types::{Colour, ColourSet, RobotId};
@@ -142,7 +142,7 @@ impl<'a> Reader<'a> {
     }
 }
 
-impl Message for SensorSample {
+impl Wire for SensorSample {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
         if self.setup.is_some() {
             return false; // once a run: postcard's
@@ -219,7 +219,7 @@ impl Message for SensorSample {
     }
 }
 
-impl Message for Action {
+impl Wire for Action {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
         let mut w = Writer(out);
         w.varint(self.tick);

@@ -101,8 +101,8 @@ pub struct DownChunk {
     pub items: Vec<Down>,
 }
 
-impl codec::Message for UpChunk {}
-impl codec::Message for DownChunk {}
+impl codec::Wire for UpChunk {}
+impl codec::Wire for DownChunk {}
 
 /// The encoded size bound of an item with a payload of `len` bytes.
 pub fn item_size(len: usize) -> usize {
@@ -112,7 +112,7 @@ pub fn item_size(len: usize) -> usize {
 /// Cut `items` into chunks of at most [`MAX_BATCH`] bytes each (in order) and
 /// encode each with `wrap`. An item whose payload alone is over [`MAX_PAYLOAD`]
 /// is dropped and counted in the second value (no receiver would take it).
-pub fn chunks<I, C: codec::Message>(
+pub fn chunks<I, C: codec::Wire>(
     items: Vec<I>,
     payload_len: impl Fn(&I) -> usize,
     wrap: impl Fn(Vec<I>) -> C,

@@ -436,9 +436,9 @@ impl Action {
     }
 }
 
-impl crate::codec::Message for Radio {}
+impl crate::codec::Wire for Radio {}
 // Never sent alone; its bytes are checked alone (the fuzz harness).
-impl crate::codec::Message for Report {}
+impl crate::codec::Wire for Report {}
 
 /// Robot -> robots in range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -383,11 +383,15 @@ impl Barrier {
         self.pending = alive.len();
         // Each sample reads the world only: computed on the pool, published in id order.
         let world = &self.world;
-        let samples = if self.hand_over {
-            self.opts.pool.map(&alive, |i| Message::Sample(Box::new(world.sample(*i, finish))))
-        } else {
-            self.opts.pool.map(&alive, |i| Message::Bytes(encode(&world.sample(*i, finish))))
-        };
+        let hand_over = self.hand_over;
+        let samples = self.opts.pool.map(&alive, |i| {
+            let s = world.sample(*i, finish);
+            if hand_over {
+                Message::Sample(Box::new(s))
+            } else {
+                Message::Bytes(encode(&s))
+            }
+        });
         for (i, p) in alive.into_iter().zip(samples) {
             out.push(Output::Publish(Key::Sense(RobotId(i as u16)), p));
         }
