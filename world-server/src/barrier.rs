@@ -425,7 +425,7 @@ impl Barrier {
     fn advance(&mut self, out: &mut Out, now: Clock) -> bool {
         match self.phase {
             Phase::Running => {
-                self.world.apply(&self.actions);
+                self.world.apply_on(&self.actions, &self.opts.pool);
                 let p = &self.progress;
                 p.tick.store(self.world.tick, Ordering::Relaxed);
                 p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);

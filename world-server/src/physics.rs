@@ -96,6 +96,17 @@ pub struct Senses {
     pub zone: Option<Colour>,
 }
 
+/// One robot's move of a tick, planned (`Physics::plan`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    heading: f64,
+    /// Where it moves if no robot is in the way (None: not aligned yet, or a
+    /// wall or an obstacle is).
+    to: Option<(f64, f64)>,
+    /// No robot is near enough to be in the way, whatever moves first.
+    clear: bool,
+}
+
 /// The arena's bodies and what happens to them in a tick.
 pub struct Physics {
     /// The constants.
@@ -319,14 +330,18 @@ impl Physics {
         }
     }
 
-    fn blocked(&self, i: usize, x: f64, y: f64) -> bool {
+    /// A wall or an obstacle overlaps a body at (x, y).
+    fn walled(&self, x: f64, y: f64) -> bool {
         let rad = self.p.radius;
         if x < rad || y < rad || x > self.p.width - rad || y > self.p.height - rad {
             return true;
         }
-        if self.obstacles.iter().any(|o| rect_gap(o, x, y) < rad) {
-            return true;
-        }
+        self.obstacles.iter().any(|o| rect_gap(o, x, y) < rad)
+    }
+
+    /// Another robot, where it stands now, overlaps robot `i`'s body at (x, y).
+    fn robot_in_the_way(&self, i: usize, x: f64, y: f64) -> bool {
+        let rad = self.p.radius;
         let mut hit = false;
         self.robot_grid.for_each_near(x, y, 2.0 * rad + self.p.speed, |j| {
             if j as usize != i {
@@ -342,29 +357,70 @@ impl Physics {
     /// Turn toward the wanted heading and move when aligned, unless the move
     /// would overlap a wall, an obstacle or another robot.
     pub fn drive(&mut self, i: usize, m: Motion) {
-        let Motion::Heading(want) = m else { return };
+        if let Some(plan) = self.plan(i, m) {
+            self.commit(i, plan);
+        }
+    }
+
+    /// Robot `i`'s move worked out from where every robot stood before any
+    /// moved this tick, so that a tick's moves can be planned in parallel.
+    /// `commit` in id order then gives exactly what `drive` in id order
+    /// gives (proptest `planned_moves_commit_like_drives`): a robot's own
+    /// turn and its walls and obstacles do not depend on the others, and a
+    /// robot with nobody within two moves of touching (`clear`) cannot be
+    /// blocked by anyone, whoever moved first; only the others are checked
+    /// again when they commit.
+    pub fn plan(&self, i: usize, m: Motion) -> Option<Plan> {
+        let Motion::Heading(want) = m else { return None };
         if !want.is_finite() {
-            return;
+            return None;
         }
         let p = &self.p;
         let r = &self.robots[i];
         let err = wrap(want - r.heading);
         let turn = err.clamp(-p.turn_rate, p.turn_rate);
         let heading = wrap(r.heading + turn);
-        let (ox, oy) = (r.x, r.y);
-        self.robots[i].heading = heading;
+        let mut to = None;
         if (err - turn).abs() < p.align {
-            let (nx, ny) = (ox + p.speed * heading.cos(), oy + p.speed * heading.sin());
-            if !self.blocked(i, nx, ny) {
-                self.robot_grid.remove(i as u32, ox, oy);
-                self.robot_grid.insert(i as u32, nx, ny);
-                self.robots[i].x = nx;
-                self.robots[i].y = ny;
-                if let Some(t) = self.robots[i].carrying {
-                    self.targets[t as usize].x = nx;
-                    self.targets[t as usize].y = ny;
-                }
+            let (nx, ny) = (r.x + p.speed * heading.cos(), r.y + p.speed * heading.sin());
+            if !self.walled(nx, ny) {
+                to = Some((nx, ny));
             }
+        }
+        // Any robot at least this far from `i` now stays more than a body
+        // width from `i`'s new position whichever of the two moved first
+        // (each moves by `speed`, to within rounding; `surely_beyond` keeps a
+        // margin far above it).
+        let near = 2.0 * p.radius + 2.0 * p.speed;
+        let mut clear = true;
+        if to.is_some() {
+            self.robot_grid.for_each_near(r.x, r.y, near, |j| {
+                if j as usize != i {
+                    let o = &self.robots[j as usize];
+                    if !surely_beyond(o.x - r.x, o.y - r.y, near) {
+                        clear = false;
+                    }
+                }
+            });
+        }
+        Some(Plan { heading, to, clear })
+    }
+
+    /// Carry out a plan of this tick (see `plan`), in id order.
+    pub fn commit(&mut self, i: usize, plan: Plan) {
+        self.robots[i].heading = plan.heading;
+        let Some((nx, ny)) = plan.to else { return };
+        if !plan.clear && self.robot_in_the_way(i, nx, ny) {
+            return;
+        }
+        let (ox, oy) = (self.robots[i].x, self.robots[i].y);
+        self.robot_grid.remove(i as u32, ox, oy);
+        self.robot_grid.insert(i as u32, nx, ny);
+        self.robots[i].x = nx;
+        self.robots[i].y = ny;
+        if let Some(t) = self.robots[i].carrying {
+            self.targets[t as usize].x = nx;
+            self.targets[t as usize].y = ny;
         }
     }
 
@@ -408,7 +464,68 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        /// Planning every move of a tick from where the robots stood, then
+        /// committing the plans in id order, moves every robot exactly as
+        /// driving them one after the other does, in crowds where robots
+        /// block each other.
+        #[test]
+        fn planned_moves_commit_like_drives(
+            spacing in 22.5..40.0f64,
+            cells in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -3.2..3.2f64), 36),
+            turns in proptest::collection::vec(proptest::collection::vec(-0.3..0.3f64, 36), 1..12),
+        ) {
+            let jitter = (spacing - 22.0) / 2.0 * 0.99;
+            let bodies: Vec<(f64, f64, f64)> = cells.iter().enumerate().map(|(k, (jx, jy, h))| {
+                (300.0 + (k % 6) as f64 * spacing + jx * jitter, 300.0 + (k / 6) as f64 * spacing + jy * jitter, *h)
+            }).collect();
+            let (mut one, mut planned) = (world(bodies.clone(), vec![], vec![]), world(bodies, vec![], vec![]));
+            for round in turns {
+                // Mostly along the current heading (so that robots move), some stopping.
+                let motions: Vec<Motion> = round.iter().enumerate().map(|(i, d)| {
+                    if i % 7 == 3 { Motion::Stop } else { Motion::Heading(one.robots[i].heading + d) }
+                }).collect();
+                for (i, m) in motions.iter().enumerate() {
+                    drive_checking_everyone(&mut one, i, *m);
+                }
+                let plans: Vec<Option<Plan>> = motions.iter().enumerate().map(|(i, m)| planned.plan(i, *m)).collect();
+                for (i, p) in plans.into_iter().enumerate() {
+                    if let Some(p) = p {
+                        planned.commit(i, p);
+                    }
+                }
+                let bits = |w: &Physics| -> Vec<[u64; 3]> {
+                    w.robots.iter().map(|r| [r.x.to_bits(), r.y.to_bits(), r.heading.to_bits()]).collect()
+                };
+                proptest::prop_assert_eq!(bits(&one), bits(&planned));
+            }
+        }
+    }
+
     use super::*;
+
+    /// The move as it was before plans: every robot checked where it stands now.
+    fn drive_checking_everyone(w: &mut Physics, i: usize, m: Motion) {
+        let Motion::Heading(want) = m else { return };
+        if !want.is_finite() {
+            return;
+        }
+        let p = w.p.clone();
+        let r = w.robots[i].clone();
+        let err = wrap(want - r.heading);
+        let turn = err.clamp(-p.turn_rate, p.turn_rate);
+        let heading = wrap(r.heading + turn);
+        w.robots[i].heading = heading;
+        if (err - turn).abs() < p.align {
+            let (nx, ny) = (r.x + p.speed * heading.cos(), r.y + p.speed * heading.sin());
+            if !w.walled(nx, ny) && !w.robot_in_the_way(i, nx, ny) {
+                w.robot_grid.remove(i as u32, r.x, r.y);
+                w.robot_grid.insert(i as u32, nx, ny);
+                w.robots[i].x = nx;
+                w.robots[i].y = ny;
+            }
+        }
+    }
 
     fn params() -> Params {
         Params::from(&Scenario::default())

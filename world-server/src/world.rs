@@ -6,6 +6,7 @@ use crate::physics::Physics;
 use crate::radio::RadioModel;
 use crate::scenario::GroupPlan;
 use crate::scenario::Scenario;
+use ikt_net::parallel::Pool;
 use ikt_wire::cells::CellGrid;
 use ikt_wire::codec::decode;
 use ikt_wire::counters::Counters;
@@ -208,6 +209,11 @@ impl World {
     /// Apply the actions of the current tick (None: the robot did nothing)
     /// and advance to the next tick.
     pub fn apply(&mut self, actions: &[Option<Action>]) {
+        self.apply_on(actions, &Pool::one())
+    }
+
+    /// `apply`, the moves planned on `pool`'s threads (the same world for any pool).
+    pub fn apply_on(&mut self, actions: &[Option<Action>], pool: &Pool) {
         for (i, action) in actions.iter().enumerate() {
             let r = &self.phys.robots[i];
             self.pos[i] = (r.x, r.y);
@@ -247,11 +253,21 @@ impl World {
                 }
             }
         }
-        for (i, a) in actions.iter().enumerate() {
-            if let (Some(a), true) = (a, self.slots[i].alive) {
-                if a.motion != Motion::Stop {
-                    self.phys.drive(i, a.motion);
-                }
+        // Planned in parallel from where everyone stands, committed in id
+        // order: the same moves as driving each in turn (`Physics::plan`).
+        let moving: Vec<(usize, Motion)> = actions
+            .iter()
+            .enumerate()
+            .filter_map(|(i, a)| match a {
+                Some(a) if self.slots[i].alive && a.motion != Motion::Stop => Some((i, a.motion)),
+                _ => None,
+            })
+            .collect();
+        let phys = &self.phys;
+        let plans = pool.map(&moving, |&(i, m)| phys.plan(i, m));
+        for (&(i, _), plan) in moving.iter().zip(plans) {
+            if let Some(plan) = plan {
+                self.phys.commit(i, plan);
             }
         }
         self.tick += 1;
