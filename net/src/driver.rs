@@ -9,7 +9,7 @@
 use crate::payload::{Message, Payload};
 use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
 use ikt_wire::keys::{Key, Pattern, Presence};
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
 use std::time::{Duration, Instant};
@@ -191,7 +191,7 @@ impl<R: Role> Driver<R> {
             role: Mutex::new(role),
             done: Condvar::new(),
             outlet: Outlet::new(transport.clone(), spec.publishers)?,
-            subs: Mutex::new(HashMap::new()),
+            subs: Mutex::new(HashMap::default()),
             token: Mutex::new(None),
             armed: Mutex::new(false),
             wake: Condvar::new(),
