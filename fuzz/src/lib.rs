@@ -461,8 +461,12 @@ pub fn world(data: &[u8]) {
             _ => b.on_timer(now, &mut out),
         }
         for o in &out {
-            if let Output::Publish(_, p) = o {
-                let len = p.payload().to_bytes().len();
+            let lens: Vec<usize> = match o {
+                Output::Publish(_, p) => vec![p.payload().to_bytes().len()],
+                Output::PublishAll(v) => v.iter().map(|(_, p)| p.payload().to_bytes().len()).collect(),
+                Output::Record { .. } => vec![],
+            };
+            for len in lens {
                 assert!(len <= MAX_PAYLOAD, "the world published {len} bytes");
             }
         }

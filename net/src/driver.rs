@@ -19,6 +19,9 @@ use std::time::{Duration, Instant};
 pub enum Effect {
     /// Publish on a key (declared publishers for the keys given at start).
     Publish(Key, Message),
+    /// Publish each, in order (a tick's samples: one entry of the in-memory
+    /// bus's queue instead of one per robot).
+    PublishAll(Vec<(Key, Message)>),
     /// Subscribe; the messages come back to `on_message`.
     Listen(Pattern),
     /// Undeclare a subscription made with `Listen` or at start.
@@ -137,6 +140,7 @@ impl<R: Role> Shared<R> {
         for e in out.drain(..) {
             match e {
                 Effect::Publish(k, p) => self.outlet.put(k, p),
+                Effect::PublishAll(msgs) => self.outlet.put_all(msgs),
                 Effect::Flush => self.outlet.transport().flush(),
                 Effect::Listen(p) => match self.subscribe(p) {
                     Ok(s) => {

@@ -40,6 +40,9 @@ use std::sync::{Arc, Mutex, RwLock};
 enum Event {
     /// Carried as published: a sample or an action is handed over unencoded.
     Msg(Key, Message),
+    /// Publications in order, delivered as if each were its own `Msg` (a
+    /// tick's samples, published together by the world).
+    Batch(Vec<(Key, Message)>),
     Presence(Presence, bool),
 }
 
@@ -279,10 +282,14 @@ impl MemBus {
         self.drive();
     }
 
-    /// The sensor samples at the front of `events` after `first`, when this
-    /// bus has threads to deliver them on (else none).
+    /// A tick's sensor samples: `first` if it is a batch of them, else the
+    /// run of them at the front of `events` after `first`, when this bus has
+    /// threads to deliver them on (else none).
     fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Message)>, Event> {
         match first {
+            Event::Batch(items) if self.pool.threads() > 1 && items.iter().all(|(k, _)| matches!(k, Key::Sense(_))) => {
+                Ok(items)
+            }
             Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
                 // Gathered whatever its size: `map` decides whether to share it out.
                 let mut batch = vec![(k, p)];
@@ -375,9 +382,23 @@ impl MemBus {
                     }
                     Err(ev) => ev,
                 };
+                let ev = match ev {
+                    Event::Batch(items) => {
+                        for (k, p) in items {
+                            if self.changed.load(Ordering::Acquire) {
+                                drop(subs.take());
+                                self.apply_changes();
+                            }
+                            subs.get_or_insert_with(|| self.read()).deliver(k, p.payload());
+                        }
+                        continue;
+                    }
+                    ev => ev,
+                };
                 let subs = subs.get_or_insert_with(|| self.read());
                 match ev {
                     Event::Msg(k, p) => subs.deliver(k, p.payload()),
+                    Event::Batch(_) => {}
                     Event::Presence(who, alive) => {
                         subs.watchers.iter().for_each(|(_, cb)| cb(who, alive));
                         subs.watch_one.get(&who).into_iter().flatten().for_each(|(_, cb)| cb(who, alive));
@@ -472,6 +493,13 @@ impl Transport for MemTransport {
             t.sent(1);
         }
         self.bus.push(Event::Msg(key, Message::Bytes(payload)));
+    }
+
+    fn publish_all(&self, msgs: Vec<(Key, Message)>) {
+        if let Some(t) = &self.traffic {
+            t.sent(msgs.len() as u64);
+        }
+        self.bus.push(Event::Batch(msgs));
     }
 
     fn publisher(&self, key: Key) -> Result<Publisher, TransportError> {
@@ -620,6 +648,82 @@ mod tests {
         t.publish(key, encode(&a));
         assert_eq!(*typed.lock().unwrap(), [true, false], "handed over, then bytes");
         assert_eq!(*bytes.lock().unwrap(), [encode(&a), encode(&a)]);
+    }
+
+    /// Published together from inside a callback (as the world publishes a
+    /// tick's samples), a batch is delivered exactly as the same messages
+    /// published one after the other: each in turn, a subscription made by
+    /// one item's callback hearing the next, what callbacks publish behind
+    /// them all. On one thread and on a pool.
+    #[test]
+    fn a_batch_is_delivered_as_its_messages_one_by_one() {
+        fn run(batch: bool, pool: Pool, late_listener: bool) -> Vec<String> {
+            let bus = MemBus::with_pool(pool);
+            let t = Arc::new(MemTransport::new(&bus));
+            let log = Arc::new(Mutex::new(Vec::new()));
+            let mut keep = Vec::new();
+            for r in 0..3u16 {
+                let (l, t2) = (log.clone(), t.clone());
+                let late = Arc::new(Mutex::new(None));
+                keep.push(
+                    t.subscribe(
+                        Pattern::Exact(Key::Sense(RobotId(r))),
+                        Box::new(move |_, p| {
+                            l.lock().unwrap().push(format!("sense {r}: {}", p[0]));
+                            t2.publish(Key::Act(RobotId(r)), vec![p[0]]);
+                            if r == 0 && late_listener {
+                                // Robot 0 starts listening to robot 2's samples too.
+                                let l3 = l.clone();
+                                let s = t2.subscribe(
+                                    Pattern::Exact(Key::Sense(RobotId(2))),
+                                    Box::new(move |_, p| l3.lock().unwrap().push(format!("late: {}", p[0]))),
+                                );
+                                *late.lock().unwrap() = Some(s);
+                            }
+                        }),
+                    )
+                    .unwrap(),
+                );
+            }
+            let l = log.clone();
+            for r in 0..3u16 {
+                let l = l.clone();
+                keep.push(
+                    t.subscribe(
+                        Pattern::Exact(Key::Act(RobotId(r))),
+                        Box::new(move |_, p| l.lock().unwrap().push(format!("act {r}: {}", p[0]))),
+                    )
+                    .unwrap(),
+                );
+            }
+            let t3 = t.clone();
+            keep.push(
+                t.subscribe(
+                    Pattern::Exact(Key::Telemetry),
+                    Box::new(move |_, _| {
+                        let msgs: Vec<(Key, Message)> =
+                            (0..3u16).map(|r| (Key::Sense(RobotId(r)), Message::Bytes(vec![10 + r as u8]))).collect();
+                        if batch {
+                            t3.publish_all(msgs);
+                        } else {
+                            msgs.into_iter().for_each(|(k, m)| t3.publish(k, m.into_bytes()));
+                        }
+                    }),
+                )
+                .unwrap(),
+            );
+            t.publish(Key::Telemetry, vec![]);
+            let got = log.lock().unwrap().clone();
+            got
+        }
+        let one_by_one = run(false, Pool::one(), true);
+        assert_eq!(one_by_one.len(), 7, "{one_by_one:?}");
+        assert!(one_by_one.contains(&"late: 12".to_string()), "{one_by_one:?}");
+        assert_eq!(run(true, Pool::one(), true), one_by_one);
+        // On threads, samples are delivered side by side: as the module says,
+        // their subscriptions must not change in their own callbacks.
+        let pool = Pool::new(2).unwrap().min_batch(2);
+        assert_eq!(run(true, pool, false), run(false, Pool::one(), false));
     }
 
     #[test]

@@ -107,6 +107,14 @@ pub trait Transport: Send + Sync {
     fn hands_over_messages(&self) -> bool {
         false
     }
+    /// Publish these in order, as one publication each. Called by `Outlet`
+    /// only on a transport that hands over messages (the in-memory bus takes
+    /// a tick's samples as one entry of its queue); by default, one by one.
+    fn publish_all(&self, msgs: Vec<(Key, Message)>) {
+        for (k, m) in msgs {
+            self.publish(k, m.into_bytes());
+        }
+    }
     /// Messages this participant received and sent so far (what its network
     /// handling costs per tick). A transport that does not count says 0.
     fn traffic(&self) -> Traffic {
@@ -214,6 +222,16 @@ impl Outlet {
         match self.declared(key) {
             Some(p) => p.put(msg),
             None => self.transport.publish(key, msg.into_bytes()),
+        }
+    }
+
+    /// Publish each on its key, in order: in one go on a transport that
+    /// hands over messages, else through `put` (declared publishers).
+    pub fn put_all(&self, msgs: Vec<(Key, Message)>) {
+        if self.transport.hands_over_messages() {
+            self.transport.publish_all(msgs);
+        } else {
+            msgs.into_iter().for_each(|(k, m)| self.put(k, m));
         }
     }
 

@@ -162,6 +162,8 @@ pub struct ServerOptions {
 pub enum Output {
     /// Publish this message.
     Publish(Key, Message),
+    /// Publish each of these, in order (a tick's samples, by robot id).
+    PublishAll(Vec<(Key, Message)>),
     /// Append this telemetry frame to the recording (`last`: the run's final frame).
     Record {
         /// The frame, JSON.
@@ -384,17 +386,16 @@ impl Barrier {
         // Each sample reads the world only: computed on the pool, published in id order.
         let world = &self.world;
         let hand_over = self.hand_over;
-        let samples = self.opts.pool.map(&alive, |i| {
-            let s = world.sample(*i, finish);
+        let samples = self.opts.pool.map(&alive, |&i| {
+            let s = world.sample(i, finish);
+            let key = Key::Sense(RobotId(i as u16));
             if hand_over {
-                Message::Sample(Box::new(s))
+                (key, Message::Sample(Box::new(s)))
             } else {
-                Message::Bytes(encode(&s))
+                (key, Message::Bytes(encode(&s)))
             }
         });
-        for (i, p) in alive.into_iter().zip(samples) {
-            out.push(Output::Publish(Key::Sense(RobotId(i as u16)), p));
-        }
+        out.push(Output::PublishAll(samples));
         let every = self.world.scenario.telemetry_every;
         let rec_every = if every > 0 { every } else { 10 };
         let publish = every > 0 && (finish || self.world.tick.is_multiple_of(every));
@@ -505,8 +506,13 @@ mod tests {
     /// The samples in `out`, by robot.
     fn samples(out: &Out) -> Vec<(u16, SensorSample)> {
         out.iter()
-            .filter_map(|o| match o {
-                Output::Publish(Key::Sense(r), p) => Some((r.0, p.payload().sample().unwrap())),
+            .flat_map(|o| match o {
+                Output::Publish(k, p) => vec![(*k, p.clone())],
+                Output::PublishAll(v) => v.clone(),
+                Output::Record { .. } => vec![],
+            })
+            .filter_map(|(k, p)| match k {
+                Key::Sense(r) => Some((r.0, p.payload().sample().unwrap())),
                 _ => None,
             })
             .collect()

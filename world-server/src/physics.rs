@@ -229,6 +229,12 @@ impl Physics {
         self.zones.iter().find(|z| z.contains(x, y)).map(|z| z.colour)
     }
 
+    /// Every robot in the cells the disc (x, y, r) touches, each once, in no
+    /// particular order (the caller checks the distance).
+    pub fn robots_near(&self, x: f64, y: f64, r: f64, f: &mut dyn FnMut(u32)) {
+        self.robot_grid.for_each_near(x, y, r, f)
+    }
+
     /// The senses of robot `i`.
     pub fn sense(&self, i: usize) -> Senses {
         let r = &self.robots[i];

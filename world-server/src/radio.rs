@@ -30,17 +30,33 @@ impl RadioModel {
     /// Per receiver, the senders (ascending) and message counts it hears.
     /// `pos[i]` is robot i's position at the send tick; `sent[i]` its message count.
     pub fn hear(&mut self, pos: &[(f64, f64)], alive: &[bool], sent: &[u16], out: &mut [Vec<Expect>]) {
-        for e in out.iter_mut() {
-            e.clear();
-        }
         if sent.iter().all(|n| *n == 0) {
+            out.iter_mut().for_each(Vec::clear);
             return;
         }
-        self.grid.clear();
+        let mut grid = std::mem::replace(&mut self.grid, Grid::new(1.0, 1.0, 1.0));
+        grid.clear();
         for (i, (x, y)) in pos.iter().enumerate() {
-            if alive[i] {
-                self.grid.insert(i as u32, *x, *y);
-            }
+            grid.insert(i as u32, *x, *y);
+        }
+        self.hear_near(pos, alive, sent, out, |x, y, r, f| grid.for_each_near(x, y, r, f));
+        self.grid = grid;
+    }
+
+    /// `hear`, with the robots near a point found by `near` (x, y, radius,
+    /// then every id in cells the disc touches, each once, any order): the
+    /// world passes its physics grid, which holds every robot where `pos`
+    /// says, instead of a grid built again each tick.
+    pub fn hear_near(
+        &mut self,
+        pos: &[(f64, f64)],
+        alive: &[bool],
+        sent: &[u16],
+        out: &mut [Vec<Expect>],
+        near: impl Fn(f64, f64, f64, &mut dyn FnMut(u32)),
+    ) {
+        for e in out.iter_mut() {
+            e.clear();
         }
         let r2 = self.range * self.range;
         for (s, &n) in sent.iter().enumerate() {
@@ -50,10 +66,10 @@ impl RadioModel {
             let (sx, sy) = pos[s];
             self.scratch.clear();
             let scratch = &mut self.scratch;
-            self.grid.for_each_near(sx, sy, self.range, |j| {
+            near(sx, sy, self.range, &mut |j| {
                 let (x, y) = pos[j as usize];
                 let (dx, dy) = (x - sx, y - sy);
-                if j as usize != s && dx * dx + dy * dy <= r2 {
+                if j as usize != s && alive[j as usize] && dx * dx + dy * dy <= r2 {
                     scratch.push(j);
                 }
             });
@@ -140,6 +156,23 @@ mod tests {
     }
 
     proptest! {
+        /// Whoever finds the neighbours (the model's own grid, or every robot
+        /// offered, dead ones too), the same robots hear the same senders.
+        #[test]
+        fn any_neighbour_search_hears_the_same(
+            pts in proptest::collection::vec((0.0..2667.0f64, 0.0..2667.0f64, any::<bool>(), 0u16..3), 2..60),
+            range in 1.0..900.0f64,
+        ) {
+            let pos: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+            let alive: Vec<bool> = pts.iter().map(|p| p.2).collect();
+            let sent: Vec<u16> = pts.iter().map(|p| p.3).collect();
+            let (mut a, mut b) = (vec![vec![]; pts.len()], vec![vec![]; pts.len()]);
+            model(range, 0.3).hear(&pos, &alive, &sent, &mut a);
+            let n = pts.len() as u32;
+            model(range, 0.3).hear_near(&pos, &alive, &sent, &mut b, |_, _, _, f| (0..n).rev().for_each(&mut *f));
+            prop_assert_eq!(a, b);
+        }
+
         #[test]
         fn hearing_is_symmetric_for_equal_ranges(pts in proptest::collection::vec((0.0..2667.0f64, 0.0..2667.0f64), 2..40), range in 1.0..1500.0f64) {
             let n = pts.len();

@@ -37,6 +37,10 @@ impl WorldRole {
                     effects.push(Effect::Publish(k, p));
                     sent = true;
                 }
+                Output::PublishAll(msgs) => {
+                    effects.push(Effect::PublishAll(msgs));
+                    sent = true;
+                }
                 Output::Record { frame, last } => {
                     if let Some(r) = self.recorder.as_mut() {
                         r.frame(&frame, last);

@@ -238,7 +238,10 @@ impl World {
         }
         self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
-        self.radio.hear(&self.pos, &self.alive, &self.sent, &mut self.expect);
+        // The bodies have not moved yet: the physics grid holds every robot at `pos`.
+        let phys = &self.phys;
+        self.radio
+            .hear_near(&self.pos, &self.alive, &self.sent, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
         for (i, a) in actions.iter().enumerate() {
             if let (Some(a), true) = (a, self.slots[i].alive) {
                 if let Some(t) = a.pick {
