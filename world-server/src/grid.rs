@@ -51,6 +51,16 @@ impl Grid {
         self.head[i] = id;
     }
 
+    /// `id` moved from (ox, oy) to (nx, ny): in another cell, it changes
+    /// lists; in the same cell (nearly every move, a robot going a few units
+    /// a tick) nothing changes.
+    pub fn moved(&mut self, id: u32, (ox, oy): (f64, f64), (nx, ny): (f64, f64)) {
+        if self.index(ox, oy) != self.index(nx, ny) {
+            self.remove(id, ox, oy);
+            self.insert(id, nx, ny);
+        }
+    }
+
     /// Take `id` out of the cell of (x, y).
     pub fn remove(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
@@ -104,11 +114,14 @@ mod tests {
             let mut g = Grid::new(1000.0, 1000.0, 70.0);
             let mut at: std::collections::BTreeMap<u32, (f64, f64)> = Default::default();
             for (id, x, y, add) in ops {
-                if let Some((ox, oy)) = at.remove(&id) {
-                    g.remove(id, ox, oy);
+                // Present and kept: moved (within its cell or to another); else taken out and maybe put back.
+                match (at.remove(&id), add) {
+                    (Some(old), true) => g.moved(id, old, (x, y)),
+                    (Some((ox, oy)), false) => g.remove(id, ox, oy),
+                    (None, true) => g.insert(id, x, y),
+                    (None, false) => {}
                 }
                 if add {
-                    g.insert(id, x, y);
                     at.insert(id, (x, y));
                 }
             }
@@ -124,6 +137,23 @@ mod tests {
                 .collect();
             prop_assert_eq!(found, want);
         }
+    }
+
+    #[test]
+    fn a_move_within_a_cell_or_across_keeps_the_id_where_it_is() {
+        let mut g = Grid::new(100.0, 100.0, 10.0);
+        let found = |g: &Grid, x: f64, y: f64| {
+            let mut v = vec![];
+            g.for_each_near(x, y, 0.5, |id| v.push(id));
+            v
+        };
+        g.insert(1, 5.0, 5.0);
+        g.insert(2, 5.5, 5.5);
+        g.moved(1, (5.0, 5.0), (6.0, 6.0));
+        assert_eq!(found(&g, 6.0, 6.0).len(), 2, "same cell: both still there");
+        g.moved(1, (6.0, 6.0), (15.0, 5.0));
+        assert_eq!(found(&g, 15.0, 5.0), [1]);
+        assert_eq!(found(&g, 5.0, 5.0), [2], "left its old cell");
     }
 
     #[test]

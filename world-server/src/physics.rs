@@ -420,8 +420,7 @@ impl Physics {
             return;
         }
         let (ox, oy) = (self.robots[i].x, self.robots[i].y);
-        self.robot_grid.remove(i as u32, ox, oy);
-        self.robot_grid.insert(i as u32, nx, ny);
+        self.robot_grid.moved(i as u32, (ox, oy), (nx, ny));
         self.robots[i].x = nx;
         self.robots[i].y = ny;
         if let Some(t) = self.robots[i].carrying {

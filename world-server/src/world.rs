@@ -214,10 +214,14 @@ impl World {
 
     /// `apply`, the moves planned on `pool`'s threads (the same world for any pool).
     pub fn apply_on(&mut self, actions: &[Option<Action>], pool: &Pool) {
+        // One pass over the actions (with 10 000 robots, each pass is a
+        // cache miss per robot); picks, places and moves kept, in id order.
+        let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::new());
         for (i, action) in actions.iter().enumerate() {
             let r = &self.phys.robots[i];
             self.pos[i] = (r.x, r.y);
-            self.alive[i] = self.slots[i].alive;
+            let alive = self.slots[i].alive;
+            self.alive[i] = alive;
             self.sent[i] = 0;
             if let Some(a) = action {
                 if let Some(t) = &a.tree {
@@ -232,7 +236,18 @@ impl World {
                     self.take_report(i, **r);
                 }
                 self.slots[i].state = a.state;
-            } else if self.slots[i].alive {
+                if alive {
+                    if let Some(t) = a.pick {
+                        picks.push((i, t));
+                    }
+                    if a.place {
+                        places.push(i);
+                    }
+                    if a.motion != Motion::Stop {
+                        moving.push((i, a.motion));
+                    }
+                }
+            } else if alive {
                 self.own.deadline_misses += 1;
             }
         }
@@ -242,30 +257,14 @@ impl World {
         let phys = &self.phys;
         self.radio
             .hear_near(&self.pos, &self.alive, &self.sent, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
-        for (i, a) in actions.iter().enumerate() {
-            if let (Some(a), true) = (a, self.slots[i].alive) {
-                if let Some(t) = a.pick {
-                    self.phys.pick(i, t);
-                }
-            }
+        for (i, t) in picks {
+            self.phys.pick(i, t);
         }
-        for (i, a) in actions.iter().enumerate() {
-            if let (Some(a), true) = (a, self.slots[i].alive) {
-                if a.place {
-                    self.phys.place(i);
-                }
-            }
+        for i in places {
+            self.phys.place(i);
         }
         // Planned in parallel from where everyone stands, committed in id
         // order: the same moves as driving each in turn (`Physics::plan`).
-        let moving: Vec<(usize, Motion)> = actions
-            .iter()
-            .enumerate()
-            .filter_map(|(i, a)| match a {
-                Some(a) if self.slots[i].alive && a.motion != Motion::Stop => Some((i, a.motion)),
-                _ => None,
-            })
-            .collect();
         let phys = &self.phys;
         let plans = pool.map(&moving, |&(i, m)| phys.plan(i, m));
         for (&(i, _), plan) in moving.iter().zip(plans) {
