@@ -86,6 +86,11 @@ struct Shared<R> {
     /// The timer has something to time (`Role::timer_wanted`); it sleeps on
     /// `wake` otherwise.
     armed: Mutex<bool>,
+    /// `armed`'s value, read without its lock: written only with `armed`
+    /// and under the role's lock, so an event (which holds the role's lock)
+    /// reads it exactly. The world's timer is wanted all run long: taking
+    /// `armed`'s lock on every event was a second lock per action.
+    armed_now: AtomicBool,
     wake: Condvar,
     /// Whether a timer thread exists (no lock taken per event without one).
     timed: bool,
@@ -112,13 +117,14 @@ impl<R: Role> Shared<R> {
         let mut r = lock(&self.role);
         let v = f(&mut r, &**self.outlet.transport(), &mut out);
         let (done, wanted) = (r.done(), self.timed && r.timer_wanted());
-        if wanted {
+        if wanted && !self.armed_now.load(Ordering::Relaxed) {
             // Set under the role's lock, the one the timer reads it under.
             let mut a = lock(&self.armed);
             if !*a {
                 *a = true;
                 self.wake.notify_one();
             }
+            self.armed_now.store(true, Ordering::Relaxed);
         }
         drop(r);
         if done {
@@ -198,6 +204,7 @@ impl<R: Role> Driver<R> {
             subs: Mutex::new(HashMap::default()),
             token: Mutex::new(None),
             armed: Mutex::new(false),
+            armed_now: AtomicBool::new(false),
             wake: Condvar::new(),
             timed: spec.timer.is_some(),
             stop: AtomicBool::new(false),
@@ -223,7 +230,11 @@ impl<R: Role> Driver<R> {
         }
         let timer = spec.timer.map(|period| {
             let sh = shared.clone();
-            *lock(&sh.armed) = lock(&sh.role).timer_wanted();
+            let r = lock(&sh.role);
+            let w = r.timer_wanted();
+            *lock(&sh.armed) = w;
+            sh.armed_now.store(w, Ordering::Relaxed);
+            drop(r);
             std::thread::spawn(move || loop {
                 {
                     let mut a = lock(&sh.armed);
@@ -238,7 +249,9 @@ impl<R: Role> Driver<R> {
                 sh.event(|r, t, out| r.on_timer(Instant::now(), t, out));
                 // Checked under the role's lock, the one events arm it under.
                 let r = lock(&sh.role);
-                *lock(&sh.armed) = r.timer_wanted();
+                let w = r.timer_wanted();
+                *lock(&sh.armed) = w;
+                sh.armed_now.store(w, Ordering::Relaxed);
             })
         });
         Ok(Driver { shared, watch, timer })
