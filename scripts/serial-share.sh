@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# The serial share of a fast-layout tick on two threads: `perf record` of
+# `ikt scale-point` (10 000 robots by default), then, over the steady part of
+# the run (from 0.3 s after the first tick), the samples of the driving thread
+# outside the pool's work (the world taking actions and applying them, the
+# bus's queue, subscription changes) against all samples inside it, on
+# either thread. Amdahl's bound for two threads follows: 1 / (s + (1 - s) / 2).
+# Timings move with the machine; the share moves far less.
+#   bash scripts/serial-share.sh [ROBOTS] [TICKS]   (needs perf; ~1 min)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+robots=${1:-10000}
+ticks=${2:-400}
+command -v perf > /dev/null || { echo "serial-share: perf is not installed" >&2; exit 1; }
+cargo build --profile profiling -p ikt-launch -q
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+perf record -q -e cpu-clock -F 1000 --call-graph dwarf,16384 -o "$dir/perf.data" \
+  target/profiling/ikt scale-point --robots "$robots" --ticks "$ticks" --threads 2 > /dev/null 2>&1
+perf script -i "$dir/perf.data" -F comm,time,ip,sym 2> /dev/null > "$dir/perf.txt"
+python3 - "$dir/perf.txt" <<'EOF'
+import collections, sys
+samples, cur = [], None
+for line in open(sys.argv[1], errors="replace"):
+    if not line.strip():
+        if cur:
+            samples.append(cur)
+        cur = None
+    elif not line.startswith((" ", "\t")):
+        p = line.split()
+        cur = (p[0], float(p[1].rstrip(":")), [])
+    elif cur is not None:
+        cur[2].append(line.strip().split(None, 1)[-1])
+if cur:
+    samples.append(cur)
+ticking = [t for _, t, fr in samples if any("Barrier::start_tick" in f for f in fr)]
+if not ticking:
+    sys.exit("serial-share: no tick in the profile (is the profiling build's symbol table there?)")
+lo, hi = min(ticking) + 0.3, max(ticking)
+n = collections.Counter()
+for comm, t, fr in samples:
+    if lo < t < hi and comm.startswith("ikt-step"):
+        pooled = any("deliver_parallel" in f or "MapFolder" in f for f in fr)
+        n["pool" if pooled else comm] += 1
+driving = max((c for c in n if c != "pool"), key=lambda c: n[c])
+s = n[driving] / (n[driving] + n["pool"])
+print(f"samples: {dict(n)}")
+print(f"serial share {s:.3f} (the driving thread outside the pool); two threads at best {1 / (s + (1 - s) / 2):.2f}x")
+EOF
