@@ -7,7 +7,7 @@
 //! and keeps its own shell (`relay.rs`).
 
 use crate::payload::{Message, Payload};
-use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
+use crate::transport::{Outlet, RunReceiver, Subscription, Token, Transport, TransportError};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use rustc_hash::FxHashMap as HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -106,6 +106,32 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The role as a [`RunReceiver`]: a run of messages under one lock.
+struct RunOf<R>(Arc<Shared<R>>);
+
+impl<R: Role> RunReceiver for RunOf<R> {
+    fn id(&self) -> usize {
+        Arc::as_ptr(&self.0) as usize
+    }
+
+    fn take_run(&self, run: &[(Key, Message)]) -> usize {
+        self.0.event(|r, t, out| {
+            let mut n = 0;
+            for (k, m) in run {
+                r.on_message(*k, m.payload(), t, out);
+                n += 1;
+                // What must happen before the next message: the rest goes
+                // one by one, after it (`Transport::subscribe_run`).
+                let changes = out.iter().any(|e| matches!(e, Effect::Listen(_) | Effect::Unlisten(_) | Effect::Leave));
+                if changes || r.done() {
+                    break;
+                }
+            }
+            n
+        })
+    }
+}
+
 impl<R: Role> Shared<R> {
     /// One event: `f` under the role's lock, then its effects outside it.
     fn event<T>(self: &Arc<Self>, f: impl FnOnce(&mut R, &dyn Transport, &mut Vec<Effect>) -> T) -> T {
@@ -179,9 +205,10 @@ impl<R: Role> Shared<R> {
         // one cost two atomic operations on a cold line per message: with
         // 10 000 robots on one thread, a measurable part of each step.)
         let sh = self.clone();
-        self.outlet.transport().subscribe_payload(
+        self.outlet.transport().subscribe_run(
             p,
             Box::new(move |key, payload| sh.event(|r, t, out| r.on_message(key, payload, t, out))),
+            Arc::new(RunOf(self.clone())),
         )
     }
 }
@@ -339,6 +366,54 @@ mod tests {
         fn done(&self) -> bool {
             false
         }
+    }
+
+    /// Logs the actions it hears; on robot 1's it stops listening to robot 3's.
+    struct Intake(Arc<Mutex<Vec<u16>>>);
+
+    impl Role for Intake {
+        fn on_message(&mut self, k: Key, _: Payload<'_>, _: &dyn Transport, out: &mut Vec<Effect>) {
+            if let Key::Act(r) = k {
+                self.0.lock().unwrap().push(r.0);
+                if r.0 == 1 {
+                    out.push(Effect::Unlisten(Pattern::Exact(Key::Act(RobotId(3)))));
+                }
+            }
+        }
+        fn on_presence(&mut self, _: Presence, _: bool, _: &mut Vec<Effect>) {}
+        fn on_timer(&mut self, _: Instant, _: &dyn Transport, _: &mut Vec<Effect>) {}
+        fn done(&self) -> bool {
+            false
+        }
+    }
+
+    /// Actions queued together reach the role as a run, under one lock, and
+    /// exactly as one at a time: a subscription it drops on one of them is
+    /// gone before the next, and every other action arrives once, in order.
+    #[test]
+    fn a_run_of_actions_is_taken_as_one_at_a_time() {
+        let bus = MemBus::new();
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let spec = Spec {
+            publishers: vec![],
+            listen: (0..6).map(|r| Pattern::Exact(Key::Act(RobotId(r)))).collect(),
+            watch: Watch::Nobody,
+            presence: None,
+            timer: None,
+        };
+        let _driver = Driver::start(Arc::new(MemTransport::counted(&bus)), Intake(log.clone()), spec).unwrap();
+        let t = Arc::new(MemTransport::new(&bus));
+        let t2 = t.clone();
+        // Published from inside a delivery, so that they wait in the queue together.
+        let _s = t
+            .subscribe(
+                Pattern::Exact(Key::Telemetry),
+                Box::new(move |_, _| (0..6).for_each(|r| t2.publish(Key::Act(RobotId(r)), vec![r as u8]))),
+            )
+            .unwrap();
+        t.publish(Key::Telemetry, vec![]);
+        assert_eq!(*log.lock().unwrap(), [0, 1, 2, 4, 5]);
+        assert_eq!(_driver.transport().traffic().received, 5, "each counted once");
     }
 
     #[test]

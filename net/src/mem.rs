@@ -23,8 +23,8 @@
 use crate::parallel::Pool;
 use crate::payload::{Message, Payload};
 use crate::transport::{
-    Callback, PayloadCallback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport,
-    TransportError,
+    Callback, PayloadCallback, PresenceCallback, Publisher, RunReceiver, Subscription, Token, Traffic, TrafficCounter,
+    Transport, TransportError,
 };
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
@@ -83,8 +83,11 @@ fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
     })
 }
 
+/// A receiver of runs, with the counter of the transport it subscribed through.
+type Run = (Arc<dyn RunReceiver>, Option<Arc<TrafficCounter>>);
+
 enum Change {
-    Subscribe(u64, Pattern, PayloadCallback),
+    Subscribe(u64, Pattern, PayloadCallback, Option<Run>),
     Unsubscribe(u64),
 }
 
@@ -119,6 +122,9 @@ struct Subs {
     /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
     sense: Vec<Vec<(u64, PayloadCallback)>>,
     act: Vec<Vec<(u64, PayloadCallback)>>,
+    /// Per robot, the receiver of runs of its actions, if its one
+    /// subscriber takes runs (the world): by subscription id.
+    act_run: Vec<Option<(u64, Run)>>,
     all_radio: Vec<(u64, PayloadCallback)>,
     all_hub_up: Vec<(u64, PayloadCallback)>,
     cells: HashMap<Cell, Vec<(u64, PayloadCallback)>>,
@@ -135,7 +141,14 @@ fn slot(v: &mut Vec<Vec<(u64, PayloadCallback)>>, r: usize) -> &mut Vec<(u64, Pa
 }
 
 impl Subs {
-    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback) {
+    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback, run: Option<Run>) {
+        if let (Pattern::Exact(Key::Act(r)), Some(run)) = (pattern, run) {
+            let r = r.0 as usize;
+            if self.act_run.len() <= r {
+                self.act_run.resize_with(r + 1, || None);
+            }
+            self.act_run[r] = Some((id, run));
+        }
         let route = match pattern {
             Pattern::Exact(Key::Sense(r)) => {
                 slot(&mut self.sense, r.0 as usize).push((id, cb));
@@ -180,7 +193,14 @@ impl Subs {
         let drop_id = |v: &mut Vec<(u64, PayloadCallback)>| v.retain(|x| x.0 != id);
         match route {
             Route::Sense(r) => self.sense.get_mut(r).into_iter().for_each(drop_id),
-            Route::Act(r) => self.act.get_mut(r).into_iter().for_each(drop_id),
+            Route::Act(r) => {
+                self.act.get_mut(r).into_iter().for_each(drop_id);
+                if let Some(slot) = self.act_run.get_mut(r) {
+                    if slot.as_ref().is_some_and(|(rid, _)| *rid == id) {
+                        *slot = None;
+                    }
+                }
+            }
             Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
             Route::AllRadio => drop_id(&mut self.all_radio),
             Route::AllHubUp => drop_id(&mut self.all_hub_up),
@@ -198,6 +218,16 @@ impl Subs {
                     }
                 }
             }
+        }
+    }
+
+    /// The receiver of runs that is the only subscriber of `k`, if any.
+    fn run_of(&self, k: Key) -> Option<&Run> {
+        let Key::Act(r) = k else { return None };
+        let r = r.0 as usize;
+        match (self.act.get(r).map(Vec::as_slice), self.act_run.get(r)) {
+            (Some([(id, _)]), Some(Some((rid, run)))) if id == rid => Some(run),
+            _ => None,
         }
     }
 
@@ -341,7 +371,7 @@ impl MemBus {
         let mut subs = self.subs.write().unwrap_or_else(|e| e.into_inner());
         for c in changes {
             match c {
-                Change::Subscribe(id, p, cb) => subs.add(id, p, cb),
+                Change::Subscribe(id, p, cb, run) => subs.add(id, p, cb, run),
                 Change::Unsubscribe(id) => subs.remove(id),
             }
         }
@@ -358,6 +388,7 @@ impl MemBus {
         // Swapped with the queue's, so both keep their capacity (no
         // allocation per batch).
         let mut events = VecDeque::new();
+        let mut run_buf: Vec<(Key, Message)> = Vec::new();
         loop {
             self.apply_changes();
             std::mem::swap(&mut self.queue().events, &mut events);
@@ -382,7 +413,36 @@ impl MemBus {
                     }
                     Err(ev) => ev,
                 };
+                // A run of actions for one receiver of runs (the world's
+                // intake): handed over together, under its one lock.
                 let ev = match ev {
+                    Event::Msg(k @ Key::Act(_), p) => {
+                        let sg = subs.get_or_insert_with(|| self.read());
+                        let Some((run, traffic)) = sg.run_of(k).cloned() else {
+                            sg.deliver(k, p.payload());
+                            continue;
+                        };
+                        run_buf.push((k, p));
+                        while let Some(Event::Msg(k2 @ Key::Act(_), _)) = events.front() {
+                            if sg.run_of(*k2).is_none_or(|(r2, _)| r2.id() != run.id()) {
+                                break;
+                            }
+                            if let Some(Event::Msg(k2, p2)) = events.pop_front() {
+                                run_buf.push((k2, p2));
+                            }
+                        }
+                        let taken = run.take_run(&run_buf).clamp(1, run_buf.len());
+                        if let Some(t) = traffic {
+                            t.received_n(taken as u64);
+                        }
+                        // Not taken (a subscription is to change first): back
+                        // to the front, delivered one by one after the change.
+                        for (k, p) in run_buf.drain(taken..).rev() {
+                            events.push_front(Event::Msg(k, p));
+                        }
+                        run_buf.clear();
+                        continue;
+                    }
                     Event::Batch(items) => {
                         for (k, p) in items {
                             if self.changed.load(Ordering::Acquire) {
@@ -535,7 +595,25 @@ impl Transport for MemTransport {
             None => cb,
         };
         let id = self.bus.next_id();
-        self.bus.change(Change::Subscribe(id, pattern, cb));
+        self.bus.change(Change::Subscribe(id, pattern, cb, None));
+        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+    }
+
+    fn subscribe_run(
+        &self,
+        pattern: Pattern,
+        cb: PayloadCallback,
+        run: Arc<dyn RunReceiver>,
+    ) -> Result<Subscription, TransportError> {
+        let cb: PayloadCallback = match self.traffic.clone() {
+            Some(t) => Box::new(move |k, p| {
+                t.received();
+                cb(k, p)
+            }),
+            None => cb,
+        };
+        let id = self.bus.next_id();
+        self.bus.change(Change::Subscribe(id, pattern, cb, Some((run, self.traffic.clone()))));
         Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
     }
 

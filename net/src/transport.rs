@@ -12,6 +12,19 @@ use std::sync::Arc;
 pub type Callback = Box<dyn Fn(Key, &[u8]) + Send + Sync>;
 /// A [`Callback`] that takes a message handed over in-process as it is.
 pub type PayloadCallback = Box<dyn Fn(Key, Payload<'_>) + Send + Sync>;
+
+/// A receiver that takes several messages in one go (the one driver's role,
+/// under one lock instead of one per message). The in-memory bus hands it a
+/// run of consecutive actions meant for it alone (the world's intake).
+pub trait RunReceiver: Send + Sync {
+    /// Who it is: subscriptions with the same id reach the same receiver.
+    fn id(&self) -> usize;
+    /// Handle messages from the front of `run`, in order, exactly as its
+    /// callback would one at a time, and stop after one whose handling asks
+    /// for a subscription to change (which must take effect before the
+    /// next). Returns how many it handled: at least one of a non-empty run.
+    fn take_run(&self, run: &[(Key, Message)]) -> usize;
+}
 /// Called when a presence token appears (`true`) or goes (`false`).
 pub type PresenceCallback = Box<dyn Fn(Presence, bool) + Send + Sync>;
 
@@ -70,6 +83,18 @@ pub trait Transport: Send + Sync {
     /// handed over in-process. By default everything arrives as bytes.
     fn subscribe_payload(&self, pattern: Pattern, cb: PayloadCallback) -> Result<Subscription, TransportError> {
         self.subscribe(pattern, Box::new(move |k, b| cb(k, Payload::Bytes(b))))
+    }
+    /// [`Transport::subscribe_payload`], for a receiver that can also take a
+    /// run of messages at once (`run`: the same receiver as `cb`). By
+    /// default `run` is not used.
+    fn subscribe_run(
+        &self,
+        pattern: Pattern,
+        cb: PayloadCallback,
+        run: Arc<dyn RunReceiver>,
+    ) -> Result<Subscription, TransportError> {
+        drop(run);
+        self.subscribe_payload(pattern, cb)
     }
     /// Declare `who` present until the token is dropped.
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError>;
@@ -141,7 +166,11 @@ pub struct TrafficCounter {
 impl TrafficCounter {
     /// One message received.
     pub fn received(&self) {
-        self.received.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.received_n(1)
+    }
+    /// `n` messages received.
+    pub fn received_n(&self, n: u64) {
+        self.received.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
     }
     /// `n` messages sent.
     pub fn sent(&self, n: u64) {
