@@ -523,6 +523,23 @@ impl MemTransport {
     }
 }
 
+impl MemTransport {
+    /// A subscription, its deliveries counted if this handle counts.
+    fn subscribe_with(&self, pattern: Pattern, cb: PayloadCallback, run: Option<Arc<dyn RunReceiver>>) -> Subscription {
+        let cb: PayloadCallback = match self.traffic.clone() {
+            Some(t) => Box::new(move |k, p| {
+                t.received();
+                cb(k, p)
+            }),
+            None => cb,
+        };
+        let id = self.bus.next_id();
+        let run = run.map(|r| (r, self.traffic.clone()));
+        self.bus.change(Change::Subscribe(id, pattern, cb, run));
+        Subscription(Box::new(Unsub { bus: self.bus.clone(), id }))
+    }
+}
+
 struct Unsub {
     bus: Arc<MemBus>,
     id: u64,
@@ -587,16 +604,7 @@ impl Transport for MemTransport {
     }
 
     fn subscribe_payload(&self, pattern: Pattern, cb: PayloadCallback) -> Result<Subscription, TransportError> {
-        let cb: PayloadCallback = match self.traffic.clone() {
-            Some(t) => Box::new(move |k, p| {
-                t.received();
-                cb(k, p)
-            }),
-            None => cb,
-        };
-        let id = self.bus.next_id();
-        self.bus.change(Change::Subscribe(id, pattern, cb, None));
-        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+        Ok(self.subscribe_with(pattern, cb, None))
     }
 
     fn subscribe_run(
@@ -605,16 +613,7 @@ impl Transport for MemTransport {
         cb: PayloadCallback,
         run: Arc<dyn RunReceiver>,
     ) -> Result<Subscription, TransportError> {
-        let cb: PayloadCallback = match self.traffic.clone() {
-            Some(t) => Box::new(move |k, p| {
-                t.received();
-                cb(k, p)
-            }),
-            None => cb,
-        };
-        let id = self.bus.next_id();
-        self.bus.change(Change::Subscribe(id, pattern, cb, Some((run, self.traffic.clone()))));
-        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+        Ok(self.subscribe_with(pattern, cb, Some(run)))
     }
 
     fn declare_presence(&self, who: Presence) -> Result<Token, TransportError> {

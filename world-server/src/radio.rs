@@ -3,7 +3,6 @@
 //! the seeded loss draw drops it. Loss is drawn once per (sender, hearer) and
 //! tick, in (sender, hearer) id order, so a run is a function of its seed.
 
-use crate::grid::Grid;
 use ikt_wire::msg::Expect;
 use ikt_wire::RobotId;
 use rand::Rng;
@@ -16,37 +15,28 @@ pub struct RadioModel {
     /// Probability a message is lost to a receiver.
     pub loss: f64,
     rng: ChaCha8Rng,
-    grid: Grid,
     scratch: Vec<u32>,
 }
 
 impl RadioModel {
-    /// A radio model for an arena of this size, drawing loss from `rng`.
-    pub fn new(range: f64, loss: f64, width: f64, height: f64, rng: ChaCha8Rng) -> RadioModel {
-        let cell = range.max(width.max(height) / 128.0);
-        RadioModel { range, loss, rng, grid: Grid::new(width, height, cell), scratch: Vec::new() }
+    /// A radio model drawing loss from `rng`.
+    pub fn new(range: f64, loss: f64, rng: ChaCha8Rng) -> RadioModel {
+        RadioModel { range, loss, rng, scratch: Vec::new() }
     }
 
     /// Per receiver, the senders (ascending) and message counts it hears.
     /// `pos[i]` is robot i's position at the send tick; `sent[i]` its message count.
+    /// Every robot is looked at for every sender: the definition, for tests;
+    /// the world finds the robots near a sender in its grid (`hear_near`).
     pub fn hear(&mut self, pos: &[(f64, f64)], alive: &[bool], sent: &[u16], out: &mut [Vec<Expect>]) {
-        if sent.iter().all(|n| *n == 0) {
-            out.iter_mut().for_each(Vec::clear);
-            return;
-        }
-        let mut grid = std::mem::replace(&mut self.grid, Grid::new(1.0, 1.0, 1.0));
-        grid.clear();
-        for (i, (x, y)) in pos.iter().enumerate() {
-            grid.insert(i as u32, *x, *y);
-        }
-        self.hear_near(pos, alive, sent, out, |x, y, r, f| grid.for_each_near(x, y, r, f));
-        self.grid = grid;
+        let n = pos.len() as u32;
+        self.hear_near(pos, alive, sent, out, |_, _, _, f| (0..n).for_each(&mut *f));
     }
 
     /// `hear`, with the robots near a point found by `near` (x, y, radius,
     /// then every id in cells the disc touches, each once, any order): the
     /// world passes its physics grid, which holds every robot where `pos`
-    /// says, instead of a grid built again each tick.
+    /// says.
     pub fn hear_near(
         &mut self,
         pos: &[(f64, f64)],
@@ -97,7 +87,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn model(range: f64, loss: f64) -> RadioModel {
-        RadioModel::new(range, loss, 2667.0, 2667.0, ChaCha8Rng::seed_from_u64(7))
+        RadioModel::new(range, loss, ChaCha8Rng::seed_from_u64(7))
     }
 
     fn hears(out: &[Vec<Expect>], r: usize, s: u16) -> bool {
@@ -156,8 +146,9 @@ mod tests {
     }
 
     proptest! {
-        /// Whoever finds the neighbours (the model's own grid, or every robot
-        /// offered, dead ones too), the same robots hear the same senders.
+        /// Whoever finds the neighbours (a grid of every robot, dead ones
+        /// too, as the world's physics grid, or every robot offered), the
+        /// same robots hear the same senders.
         #[test]
         fn any_neighbour_search_hears_the_same(
             pts in proptest::collection::vec((0.0..2667.0f64, 0.0..2667.0f64, any::<bool>(), 0u16..3), 2..60),
@@ -168,8 +159,9 @@ mod tests {
             let sent: Vec<u16> = pts.iter().map(|p| p.3).collect();
             let (mut a, mut b) = (vec![vec![]; pts.len()], vec![vec![]; pts.len()]);
             model(range, 0.3).hear(&pos, &alive, &sent, &mut a);
-            let n = pts.len() as u32;
-            model(range, 0.3).hear_near(&pos, &alive, &sent, &mut b, |_, _, _, f| (0..n).rev().for_each(&mut *f));
+            let mut grid = crate::grid::Grid::new(2667.0, 2667.0, 94.0);
+            pos.iter().enumerate().for_each(|(i, (x, y))| grid.insert(i as u32, *x, *y));
+            model(range, 0.3).hear_near(&pos, &alive, &sent, &mut b, |x, y, r, f| grid.for_each_near(x, y, r, f));
             prop_assert_eq!(a, b);
         }
 

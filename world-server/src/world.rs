@@ -85,8 +85,7 @@ impl World {
         let phys = Physics::spawn(&scenario, &mut rng);
         let mut radio_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
         radio_rng.set_stream(1);
-        let radio =
-            RadioModel::new(scenario.comm_range, scenario.loss, scenario.arena.width, scenario.arena.height, radio_rng);
+        let radio = RadioModel::new(scenario.comm_range, scenario.loss, radio_rng);
         let groups = scenario.groups();
         let slots: Vec<Slot> = groups
             .iter()
