@@ -46,9 +46,13 @@ pub struct FastPoint {
     pub threads: usize,
     /// Ticks run.
     pub ticks: u64,
-    /// Ticks per second.
+    /// Ticks per second after the first tenth of the run (the warm-up:
+    /// first allocations and cold caches weigh on a short run of many robots).
     pub ticks_per_second: f64,
-    /// Robot steps (robots × ticks) per second.
+    /// Ticks per second over the whole run, warm-up included.
+    #[serde(default)]
+    pub run_ticks_per_second: f64,
+    /// Robot steps (robots × ticks) per second, after the warm-up.
     pub robot_steps_per_second: f64,
     /// Peak resident memory of the process, and what it adds per robot over an empty process.
     pub peak_rss_kib: u64,
@@ -96,8 +100,9 @@ pub fn point(a: &PointArgs) -> i32 {
             robots: a.robots,
             threads: a.threads,
             ticks: s.ticks_run,
-            ticks_per_second: s.ticks_per_second,
-            robot_steps_per_second: s.ticks_per_second * a.robots as f64,
+            ticks_per_second: s.world.steady_ticks_per_second,
+            run_ticks_per_second: s.ticks_per_second,
+            robot_steps_per_second: s.world.steady_ticks_per_second * a.robots as f64,
             peak_rss_kib: peak,
             kib_per_robot: peak.saturating_sub(base) as f64 / a.robots as f64,
             radio_heard: s.counters.radio_heard,

@@ -200,6 +200,10 @@ pub struct Barrier {
     tick_started: Instant,
     run_started: Option<Instant>,
     wall: f64,
+    /// The tick the warm-up ends at (a tenth of the planned ticks), and the
+    /// seconds from tick 0 to it once reached: the steady rate counts from there.
+    warm_tick: u64,
+    warm_seconds: Option<f64>,
     progress: Arc<Progress>,
     result: Option<Result<RunResult, RunError>>,
     /// The transport carries samples unencoded (`Transport::hands_over_messages`).
@@ -215,6 +219,7 @@ impl Barrier {
     /// A barrier waiting for the robots of `scenario`.
     pub fn new(scenario: Scenario, opts: ServerOptions, progress: Arc<Progress>, now: Instant) -> Barrier {
         let world = World::new(scenario);
+        let warm_tick = (world.scenario.ticks / 10).max(1);
         let n = world.robots();
         progress.targets.store(world.scenario.targets.total(), Ordering::Relaxed);
         Barrier {
@@ -227,6 +232,8 @@ impl Barrier {
             tick_started: now,
             run_started: None,
             wall: 0.0,
+            warm_tick,
+            warm_seconds: None,
             progress,
             result: None,
             hand_over: false,
@@ -427,6 +434,9 @@ impl Barrier {
         match self.phase {
             Phase::Running => {
                 self.world.apply_on(&self.actions, &self.opts.pool);
+                if self.world.tick == self.warm_tick {
+                    self.warm_seconds = Some(self.since_start(now()));
+                }
                 let p = &self.progress;
                 p.tick.store(self.world.tick, Ordering::Relaxed);
                 p.collected.store(self.world.collected().iter().sum(), Ordering::Relaxed);
@@ -471,7 +481,14 @@ impl Barrier {
     fn conclude(&mut self) {
         self.world.own.foreign_messages = self.transport_foreign;
         self.world.finish_rows();
-        let summary = self.world.summary(self.wall);
+        let mut summary = self.world.summary(self.wall);
+        summary.world.steady_ticks_per_second = match self.warm_seconds {
+            Some(w) if self.wall > w && summary.ticks_run > self.warm_tick => {
+                (summary.ticks_run - self.warm_tick) as f64 / (self.wall - w)
+            }
+            // Stopped before the warm-up was over: the whole run is all there is.
+            _ => summary.ticks_per_second,
+        };
         self.result = Some(Ok(RunResult {
             scenario: self.world.scenario.clone(),
             summary,
@@ -651,6 +668,30 @@ mod tests {
         assert_eq!(r.summary.ticks_run, 5);
         assert!(r.summary.complete);
         assert_eq!(r.trees[2].as_deref(), Some("<a>(wait)<e>2"));
+    }
+
+    #[test]
+    fn the_steady_rate_leaves_out_the_first_tenth_of_the_ticks() {
+        let mut b = barrier(20);
+        let t0 = Instant::now();
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &|| t0, &mut out);
+        }
+        for tick in 0..20u64 {
+            // A slow first tick (10 s), then one second a tick.
+            let at = t0 + Duration::from_secs(10 + tick);
+            for r in 0..N as u16 {
+                b.on_act(RobotId(r), &encode(&Action::idle(tick, RobotState::Waiting)), &|| at, &mut out);
+            }
+        }
+        for r in 0..N as u16 {
+            b.on_act(RobotId(r), &encode(&Action::idle(20, RobotState::Waiting)), &|| t0, &mut out);
+        }
+        let s = b.take_result().unwrap().unwrap().summary;
+        assert_eq!(s.wall_seconds, 29.0);
+        assert_eq!(s.ticks_per_second, 20.0 / 29.0);
+        assert_eq!(s.world.steady_ticks_per_second, 1.0, "ticks 2..20 took 18 s");
     }
 
     #[test]

@@ -292,6 +292,11 @@ pub struct WorldLoad {
     pub cpu_ms_per_tick: f64,
     /// Seconds from the world's start until tick 0 (every robot joined).
     pub startup_seconds: f64,
+    /// Ticks per second after the first tenth of the planned ticks: the
+    /// rate without the warm-up (first allocations, cold caches), which in a
+    /// short run of many robots is a visible part of the whole.
+    #[serde(default)]
+    pub steady_ticks_per_second: f64,
 }
 
 impl WorldLoad {
@@ -305,6 +310,7 @@ impl WorldLoad {
             cpu_seconds,
             cpu_ms_per_tick: per(cpu_seconds * 1000.0),
             startup_seconds: 0.0,
+            steady_ticks_per_second: 0.0,
         }
     }
 }

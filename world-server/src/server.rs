@@ -167,6 +167,7 @@ impl WorldHandle {
                 let mut load = crate::metrics::WorldLoad::new(t.received, t.sent, cpu, r.summary.ticks_run);
                 // The run's wall time counts from tick 0; before it, robots were joining.
                 load.startup_seconds = (self.started.elapsed().as_secs_f64() - r.summary.wall_seconds).max(0.0);
+                load.steady_ticks_per_second = r.summary.world.steady_ticks_per_second;
                 r.summary.world = load;
                 r
             })
