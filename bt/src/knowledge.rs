@@ -185,8 +185,8 @@ impl std::fmt::Display for Refusal {
 pub struct Knowledge {
     text: String,
     live: Node,
-    /// `live` compiled for ticking.
-    compiled: Flat,
+    /// `live` compiled for ticking (out while it is ticked: `take_compiled`).
+    compiled: Option<Flat>,
     /// The tree after the last merge, parsed when merged, put live on `refresh`.
     next: Option<Node>,
     /// L_ks: the known condition sequences.
@@ -216,7 +216,7 @@ impl Knowledge {
             return Err(BadTree::NoNewKnowledge);
         }
         let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
-        let compiled = Flat::new(&live);
+        let compiled = Some(Flat::new(&live));
         Ok(Knowledge { text, live, compiled, next: None, l_ks, l_ka, merged: 0, merged_bytes: 0, version: 0 })
     }
 
@@ -267,7 +267,7 @@ impl Knowledge {
     /// the tree being ticked never changes under its own feet).
     pub fn refresh(&mut self) {
         if let Some(t) = self.next.take() {
-            self.compiled = Flat::new(&t);
+            self.compiled = Some(Flat::new(&t));
             self.live = t;
         }
     }
@@ -284,12 +284,12 @@ impl Knowledge {
 
     /// Take the compiled live tree out to tick it while leaves mutate the rest.
     pub fn take_compiled(&mut self) -> Flat {
-        std::mem::take(&mut self.compiled)
+        self.compiled.take().unwrap_or_default()
     }
 
     /// Put it back after the tick.
     pub fn put_compiled(&mut self, f: Flat) {
-        self.compiled = f;
+        self.compiled = Some(f);
     }
 
     /// Colours known (the knowledge level is their number).

@@ -12,6 +12,9 @@
 
 use ikt_wire::types::Colour;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex, Weak};
 
 /// Result of ticking a node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -210,19 +213,22 @@ pub enum Node {
 /// with the index just past its sub-tree. One robot's tree is then a few
 /// contiguous cache lines instead of a heap allocation per node, which is what
 /// keeps a tick flat in cost with 10 000 robots. The only engine that ticks.
+///
+/// The nodes are shared: equal trees compiled in one process are one array
+/// (see [`Flat::new`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Flat {
-    nodes: Vec<FlatNode>,
+    nodes: Arc<[FlatNode]>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 struct FlatNode {
     op: Op,
     /// Index just past this node's sub-tree (its next sibling, if any).
     end: u32,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Op {
     Selector,
     Sequence,
@@ -236,14 +242,72 @@ enum Op {
     Action(Act),
 }
 
+/// The compiled trees alive in this process, by a hash of their nodes.
+/// Robots that know the same things tick the same tree: with 10 000 robots in
+/// one process (about a hundred distinct trees) one shared copy of each stays
+/// in cache where 10 000 copies were a few cache misses per robot and tick.
+/// Weak: a tree no robot holds any more is freed, and its entry goes at the
+/// next sweep.
+struct Shared {
+    by_hash: HashMap<u64, Vec<Weak<[FlatNode]>>>,
+    entries: usize,
+    /// Sweep the dead entries when `entries` reaches this.
+    sweep_at: usize,
+}
+
+static SHARED: Mutex<Option<Shared>> = Mutex::new(None);
+
+/// The one shared array equal to `nodes`, made from it if none is alive.
+fn shared(nodes: Vec<FlatNode>) -> Arc<[FlatNode]> {
+    let mut h = std::hash::DefaultHasher::new();
+    nodes.hash(&mut h);
+    let key = h.finish();
+    // A poisoned table still holds valid entries (each is checked before use).
+    let mut guard = SHARED.lock().unwrap_or_else(|e| e.into_inner());
+    let t = guard.get_or_insert_with(|| Shared { by_hash: HashMap::new(), entries: 0, sweep_at: 1024 });
+    let bucket = t.by_hash.entry(key).or_default();
+    let before = bucket.len();
+    bucket.retain(|w| w.strong_count() > 0);
+    let found = bucket.iter().find_map(|w| w.upgrade().filter(|a| **a == nodes[..]));
+    let arc = found.unwrap_or_else(|| {
+        let a: Arc<[FlatNode]> = nodes.into();
+        bucket.push(Arc::downgrade(&a));
+        a
+    });
+    t.entries = t.entries + bucket.len() - before;
+    if t.entries >= t.sweep_at {
+        // Bounded by twice the live trees: each sweep leaves only live ones.
+        t.by_hash.retain(|_, b| {
+            b.retain(|w| w.strong_count() > 0);
+            !b.is_empty()
+        });
+        t.entries = t.by_hash.values().map(Vec::len).sum();
+        t.sweep_at = (2 * t.entries).max(1024);
+    }
+    arc
+}
+
+/// Builds a [`Flat`]'s nodes.
+struct Compiler {
+    nodes: Vec<FlatNode>,
+}
+
 impl Flat {
-    /// Compile a tree.
+    /// Compile a tree. An equal tree compiled before in this process and
+    /// still held is shared rather than copied (the nodes are never mutated).
     pub fn new(root: &Node) -> Flat {
-        let mut f = Flat { nodes: Vec::with_capacity(root.size()) };
-        f.push(root);
-        f
+        let mut c = Compiler { nodes: Vec::with_capacity(root.size()) };
+        c.push(root);
+        Flat { nodes: shared(c.nodes) }
     }
 
+    /// Whether `self` and `other` are one shared array of nodes (not just equal).
+    pub fn shares_nodes_with(&self, other: &Flat) -> bool {
+        Arc::ptr_eq(&self.nodes, &other.nodes)
+    }
+}
+
+impl Compiler {
     fn push(&mut self, n: &Node) {
         let at = self.nodes.len();
         let op = match n {
@@ -287,7 +351,9 @@ impl Flat {
             }
         }
     }
+}
 
+impl Flat {
     /// Number of nodes ticked: the tree's own, less its named sub-trees
     /// (each is compiled into its child) and the Selectors (Sequences)
     /// spliced into a parent of their kind.
@@ -828,6 +894,30 @@ mod flat_tests {
             }
             assert_eq!(a.log, b.log);
         }
+    }
+
+    #[test]
+    fn equal_trees_share_their_nodes_and_the_table_stays_bounded() {
+        use Node::{Action as A, Condition as C, Sequence as Sq};
+        // Thirteen leaves, each of two kinds: 8 192 distinct trees.
+        let tree = |bits: u32| {
+            Sq((0..13).map(|b| if bits >> b & 1 == 1 { C(Cond::Carrying) } else { A(Act::Wait) }).collect())
+        };
+        let (a, b, c) = (Flat::new(&tree(5)), Flat::new(&tree(5)), Flat::new(&tree(6)));
+        assert!(a.shares_nodes_with(&b) && a == b, "equal trees are one array");
+        assert!(!a.shares_nodes_with(&c) && a != c);
+        // A tree nobody holds is freed; the next one compiled is new and ticks the same.
+        drop((a, b));
+        let d = Flat::new(&tree(5));
+        assert_eq!(d, Flat::new(&tree(5)));
+        for bits in 0..8192 {
+            let f = Flat::new(&tree(bits));
+            assert_eq!(f.len(), 14);
+        }
+        // Dead entries are swept: the table holds at most twice the live trees
+        // (a few, here and in the tests running beside) or the sweep's floor.
+        let entries = SHARED.lock().unwrap().as_ref().map_or(0, |t| t.entries);
+        assert!(entries <= 2048, "{entries} entries for 8 192 trees compiled and dropped");
     }
 
     proptest! {
