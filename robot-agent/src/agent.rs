@@ -9,6 +9,7 @@
 use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
 use crate::leaves::Ctx;
 use crate::modality::{self, OnAnswer};
+use crate::report::Tracked;
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_net::payload::{Message, Payload};
 use ikt_wire::cells::{Cell, CellGrid};
@@ -119,9 +120,8 @@ pub struct Agent {
     buffer: Buffer,
     bb: Blackboard,
     rng: ChaCha8Rng,
-    report: Report,
-    /// The report sent last, to send it again only when it changed.
-    sent_report: Option<Report>,
+    /// Sent again only when it changed.
+    report: Tracked,
     /// The knowledge version whose tree was sent last.
     tree_sent: Option<u64>,
     /// The sample waiting for its radio messages, and since when (set by the timer).
@@ -159,8 +159,7 @@ impl Agent {
             buffer: Buffer::default(),
             bb: Blackboard::default(),
             rng: robot_rng(0, id),
-            report: Report::default(),
-            sent_report: None,
+            report: Tracked::default(),
             tree_sent: None,
             pending: None,
             inbox: Vec::new(),
@@ -195,7 +194,7 @@ impl Agent {
 
     /// Its counters and known colours so far.
     pub fn report(&self) -> &Report {
-        &self.report
+        self.report.get()
     }
 
     /// Why the setup was refused, if it was: the agent then ignores every
@@ -270,12 +269,12 @@ impl Agent {
         let mut sample: SensorSample = match payload.sample() {
             Ok(s) if s.tick <= MAX_TICK => s,
             Ok(s) => {
-                self.report.counters.decode_errors += 1;
+                self.report.add(1, |c| &mut c.decode_errors);
                 tracing::warn!(robot = %self.id, "sensor sample for tick {} (at most {MAX_TICK})", s.tick);
                 return;
             }
             Err(e) => {
-                self.report.counters.decode_errors += 1;
+                self.report.add(1, |c| &mut c.decode_errors);
                 tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
                 return;
             }
@@ -293,7 +292,7 @@ impl Agent {
                 return;
             }
             // The world moved on without us (its deadline passed): drop the old tick.
-            self.report.counters.missing_radio += 1;
+            self.report.add(1, |c| &mut c.missing_radio);
         }
         self.pending = Some((sample, None));
         self.try_process(out, false);
@@ -308,11 +307,11 @@ impl Agent {
         if sender == self.id || self.fault.is_some() {
             return; // our own, delivered back by our own cell subscription
         }
-        self.report.counters.radio_delivered += 1;
+        self.report.add(1, |c| &mut c.radio_delivered);
         let msg: Radio = match decode(payload) {
             Ok(m) => m,
             Err(_) => {
-                self.report.counters.decode_errors += 1;
+                self.report.add(1, |c| &mut c.decode_errors);
                 return;
             }
         };
@@ -321,7 +320,7 @@ impl Agent {
             RadioBody::Response { .. } => kind == RadioKind::Response,
         };
         if !consistent || msg.sender != sender {
-            self.report.counters.decode_errors += 1;
+            self.report.add(1, |c| &mut c.decode_errors);
             return;
         }
         let lo = self.last_done.unwrap_or(0);
@@ -336,7 +335,7 @@ impl Agent {
             || self.inbox.len() >= MAX_INBOX
             || self.inbox_bytes + bytes > MAX_INBOX_BYTES
         {
-            self.report.counters.radio_dropped += 1;
+            self.report.add(1, |c| &mut c.radio_dropped);
             return;
         }
         self.inbox_bytes += bytes;
@@ -387,7 +386,7 @@ impl Agent {
         if missing > 0 && !force {
             return;
         }
-        self.report.counters.missing_radio += missing;
+        self.report.add(missing, |c| &mut c.missing_radio);
         let Some((sample, _)) = self.pending.take() else { return };
         let mut heard: Vec<Radio> = Vec::new();
         let inbox = std::mem::take(&mut self.inbox);
@@ -490,17 +489,17 @@ impl Agent {
             };
             let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, body };
             let bytes = encode(&m);
-            self.report.counters.radio_sent += 1;
-            self.report.counters.radio_bytes += bytes.len() as u64;
+            self.report.add(1, |c| &mut c.radio_sent);
+            self.report.add(bytes.len() as u64, |c| &mut c.radio_bytes);
             out.push(Effect::Publish(Key::Radio { kind, cell, sender: self.id }, bytes.into()));
         }
         let Some(kn) = self.kn.as_ref() else {
             self.setup = Some(setup);
             return;
         };
-        self.report.known = kn.known_colours();
-        self.report.counters.buffer_messages = self.buffer.len() as u64;
-        self.report.counters.buffer_bytes = self.buffer.bytes() as u64;
+        self.report.set_known(kn.known_colours());
+        self.report.set(self.buffer.len() as u64, |c| &mut c.buffer_messages);
+        self.report.set(self.buffer.bytes() as u64, |c| &mut c.buffer_bytes);
         let bb = &self.bb;
         let state = if bb.query.is_some() {
             RobotState::Querying
@@ -517,8 +516,7 @@ impl Agent {
         } else {
             RobotState::RandomWalk
         };
-        // Compared in place: the report is a few hundred bytes, copied only when it goes.
-        let report_changed = s.finish || self.sent_report.as_ref() != Some(&self.report);
+        let report = self.report.take_if_changed(s.finish);
         let action = Action {
             tick: s.tick,
             motion: bb.motion.unwrap_or(Motion::Stop),
@@ -526,13 +524,10 @@ impl Agent {
             place: bb.place,
             radio_sent,
             state,
-            report: report_changed.then(|| Box::new(self.report)),
+            report: report.map(Box::new),
             // The tree goes with the first action, after every change, and at the end.
             tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
         };
-        if report_changed {
-            self.sent_report = Some(self.report);
-        }
         self.tree_sent = Some(kn.version);
         // Handed over as it is; a transport that needs bytes encodes it.
         out.push(Effect::Publish(Key::Act(self.id), Message::Action(Box::new(action))));
@@ -555,7 +550,7 @@ impl Agent {
         // Queries first, so that `eavesdrop = "both"` does not depend on order.
         let mut responses = Vec::new();
         for m in heard {
-            self.report.counters.radio_heard += 1;
+            self.report.add(1, |c| &mut c.radio_heard);
             match m.body {
                 RadioBody::Query { s_q } => match knowledge::parse_s_q(&s_q) {
                     Ok(q) => {
@@ -565,7 +560,7 @@ impl Agent {
                         }
                         bb.heard_queries.push((m.sender, q));
                     }
-                    Err(_) => self.report.counters.rejected_knowledge += 1,
+                    Err(_) => self.report.add(1, |c| &mut c.rejected_knowledge),
                 },
                 RadioBody::Response { querier, s_q, subtree } => {
                     responses.push((m.sender, m.tick, querier, s_q, subtree))
@@ -584,7 +579,7 @@ impl Agent {
             let item = match Item::from_wire(&s_q, &subtree) {
                 Ok(i) => i,
                 Err(e) => {
-                    self.report.counters.rejected_knowledge += 1;
+                    self.report.add(1, |c| &mut c.rejected_knowledge);
                     tracing::debug!(robot = %self.id, from = %sender, "rejected knowledge: {e}");
                     continue;
                 }
@@ -596,7 +591,7 @@ impl Agent {
             if mine {
                 let target = bb.query.as_ref().and_then(|q| q.target);
                 bb.query = None;
-                self.report.counters.effective_queries += 1;
+                self.report.add(1, |c| &mut c.effective_queries);
                 match modality::on_answer(setup.modality) {
                     OnAnswer::Hold => {
                         let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
@@ -636,7 +631,7 @@ impl Agent {
         }
         if model.query == QueryMode::Open && q.sent < self.bb.tick {
             self.outgoing.push(RadioBody::Query { s_q: knowledge::s_q_text(&q.s_q) });
-            self.report.counters.queries_repeated += 1;
+            self.report.add(1, |c| &mut c.queries_repeated);
         }
     }
 

@@ -35,6 +35,7 @@ pub mod blackboard;
 pub mod fixtures;
 mod leaves;
 pub mod modality;
+mod report;
 pub mod runner;
 pub mod trees;
 

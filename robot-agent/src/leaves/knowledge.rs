@@ -20,7 +20,7 @@ pub(super) fn update(ctx: &mut Ctx<'_>) -> Status {
     match ctx.bb.answer.take() {
         Some(item) => {
             if ctx.merge(&item) {
-                ctx.report.counters.learned(Source::Query, 1);
+                ctx.report.learned(Source::Query, 1);
             }
             Status::Success
         }
@@ -48,7 +48,7 @@ pub(super) fn eavesdrop(ctx: &mut Ctx<'_>) -> Status {
             if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
                 ctx.bb.eavesdropped = true;
             } else {
-                ctx.report.counters.rejected_knowledge += 1; // the buffer is full
+                ctx.report.add(1, |c| &mut c.rejected_knowledge); // the buffer is full
             }
         }
     }
@@ -61,8 +61,8 @@ pub(super) fn eavesdrop(ctx: &mut Ctx<'_>) -> Status {
 
 pub(super) fn eavesdrop_update(ctx: &mut Ctx<'_>) -> Status {
     let o = ikt_bt::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
-    ctx.report.counters.learned(Source::Eavesdrop, o.merged as u64);
-    ctx.report.counters.rejected_knowledge += o.refused as u64;
+    ctx.report.learned(Source::Eavesdrop, o.merged as u64);
+    ctx.report.add(o.refused as u64, |c| &mut c.rejected_knowledge);
     o.status
 }
 
@@ -70,8 +70,8 @@ pub(super) fn buffer_update(ctx: &mut Ctx<'_>) -> Status {
     match ctx.faced_unknown() {
         Some(c) => {
             let o = ikt_bt::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
-            ctx.report.counters.learned(Source::Buffer, o.merged as u64);
-            ctx.report.counters.rejected_knowledge += o.refused as u64;
+            ctx.report.learned(Source::Buffer, o.merged as u64);
+            ctx.report.add(o.refused as u64, |c| &mut c.rejected_knowledge);
             o.status
         }
         None => Status::Failure,

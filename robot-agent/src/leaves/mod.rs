@@ -14,11 +14,12 @@ mod targets;
 use crate::agent::wrap;
 use crate::blackboard::PendingQuery;
 use crate::blackboard::{AvoidEpisode, Blackboard, Provisional};
+use crate::report::Tracked;
 use ikt_bt::knowledge::{s_q_for, Buffer, Item, Knowledge, Merge};
 use ikt_bt::stringbt;
 use ikt_bt::tree::{Act, Cond, Leaves, Status};
 use ikt_wire::model::Responders;
-use ikt_wire::msg::{AgentSetup, Motion, RadioBody, Report};
+use ikt_wire::msg::{AgentSetup, Motion, RadioBody};
 use ikt_wire::{Colour, RobotId};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -38,7 +39,7 @@ pub(crate) struct Ctx<'a> {
     pub(crate) kn: &'a mut Knowledge,
     pub(crate) buffer: &'a mut Buffer,
     pub(crate) rng: &'a mut ChaCha8Rng,
-    pub(crate) report: &'a mut Report,
+    pub(crate) report: &'a mut Tracked,
     pub(crate) outgoing: &'a mut Vec<RadioBody>,
     pub(crate) id: RobotId,
     /// Leaves evaluated this tick (the work bound the fuzz harnesses check).
@@ -75,7 +76,7 @@ impl Ctx<'_> {
             Merge::Merged => true,
             Merge::Known => false,
             Merge::Refused(why) => {
-                self.report.counters.rejected_knowledge += 1;
+                self.report.add(1, |c| &mut c.rejected_knowledge);
                 tracing::debug!(robot = %self.id, "refused knowledge: {why}");
                 false
             }

@@ -28,7 +28,7 @@ pub(super) fn query(ctx: &mut Ctx<'_>) -> Status {
             let (tick, target) = (ctx.bb.tick, ctx.bb.target.map(|t| t.id));
             ctx.bb.query = Some(PendingQuery { s_q, until: tick + setup.query_wait, target, sent: tick });
             ctx.bb.motion = Some(Motion::Stop);
-            ctx.report.counters.queries += 1;
+            ctx.report.add(1, |c| &mut c.queries);
             Status::Success
         }
         None => Status::Failure,
@@ -54,7 +54,7 @@ pub(super) fn respond(ctx: &mut Ctx<'_>) -> Status {
     if answered.is_empty() {
         return Status::Failure;
     }
-    ctx.report.counters.responses += answered.len() as u64;
+    ctx.report.add(answered.len() as u64, |c| &mut c.responses);
     let bb = &mut ctx.bb;
     if setup.model.responders == Responders::First {
         bb.provisional =
