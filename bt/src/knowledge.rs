@@ -4,6 +4,7 @@
 
 use crate::stringbt::{self, ParseError};
 use crate::tree::{Cond, Flat, Label, Node, Status};
+use ikt_wire::types::ColourSet;
 use ikt_wire::Colour;
 
 /// A condition sequence s_q: conditions that must all hold.
@@ -189,10 +190,14 @@ pub struct Knowledge {
     compiled: Option<Flat>,
     /// The tree after the last merge, parsed when merged, put live on `refresh`.
     next: Option<Node>,
-    /// L_ks: the known condition sequences.
-    pub l_ks: Vec<CondSeq>,
+    /// L_ks: the known condition sequences (changed only by `merge`, which
+    /// keeps `known` with them).
+    l_ks: Vec<CondSeq>,
     /// L_ka: the action subtree of each, in the same order.
-    pub l_ka: Vec<Node>,
+    l_ka: Vec<Node>,
+    /// The colours of `l_ks`: asked for every tick, kept rather than
+    /// recomputed from the list (a cache miss a robot and tick at 10 000 robots).
+    known: ColourSet,
     merged: usize,
     merged_bytes: usize,
     /// Counts the merges, so that a changed tree can be reported once.
@@ -208,6 +213,17 @@ pub enum BadTree {
     NoNewKnowledge,
 }
 
+/// The colours whose s_q is among `l_ks`.
+fn colours_of(l_ks: &[CondSeq]) -> ColourSet {
+    let mut s = ColourSet::default();
+    for k in l_ks {
+        if let Some(c) = colour_of(k) {
+            s.insert(c);
+        }
+    }
+    s
+}
+
 impl Knowledge {
     /// Build from the initial T_ikt text and the prior items it holds.
     pub fn new(text: String, prior: Vec<Item>) -> Result<Knowledge, BadTree> {
@@ -215,9 +231,10 @@ impl Knowledge {
         if !text.contains(NK_OPEN) {
             return Err(BadTree::NoNewKnowledge);
         }
-        let (l_ks, l_ka) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
+        let (l_ks, l_ka): (Vec<CondSeq>, Vec<Node>) = prior.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
         let compiled = Some(Flat::new(&live));
-        Ok(Knowledge { text, live, compiled, next: None, l_ks, l_ka, merged: 0, merged_bytes: 0, version: 0 })
+        let known = colours_of(&l_ks);
+        Ok(Knowledge { text, live, compiled, next: None, l_ks, l_ka, known, merged: 0, merged_bytes: 0, version: 0 })
     }
 
     /// Is this s_q in L_ks?
@@ -256,6 +273,7 @@ impl Knowledge {
         self.text = text;
         self.next = Some(tree);
         self.l_ks.push(item.s_q.clone());
+        self.known = colours_of(&self.l_ks);
         self.l_ka.push(item.t_ka.clone());
         self.merged += 1;
         self.merged_bytes += printed.len();
@@ -293,14 +311,18 @@ impl Knowledge {
     }
 
     /// Colours known (the knowledge level is their number).
-    pub fn known_colours(&self) -> ikt_wire::types::ColourSet {
-        let mut s = ikt_wire::types::ColourSet::default();
-        for k in &self.l_ks {
-            if let Some(c) = colour_of(k) {
-                s.insert(c);
-            }
-        }
-        s
+    pub fn known_colours(&self) -> ColourSet {
+        self.known
+    }
+
+    /// L_ks: the known condition sequences, in the order learned.
+    pub fn l_ks(&self) -> &[CondSeq] {
+        &self.l_ks
+    }
+
+    /// L_ka: the action subtree of each of `l_ks`, in the same order.
+    pub fn l_ka(&self) -> &[Node] {
+        &self.l_ka
     }
 
     /// The items of T_NK in tree order (newest first).
