@@ -61,9 +61,7 @@ wait_ready() { # fifo
 }
 
 compare() { # dir
-  for f in timeseries.csv trees.json; do cmp -s "$OUT/mem/$f" "$1/$f" || { echo "multihost: $f differs in $1"; exit 1; }; done
-  strip() { grep -v -E '"(wall_seconds|ticks_per_second|delivered|messages_received|messages_sent|messages_per_tick|cpu_seconds|cpu_ms_per_tick|startup_seconds|steady_ticks_per_second)"' "$1"; }  # metrics::layout_dependent_fields
-  diff <(strip "$OUT/mem/summary.json") <(strip "$1/summary.json") >/dev/null || { echo "multihost: summary differs in $1"; exit 1; }
+  "$IKT" same "$OUT/mem" "$1" >/dev/null || { echo "multihost: results differ in $1"; exit 1; }
 }
 
 # direct RUN SCHEME [--tls DIR]: world in w, robots 0-4 in a, 5-9 in b

@@ -122,9 +122,20 @@ pub fn echo(a: &EchoArgs) -> i32 {
     }
 }
 
-/// The bare lockstep world: ticks/s over `ticks` ticks with `n` echo
-/// processes, and the echo processes' CPU time per process per tick (µs).
-pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), String> {
+/// What the bare lockstep measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Bare {
+    /// Ticks per second.
+    pub ticks_per_second: f64,
+    /// CPU time of an echo process per tick, µs (start-up included).
+    pub echo_cpu_us: f64,
+    /// CPU time of the bare world (this process) per tick, µs, from the first
+    /// sample to the last reply.
+    pub world_cpu_us: f64,
+}
+
+/// The bare lockstep world: `ticks` ticks with `n` echo processes.
+pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<Bare, String> {
     let cpu_before = runcmd::children_cpu_seconds();
     let run = format!("bare-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run)?);
@@ -193,6 +204,7 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
         std::thread::sleep(Duration::from_millis(10));
     }
     let start = Instant::now();
+    let world_cpu_before = ikt_world::metrics::process_cpu_seconds();
     for p in sense.iter() {
         p.put(sample.clone().into());
     }
@@ -205,13 +217,14 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<(f64, f64), Strin
         }
     }
     let secs = (g.expect("set") - start).as_secs_f64();
+    let world_cpu = ikt_world::metrics::process_cpu_seconds() - world_cpu_before;
     drop(g);
     drop(subs);
     drop(_tok);
     group.wait_all(Duration::from_secs(5));
     t.close();
-    let cpu = (runcmd::children_cpu_seconds() - cpu_before) / n as f64 / ticks as f64 * 1e6;
-    Ok((ticks as f64 / secs, cpu))
+    let echo_cpu_us = (runcmd::children_cpu_seconds() - cpu_before) / n as f64 / ticks as f64 * 1e6;
+    Ok(Bare { ticks_per_second: ticks as f64 / secs, echo_cpu_us, world_cpu_us: world_cpu / ticks as f64 * 1e6 })
 }
 
 fn bench_scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String> {
@@ -257,16 +270,23 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let (sim, st) = runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
     let sim_tps = sim.ticks_per_second;
     println!("(a) simulator, {} robot processes over zenoh      {:>9.0} ticks/s", a.robots, sim_tps);
-    let cpu_per_robot_tick_us = st.cpu_seconds_all / (a.robots as f64 + 1.0) / sim.ticks_run as f64 * 1e6;
+    // The world's CPU from tick 0 on (its summary); its start-up stays with the robots'.
+    let ticks = sim.ticks_run.max(1) as f64;
+    let world_cpu_us = sim.world.cpu_seconds / ticks * 1e6;
+    let cpu_per_robot_tick_us =
+        (st.cpu_seconds_all - sim.world.cpu_seconds).max(0.0) / f64::from(a.robots.max(1)) / ticks * 1e6;
     println!(
         "    per robot process: max RSS {:.1} MB, mean {:.1} MB; CPU {:.1} µs per process per tick",
         st.max_rss_kib as f64 / 1024.0,
         st.mean_rss_kib as f64 / 1024.0,
         cpu_per_robot_tick_us
     );
-    let (bare, bare_cpu) = bare_lockstep(exe, a.robots, a.ticks)?;
+    println!("    the world-server: CPU {world_cpu_us:.0} µs per tick");
+    let b = bare_lockstep(exe, a.robots, a.ticks)?;
+    let bare = b.ticks_per_second;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
-    println!("    per echo process: CPU {bare_cpu:.1} µs per process per tick");
+    println!("    per echo process: CPU {:.1} µs per process per tick", b.echo_cpu_us);
+    println!("    the bare world: CPU {:.0} µs per tick", b.world_cpu_us);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
     let mut tls_tps = None;
     let mut plain_best = sim_tps;
@@ -329,7 +349,8 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
             "cpu_us_per_process_tick": cpu_per_robot_tick_us,
-            "bare_cpu_us_per_process_tick": bare_cpu,
+            "bare_cpu_us_per_process_tick": b.echo_cpu_us,
+            "world_cpu_us_per_tick": world_cpu_us, "bare_world_cpu_us_per_tick": b.world_cpu_us,
         });
         std::fs::write(p, serde_json::to_vec_pretty(&j).expect("json")).map_err(|e| e.to_string())?;
     }

@@ -25,6 +25,7 @@ pub mod plots;
 pub mod procs;
 pub mod report;
 pub mod runcmd;
+pub mod same;
 pub mod scale;
 pub mod snapshot;
 pub mod stats;

@@ -26,6 +26,8 @@ enum Cmd {
     Sweep(sweep::SweepArgs),
     /// Watch a run live in a browser, or replay a recording
     View(view::ViewArgs),
+    /// Check that two runs have the same results (all but the layout-dependent fields)
+    Same(ikt_launch::same::SameArgs),
     /// Render one frame of a recorded run (ikt run --record) to PNG
     Snapshot(snapshot::SnapshotArgs),
     /// Behavior-tree tools
@@ -129,6 +131,7 @@ fn main() {
             0
         }
         Cmd::Sweep(a) => sweep::main(&a, &exe),
+        Cmd::Same(a) => ikt_launch::same::main(&a),
         Cmd::Snapshot(a) => snapshot::main(&a),
         Cmd::View(a) => view::main(&a),
         Cmd::Bench(a) => bench::main(&a, &exe),

@@ -547,7 +547,7 @@ pub fn collect(
     let robots = r.max_rss.len() - r.first_robot;
     let stats = ProcStats {
         robots,
-        max_rss_kib: r.max_rss.iter().copied().max().unwrap_or(0),
+        max_rss_kib: r.max_rss[r.first_robot..].iter().copied().max().unwrap_or(0),
         mean_rss_kib: r.max_rss[r.first_robot..].iter().sum::<u64>() / robots.max(1) as u64,
         cpu_seconds_all: children_cpu_seconds() - cpu_before,
     };

@@ -213,7 +213,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
             let t0 = Instant::now();
             let (s, _) = runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
             sim = sim.max(s.ticks_per_second);
-            let (b, _) = bench::bare_lockstep(exe, n as u16, ticks)?;
+            let b = bench::bare_lockstep(exe, n as u16, ticks)?.ticks_per_second;
             bare = bare.max(b);
             tracing::debug!("{n}: round in {:?}", t0.elapsed());
         }
