@@ -294,6 +294,14 @@ impl Agent {
             // The world moved on without us (its deadline passed): drop the old tick.
             self.report.add(1, |c| &mut c.missing_radio);
         }
+        if self.pending.is_none() && sample.expect.is_empty() && self.inbox.is_empty() {
+            // Nothing to wait for or to sort out: what `try_process` would do
+            // at once, without parking the sample in the agent (at 10 000
+            // robots, lines of agent state that a step need not touch).
+            self.inbox_bytes = 0;
+            self.step(sample, Vec::new(), out);
+            return;
+        }
         self.pending = Some((sample, None));
         self.try_process(out, false);
     }
@@ -595,9 +603,9 @@ impl Agent {
                 match modality::on_answer(setup.modality) {
                     OnAnswer::Hold => {
                         let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
-                        bb.held = Some(Held::new(item, until, target));
+                        bb.held = Some(Box::new(Held::new(item, until, target)));
                     }
-                    OnAnswer::Merge => bb.answer = Some(item),
+                    OnAnswer::Merge => bb.answer = Some(Box::new(item)),
                 }
             } else if querier != self.id {
                 let heard_query = model.eavesdrop == Eavesdrop::Responder
@@ -943,7 +951,7 @@ mod tests {
         let t_ka = ikt_bt::stringbt::parse(HOSTILE_SUBTREES[0]).expect("parses");
         // No s_q: the held tree reaches its own `use_answer` at once.
         let item = Item { s_q: vec![], t_ka };
-        b.agent.bb.held = Some(Held::new(item, Some(1_000), Some(RED.id)));
+        b.agent.bb.held = Some(Box::new(Held::new(item, Some(1_000), Some(RED.id))));
         for _ in 0..3 {
             b.step(Some(RED));
             assert!(b.agent.leaf_calls() < 200, "{} leaves in one tick", b.agent.leaf_calls());

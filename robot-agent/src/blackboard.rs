@@ -97,11 +97,11 @@ pub struct Blackboard {
     /// Queries heard this tick: (querier, s_q).
     pub heard_queries: Vec<(RobotId, CondSeq)>,
     /// The answer addressed to this robot, received this tick.
-    pub answer: Option<Item>,
+    pub answer: Option<Box<Item>>,
     /// QRA: the answer held for the target at hand.
-    pub held: Option<Held>,
+    pub held: Option<Box<Held>>,
     /// Answers sent last tick whose pause may still be lifted (`responders = "first"`).
-    pub provisional: Option<Provisional>,
+    pub provisional: Option<Box<Provisional>>,
     /// Queries heard lately: (querier, s_q, tick heard), newest last, bounded.
     pub recent_queries: Vec<(RobotId, CondSeq, u64)>,
     /// Responses to others overheard this tick.

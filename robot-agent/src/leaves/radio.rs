@@ -57,8 +57,11 @@ pub(super) fn respond(ctx: &mut Ctx<'_>) -> Status {
     ctx.report.add(answered.len() as u64, |c| &mut c.responses);
     let bb = &mut ctx.bb;
     if setup.model.responders == Responders::First {
-        bb.provisional =
-            Some(Provisional { tick: bb.tick, answered, before: (bb.wait_until, bb.teach_until, bb.no_look_until) });
+        bb.provisional = Some(Box::new(Provisional {
+            tick: bb.tick,
+            answered,
+            before: (bb.wait_until, bb.teach_until, bb.no_look_until),
+        }));
     }
     bb.responded = true;
     bb.wait_until = bb.wait_until.max(bb.tick + setup.delivery_wait);
