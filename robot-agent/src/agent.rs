@@ -112,20 +112,27 @@ pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
 }
 
 /// One robot's controller: blackboard, knowledge, buffer and T_ikt, stepped by samples and radio messages (no I/O).
+///
+/// `repr(C)` keeps the declared order: what every step reads first and
+/// together (at 10 000 robots each line of it is a cache miss a step), the
+/// random generator, which a step seldom touches, last.
+#[repr(C)]
 pub struct Agent {
     id: RobotId,
+    listening_all: bool,
+    finished: bool,
+    /// Leaves evaluated in the last tick of the tree.
+    leaf_calls: u32,
     /// Boxed: taken out and put back every step (a pointer, not the whole setup).
     setup: Option<Box<AgentSetup>>,
-    kn: Option<Knowledge>,
-    buffer: Buffer,
-    bb: Blackboard,
-    rng: ChaCha8Rng,
-    /// Sent again only when it changed.
-    report: Tracked,
+    /// The sample waiting for its radio messages, and since when (set by the
+    /// timer). Boxed: most ticks have none, and the agent's state stays smaller.
+    pending: Option<Box<(SensorSample, Option<Instant>)>>,
+    last_done: Option<u64>,
     /// The knowledge version whose tree was sent last.
     tree_sent: Option<u64>,
-    /// The sample waiting for its radio messages, and since when (set by the timer).
-    pending: Option<(SensorSample, Option<Instant>)>,
+    /// The setup was refused: the agent does nothing more.
+    fault: Option<SetupError>,
     inbox: Vec<Radio>,
     inbox_bytes: usize,
     outgoing: Vec<RadioBody>,
@@ -140,13 +147,12 @@ pub struct Agent {
     /// cells without recomputing them.
     cells_at: Option<(f64, f64)>,
     cells_slack: f64,
-    listening_all: bool,
-    last_done: Option<u64>,
-    finished: bool,
-    /// The setup was refused: the agent does nothing more.
-    fault: Option<SetupError>,
-    /// Leaves evaluated in the last tick of the tree.
-    leaf_calls: u32,
+    buffer: Buffer,
+    bb: Blackboard,
+    /// Sent again only when it changed.
+    report: Tracked,
+    kn: Option<Knowledge>,
+    rng: ChaCha8Rng,
 }
 
 impl Agent {
@@ -287,8 +293,8 @@ impl Agent {
         if self.setup.is_none() || self.last_done.is_some_and(|d| sample.tick <= d) {
             return; // before the setup, or a tick already answered
         }
-        if let Some((old, _)) = &self.pending {
-            if old.tick >= sample.tick {
+        if let Some(old) = &self.pending {
+            if old.0.tick >= sample.tick {
                 return;
             }
             // The world moved on without us (its deadline passed): drop the old tick.
@@ -302,7 +308,7 @@ impl Agent {
             self.step(sample, Vec::new(), out);
             return;
         }
-        self.pending = Some((sample, None));
+        self.pending = Some(Box::new((sample, None)));
         self.try_process(out, false);
     }
 
@@ -357,7 +363,8 @@ impl Agent {
         let wait = self.setup.as_ref().map_or(1000, |s| s.radio_wait_ms);
         // The clock is read here, not per message: the timer thread is the
         // only one that needs it.
-        if let Some((_, since)) = &mut self.pending {
+        if let Some(p) = &mut self.pending {
+            let since = &mut p.1;
             match since {
                 None => *since = Some(Instant::now()),
                 Some(t) if t.elapsed() >= Duration::from_millis(wait) => self.try_process(out, true),
@@ -369,10 +376,11 @@ impl Agent {
     /// Step the pending sample once every radio message it lists is in (or,
     /// with `force`, with what is there).
     fn try_process(&mut self, out: &mut Outbox, force: bool) {
-        let Some((sample, _)) = &self.pending else { return };
+        let Some(p) = &self.pending else { return };
+        let sample = &p.0;
         let Some(heard_tick) = sample.tick.checked_sub(1) else {
-            if let Some((s, _)) = self.pending.take() {
-                self.step(s, Vec::new(), out);
+            if let Some(p) = self.pending.take() {
+                self.step(p.0, Vec::new(), out);
             }
             return;
         };
@@ -395,7 +403,8 @@ impl Agent {
             return;
         }
         self.report.add(missing, |c| &mut c.missing_radio);
-        let Some((sample, _)) = self.pending.take() else { return };
+        let Some(p) = self.pending.take() else { return };
+        let sample = p.0;
         let mut heard: Vec<Radio> = Vec::new();
         let inbox = std::mem::take(&mut self.inbox);
         self.inbox_bytes = 0;
