@@ -154,7 +154,26 @@ fn same_seed_same_numbers_as_processes_tasks_in_memory_and_through_host_hubs() {
                 d.display()
             );
         }
+        // What a user runs to check the same: `ikt same` agrees.
+        ok(&["same", dirs[0].to_str().unwrap(), d.to_str().unwrap()]);
     }
+    // And it names the first difference when there is one.
+    let bad = tmp.path().join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    for f in ["trees.json", "summary.json"] {
+        std::fs::copy(dirs[0].join(f), bad.join(f)).unwrap();
+    }
+    let mut ts = std::fs::read_to_string(dirs[0].join("timeseries.csv")).unwrap();
+    ts.push_str("4100,0\n");
+    std::fs::write(bad.join("timeseries.csv"), ts.as_bytes()).unwrap();
+    let out = ikt(&["same", dirs[0].to_str().unwrap(), bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let lines = ts.lines().count();
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains(&format!("timeseries.csv differs from line {lines}")),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
