@@ -96,7 +96,6 @@ fn first_differing_line(x: &[u8], y: &[u8]) -> usize {
 
 /// Depth first, keys in order, so the answer is the same every time.
 fn first_differing_value(at: &str, x: &Value, y: &Value) -> Option<Difference> {
-    let differ = || Some(Difference::Summary { pointer: at.to_string(), a: short(x), b: short(y) });
     match (x, y) {
         (Value::Object(p), Value::Object(q)) => {
             let mut keys: Vec<&String> = p.keys().chain(q.keys()).collect();
@@ -118,7 +117,7 @@ fn first_differing_value(at: &str, x: &Value, y: &Value) -> Option<Difference> {
             p.iter().zip(q).enumerate().find_map(|(i, (v, w))| first_differing_value(&format!("{at}/{i}"), v, w))
         }
         _ if x == y => None,
-        _ => differ(),
+        _ => Some(Difference::Summary { pointer: at.to_string(), a: short(x), b: short(y) }),
     }
 }
 

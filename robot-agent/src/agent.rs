@@ -303,8 +303,8 @@ impl Agent {
         if self.pending.is_none() && sample.expect.is_empty() && self.inbox.is_empty() {
             // Nothing to wait for or to sort out: what `try_process` would do
             // at once, without parking the sample in the agent (at 10 000
-            // robots, lines of agent state that a step need not touch).
-            self.inbox_bytes = 0;
+            // robots, lines of agent state that a step need not touch). An
+            // empty inbox has no bytes: only `try_process` empties it.
             self.step(sample, Vec::new(), out);
             return;
         }
