@@ -806,8 +806,10 @@ fn every_thread_count_gives_the_same_run() {
     use ikt_launch::inproc::{run_mem_with, MemOptions};
     use ikt_net::parallel::Pool;
     let text = std::fs::read_to_string(common_root().join("scenarios/paper.toml")).unwrap();
-    // Every batch shared out, however small (by default only from MIN_BATCH robots).
-    let pools: Vec<Pool> = [1, 2, 7].into_iter().map(|n| Pool::new(n).unwrap().min_batch(2)).collect();
+    // Every batch shared out, however small (by default only from MIN_BATCH robots);
+    // and 2 threads by default, where 40 robots' batches go the one-thread way.
+    let mut pools: Vec<Pool> = [1, 2, 7].into_iter().map(|n| Pool::new(n).unwrap().min_batch(2)).collect();
+    pools.push(Pool::new(2).unwrap());
     for seed in [1u64, 2, 3] {
         for modality in ["QRA", "QRU", "EU", "EBU"] {
             // Short ranges and cells: robots change cells every few ticks and radio is busy.

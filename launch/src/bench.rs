@@ -45,9 +45,13 @@ pub struct BenchArgs {
     /// Robot counts of the fast layout (with --scale)
     #[arg(long, value_delimiter = ',', default_value = "40,400,1000,4000,10000")]
     pub fast_sizes: Vec<u32>,
-    /// Robot process counts (with --scale; empty: none)
-    #[arg(long, value_delimiter = ',', default_value = "40,200,400")]
+    /// Robot process counts (with --scale; the flag with no value: none)
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "40,200,400")]
     pub process_sizes: Vec<u32>,
+    /// Pairs of one-thread and every-core runs per fast-layout size (with
+    /// --scale; alternated, the median pair's figures reported)
+    #[arg(long, default_value_t = 3)]
+    pub pairs: usize,
     /// Where --scale writes fast.csv, processes.csv and scale.png (--hubs: hubs.csv, hubs.png)
     #[arg(long, default_value = "results/scale")]
     pub out: PathBuf,
@@ -253,7 +257,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     // The same zenoh runtime as the child processes get (before any session opens).
     ikt_net::config::default_zenoh_runtime();
     if a.scale {
-        return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes);
+        return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes, a.pairs);
     }
     if a.hubs {
         return crate::hubbench::run(exe, &a.out, &a.hub_sizes, a.hub_count);

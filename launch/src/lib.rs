@@ -21,6 +21,7 @@ pub mod claims;
 pub mod host;
 pub mod hubbench;
 pub mod inproc;
+pub mod machine;
 pub mod plots;
 pub mod procs;
 pub mod report;

@@ -5,6 +5,7 @@
 //! against a bare zenoh lockstep with the same process count, alternated.
 
 use crate::bench;
+use crate::machine;
 use crate::runcmd::{self, RunArgs};
 use ikt_world::scenario::Scenario;
 use indicatif::ProgressBar;
@@ -145,13 +146,27 @@ fn proc_ticks(n: u32) -> u64 {
     (200_000 / n as u64).clamp(500, 5_000)
 }
 
-/// `ikt bench --scale`: measure every size, write the CSVs and the plot into `out`.
-pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), String> {
+/// `ikt bench --scale`: measure every size, write the CSVs and the plot into
+/// `out`. Each fast-layout size runs `pairs` times on one thread and on every
+/// core, alternated; the pair with the median ratio is the one reported.
+pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("ikt bench --scale: {cores} cores; fast layout (in-memory bus) on 1 and {cores} threads, paper density");
+    let m = machine::measure();
+    let cores = m.cores;
+    println!("ikt bench --scale: {cores} cores; this machine's own limits first (launch/src/machine.rs)");
+    match (&m.line_one_way_ns, &m.compute_speedup, &m.private_speedup) {
+        (Some(ns), Some(c), Some(p)) => {
+            println!("  a cache line from one core to another: {ns:.0} ns");
+            println!("  {cores} threads / 1, no serial part, nothing shared: arithmetic {c}");
+            println!("  {cores} threads / 1, no serial part, nothing shared: sweeping 20 MiB {p}");
+        }
+        _ => println!("  one core: no thread figures"),
+    }
+    let json = serde_json::to_string_pretty(&m).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("machine.json"), json + "\n").map_err(|e| e.to_string())?;
+    println!("fast layout (in-memory bus) on 1 and {cores} threads, paper density, {pairs} alternated pairs a size");
     println!(
-        "{:>7} {:>7} {:>10} {:>14} {:>9} {:>11} {:>10} {:>12} {:>8}",
+        "{:>7} {:>7} {:>10} {:>14} {:>9} {:>11} {:>10} {:>12} {:>8} {:>11} {:>9}",
         "robots",
         "ticks",
         "ticks/s",
@@ -160,7 +175,9 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
         "KiB/robot",
         "dlv/heard",
         format!("{cores} threads"),
-        "speedup"
+        "speedup",
+        "range",
+        "line ns"
     );
     let point = |n: u32, threads: usize| -> Result<FastPoint, String> {
         let o = std::process::Command::new(exe)
@@ -175,11 +192,26 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
     let (mut fp, mut fpn): (Vec<FastPoint>, Vec<FastPoint>) = (Vec::new(), Vec::new());
     for &n in fast {
         // One thread, then every core, one after the other: a ratio of the same minute.
-        let p = point(n, 1)?;
-        let q = if cores > 1 { Some(point(n, cores)?) } else { None };
+        // Where the host has put the two cores just then (see `machine`).
+        let mut lines: Vec<f64> = Vec::new();
+        let mut runs: Vec<(FastPoint, Option<FastPoint>)> = Vec::new();
+        for _ in 0..pairs.max(1) {
+            if cores > 1 {
+                lines.extend(machine::line_one_way_ns(100_000, std::time::Duration::from_secs(1)));
+            }
+            let p = point(n, 1)?;
+            let q = if cores > 1 { Some(point(n, cores)?) } else { None };
+            runs.push((p, q));
+        }
+        let ratio = |r: &(FastPoint, Option<FastPoint>)| {
+            r.1.as_ref().map_or(1.0, |q| q.ticks_per_second / r.0.ticks_per_second)
+        };
+        let spread = if cores > 1 { machine::Spread::of(runs.iter().map(ratio).collect()) } else { None };
+        runs.sort_by(|a, b| ratio(a).total_cmp(&ratio(b)));
+        let (p, q) = runs.swap_remove(runs.len() / 2);
         let rel = p.robot_steps_per_second / fp.first().map_or(p.robot_steps_per_second, |f| f.robot_steps_per_second);
         println!(
-            "{:>7} {:>7} {:>10.0} {:>14.0} {:>9.2} {:>11.1} {:>10.2} {:>12} {:>8}",
+            "{:>7} {:>7} {:>10.0} {:>14.0} {:>9.2} {:>11.1} {:>10.2} {:>12} {:>8} {:>11} {:>9}",
             p.robots,
             p.ticks,
             p.ticks_per_second,
@@ -189,6 +221,8 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32]) -> Result<(), St
             p.radio_delivered as f64 / p.radio_heard.max(1) as f64,
             q.as_ref().map_or("-".into(), |q| format!("{:.0}", q.ticks_per_second)),
             q.as_ref().map_or("-".into(), |q| format!("{:.2}", q.ticks_per_second / p.ticks_per_second)),
+            spread.map_or("-".into(), |s| format!("{:.2}-{:.2}", s.min, s.max)),
+            machine::Spread::of(lines).map_or("-".into(), |l| format!("{:.0}-{:.0}", l.min, l.max)),
         );
         fp.push(p);
         fpn.extend(q);

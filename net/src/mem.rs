@@ -317,7 +317,10 @@ impl MemBus {
     /// threads to deliver them on (else none).
     fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Message)>, Event> {
         match first {
-            Event::Batch(items) if self.pool.threads() > 1 && items.iter().all(|(k, _)| matches!(k, Key::Sense(_))) => {
+            // A batch too small to share out goes the one-thread way: no capture, no merge.
+            Event::Batch(items)
+                if self.pool.shares(items.len()) && items.iter().all(|(k, _)| matches!(k, Key::Sense(_))) =>
+            {
                 Ok(items)
             }
             Event::Msg(k @ Key::Sense(_), p) if self.pool.threads() > 1 => {
