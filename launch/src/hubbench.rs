@@ -36,6 +36,11 @@ pub struct HubPoint {
     pub direct_startup_seconds: f64,
     /// With hubs.
     pub hubs_startup_seconds: f64,
+    /// Without hubs: robots the run recorded dead (the machine overloaded:
+    /// each one fewer takes its messages out of the world's count).
+    pub direct_dead: usize,
+    /// With hubs.
+    pub hubs_dead: usize,
 }
 
 fn ticks_for(n: u32) -> u64 {
@@ -52,7 +57,7 @@ pub fn run(exe: &Path, out: &Path, sizes: &[u32], hubs: u16) -> Result<(), Strin
         "ikt bench --hubs: {cores} cores; robot processes at the paper's density, direct and through {hubs} host hubs"
     );
     println!(
-        "{:>7} {:>6} {:>14} {:>14} {:>7} {:>15} {:>15} {:>7} {:>9} {:>9} {:>12}",
+        "{:>7} {:>6} {:>14} {:>14} {:>7} {:>15} {:>15} {:>7} {:>9} {:>9} {:>12} {:>10}",
         "robots",
         "ticks",
         "msgs/tick dir",
@@ -63,7 +68,8 @@ pub fn run(exe: &Path, out: &Path, sizes: &[u32], hubs: u16) -> Result<(), Strin
         "ratio",
         "tps dir",
         "tps hubs",
-        "start s d/h"
+        "start s d/h",
+        "dead d/h"
     );
     let mut points = Vec::new();
     for &n in sizes {
@@ -90,9 +96,11 @@ pub fn run(exe: &Path, out: &Path, sizes: &[u32], hubs: u16) -> Result<(), Strin
             hubs_ticks_per_second: h.ticks_per_second,
             direct_startup_seconds: d.world.startup_seconds,
             hubs_startup_seconds: h.world.startup_seconds,
+            direct_dead: d.dead_robots.len(),
+            hubs_dead: h.dead_robots.len(),
         };
         println!(
-            "{:>7} {:>6} {:>14.1} {:>14.1} {:>7.3} {:>15.3} {:>15.3} {:>7.3} {:>9.0} {:>9.0} {:>5.1}/{:<5.1}",
+            "{:>7} {:>6} {:>14.1} {:>14.1} {:>7.3} {:>15.3} {:>15.3} {:>7.3} {:>9.0} {:>9.0} {:>5.1}/{:<5.1} {:>10}",
             n,
             ticks,
             p.direct_messages_per_tick,
@@ -105,6 +113,7 @@ pub fn run(exe: &Path, out: &Path, sizes: &[u32], hubs: u16) -> Result<(), Strin
             p.hubs_ticks_per_second,
             p.direct_startup_seconds,
             p.hubs_startup_seconds,
+            format!("{}/{}", p.direct_dead, p.hubs_dead),
         );
         points.push(p);
     }
