@@ -131,6 +131,16 @@ pub const ZENOH_MAX_SESSIONS: usize = 1000;
 /// zenoh's default `transport/unicast/accept_pending`.
 pub const ZENOH_ACCEPT_PENDING: usize = 100;
 
+/// How long a link may go without a word from the other side before it is
+/// given up (`transport/link/tx/lease`; zenoh's default is 10 s, with a
+/// keep-alive every quarter of it). A world busy with 1 500 processes
+/// joining on 2 cores sent no keep-alive for longer than 10 s: in `ikt bench
+/// --hubs` 560, 619 and 1 413 of 1 500 directly linked robots lost the world
+/// at the start with zenoh's lease, none in two runs with this one,
+/// alternated. A process that dies closes its TCP link at once, so the
+/// longer lease only delays noticing a peer the network has cut off.
+pub const LEASE_MS: u64 = 60_000;
+
 /// Build the project's zenoh configuration.
 pub fn zenoh_config(role: Role, endpoints: &Endpoints, security: &Security) -> Result<zenoh::Config, ConfigError> {
     zenoh_config_serving(role, endpoints, security, 0)
@@ -200,6 +210,7 @@ pub fn zenoh_config_serving(
         // waits for CPU, not for the network.
         set(&mut c, "transport/unicast/accept_timeout", "60000")?;
     }
+    set(&mut c, "transport/link/tx/lease", &LEASE_MS.to_string())?;
     if let Security::Tls(tls) = security {
         secure(&mut c, role, tls)?;
     }
@@ -271,6 +282,7 @@ mod tests {
         assert_eq!(get(&c, "mode"), r#""client""#);
         assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/10.1.2.3:9000"]"#);
         assert_eq!(get(&c, "transport/unicast/open_timeout"), "60000");
+        assert_eq!(get(&c, "transport/link/tx/lease"), LEASE_MS.to_string());
         // Sized for its clients only when they pass zenoh's defaults.
         let small = zenoh_config_serving(Role::Router, &Endpoints::default(), &Security::Plain, 40).unwrap();
         assert_eq!(get(&small, "transport/unicast/max_sessions"), ZENOH_MAX_SESSIONS.to_string());
