@@ -150,6 +150,7 @@ fn proc_ticks(n: u32) -> u64 {
 /// `out`. Each fast-layout size runs `pairs` times on one thread and on every
 /// core, alternated; the pair with the median ratio is the one reported.
 pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) -> Result<(), String> {
+    let pairs = pairs.max(1);
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let m = machine::measure();
     let cores = m.cores;
@@ -195,7 +196,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) ->
         // Where the host has put the two cores just then (see `machine`).
         let mut lines: Vec<f64> = Vec::new();
         let mut runs: Vec<(FastPoint, Option<FastPoint>)> = Vec::new();
-        for _ in 0..pairs.max(1) {
+        for _ in 0..pairs {
             if cores > 1 {
                 lines.extend(machine::line_one_way_ns(100_000, std::time::Duration::from_secs(1)));
             }
