@@ -122,26 +122,35 @@ fn arithmetic(seed: u64, n: u64) -> u64 {
     h
 }
 
+/// The ratio of `run(false)`'s time (one thread) to `run(true)`'s (every
+/// thread), the two alternated `pairs` times.
+fn alternated(pairs: usize, mut run: impl FnMut(bool)) -> Option<Spread> {
+    let time = |run: &mut dyn FnMut(bool), threaded| {
+        let t0 = Instant::now();
+        run(threaded);
+        t0.elapsed().as_secs_f64()
+    };
+    Spread::of((0..pairs).map(|_| time(&mut run, false) / time(&mut run, true)).collect())
+}
+
 /// `threads` threads each doing one chain, against one thread doing all of
 /// them, alternated `pairs` times.
 pub fn compute_speedup(threads: usize, pairs: usize) -> Option<Spread> {
     const N: u64 = 4_000_000;
-    let mut ratios = Vec::with_capacity(pairs);
-    for _ in 0..pairs {
-        let t0 = Instant::now();
-        for k in 0..threads as u64 {
-            std::hint::black_box(arithmetic(std::hint::black_box(k), N));
-        }
-        let one = t0.elapsed();
-        let t0 = Instant::now();
-        std::thread::scope(|s| {
+    let chain = |k: u64| std::hint::black_box(arithmetic(std::hint::black_box(k), N));
+    alternated(pairs, |threaded| {
+        if threaded {
+            std::thread::scope(|s| {
+                for k in 0..threads as u64 {
+                    s.spawn(move || chain(k));
+                }
+            });
+        } else {
             for k in 0..threads as u64 {
-                s.spawn(move || std::hint::black_box(arithmetic(std::hint::black_box(k), N)));
+                chain(k);
             }
-        });
-        ratios.push(one.as_secs_f64() / t0.elapsed().as_secs_f64());
-    }
-    Spread::of(ratios)
+        }
+    })
 }
 
 /// Records of 2 KiB, as many as robots' state at 10 000 robots.
@@ -171,26 +180,23 @@ fn sweep(recs: &mut [u64]) -> u64 {
 pub fn private_speedup(threads: usize, pairs: usize) -> Option<Spread> {
     let mut data = vec![1u64; RECORDS * WORDS];
     let share = RECORDS.div_ceil(threads) * WORDS;
-    let mut ratios = Vec::with_capacity(pairs);
-    for _ in 0..pairs {
-        let t0 = Instant::now();
-        for _ in 0..SWEEPS {
-            std::hint::black_box(sweep(&mut data));
-        }
-        let one = t0.elapsed();
-        let t0 = Instant::now();
-        std::thread::scope(|s| {
-            for part in data.chunks_mut(share) {
-                s.spawn(move || {
-                    for _ in 0..SWEEPS {
-                        std::hint::black_box(sweep(part));
-                    }
-                });
+    alternated(pairs, |threaded| {
+        if threaded {
+            std::thread::scope(|s| {
+                for part in data.chunks_mut(share) {
+                    s.spawn(move || {
+                        for _ in 0..SWEEPS {
+                            std::hint::black_box(sweep(part));
+                        }
+                    });
+                }
+            });
+        } else {
+            for _ in 0..SWEEPS {
+                std::hint::black_box(sweep(&mut data));
             }
-        });
-        ratios.push(one.as_secs_f64() / t0.elapsed().as_secs_f64());
-    }
-    Spread::of(ratios)
+        }
+    })
 }
 
 #[cfg(test)]

@@ -671,6 +671,17 @@ mod tests {
     use std::sync::atomic::AtomicUsize;
 
     #[test]
+    fn only_a_batch_big_enough_to_share_out_goes_the_parallel_way() {
+        let batch = |n: u16| Event::Batch((0..n).map(|i| (Key::Sense(RobotId(i)), Message::Bytes(vec![1]))).collect());
+        let taken = |pool: Pool, n: u16| MemBus::with_pool(pool).take_samples(batch(n), &mut VecDeque::new()).is_ok();
+        let two = || Pool::new(2).unwrap();
+        assert!(!taken(two(), 40), "40 samples: the one-thread way, no capture and merge");
+        assert!(taken(two(), crate::parallel::MIN_BATCH as u16));
+        assert!(taken(two().min_batch(2), 40));
+        assert!(!taken(Pool::one(), crate::parallel::MIN_BATCH as u16));
+    }
+
+    #[test]
     fn delivers_in_order_to_matching_subscribers_only() {
         let bus = MemBus::new();
         let t = MemTransport::new(&bus);
