@@ -7,16 +7,18 @@
 # either thread. Amdahl's bound for two threads follows: 1 / (s + (1 - s) / 2).
 # Timings move with the machine; the share moves far less.
 #   bash scripts/serial-share.sh [ROBOTS] [TICKS]   (needs perf; ~1 min)
+#   IKT=path/to/ikt bash scripts/serial-share.sh   (another build, e.g. the one before a change)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 robots=${1:-10000}
 ticks=${2:-400}
 command -v perf > /dev/null || { echo "serial-share: perf is not installed" >&2; exit 1; }
-cargo build --profile profiling -p ikt-launch -q
+ikt=${IKT:-target/profiling/ikt}
+[ -n "${IKT:-}" ] || cargo build --profile profiling -p ikt-launch -q
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 perf record -q -e cpu-clock -F 1000 --call-graph dwarf,16384 -o "$dir/perf.data" \
-  target/profiling/ikt scale-point --robots "$robots" --ticks "$ticks" --threads 2 > /dev/null 2>&1
+  "$ikt" scale-point --robots "$robots" --ticks "$ticks" --threads 2 > /dev/null 2>&1
 perf script -i "$dir/perf.data" -F comm,time,ip,sym 2> /dev/null > "$dir/perf.txt"
 python3 - "$dir/perf.txt" <<'EOF'
 import collections, sys

@@ -37,6 +37,12 @@ pub enum Effect {
 pub trait Role: Send + 'static {
     /// A message on a key it listens to.
     fn on_message(&mut self, key: Key, payload: Payload<'_>, transport: &dyn Transport, out: &mut Vec<Effect>);
+    /// A message on a key it listens to, given whole (a run of them from the
+    /// in-memory bus): the same as `on_message` unless the role keeps what
+    /// it is given (the world keeps each action it takes, without a copy).
+    fn on_owned(&mut self, key: Key, msg: Message, transport: &dyn Transport, out: &mut Vec<Effect>) {
+        self.on_message(key, msg.payload(), transport, out)
+    }
     /// A presence it watches appeared or went.
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>);
     /// The timer, every `Spec::timer` while `timer_wanted`.
@@ -114,11 +120,11 @@ impl<R: Role> RunReceiver for RunOf<R> {
         Arc::as_ptr(&self.0) as usize
     }
 
-    fn take_run(&self, run: &[(Key, Message)]) -> usize {
+    fn take_run(&self, run: &mut [(Key, Message)]) -> usize {
         self.0.event(|r, t, out| {
             let mut n = 0;
             for (k, m) in run {
-                r.on_message(*k, m.payload(), t, out);
+                r.on_owned(*k, std::mem::take(m), t, out);
                 n += 1;
                 // What must happen before the next message: the rest goes
                 // one by one, after it (`Transport::subscribe_run`).

@@ -411,7 +411,7 @@ impl MemBus {
                     Ok(batch) => {
                         // The parallel delivery read-locks the table itself.
                         drop(subs.take());
-                        self.deliver_parallel(&batch);
+                        self.deliver_parallel(batch);
                         continue;
                     }
                     Err(ev) => ev,
@@ -434,7 +434,7 @@ impl MemBus {
                                 run_buf.push((k2, p2));
                             }
                         }
-                        let taken = run.take_run(&run_buf).clamp(1, run_buf.len());
+                        let taken = run.take_run(&mut run_buf).clamp(1, run_buf.len());
                         if let Some(t) = traffic {
                             t.received_n(taken as u64);
                         }
@@ -472,17 +472,20 @@ impl MemBus {
     }
 
     /// Deliver a tick's samples on the pool, then queue what each delivery
-    /// asked for in the samples' order (see the module's comment).
-    fn deliver_parallel(&self, batch: &[(Key, Message)]) {
+    /// asked for in the samples' order (see the module's comment). Each
+    /// sample is dropped on the worker that delivered it: 10 000 of them
+    /// freed on the driving thread were an eighth of its serial part.
+    fn deliver_parallel(&self, batch: Vec<(Key, Message)>) {
         self.capturing.store(true, Ordering::Relaxed);
         let caps = {
             let subs = self.read();
             let subs: &Subs = &subs;
-            self.pool.map(batch, |(k, p)| {
+            self.pool.map_owned(batch, |(k, p)| {
                 // Saved and restored, not just set: a worker waiting inside a
                 // delivery may run another item of the batch on this stack.
                 let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
-                subs.deliver(*k, p.payload());
+                subs.deliver(k, p.payload());
+                drop(p);
                 CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
             })
         };

@@ -79,6 +79,24 @@ impl Pool {
             _ => items.iter().map(f).collect(),
         }
     }
+
+    /// `map`, each item handed to `f` by value (and so dropped on the
+    /// thread that took it, not on the caller's).
+    pub fn map_owned<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => p.install(|| items.into_par_iter().map(f).collect()),
+            _ => items.into_iter().map(f).collect(),
+        }
+    }
+
+    /// `f` on every item in place, on the pool's threads when there is more
+    /// than one (what `f` drops is freed there too).
+    pub fn each_mut<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => p.install(|| items.par_iter_mut().for_each(f)),
+            _ => items.iter_mut().for_each(f),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -94,6 +112,10 @@ mod tests {
             assert_eq!(p.threads(), n);
             // Each item on whichever thread: the order is still the input's.
             assert_eq!(p.map(&items, |x| x * x), one, "{n} threads");
+            assert_eq!(p.map_owned(items.clone(), |x| x * x), one, "{n} threads, owned");
+            let mut squared = items.clone();
+            p.each_mut(&mut squared, |x| *x *= *x);
+            assert_eq!(squared, one, "{n} threads, in place");
         }
         assert_eq!(Pool::new(1).unwrap().threads(), 1);
     }

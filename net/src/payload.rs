@@ -42,6 +42,16 @@ impl Message {
         }
     }
 
+    /// An action, taken as it is if handed over (no copy), else decoded
+    /// (any bytes), as `payload().action()` would give it.
+    pub fn into_action(self) -> Result<Box<Action>, DecodeError> {
+        match self {
+            Message::Action(a) => Ok(a),
+            Message::Bytes(b) => decode(&b).map(Box::new),
+            other => other.payload().action().map(Box::new),
+        }
+    }
+
     /// The bytes on the wire.
     pub fn into_bytes(self) -> Vec<u8> {
         match self {
@@ -49,6 +59,13 @@ impl Message {
             Message::Sample(s) => encode(&*s),
             Message::Action(a) => encode(&*a),
         }
+    }
+}
+
+/// No bytes (what is left where a message was taken out: no allocation).
+impl Default for Message {
+    fn default() -> Message {
+        Message::Bytes(Vec::new())
     }
 }
 
@@ -93,7 +110,7 @@ impl<'a> Payload<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ikt_wire::msg::RobotState;
+    use ikt_wire::msg::{Pose, RobotState, COLLISION_SENSORS};
 
     #[test]
     fn a_handed_over_message_reads_as_its_bytes_would() {
@@ -106,5 +123,21 @@ mod tests {
         assert_eq!(typed.clone().into_bytes(), bytes.clone().into_bytes());
         // Read as the other kind: what its bytes say, an error here.
         assert!(typed.payload().sample().is_err() && bytes.payload().sample().is_err());
+        // Taken whole, the same action either way; a sample is not one.
+        assert_eq!(*typed.clone().into_action().unwrap(), a);
+        assert_eq!(*bytes.clone().into_action().unwrap(), a);
+        let sample = Message::Sample(Box::new(SensorSample {
+            tick: 7,
+            pose: Pose { x: 1.0, y: 2.0, heading: 0.0 },
+            target: None,
+            collision: [f32::INFINITY; COLLISION_SENSORS],
+            zone: None,
+            carrying: None,
+            expect: Vec::new(),
+            setup: None,
+            finish: false,
+        }));
+        assert!(sample.payload().action().is_err() && sample.into_action().is_err());
+        assert!(Message::default().into_action().is_err());
     }
 }

@@ -23,7 +23,9 @@ pub trait RunReceiver: Send + Sync {
     /// callback would one at a time, and stop after one whose handling asks
     /// for a subscription to change (which must take effect before the
     /// next). Returns how many it handled: at least one of a non-empty run.
-    fn take_run(&self, run: &[(Key, Message)]) -> usize;
+    /// A handled message may be taken out (left as `Message::default()`), so
+    /// that the receiver keeps it without a copy.
+    fn take_run(&self, run: &mut [(Key, Message)]) -> usize;
 }
 /// Called when a presence token appears (`true`) or goes (`false`).
 pub type PresenceCallback = Box<dyn Fn(Presence, bool) + Send + Sync>;

@@ -16,7 +16,7 @@ use crate::scenario::Scenario;
 use crate::world::World;
 use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::TransportError;
-use ikt_wire::codec::encode;
+use ikt_wire::codec::{encode, DecodeError};
 use ikt_wire::keys::{Key, Presence};
 use ikt_wire::msg::Action;
 use ikt_wire::RobotId;
@@ -194,7 +194,8 @@ pub struct Barrier {
     opts: ServerOptions,
     phase: Phase,
     present: Vec<bool>,
-    actions: Vec<Option<Action>>,
+    /// This tick's actions, boxed as the in-memory bus hands them over (kept, not copied).
+    actions: Vec<Option<Box<Action>>>,
     pending: usize,
     created: Instant,
     tick_started: Instant,
@@ -324,13 +325,13 @@ impl Barrier {
 
     /// An action arrived from robot `id` (any bytes: decoded and checked here).
     pub fn on_act(&mut self, id: RobotId, payload: &[u8], now: Clock, out: &mut Out) {
-        self.on_action(id, Payload::Bytes(payload), now, out)
+        self.on_action(id, Payload::Bytes(payload).action().map(Box::new), now, out)
     }
 
-    /// An action arrived from robot `id`, as bytes or handed over (checked
+    /// An action arrived from robot `id`, decoded or handed over (checked
     /// here the same either way).
-    pub fn on_action(&mut self, id: RobotId, payload: Payload<'_>, now: Clock, out: &mut Out) {
-        let a: Action = match payload.action() {
+    pub fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, now: Clock, out: &mut Out) {
+        let a = match action {
             Ok(a) => a,
             Err(e) => {
                 self.world.own.decode_errors += 1;
@@ -387,7 +388,8 @@ impl Barrier {
 
     fn start_tick(&mut self, out: &mut Out, finish: bool, now: Clock) {
         self.tick_started = now();
-        self.actions.iter_mut().for_each(|a| *a = None);
+        // Freed on the pool: the actions were boxed on the agents' threads.
+        self.opts.pool.each_mut(&mut self.actions, |a| *a = None);
         let alive: Vec<usize> = (0..self.actions.len()).filter(|i| self.world.slots[*i].alive).collect();
         self.pending = alive.len();
         // Each sample reads the world only: computed on the pool, published in id order.

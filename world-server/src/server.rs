@@ -10,9 +10,11 @@ use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
 use ikt_net::driver::{Driver, Effect, Role, Spec, Watch};
-use ikt_net::payload::Payload;
+use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::Transport;
+use ikt_wire::codec::DecodeError;
 use ikt_wire::keys::{Key, Pattern, Presence};
+use ikt_wire::msg::Action;
 use ikt_wire::RobotId;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -60,26 +62,42 @@ impl WorldRole {
     }
 }
 
+impl WorldRole {
+    /// An action from robot `id`, decoded or handed over.
+    fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, t: &dyn Transport) {
+        // The transport's count as of this action, so the final
+        // tick's summary holds every foreign message before it.
+        self.barrier.set_foreign(t.foreign_messages());
+        if crate::signals::interrupted() {
+            // Ctrl-C or SIGTERM: checked here too, so a driver with
+            // no thread of its own (the in-memory bus) stops as well.
+            self.barrier.stop("interrupted", Instant::now());
+        }
+        self.barrier.on_action(id, action, &Instant::now, &mut self.out);
+    }
+}
+
 impl Role for WorldRole {
     fn on_message(&mut self, key: Key, payload: Payload<'_>, t: &dyn Transport, out: &mut Vec<Effect>) {
         match key {
-            Key::Act(id) => {
-                // The transport's count as of this action, so the final
-                // tick's summary holds every foreign message before it.
-                self.barrier.set_foreign(t.foreign_messages());
-                if crate::signals::interrupted() {
-                    // Ctrl-C or SIGTERM: checked here too, so a driver with
-                    // no thread of its own (the in-memory bus) stops as well.
-                    self.barrier.stop("interrupted", Instant::now());
-                }
-                self.barrier.on_action(id, payload, &Instant::now, &mut self.out);
-            }
+            Key::Act(id) => self.on_action(id, payload.action().map(Box::new), t),
             // The world hears every cell: it is the one authority on who hears what.
             k => {
                 self.barrier.on_radio(k, &payload.to_bytes());
             }
         }
         self.emit(out);
+    }
+
+    fn on_owned(&mut self, key: Key, msg: Message, t: &dyn Transport, out: &mut Vec<Effect>) {
+        match key {
+            // Kept as handed over: no copy of the action.
+            Key::Act(id) => {
+                self.on_action(id, msg.into_action(), t);
+                self.emit(out);
+            }
+            k => self.on_message(k, msg.payload(), t, out),
+        }
     }
 
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>) {

@@ -18,6 +18,7 @@ use ikt_wire::msg::{
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::borrow::Borrow;
 
 /// Telemetry positions are for eyes: two decimals keep the JSON small.
 fn round(v: f64, scale: f64) -> f64 {
@@ -211,8 +212,9 @@ impl World {
         self.apply_on(actions, &Pool::one())
     }
 
-    /// `apply`, the moves planned on `pool`'s threads (the same world for any pool).
-    pub fn apply_on(&mut self, actions: &[Option<Action>], pool: &Pool) {
+    /// `apply`, the moves planned on `pool`'s threads (the same world for
+    /// any pool); the actions as they are held (the barrier keeps them boxed).
+    pub fn apply_on<A: Borrow<Action>>(&mut self, actions: &[Option<A>], pool: &Pool) {
         // One pass over the actions (with 10 000 robots, each pass is a
         // cache miss per robot); picks, places and moves kept, in id order.
         let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::new());
@@ -222,7 +224,7 @@ impl World {
             let alive = self.slots[i].alive;
             self.alive[i] = alive;
             self.sent[i] = 0;
-            if let Some(a) = action {
+            if let Some(a) = action.as_ref().map(Borrow::borrow) {
                 if let Some(t) = &a.tree {
                     self.slots[i].tree = Some(t.clone());
                     self.trees_changed.push(i as u16);
