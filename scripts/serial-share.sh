@@ -42,7 +42,9 @@ lo, hi = min(ticking) + 0.3, max(ticking)
 n = collections.Counter()
 for comm, t, fr in samples:
     if lo < t < hi and comm.startswith("ikt-step"):
-        pooled = any("deliver_parallel" in f or "MapFolder" in f for f in fr)
+        # Any parallel iterator's work is the pool's (its maps, and the
+        # frees it does in place), on whichever thread runs it.
+        pooled = any("deliver_parallel" in f or "MapFolder" in f or "bridge_producer_consumer" in f for f in fr)
         n["pool" if pooled else comm] += 1
 driving = max((c for c in n if c != "pool"), key=lambda c: n[c])
 s = n[driving] / (n[driving] + n["pool"])

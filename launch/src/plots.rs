@@ -25,6 +25,22 @@ fn err<T: std::fmt::Display>(e: T) -> E {
     e.to_string()
 }
 
+/// A label for a tick of a log axis: 1, 2 and 5 of each decade, as a whole
+/// number, and none for the other ticks (300, 400 ... 900 crowd each other
+/// near 1 000).
+pub fn log_tick_label(v: &f64) -> String {
+    if !v.is_finite() || *v <= 0.0 {
+        return String::new();
+    }
+    let decade = 10f64.powf(v.log10().floor());
+    let lead = (v / decade).round();
+    if [1.0, 2.0, 5.0].contains(&lead) && (v / decade - lead).abs() < 1e-6 {
+        format!("{}", lead * decade)
+    } else {
+        String::new()
+    }
+}
+
 /// Draw every plot of the study's `[[plot]]` list into its folder.
 pub fn draw_all(r: &StudyResult) -> Result<(), String> {
     for spec in &r.study.plot {
@@ -281,4 +297,18 @@ pub fn write_plot_csv(r: &StudyResult, spec: &PlotSpec) -> Result<(), String> {
         w.write_record(&rec).map_err(|e| e.to_string())?;
     }
     w.flush().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_log_axis_labels_one_two_and_five_of_each_decade() {
+        let shown: Vec<String> = [40.0, 100.0, 200.0, 300.0, 500.0, 900.0, 1000.0, 2000.0, 0.5, 0.0, f64::NAN]
+            .iter()
+            .map(log_tick_label)
+            .collect();
+        assert_eq!(shown, ["", "100", "200", "", "500", "", "1000", "2000", "0.5", "", ""]);
+    }
 }
