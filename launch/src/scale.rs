@@ -123,7 +123,7 @@ pub fn point(a: &PointArgs) -> i32 {
 }
 
 /// One process-count of the zenoh comparison.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ProcPoint {
     /// Robot processes.
     pub robots: u32,
@@ -349,7 +349,8 @@ fn plot(path: &Path, fast: &[FastPoint], fast_n: &[FastPoint], procs: &[ProcPoin
         .configure_series_labels()
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerLeft)
+        // Between the ticks/s and the robot-steps/s on the right: nothing is drawn there.
+        .position(SeriesLabelPosition::MiddleRight)
         .draw()
         .map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())
