@@ -149,13 +149,7 @@ fn plot(path: &Path, pts: &[HubPoint]) -> Result<(), String> {
         .y_label_area_size(70)
         .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin.min(ymax) * 0.5..ymax * 2.0).log_scale())
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("robot processes")
-        .y_desc("per tick")
-        .x_label_formatter(&crate::plots::log_tick_label)
-        .draw()
-        .map_err(|e| e.to_string())?;
+    crate::plots::log_log_mesh(&mut chart, "robot processes", "per tick")?;
     type Line = (&'static str, RGBColor, fn(&HubPoint) -> f64);
     let lines: [Line; 4] = [
         ("direct: world messages", RED, |p| p.direct_messages_per_tick),

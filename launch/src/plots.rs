@@ -41,6 +41,14 @@ pub fn log_tick_label(v: &f64) -> String {
     }
 }
 
+/// A log-log chart of the benches.
+pub type LogLog<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// The grid and axis names of a bench's log-log chart, its x ticks labelled by `log_tick_label`.
+pub fn log_log_mesh(chart: &mut LogLog<'_, '_>, x: &str, y: &str) -> Result<(), E> {
+    chart.configure_mesh().x_desc(x).y_desc(y).x_label_formatter(&log_tick_label).draw().map_err(err)
+}
+
 /// Draw every plot of the study's `[[plot]]` list into its folder.
 pub fn draw_all(r: &StudyResult) -> Result<(), String> {
     for spec in &r.study.plot {
