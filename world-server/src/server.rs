@@ -60,9 +60,7 @@ impl WorldRole {
             }
         }
     }
-}
 
-impl WorldRole {
     /// An action from robot `id`, decoded or handed over.
     fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, t: &dyn Transport) {
         // The transport's count as of this action, so the final
