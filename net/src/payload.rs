@@ -47,7 +47,6 @@ impl Message {
     pub fn into_action(self) -> Result<Box<Action>, DecodeError> {
         match self {
             Message::Action(a) => Ok(a),
-            Message::Bytes(b) => decode(&b).map(Box::new),
             other => other.payload().action().map(Box::new),
         }
     }
