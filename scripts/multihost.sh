@@ -108,7 +108,7 @@ routed() {
 hubs() {
   local run=$1 sch=$2; shift 2
   rm -f "$OUT/w.fifo"; mkfifo "$OUT/w.fifo"
-  ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run "$run" --hubs --listen "$sch/10.203.1.1:7447" --listen "$sch/10.203.2.1:7447" \
+  ip netns exec "$W" "$IKT" world $SCEN "${SETS[@]}" --run "$run" --hub-ranges 0-4,5-9 --listen "$sch/10.203.1.1:7447" --listen "$sch/10.203.2.1:7447" \
     --out "$OUT/$run" "$@" >"$OUT/w.fifo" &
   WPID=$!; PIDS+=($WPID)
   exec 3<"$OUT/w.fifo"; wait_ready /dev/fd/3
@@ -125,7 +125,7 @@ direct mh1 tcp
 echo "multihost: direct (world in ns w, robots in ns a and b) matches the in-memory run"
 routed mh2 tcp
 echo "multihost: routed (router in ns w, world and robots 0-4 in ns a, robots 5-9 in ns b) matches the in-memory run"
-"$IKT" certs "$OUT/certs" --robots 10 --hub 0 --hub 5 --host 10.203.1.1 --host 10.203.2.1 >/dev/null
+"$IKT" certs "$OUT/certs" --robots 10 --hub 0-4 --hub 5-9 --host 10.203.1.1 --host 10.203.2.1 >/dev/null
 direct mh3 tls --tls "$OUT/certs"
 echo "multihost: direct over TLS (mutual authentication, access control in the world) matches the in-memory run"
 routed mh4 tls --tls "$OUT/certs"

@@ -1,6 +1,7 @@
 // Browser test of `ikt view` in a real headless Chromium, driven by playwright-core.
 // Usage: node viewer-test.mjs LIVE_URL REPLAY_URL SCREENSHOT EXPECTED_ROBOTS BIG_REPLAY_URL BIG_FRAMES
 import { chromium } from "playwright-core";
+import { statSync, readFileSync } from "node:fs";
 
 const [live, replay, shot, robots, big, bigFrames] = process.argv.slice(2);
 const browser = await chromium.launch({
@@ -51,7 +52,8 @@ try {
   check(!/Infinity|NaN/.test(lt.tps), `a late page's first ticks/s reads "${lt.tps}", not Infinity`);
   await late.close();
   await page.screenshot({ path: shot });
-  check(true, `screenshot ${shot}`);
+  const png = readFileSync(shot);
+  check(png.length > 1000 && png.subarray(1, 4).toString() === "PNG", `screenshot ${shot} (${statSync(shot).size} bytes of PNG)`);
   // A recording with a broken line: the page says so instead of going blank.
   const r = await browser.newPage();
   await r.goto(replay);
@@ -66,7 +68,8 @@ try {
   const ri = await r.evaluate(() => document.getElementById("info").textContent);
   check(/group: ignorant/.test(ri), `a selected robot names its group: "${ri.split("\n").slice(0, 2).join(" / ")}"`);
   await r.waitForFunction(() => window.viewer.ended, null, { timeout: 30000 });
-  check(true, "the end of a run is shown on the page");
+  const endText = await r.evaluate(() => document.getElementById("banner").textContent);
+  check(/the run ended at tick \d+/.test(endText), `the end of a run is shown on the page: "${endText}"`);
   // 1 000 robots, replayed at 30 frames/s: every frame reaches the page.
   const g = await browser.newPage();
   const t0 = Date.now();

@@ -153,7 +153,7 @@ fn run(tmp: &Path, certs: &TlsDir, name: &str, hostile: bool) -> Outcome {
     let world_sec = Security::Tls(Tls {
         dir: certs.clone(),
         me: Identity::World,
-        guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10, hubs: false }),
+        guard: Some(ikt_net::tls::Guard { keys: keys.clone(), robots: 10, hubs: vec![] }),
     });
     let out = tmp.join(name);
     let log = tmp.join(format!("{name}.log"));

@@ -25,7 +25,13 @@ fn smoke() -> PathBuf {
 }
 
 fn write_certs(dir: &Path, robots: u16) -> TlsDir {
-    certs::write(&CertsArgs { dir: dir.to_path_buf(), robots, hosts: vec![], hubs: vec![0, 5] }).expect("certificates");
+    certs::write(&CertsArgs {
+        dir: dir.to_path_buf(),
+        robots,
+        hosts: vec![],
+        hubs: ikt_wire::hub::HubRange::parse_list("0-4,5-9").unwrap(),
+    })
+    .expect("certificates");
     TlsDir::new(dir)
 }
 
@@ -46,7 +52,7 @@ fn only_a_certificate_of_the_run_ca_joins() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = write_certs(&tmp.path().join("certs"), 4);
     let keys = Keys::new(RunName::new("trust-join").unwrap());
-    let guard = Guard { keys: keys.clone(), robots: 4, hubs: false };
+    let guard = Guard { keys: keys.clone(), robots: 4, hubs: vec![] };
     let plain = Security::Plain;
     let hub_sec = tls(&dir, Identity::World, Some(guard));
     let hub = ZenohTransport::open(
@@ -182,7 +188,7 @@ fn attacked_run(tmp: &Path, name: &str, certs: Option<&TlsDir>) -> (serde_json::
     let run = format!("{name}-{}", std::process::id());
     let keys = Keys::new(RunName::new(&run).unwrap());
     let world_sec = match certs {
-        Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10, hubs: false })),
+        Some(d) => tls(d, Identity::World, Some(Guard { keys: keys.clone(), robots: 10, hubs: vec![] })),
         None => Security::Plain,
     };
     let out = tmp.join(name);
@@ -420,7 +426,11 @@ fn hub_5s_certificate_cannot_send_or_hear_hub_0s_batches() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = write_certs(&tmp.path().join("certs"), 10);
     let keys = Keys::new(RunName::new("trust-hubs").unwrap());
-    let sec = tls(&dir, Identity::World, Some(Guard { keys: keys.clone(), robots: 10, hubs: true }));
+    let sec = tls(
+        &dir,
+        Identity::World,
+        Some(Guard { keys: keys.clone(), robots: 10, hubs: ikt_wire::hub::HubRange::parse_list("0-4,5-9").unwrap() }),
+    );
     let world = ZenohTransport::open(
         keys.clone(),
         Role::Router,
@@ -432,7 +442,7 @@ fn hub_5s_certificate_cannot_send_or_hear_hub_0s_batches() {
     let ups: Arc<std::sync::Mutex<Vec<Key>>> = Arc::default();
     let u = ups.clone();
     let _ups = world.subscribe(Pattern::AllHubUp, Box::new(move |k, _| u.lock().unwrap().push(k))).unwrap();
-    let hub_sec = tls(&dir, Identity::Hub(ikt_wire::HubId(5)), None);
+    let hub_sec = tls(&dir, Identity::Hub("5-9".parse().unwrap()), None);
     let hub = ZenohTransport::open(
         keys.clone(),
         Role::Client,

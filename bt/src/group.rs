@@ -79,7 +79,13 @@ fn whole(reason: String) -> GroupTreeError {
 
 /// The line and column of a byte offset.
 fn line_col(text: &str, at: usize) -> (usize, usize) {
-    let before = &text[..at.min(text.len())];
+    // An offset past the end or inside a character (a size bound cuts
+    // anywhere) counts from the character it falls in.
+    let mut at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = text.get(..at).unwrap_or_default();
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, col)
@@ -208,6 +214,19 @@ mod tests {
         let xml = export::to_btcpp(&whole, "multi");
         assert_eq!(Format::guess(&xml), Format::Xml);
         assert_eq!(items_from_text(&xml, Format::Xml).unwrap(), multi);
+    }
+
+    /// A too-long tree is cut at a byte bound that may fall inside a
+    /// character: the position is still given, from that character.
+    #[test]
+    fn a_size_error_inside_a_multi_byte_character_gives_a_position() {
+        let text = format!("x{}", "\u{e9}".repeat(40_000));
+        let e = items_from_text(&text, Format::StringBt).unwrap_err();
+        let (line, col) = e.at.expect("a position");
+        assert_eq!(line, 1);
+        assert!(col > 1 && col <= 1 + stringbt::MAX_BYTES / 2 + 1, "column {col}");
+        assert_eq!(line_col("a\u{e9}b", 2), (1, 2), "inside the e-acute: its column");
+        assert_eq!(line_col("ab", 99), (1, 3), "past the end: the end");
     }
 
     #[test]

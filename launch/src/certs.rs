@@ -21,10 +21,11 @@ pub struct CertsArgs {
     /// Host names or IP addresses the hub (world or router) is reached at, besides localhost and 127.0.0.1
     #[arg(long = "host")]
     pub hosts: Vec<String>,
-    /// Host hubs to write a certificate for, by id (a hub's id is its first
-    /// robot: `--hub 0 --hub 20` for hubs serving 0-19 and 20-39)
+    /// Host hubs to write a certificate for, by the robots each serves
+    /// (`--hub 0-19 --hub 20-39`): the certificate names its range, and a
+    /// world holds the hub to it
     #[arg(long = "hub", value_delimiter = ',')]
-    pub hubs: Vec<u16>,
+    pub hubs: Vec<ikt_wire::hub::HubRange>,
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -58,7 +59,7 @@ pub fn write(a: &CertsArgs) -> Result<usize, String> {
     let issuer = Issuer::new(ca, ca_key);
     let mut who = vec![Identity::World, Identity::Router, Identity::Observer];
     who.extend((0..a.robots).map(|r| Identity::Robot(RobotId(r))));
-    who.extend(a.hubs.iter().map(|h| Identity::Hub(ikt_wire::HubId(*h))));
+    who.extend(a.hubs.iter().map(|h| Identity::Hub(*h)));
     let mut hub_names = vec!["localhost".to_string(), "127.0.0.1".to_string()];
     hub_names.extend(a.hosts.iter().cloned());
     for w in &who {

@@ -63,8 +63,8 @@ fn run(a: &HostArgs) -> Result<(), String> {
     let keys = Keys::new(RunName::new(&a.run)?);
     let range = a.robots_from..=a.robots_to;
     let clients = range.len();
-    let hub = ikt_wire::HubId(a.robots_from);
-    let guard = ikt_net::tls::Guard { keys: keys.clone(), robots: a.robots_to.saturating_add(1), hubs: false };
+    let hub = ikt_wire::hub::HubRange::new(a.robots_from, a.robots_to)?;
+    let guard = ikt_net::tls::Guard { keys: keys.clone(), robots: a.robots_to.saturating_add(1), hubs: vec![] };
     let local_sec = Security::from_option(a.tls.as_deref(), Identity::Hub(hub), Some(guard));
     let up_sec = Security::from_option(a.tls.as_deref(), Identity::Hub(hub), None);
     let listen = a.listen.clone().unwrap_or_else(|| loopback_any(&local_sec));

@@ -101,7 +101,8 @@ fn drive_mem_hubs(
 ) -> Result<RunResult, String> {
     let n = scenario.robots.total() as u16;
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::counted(bus));
-    let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw).map_err(|e| e.to_string())?);
+    let plan = ikt_net::hublink::HubPlan { robots: n, ranges: Some(relay::split_ranges(n, hosts)?) };
+    let link: Arc<dyn Transport> = Arc::new(HubLink::new(tw, plan).map_err(|e| e.to_string())?);
     let world = server::start(link, scenario, opts, false).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     let mut relays = Vec::new();

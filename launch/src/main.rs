@@ -74,9 +74,10 @@ struct RouterArgs {
     /// How many robots the run has (with --tls)
     #[arg(long)]
     robots: Option<u16>,
-    /// Host hubs (`ikt host`) take part (with --tls): each may send its batches
-    #[arg(long)]
-    hubs: bool,
+    /// Host hubs (`ikt host`) take part (with --tls), for these robots each
+    /// (`0-19,20-39`): only those hubs' certificates may send their batches
+    #[arg(long, value_parser = ikt_world::cli::parse_hub_ranges)]
+    hub_ranges: Option<ikt_world::cli::HubRanges>,
 }
 
 #[derive(Subcommand)]
@@ -155,7 +156,9 @@ fn router(a: &RouterArgs) -> i32 {
     let e = Endpoints { listen: a.listen.clone(), connect: vec![] };
     let guard = match (&a.run, a.robots) {
         (Some(run), Some(robots)) => match RunName::new(run) {
-            Ok(r) => Some(Guard { keys: Keys::new(r), robots, hubs: a.hubs }),
+            Ok(r) => {
+                Some(Guard { keys: Keys::new(r), robots, hubs: a.hub_ranges.clone().map(|r| r.0).unwrap_or_default() })
+            }
             Err(e) => {
                 eprintln!("ikt router: {e}");
                 return 2;

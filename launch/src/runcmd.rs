@@ -365,12 +365,11 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
     let run = &args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), sc.seed));
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", sc.name, sc.seed)));
     let n = sc.robots.total() as u16;
-    let hubs: Vec<Identity> = match args.hosts {
-        Some(k) => {
-            ikt_net::relay::split(n, k)?.into_iter().map(|r| Identity::Hub(ikt_wire::HubId(*r.start()))).collect()
-        }
+    let ranges = match args.hosts {
+        Some(k) => ikt_net::relay::split_ranges(n, k)?,
         None => vec![],
     };
+    let hubs: Vec<Identity> = ranges.iter().map(|r| Identity::Hub(*r)).collect();
     check_tls(
         args.tls.as_deref(),
         [Identity::World].into_iter().chain((0..n).map(|r| Identity::Robot(RobotId(r)))).chain(hubs),
@@ -399,8 +398,10 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
     if let Some(d) = &args.tls {
         wc.arg("--tls").arg(d);
     }
-    if args.hosts.is_some() {
-        wc.arg("--hubs");
+    if !ranges.is_empty() {
+        // The world knows each hub's robots before tick 0.
+        let list: Vec<String> = ranges.iter().map(|r| r.to_string()).collect();
+        wc.args(["--hub-ranges", &list.join(",")]);
     }
     let mut world = Proc::spawn("world-server".into(), wc, true).map_err(|e| format!("spawn world-server: {e}"))?;
     let stdout = world.take_stdout().ok_or("the world-server's output is not piped")?;

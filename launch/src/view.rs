@@ -82,7 +82,8 @@ impl Hub {
     fn remember(&self, v: &serde_json::Value) {
         let mut trees = self.trees.lock().unwrap_or_else(|e| e.into_inner());
         for t in v["trees"].as_array().into_iter().flatten() {
-            if let Some(id) = t["id"].as_u64() {
+            // Robot ids are u16: the map holds at most one tree each.
+            if let Some(id) = t["id"].as_u64().filter(|id| *id <= u16::MAX as u64) {
                 trees.insert(id, t.clone());
             }
         }
@@ -198,11 +199,14 @@ pub fn start(
     let listener = rt
         .block_on(tokio::net::TcpListener::bind(("127.0.0.1", port)))
         .map_err(|e| format!("cannot listen on 127.0.0.1:{port}: {e}"))?;
-    let url = format!("http://{}/", listener.local_addr().map_err(|e| e.to_string())?);
+    let local = listener.local_addr().map_err(|e| e.to_string())?;
+    let url = format!("http://{local}/");
+    let own = Arc::new(OwnAddress::new(local.port()));
     let app = Router::new()
         .route("/", get(|| async { Html(PAGE) }))
         .route("/ws", get(ws_handler))
         .route("/stats", get(stats))
+        .layer(axum::middleware::from_fn_with_state(own, same_origin))
         .with_state(hub.clone());
     rt.spawn(async move {
         let _ = axum::serve(listener, app).await;
@@ -212,6 +216,41 @@ pub fn start(
         rt.spawn(async move { replay_loop(h).await });
     }
     Ok(Viewer { rt: Some(rt), _sub: sub, _transport: transport, url })
+}
+
+/// The names the viewer is reached by: its own address only.
+struct OwnAddress {
+    hosts: [String; 2],
+    origins: [String; 2],
+}
+
+impl OwnAddress {
+    fn new(port: u16) -> OwnAddress {
+        let hosts = [format!("127.0.0.1:{port}"), format!("localhost:{port}")];
+        let origins = [format!("http://{}", hosts[0]), format!("http://{}", hosts[1])];
+        OwnAddress { hosts, origins }
+    }
+}
+
+/// Refuse a request whose `Host` is not the viewer's own address (DNS
+/// rebinding: a foreign name resolved to 127.0.0.1) or whose `Origin`, when
+/// a browser sends one, is not the viewer's own page (any other page open in
+/// the operator's browser could otherwise read the run's frames and drive
+/// the replay over `/ws`).
+async fn same_origin(
+    State(own): State<Arc<OwnAddress>>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    let h = req.headers();
+    let header = |name: axum::http::header::HeaderName| h.get(name).map(|v| v.to_str().unwrap_or("\u{fffd}"));
+    let host_ok = header(axum::http::header::HOST).is_some_and(|v| own.hosts.iter().any(|o| o == v));
+    let origin_ok = header(axum::http::header::ORIGIN).is_none_or(|v| own.origins.iter().any(|o| o == v));
+    if host_ok && origin_ok {
+        next.run(req).await
+    } else {
+        (axum::http::StatusCode::FORBIDDEN, "the viewer answers its own page only\n").into_response()
+    }
 }
 
 async fn replay_loop(hub: Arc<Hub>) {
@@ -334,9 +373,14 @@ mod tests {
     }
 
     fn get(v: &Viewer, path: &str) -> (String, String) {
+        get_with(v, path, &format!("Host: {}\r\n", addr(v)))
+    }
+
+    /// A GET with exactly these headers (each ending in CRLF).
+    fn get_with(v: &Viewer, path: &str, headers: &str) -> (String, String) {
         let mut s = TcpStream::connect(addr(v)).unwrap();
         s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-        write!(s, "GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").unwrap();
+        write!(s, "GET {path} HTTP/1.1\r\n{headers}Connection: close\r\n\r\n").unwrap();
         let mut text = String::new();
         s.read_to_string(&mut text).unwrap();
         let (head, body) = text.split_once("\r\n\r\n").unwrap();
@@ -348,18 +392,26 @@ mod tests {
 
     impl Ws {
         fn open(v: &Viewer) -> Ws {
+            let origin = format!("Origin: http://{}\r\n", addr(v));
+            Ws::open_with(v, &format!("Host: {}\r\n", addr(v)), &origin).expect("the viewer's own page is let in")
+        }
+
+        /// The upgrade with these Host and Origin lines; the status line when refused.
+        fn open_with(v: &Viewer, host: &str, origin: &str) -> Result<Ws, String> {
             let mut s = TcpStream::connect(addr(v)).unwrap();
             s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
             write!(
                 s,
-                "GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+                "GET /ws HTTP/1.1\r\n{host}{origin}Upgrade: websocket\r\nConnection: Upgrade\r\n\
                  Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
             )
             .unwrap();
             let mut r = BufReader::new(s);
             let mut status = String::new();
             r.read_line(&mut status).unwrap();
-            assert!(status.starts_with("HTTP/1.1 101"), "{status}");
+            if !status.starts_with("HTTP/1.1 101") {
+                return Err(status);
+            }
             loop {
                 let mut l = String::new();
                 r.read_line(&mut l).unwrap();
@@ -367,7 +419,7 @@ mod tests {
                     break;
                 }
             }
-            Ws(r)
+            Ok(Ws(r))
         }
 
         fn recv(&mut self) -> String {
@@ -404,6 +456,32 @@ mod tests {
     /// A replay over the real server: the page, /stats, and the WebSocket's
     /// hello, every frame in order (a broken one as it is, for the page's
     /// banner), and a seek.
+    /// Another web page open in the operator's browser (a foreign Origin),
+    /// or a foreign name resolved to 127.0.0.1 (DNS rebinding: a foreign
+    /// Host), gets neither the page nor the run's frames.
+    #[test]
+    fn a_foreign_origin_or_host_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("telemetry.jsonl"), r#"{"tick":0,"robots":[]}"#).unwrap();
+        let v = start(None, None, Some(dir.path()), 0, &Security::Plain).unwrap();
+        let host = format!("Host: {}\r\n", addr(&v));
+        let port = addr(&v).rsplit(':').next().unwrap().to_string();
+        let evil = "Origin: http://evil.example\r\n";
+        let status = Ws::open_with(&v, &host, evil).err().expect("a foreign Origin is refused");
+        assert!(status.contains("403"), "{status}");
+        let status = Ws::open_with(&v, "Host: evil.example\r\n", "").err().expect("a foreign Host is refused");
+        assert!(status.contains("403"), "{status}");
+        assert!(get_with(&v, "/", &format!("{host}{evil}")).0.contains("403"));
+        assert!(get_with(&v, "/", "Host: rebound.example:80\r\n").0.contains("403"));
+        let none = get_with(&v, "/stats", "").0;
+        assert!(!none.contains("200"), "no Host at all: {none}");
+        // Its own names, with or without an Origin, are let in.
+        assert!(get_with(&v, "/", &format!("Host: localhost:{port}\r\n")).0.contains("200"));
+        let own = format!("Origin: http://localhost:{port}\r\n");
+        assert!(Ws::open_with(&v, &format!("Host: localhost:{port}\r\n"), &own).is_ok());
+        assert!(Ws::open_with(&v, &host, "").is_ok(), "a client that sends no Origin (not a browser)");
+    }
+
     #[test]
     fn a_replay_serves_the_page_stats_and_every_frame_over_the_websocket() {
         let dir = tempfile::tempdir().unwrap();

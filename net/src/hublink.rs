@@ -15,14 +15,20 @@
 //! action and before its own sample k+1, which is when it needs it; zenoh's
 //! declarations between routers play no part (see ARCHITECTURE.md).
 //!
-//! Trust: a hub speaks for the robots whose presence it reported first. An
-//! item naming a robot bound to another hub, an undecodable chunk, or a chunk
-//! whose hub differs from its key is counted (`foreign_messages`) and dropped.
+//! Trust: a hub speaks only for its range. The range is known before tick
+//! 0 — planned (`--hub-ranges`; under TLS the hub's certificate names it, and
+//! only a planned range's certificate may send) or, without a plan, taken
+//! from the hub's first [`Up::Claim`], overlapping claims refused. Presence,
+//! actions, radio and `Gone` for an id outside the hub's range, or at or
+//! above the robot count, are refused and counted under that hub
+//! ([`HubRefusals`]), never forwarded; so is an undecodable chunk or one
+//! whose hub differs from its key. Radio forwarding to other hubs is capped
+//! per robot and per hub between two flushes.
 
 use crate::transport::{
     Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, Transport, TransportError,
 };
-use ikt_wire::hub::{self, Down, DownChunk, Up};
+use ikt_wire::hub::{self, Down, DownChunk, HubRange, HubRefusals, Up};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::MAX_RADIO_PER_TICK;
 use ikt_wire::{HubId, RobotId};
@@ -34,6 +40,18 @@ use std::sync::{Arc, Mutex, RwLock};
 /// Radio messages one robot may have forwarded between two flushes (two
 /// ticks' worth): a robot that floods costs other hosts no more than that.
 const MAX_FORWARD_PER_ROBOT: u16 = 2 * MAX_RADIO_PER_TICK;
+/// Bytes one hub may have forwarded between two flushes, whatever its
+/// robots: what one host can push into every other host's down batch.
+pub const MAX_FORWARD_BYTES_PER_HUB: usize = 16 * 1024 * 1024;
+
+/// Who may speak for which robots.
+#[derive(Clone, Debug)]
+pub struct HubPlan {
+    /// Robots `0..robots` take part; an id at or above it is made up.
+    pub robots: u16,
+    /// The hubs' ranges, if known before the run (else each hub's first claim).
+    pub ranges: Option<Vec<HubRange>>,
+}
 
 #[derive(Default)]
 struct Routes {
@@ -45,7 +63,9 @@ struct Routes {
 
 #[derive(Default)]
 struct State {
-    /// Which hub speaks for a robot.
+    /// Each hub's range: planned, or its first claim.
+    ranges: BTreeMap<HubId, HubRange>,
+    /// Which hub speaks for a robot (present now).
     bound: HashMap<RobotId, HubId>,
     /// How many robots each hub speaks for (the hubs radio is forwarded to).
     served: BTreeMap<HubId, usize>,
@@ -53,12 +73,20 @@ struct State {
     down: BTreeMap<HubId, Vec<Down>>,
     /// Radio forwarded per sender since the last flush.
     forwarded: HashMap<RobotId, u16>,
+    /// Radio bytes forwarded per hub since the last flush.
+    forwarded_bytes: HashMap<HubId, usize>,
+    /// What each hub had refused.
+    refused: BTreeMap<HubId, HubRefusals>,
+    /// Chunks on a key that names no hub id a plan has (counted apart: no hub to blame).
+    unplanned: u64,
 }
 
 struct Inner {
     under: Arc<dyn Transport>,
+    plan: HubPlan,
     routes: RwLock<Routes>,
     state: Mutex<State>,
+    /// Everything refused (the sum of `State::refused` and `unplanned`), read without the lock.
     refused: AtomicU64,
 }
 
@@ -68,13 +96,29 @@ pub struct HubLink {
     _subs: Vec<Subscription>,
 }
 
+/// Why an item was refused.
+#[derive(Clone, Copy)]
+enum Why {
+    BadChunk,
+    BadClaim,
+    Foreign,
+    Unknown,
+    NotPresent,
+    OverCap,
+}
+
 impl HubLink {
     /// Listen for hubs on `under` (the world's session): their up batches and tokens.
-    pub fn new(under: Arc<dyn Transport>) -> Result<HubLink, TransportError> {
+    pub fn new(under: Arc<dyn Transport>, plan: HubPlan) -> Result<HubLink, TransportError> {
+        let mut st = State::default();
+        for r in plan.ranges.iter().flatten() {
+            st.ranges.insert(r.hub(), *r);
+        }
         let inner = Arc::new(Inner {
             under: under.clone(),
+            plan,
             routes: RwLock::default(),
-            state: Mutex::default(),
+            state: Mutex::new(st),
             refused: AtomicU64::new(0),
         });
         let i = inner.clone();
@@ -112,10 +156,6 @@ impl Inner {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    fn refuse(&self) {
-        self.refused.fetch_add(1, Ordering::Relaxed);
-    }
-
     fn presence(&self, who: Presence, alive: bool) {
         let routes = self.routes.read().unwrap_or_else(|e| e.into_inner());
         for (_, cb) in &routes.presence {
@@ -123,34 +163,78 @@ impl Inner {
         }
     }
 
+    /// May hub `h` speak for `r` now? If not, counted under `h` and false.
+    fn check(&self, st: &mut State, h: HubId, r: RobotId, must_be_present: bool) -> bool {
+        let why = if r.0 >= self.plan.robots {
+            Some(Why::Unknown)
+        } else if !st.ranges.get(&h).is_some_and(|g| g.contains(r)) {
+            Some(Why::Foreign)
+        } else if must_be_present && st.bound.get(&r) != Some(&h) {
+            Some(Why::NotPresent)
+        } else {
+            None
+        };
+        match why {
+            Some(w) => {
+                st.refuse(h, w);
+                self.refused.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+            None => true,
+        }
+    }
+
     fn on_up(&self, h: HubId, payload: &[u8]) {
         let chunk = match hub::decode_up(payload) {
             Ok(c) if c.hub == h => c,
-            _ => return self.refuse(),
+            _ => {
+                let mut st = self.lock();
+                if self.plan.ranges.is_some() && !st.ranges.contains_key(&h) {
+                    st.unplanned += 1;
+                } else {
+                    st.refuse(h, Why::BadChunk);
+                }
+                self.refused.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
         };
         for item in chunk.items {
             match item {
+                Up::Claim(range) => {
+                    let mut st = self.lock();
+                    let ok = range.hub() == h
+                        && match st.ranges.get(&h) {
+                            Some(g) => *g == range,
+                            None => {
+                                self.plan.ranges.is_none()
+                                    && range.last().0 < self.plan.robots
+                                    && !st.ranges.values().any(|g| g.overlaps(range))
+                            }
+                        };
+                    if ok {
+                        st.ranges.insert(h, range);
+                    } else {
+                        st.refuse(h, Why::BadClaim);
+                        self.refused.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
                 Up::Present(r) => {
                     let mine = {
                         let mut st = self.lock();
-                        match st.bound.get(&r) {
-                            Some(g) => *g == h,
-                            None => {
-                                st.bind(r, h);
-                                true
-                            }
+                        let ok = self.check(&mut st, h, r, false);
+                        if ok && !st.bound.contains_key(&r) {
+                            st.bind(r, h);
                         }
+                        ok
                     };
                     if mine {
                         self.presence(Presence::Robot(r), true)
-                    } else {
-                        self.refuse()
                     }
                 }
                 Up::Gone(r) => {
                     let mine = {
                         let mut st = self.lock();
-                        let mine = st.bound.get(&r) == Some(&h);
+                        let mine = self.check(&mut st, h, r, true);
                         if mine {
                             st.unbind(r);
                         }
@@ -158,13 +242,10 @@ impl Inner {
                     };
                     if mine {
                         self.presence(Presence::Robot(r), false)
-                    } else {
-                        self.refuse()
                     }
                 }
                 Up::Act(r, bytes) => {
-                    if self.lock().bound.get(&r) != Some(&h) {
-                        self.refuse();
+                    if !self.check(&mut self.lock(), h, r, true) {
                         continue;
                     }
                     let routes = self.routes.read().unwrap_or_else(|e| e.into_inner());
@@ -176,19 +257,22 @@ impl Inner {
                     let key = rk.key();
                     {
                         let mut st = self.lock();
-                        if st.bound.get(&rk.sender) != Some(&h) {
-                            drop(st);
-                            self.refuse();
+                        if !self.check(&mut st, h, rk.sender, true) {
                             continue;
                         }
-                        let n = st.forwarded.entry(rk.sender).or_default();
-                        if *n < MAX_FORWARD_PER_ROBOT {
-                            *n += 1;
+                        let n = st.forwarded.get(&rk.sender).copied().unwrap_or(0);
+                        let b = st.forwarded_bytes.get(&h).copied().unwrap_or(0);
+                        if n < MAX_FORWARD_PER_ROBOT && b + bytes.len() <= MAX_FORWARD_BYTES_PER_HUB {
+                            st.forwarded.insert(rk.sender, n + 1);
+                            st.forwarded_bytes.insert(h, b + bytes.len());
                             // To every other hub that serves a robot, ahead of its next samples.
                             let others: Vec<HubId> = st.down_targets(h);
                             for g in others {
                                 st.down.entry(g).or_default().push(Down::Radio(rk, bytes.clone()));
                             }
+                        } else {
+                            st.refuse(h, Why::OverCap);
+                            self.refused.fetch_add(1, Ordering::Relaxed);
                         }
                     }
                     let routes = self.routes.read().unwrap_or_else(|e| e.into_inner());
@@ -232,6 +316,7 @@ impl Inner {
         let batches: Vec<(HubId, Vec<Down>)> = {
             let mut st = self.lock();
             st.forwarded.clear();
+            st.forwarded_bytes.clear();
             std::mem::take(&mut st.down).into_iter().filter(|(_, v)| !v.is_empty()).collect()
         };
         for (h, items) in batches {
@@ -266,6 +351,19 @@ impl State {
                 }
             }
         }
+    }
+
+    fn refuse(&mut self, h: HubId, why: Why) {
+        let c = self.refused.entry(h).or_default();
+        let n = match why {
+            Why::BadChunk => &mut c.bad_chunks,
+            Why::BadClaim => &mut c.bad_claims,
+            Why::Foreign => &mut c.foreign_robots,
+            Why::Unknown => &mut c.unknown_robots,
+            Why::NotPresent => &mut c.not_present,
+            Why::OverCap => &mut c.over_cap,
+        };
+        *n += 1;
     }
 }
 
@@ -329,6 +427,10 @@ impl Transport for HubLink {
 
     fn foreign_messages(&self) -> u64 {
         self.inner.under.foreign_messages() + self.inner.refused.load(Ordering::Relaxed)
+    }
+
+    fn hub_refusals(&self) -> BTreeMap<HubId, HubRefusals> {
+        self.inner.lock().refused.clone()
     }
 
     fn flush(&self) {

@@ -16,7 +16,7 @@
 //! outside the hub's range, is counted and dropped.
 
 use crate::transport::{Outlet, Subscription, Token, Transport, TransportError};
-use ikt_wire::hub::{self, Down, RadioKey, Up, UpChunk};
+use ikt_wire::hub::{self, Down, HubRange, RadioKey, Up, UpChunk};
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::MAX_RADIO_PER_TICK;
 use ikt_wire::{HubId, RobotId};
@@ -44,6 +44,10 @@ impl RelayOptions {
     pub fn hub(&self) -> HubId {
         HubId(*self.robots.start())
     }
+    /// The range it claims (`None` for an empty one).
+    pub fn range(&self) -> Option<HubRange> {
+        HubRange::new(*self.robots.start(), *self.robots.end()).ok()
+    }
 }
 
 /// A relay's counts (printed by `ikt host` at the end).
@@ -63,6 +67,10 @@ pub struct RelayStats {
     pub dropped: u64,
     /// Batches sent because `flush_after` passed, not because every robot acted.
     pub timed_flushes: u64,
+    /// Robots no longer waited for after [`STRIKES`] timed flushes in a row without acting.
+    pub waived: u64,
+    /// Presence of a robot whose token had gone (a robot gone never rejoins), refused.
+    pub rejoins_refused: u64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,11 +85,23 @@ struct St {
     since: Option<Instant>,
     live: BTreeSet<RobotId>,
     acted: BTreeSet<RobotId>,
+    /// Live robots no longer waited for: silent at `STRIKES` timed flushes in a row (hung, token kept).
+    waived: BTreeSet<RobotId>,
+    /// Timed flushes each live robot has missed in a row.
+    strikes: HashMap<RobotId, u32>,
+    /// Robots whose token went: a robot gone never rejoins the run.
+    gone: BTreeSet<RobotId>,
     items: HashMap<RobotId, u16>,
     world: WorldSeen,
     /// A presence change is pending (sent within [`PRESENCE_DELAY`] with a timer, at once without).
     presence: bool,
+    /// This world has had the hub's claim (sent ahead of the first batch to each world seen).
+    claimed: bool,
 }
+
+/// Timed flushes in a row a live robot may miss before the hub stops
+/// waiting for it (the world's `timing.strikes` does the same for the run).
+pub const STRIKES: u32 = 3;
 
 /// How long a presence change may wait to share a batch with others (a
 /// thousand robots joining make a few batches, not a thousand).
@@ -96,6 +116,8 @@ struct Counts {
     refused: AtomicU64,
     dropped: AtomicU64,
     timed: AtomicU64,
+    waived: AtomicU64,
+    rejoins: AtomicU64,
 }
 
 struct Shared {
@@ -135,10 +157,11 @@ impl Shared {
         self.opts.robots.contains(&r.0)
     }
 
-    /// Queue an item of robot `r`, within its cap.
+    /// Queue an item of robot `r`, within its cap and the payload bound
+    /// (checked here, not when the batch is cut: nothing oversized is held).
     fn push(&self, st: &mut St, r: RobotId, item: Up) {
         let n = st.items.entry(r).or_default();
-        if *n >= MAX_ITEMS_PER_ROBOT {
+        if *n >= MAX_ITEMS_PER_ROBOT || hub::up_len(&item) > ikt_wire::codec::MAX_PAYLOAD {
             add(&self.n.dropped, 1);
             return;
         }
@@ -153,11 +176,18 @@ impl Shared {
         if st.world != WorldSeen::Up || st.pending.is_empty() {
             return;
         }
-        let complete = !st.live.is_empty() && st.acted.len() >= st.live.len();
+        let awaited = st.live.len() - st.waived.len();
+        let complete = awaited > 0 && st.acted.len() >= awaited;
         if !complete && !force {
             return;
         }
-        let items = std::mem::take(&mut st.pending);
+        let mut items = std::mem::take(&mut st.pending);
+        if !st.claimed {
+            st.claimed = true;
+            if let Some(r) = self.opts.range() {
+                items.insert(0, Up::Claim(r));
+            }
+        }
         st.presence = false;
         st.acted.clear();
         st.items.clear();
@@ -172,11 +202,29 @@ impl Shared {
         }
     }
 
+    /// A timed flush is due: each live robot still silent has a strike; at
+    /// `STRIKES` in a row the hub stops waiting for it (until it acts).
+    fn strike_silent(&self, st: &mut St) {
+        let silent: Vec<RobotId> =
+            st.live.iter().filter(|r| !st.acted.contains(r) && !st.waived.contains(r)).copied().collect();
+        for r in silent {
+            let n = st.strikes.entry(r).or_default();
+            *n += 1;
+            if *n >= STRIKES {
+                tracing::warn!("hub: robot {r} silent at {STRIKES} flushes in a row: no longer waited for");
+                st.waived.insert(r);
+                add(&self.n.waived, 1);
+            }
+        }
+    }
+
     fn on_act(&self, r: RobotId, payload: &[u8]) {
         let mut st = self.lock();
         self.push(&mut st, r, Up::Act(r, ByteBuf::from(payload)));
         if st.live.contains(&r) {
             st.acted.insert(r);
+            st.strikes.remove(&r);
+            st.waived.remove(&r);
         }
         self.maybe_flush(&mut st, false);
     }
@@ -199,11 +247,20 @@ impl Shared {
         }
         let mut st = self.lock();
         if alive {
+            if st.gone.contains(&r) {
+                add(&self.n.rejoins, 1);
+                return;
+            }
             st.live.insert(r);
             self.push(&mut st, r, Up::Present(r));
         } else {
-            st.live.remove(&r);
+            if !st.live.remove(&r) {
+                return;
+            }
             st.acted.remove(&r);
+            st.waived.remove(&r);
+            st.strikes.remove(&r);
+            st.gone.insert(r);
             self.push(&mut st, r, Up::Gone(r));
         }
         st.presence = true;
@@ -237,6 +294,8 @@ impl Shared {
         {
             let mut st = self.lock();
             st.world = if alive { WorldSeen::Up } else { WorldSeen::Gone };
+            // A world that comes (again) hears the claim first.
+            st.claimed = false;
             // What waited for the world (robots present before it) goes now.
             self.maybe_flush(&mut st, true);
         }
@@ -272,6 +331,11 @@ pub fn split(n: u16, hosts: u16) -> Result<Vec<RangeInclusive<u16>>, String> {
     Ok((0..k).map(|j| (j * n / k) as u16..=(((j + 1) * n / k) - 1) as u16).collect())
 }
 
+/// `split` as the hub ranges it gives (what the world is told to expect).
+pub fn split_ranges(n: u16, hosts: u16) -> Result<Vec<HubRange>, String> {
+    split(n, hosts)?.into_iter().map(|r| HubRange::new(*r.start(), *r.end())).collect()
+}
+
 /// Start a relay. `timer` runs its thread (real networks: the flush timer, and
 /// declarations kept out of zenoh's callbacks); the in-memory bus needs none.
 pub fn start(
@@ -295,9 +359,13 @@ pub fn start(
             since: None,
             live: BTreeSet::new(),
             acted: BTreeSet::new(),
+            waived: BTreeSet::new(),
+            strikes: HashMap::new(),
+            gone: BTreeSet::new(),
             items: HashMap::new(),
             world: WorldSeen::NotYet,
             presence: false,
+            claimed: false,
         }),
         world_token: Mutex::new(None),
         cv: Condvar::new(),
@@ -331,6 +399,7 @@ pub fn start(
                 if st.world == WorldSeen::Up {
                     if waited.is_some_and(|w| w >= sh.opts.flush_after) {
                         add(&sh.n.timed, 1);
+                        sh.strike_silent(&mut st);
                         sh.maybe_flush(&mut st, true);
                     } else if st.presence && waited.is_some_and(|w| w >= PRESENCE_DELAY) {
                         sh.maybe_flush(&mut st, true);
@@ -356,6 +425,8 @@ impl RelayHandle {
             refused: g(&n.refused),
             dropped: g(&n.dropped),
             timed_flushes: g(&n.timed),
+            waived: g(&n.waived),
+            rejoins_refused: g(&n.rejoins),
         }
     }
 
@@ -387,7 +458,7 @@ mod tests {
     use crate::mem::{MemBus, MemTransport};
     use ikt_wire::cells::Cell;
     use ikt_wire::codec::encode;
-    use ikt_wire::hub::DownChunk;
+    use ikt_wire::hub::{DownChunk, HubRange};
     use ikt_wire::keys::RadioKind;
 
     type Log = Arc<Mutex<Vec<String>>>;
@@ -425,7 +496,11 @@ mod tests {
         let _a = t.declare_presence(Presence::Robot(RobotId(10))).unwrap();
         assert!(log.lock().unwrap().is_empty(), "no world yet: held");
         let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
-        assert_eq!(*log.lock().unwrap(), ["[Present(RobotId(10))]"]);
+        // The hub's claim of its range comes first, once.
+        assert_eq!(
+            *log.lock().unwrap(),
+            ["[Claim(HubRange { first: RobotId(10), last: RobotId(12) }), Present(RobotId(10))]"]
+        );
         let _b = t.declare_presence(Presence::Robot(RobotId(11))).unwrap();
         assert_eq!(log.lock().unwrap().len(), 2, "presence is not held for a batch");
         // A robot outside the range is not this hub's to speak for.
@@ -481,7 +556,11 @@ mod tests {
         // at most 64 radio messages and one action a tick, well under it).
         act(&local, 10);
         assert_eq!(h.stats().dropped, 1000 - cap + 1);
-        assert_eq!(h.stats().up_items, 2 + cap + 1, "two presences, the capped radio, robot 11's action");
+        assert_eq!(
+            h.stats().up_items,
+            1 + 2 + cap + 1,
+            "the claim, two presences, the capped radio, robot 11's action"
+        );
         assert_eq!(log.lock().unwrap().len(), 3);
     }
 
@@ -549,7 +628,8 @@ mod tests {
     fn a_hub_link_binds_robots_to_their_hub_and_forwards_radio_to_the_others() {
         let bus = MemBus::new();
         let under: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
-        let link = HubLink::new(under.clone()).unwrap();
+        let plan = crate::hublink::HubPlan { robots: 10, ranges: None };
+        let link = HubLink::new(under.clone(), plan).unwrap();
         let log: Log = Arc::default();
         let l = log.clone();
         let _p = link.watch_presence(Box::new(move |w, a| l.lock().unwrap().push(format!("{w:?} {a}")))).unwrap();
@@ -570,8 +650,17 @@ mod tests {
             .unwrap();
         let send =
             |h: u16, items: Vec<Up>| under.publish(Key::HubUp(HubId(h)), encode(&UpChunk { hub: HubId(h), items }));
-        send(0, vec![Up::Present(RobotId(1)), Up::Present(RobotId(2))]);
-        send(5, vec![Up::Present(RobotId(6)), Up::Present(RobotId(1)), Up::Act(RobotId(1), ByteBuf::from(vec![66]))]);
+        let claim = |s: &str| Up::Claim(s.parse().unwrap());
+        send(0, vec![claim("0-4"), Up::Present(RobotId(1)), Up::Present(RobotId(2))]);
+        send(
+            5,
+            vec![
+                claim("5-9"),
+                Up::Present(RobotId(6)),
+                Up::Present(RobotId(1)),
+                Up::Act(RobotId(1), ByteBuf::from(vec![66])),
+            ],
+        );
         let rk = RadioKey::new(RadioKind::Query, Cell { x: 0, y: 0 }, RobotId(1));
         send(0, vec![Up::Radio(rk, ByteBuf::from(vec![3])), Up::Act(RobotId(1), ByteBuf::from(vec![11]))]);
         // A chunk whose hub is not its key's, and garbage.
@@ -582,6 +671,8 @@ mod tests {
             ["Robot(RobotId(1)) true", "Robot(RobotId(2)) true", "Robot(RobotId(6)) true", "Act(RobotId(1)) [11]"]
         );
         assert_eq!(link.foreign_messages(), 4, "robot 1's presence and action from hub 5, the mismatch, the junk");
+        let r = link.hub_refusals();
+        assert_eq!((r[&HubId(5)].foreign_robots, r[&HubId(0)].bad_chunks), (2, 2), "{r:?}");
         link.publish(Key::Sense(RobotId(6)), vec![60]);
         link.publish(Key::Sense(RobotId(1)), vec![10]);
         assert!(downs.lock().unwrap().is_empty(), "held until the flush");
@@ -596,5 +687,156 @@ mod tests {
         drop(tok);
         assert_eq!(*log.lock().unwrap(), ["Robot(RobotId(1)) false", "Robot(RobotId(2)) false"]);
         assert_eq!(link.hubs().get(&HubId(5)), Some(&vec![RobotId(6)]));
+    }
+
+    /// A rig for the world's side: a hub link over a bus, with what reaches
+    /// the world's callbacks logged and each hub's down batches collected.
+    struct LinkRig {
+        under: Arc<dyn Transport>,
+        link: HubLink,
+        log: Log,
+        downs: Log,
+        _subs: Vec<Subscription>,
+    }
+
+    impl LinkRig {
+        fn new(robots: u16, ranges: Option<&str>) -> LinkRig {
+            let bus = MemBus::new();
+            let under: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+            let ranges = ranges.map(|r| HubRange::parse_list(r).unwrap());
+            let link = HubLink::new(under.clone(), crate::hublink::HubPlan { robots, ranges }).unwrap();
+            let (log, downs): (Log, Log) = Default::default();
+            let mut subs = Vec::new();
+            let l = log.clone();
+            subs.push(link.watch_presence(Box::new(move |w, a| l.lock().unwrap().push(format!("{w:?} {a}")))).unwrap());
+            for r in 0..robots {
+                let l = log.clone();
+                let p = Pattern::Exact(Key::Act(RobotId(r)));
+                subs.push(link.subscribe(p, Box::new(move |k, _| l.lock().unwrap().push(format!("{k:?}")))).unwrap());
+            }
+            let l = log.clone();
+            subs.push(
+                link.subscribe(Pattern::AllRadio, Box::new(move |k, _| l.lock().unwrap().push(format!("{k:?}"))))
+                    .unwrap(),
+            );
+            for h in [0u16, 10] {
+                let d = downs.clone();
+                let cb = move |k: Key, p: &[u8]| {
+                    let n = hub::decode_down(p).unwrap().items.len();
+                    d.lock().unwrap().push(format!("{k:?} {n}"))
+                };
+                subs.push(
+                    MemTransport::new(&bus).subscribe(Pattern::Exact(Key::HubDown(HubId(h))), Box::new(cb)).unwrap(),
+                );
+            }
+            LinkRig { under, link, log, downs, _subs: subs }
+        }
+
+        fn send(&self, h: u16, items: Vec<Up>) {
+            self.under.publish(Key::HubUp(HubId(h)), encode(&UpChunk { hub: HubId(h), items }));
+        }
+    }
+
+    fn radio(sender: u16) -> Up {
+        Up::Radio(RadioKey::new(RadioKind::Query, Cell { x: 0, y: 0 }, RobotId(sender)), ByteBuf::from(vec![1]))
+    }
+
+    /// The attack of a hub certificate on another host's robots: hub 10
+    /// declares robots 0-9 present before hub 0 does, acts and speaks for
+    /// them and sends their `Gone`. Each is refused and counted under hub 10;
+    /// hub 0 then binds its own robots as if nothing had happened.
+    #[test]
+    fn a_hub_cannot_take_over_another_hubs_robots() {
+        for plan in [Some("0-9,10-19"), None] {
+            let w = LinkRig::new(20, plan);
+            let mut attack = vec![Up::Claim("10-19".parse().unwrap())];
+            attack.extend((0..10).map(|r| Up::Present(RobotId(r))));
+            attack.extend((0..10).map(|r| Up::Act(RobotId(r), ByteBuf::from(vec![6]))));
+            attack.extend((0..10).map(radio));
+            attack.extend((0..10).map(|r| Up::Gone(RobotId(r))));
+            // And a claim of hub 0's range in its own name.
+            attack.push(Up::Claim("0-9".parse().unwrap()));
+            w.send(10, attack);
+            assert!(
+                w.log.lock().unwrap().is_empty(),
+                "{plan:?}: nothing reached the world: {:?}",
+                w.log.lock().unwrap()
+            );
+            let r = w.link.hub_refusals()[&HubId(10)];
+            assert_eq!((r.foreign_robots, r.bad_claims), (40, 1), "{plan:?}: {r:?}");
+            let mut own = vec![Up::Claim("0-9".parse().unwrap())];
+            own.extend((0..10).map(|r| Up::Present(RobotId(r))));
+            w.send(0, own);
+            assert_eq!(w.link.hubs()[&HubId(0)], (0..10).map(RobotId).collect::<Vec<_>>());
+            assert_eq!(w.log.lock().unwrap().len(), 10, "hub 0's robots are present");
+            assert!(!w.link.hub_refusals().contains_key(&HubId(0)), "hub 0 did nothing wrong");
+        }
+    }
+
+    /// Without a plan the first claim stands; one that overlaps it, names
+    /// robots past the count, or is not in the hub's own name is refused.
+    /// With a plan only the planned range is accepted.
+    #[test]
+    fn claims_that_overlap_or_differ_from_the_plan_are_refused() {
+        let w = LinkRig::new(20, None);
+        w.send(0, vec![Up::Claim("0-9".parse().unwrap())]);
+        w.send(5, vec![Up::Claim("5-14".parse().unwrap())]);
+        w.send(15, vec![Up::Claim("15-25".parse().unwrap())]);
+        w.send(12, vec![Up::Claim("13-19".parse().unwrap())]);
+        w.send(0, vec![Up::Claim("0-4".parse().unwrap())]);
+        let r = w.link.hub_refusals();
+        assert_eq!((r[&HubId(5)].bad_claims, r[&HubId(15)].bad_claims, r[&HubId(12)].bad_claims), (1, 1, 1));
+        assert_eq!(r[&HubId(0)].bad_claims, 1, "a hub cannot change its range");
+        let w = LinkRig::new(20, Some("0-9,10-19"));
+        w.send(10, vec![Up::Claim("10-14".parse().unwrap())]);
+        w.send(10, vec![Up::Claim("10-19".parse().unwrap())]);
+        assert_eq!(w.link.hub_refusals()[&HubId(10)].bad_claims, 1);
+        // A hub the plan does not have: its chunk is counted, not kept per hub.
+        w.send(40, vec![Up::Claim("40-59".parse().unwrap()), Up::Present(RobotId(40))]);
+        assert!(w.link.hub_refusals()[&HubId(40)].total() > 0);
+    }
+
+    /// Made-up ids (at or above the robot count) are refused at the link and
+    /// their radio reaches no other hub; a flood of radio is capped per hub.
+    #[test]
+    fn made_up_ids_are_refused_and_radio_is_capped_per_robot_and_hub() {
+        let w = LinkRig::new(20, Some("0-9,10-19"));
+        w.send(0, vec![Up::Claim("0-9".parse().unwrap()), Up::Present(RobotId(0))]);
+        w.send(10, vec![Up::Claim("10-19".parse().unwrap()), Up::Present(RobotId(10))]);
+        w.log.lock().unwrap().clear();
+        // Hub 10 binds made-up robots 20.. and speaks for them.
+        let mut flood: Vec<Up> = (20..200).map(|r| Up::Present(RobotId(r))).collect();
+        flood.extend((20..200).map(radio));
+        w.send(10, flood);
+        assert!(w.log.lock().unwrap().is_empty(), "no made-up robot reached the world");
+        assert_eq!(w.link.hub_refusals()[&HubId(10)].unknown_robots, 360);
+        // Its own robot 10 floods: forwarded up to its per-robot cap only.
+        let big = (0..1000).map(|_| radio(10)).collect();
+        w.send(10, big);
+        let cap = MAX_RADIO_PER_TICK as u64 * 2;
+        assert_eq!(w.link.hub_refusals()[&HubId(10)].over_cap, 1000 - cap);
+        w.link.publish(Key::Sense(RobotId(0)), vec![0]);
+        w.link.flush();
+        assert_eq!(
+            *w.downs.lock().unwrap(),
+            [format!("HubDown(HubId(0)) {}", cap + 1)],
+            "the capped radio, then the sample"
+        );
+        // Over bytes: one hub's radio between two flushes is bounded whatever its robots.
+        let fat = ByteBuf::from(vec![0u8; ikt_wire::codec::MAX_PAYLOAD - 64]);
+        let mut heavy = Vec::new();
+        for r in 11..20u16 {
+            heavy.push(Up::Present(RobotId(r)));
+            for _ in 0..MAX_RADIO_PER_TICK {
+                heavy.push(Up::Radio(RadioKey::new(RadioKind::Response, Cell { x: 0, y: 0 }, RobotId(r)), fat.clone()));
+            }
+        }
+        let before = w.link.hub_refusals()[&HubId(10)].over_cap;
+        for c in heavy.chunks(3) {
+            w.send(10, c.to_vec());
+        }
+        let forwarded = (9 * MAX_RADIO_PER_TICK as u64) - (w.link.hub_refusals()[&HubId(10)].over_cap - before);
+        assert!(forwarded as usize * fat.len() <= crate::hublink::MAX_FORWARD_BYTES_PER_HUB, "{forwarded} forwarded");
+        assert!(forwarded > 0);
     }
 }

@@ -2,8 +2,9 @@
 //! their files live in a certificate folder, and the access-control rules the
 //! hub enforces for them. `ikt certs` writes the folder; `config` reads it.
 
+use ikt_wire::hub::HubRange;
 use ikt_wire::keys::{Key, Keys, Pattern, Presence};
-use ikt_wire::types::{HubId, RobotId};
+use ikt_wire::types::RobotId;
 use serde_json::{json, Value};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -20,9 +21,9 @@ pub enum Identity {
     Observer,
     /// One robot: its own action and radio, its own samples.
     Robot(RobotId),
-    /// A host hub (`ikt host`): its own batches towards the world; the
-    /// router its robots connect to.
-    Hub(HubId),
+    /// A host hub (`ikt host`) for a range of robots: its own batches
+    /// towards the world, for those robots only; the router they connect to.
+    Hub(HubRange),
 }
 
 impl Identity {
@@ -108,9 +109,10 @@ pub struct Guard {
     pub keys: Keys,
     /// Robots 0..robots have certificates that may take part.
     pub robots: u16,
-    /// Host hubs may speak for robots (the world of `--hubs`): the hub named
-    /// by any robot id may send its batches and receive its own.
-    pub hubs: bool,
+    /// The host hubs that may speak for robots (the world of `--hub-ranges`):
+    /// only the certificate of a planned range (`ikt-hub-0-19`) may send its
+    /// hub's batches and receive its own. Empty: no hubs.
+    pub hubs: Vec<HubRange>,
 }
 
 /// Every message kind zenoh's access control knows.
@@ -185,11 +187,12 @@ impl Guard {
             }));
             robot_subjects.push(id);
         }
-        if self.hubs {
+        if !self.hubs.is_empty() {
             let alive_read = ["declare_liveliness_subscriber", "liveliness_query"];
             let mut hub_subjects = Vec::new();
-            for h in (0..self.robots).map(ikt_wire::HubId) {
-                let id = format!("hub-{h}");
+            for range in &self.hubs {
+                let h = range.hub();
+                let id = format!("hub-{range}");
                 let up = k.key(Key::HubUp(h));
                 let down = k.key(Key::HubDown(h));
                 rules.push(rule(&format!("{id}-put"), "ingress", &["put"], vec![up]));
@@ -201,7 +204,7 @@ impl Guard {
                     vec![k.presence(Presence::Hub(h))],
                 ));
                 rules.push(rule(&format!("{id}-in"), "egress", &["put"], vec![down]));
-                subjects.push(json!({ "id": id, "cert_common_names": [Identity::Hub(h).common_name()] }));
+                subjects.push(json!({ "id": id, "cert_common_names": [Identity::Hub(*range).common_name()] }));
                 policies.push(json!({
                     "id": id,
                     "rules": [format!("{id}-put"), format!("{id}-sub"), format!("{id}-token"), format!("{id}-in")],
@@ -290,7 +293,8 @@ mod tests {
 
     #[test]
     fn acl_gives_each_robot_its_own_keys_only() {
-        let g = Guard { keys: Keys::new(RunName::new("r1").unwrap()), robots: 2, hubs: true };
+        let hubs = HubRange::parse_list("0-0,1-1").unwrap();
+        let g = Guard { keys: Keys::new(RunName::new("r1").unwrap()), robots: 2, hubs };
         let acl = g.access_control();
         assert_eq!(acl["default_permission"], "deny");
         let rules = acl["rules"].as_array().unwrap();
@@ -298,11 +302,17 @@ mod tests {
         assert_eq!(find("robot-1-put")["key_exprs"], json!(["ikt/r1/world/act/1", "ikt/r1/radio/*/*/*/1"]));
         assert_eq!(find("robot-0-sub")["key_exprs"], json!(["ikt/r1/world/sense/0"]));
         assert_eq!(find("robot-0-in")["flows"], json!(["egress"]));
-        assert_eq!(find("hub-1-put")["key_exprs"], json!(["ikt/r1/hub/1/up"]));
-        assert_eq!(find("hub-1-sub")["key_exprs"], json!(["ikt/r1/hub/1/down"]));
-        assert_eq!(find("hub-0-token")["key_exprs"], json!(["ikt/r1/alive/hub/0"]));
-        let no_hubs = Guard { hubs: false, ..g.clone() }.access_control();
-        assert!(!no_hubs["rules"].as_array().unwrap().iter().any(|r| r["id"] == "hub-0-put"), "no hubs, no hub rules");
+        assert_eq!(find("hub-1-1-put")["key_exprs"], json!(["ikt/r1/hub/1/up"]));
+        assert_eq!(find("hub-1-1-sub")["key_exprs"], json!(["ikt/r1/hub/1/down"]));
+        assert_eq!(find("hub-0-0-token")["key_exprs"], json!(["ikt/r1/alive/hub/0"]));
+        let hub_cn =
+            |cn: &str| acl["subjects"].as_array().unwrap().iter().any(|s| s["cert_common_names"] == json!([cn]));
+        assert!(hub_cn("ikt-hub-1-1") && !hub_cn("ikt-hub-1") && !hub_cn("ikt-hub-0-1"), "only the planned ranges");
+        let no_hubs = Guard { hubs: vec![], ..g.clone() }.access_control();
+        assert!(
+            !no_hubs["rules"].as_array().unwrap().iter().any(|r| r["id"] == "hub-0-0-put"),
+            "no hubs, no hub rules"
+        );
         let subjects = acl["subjects"].as_array().unwrap();
         assert!(subjects.iter().any(|s| s["cert_common_names"] == json!(["ikt-robot-1"])));
         // It is a valid zenoh access_control section.

@@ -116,6 +116,11 @@ pub trait Transport: Send + Sync {
     fn foreign_messages(&self) -> u64 {
         0
     }
+    /// With host hubs: what each hub had refused, by reason (in
+    /// `foreign_messages` too). Empty for a transport without hubs.
+    fn hub_refusals(&self) -> std::collections::BTreeMap<ikt_wire::HubId, ikt_wire::hub::HubRefusals> {
+        Default::default()
+    }
     /// Publish a message that must not be lost to congestion (a hub's batch:
     /// large, one link, and the run waits for it). zenoh sends these from a
     /// thread of its own that waits for room in the link's queue, so that a

@@ -5,6 +5,7 @@ use crate::transport::{
     Callback, PresenceCallback, Publisher, Subscription, Token, Traffic, TrafficCounter, Transport, TransportError,
 };
 use ikt_wire::keys::{Key, Keys, Pattern, Presence};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use zenoh::qos::CongestionControl;
@@ -17,8 +18,12 @@ pub struct ZenohTransport {
     keys: Arc<Keys>,
     foreign: Arc<AtomicU64>,
     traffic: Arc<TrafficCounter>,
-    /// The thread that puts `publish_reliable` messages, started on first use.
-    reliable: Mutex<Option<Reliable>>,
+    /// The threads that put `publish_reliable` messages, one per key (each
+    /// hub's batches on their own), started on first use.
+    reliable: Mutex<HashMap<Key, Reliable>>,
+    /// Reliable messages dropped because their key's queue was full (its
+    /// receiver stopped reading): that receiver's loss, nobody else's.
+    reliable_dropped: AtomicU64,
 }
 
 /// Messages waiting to be put with blocking congestion control, in order.
@@ -27,9 +32,10 @@ struct Reliable {
     thread: std::thread::JoinHandle<()>,
 }
 
-/// How many reliable messages may wait (a hub sends a few chunks a tick):
-/// past it the caller waits, it never grows without bound.
-const RELIABLE_QUEUE: usize = 256;
+/// How many reliable messages may wait on one key (a hub is sent a few
+/// chunks a tick): past it they are dropped, so the caller never waits for a
+/// receiver that stopped reading and no queue grows without bound.
+pub const RELIABLE_QUEUE: usize = 256;
 
 impl From<ConfigError> for TransportError {
     fn from(e: ConfigError) -> Self {
@@ -64,7 +70,8 @@ impl ZenohTransport {
             keys: Arc::new(keys),
             foreign: Arc::new(AtomicU64::new(0)),
             traffic: Arc::default(),
-            reliable: Mutex::new(None),
+            reliable: Mutex::new(HashMap::new()),
+            reliable_dropped: AtomicU64::new(0),
         })
     }
 
@@ -93,11 +100,17 @@ impl ZenohTransport {
     }
 
     fn stop_reliable(&self) {
-        let r = self.reliable.lock().unwrap_or_else(|e| e.into_inner()).take();
-        if let Some(r) = r {
-            drop(r.queue);
-            let _ = r.thread.join();
+        let all: Vec<Reliable> =
+            self.reliable.lock().unwrap_or_else(|e| e.into_inner()).drain().map(|(_, r)| r).collect();
+        let threads: Vec<_> = all.into_iter().map(|r| r.thread).collect();
+        for t in threads {
+            let _ = t.join();
         }
+    }
+
+    /// Reliable messages dropped so far because their key's queue was full.
+    pub fn reliable_dropped(&self) -> u64 {
+        self.reliable_dropped.load(Ordering::Relaxed)
     }
 }
 
@@ -112,8 +125,8 @@ impl Transport for ZenohTransport {
 
     fn publish_reliable(&self, key: Key, payload: Vec<u8>) {
         self.traffic.sent(1);
-        let mut r = self.reliable.lock().unwrap_or_else(|e| e.into_inner());
-        if r.is_none() {
+        let mut all = self.reliable.lock().unwrap_or_else(|e| e.into_inner());
+        let r = all.entry(key).or_insert_with(|| {
             let (queue, rx) = std::sync::mpsc::sync_channel::<(Key, Vec<u8>)>(RELIABLE_QUEUE);
             let (session, keys) = (self.session.clone(), self.keys.clone());
             let thread = std::thread::spawn(move || {
@@ -126,11 +139,19 @@ impl Transport for ZenohTransport {
                     }
                 }
             });
-            *r = Some(Reliable { queue, thread });
-        }
-        if let Some(r) = r.as_ref() {
-            if r.queue.send((key, payload)).is_err() {
-                tracing::warn!("put {key:?}: the session is closing");
+            Reliable { queue, thread }
+        });
+        match r.queue.try_send((key, payload)) {
+            Ok(()) => {}
+            Err(std::sync::mpsc::TrySendError::Full(_)) => {
+                // Its receiver stopped reading: its loss (its robots miss
+                // their deadlines), not a wait for everyone else.
+                if self.reliable_dropped.fetch_add(1, Ordering::Relaxed).is_power_of_two() {
+                    tracing::warn!("put {key:?}: {RELIABLE_QUEUE} messages wait for it already: dropped");
+                }
+            }
+            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => {
+                tracing::warn!("put {key:?}: the session is closing")
             }
         }
     }

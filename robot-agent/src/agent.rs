@@ -23,6 +23,7 @@ use ikt_wire::msg::{
 use ikt_wire::RobotId;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 /// Angle in (-pi, pi].
@@ -343,18 +344,55 @@ impl Agent {
             return; // one tick late: a sender this robot did not need to hear
         }
         let bytes = radio_bytes(&msg);
-        if msg.tick < lo
-            || msg.tick > hi
-            || msg.seq >= MAX_RADIO_PER_TICK
-            || self.inbox.len() >= MAX_INBOX
-            || self.inbox_bytes + bytes > MAX_INBOX_BYTES
-        {
+        if msg.tick < lo || msg.tick > hi || msg.seq >= MAX_RADIO_PER_TICK {
             self.report.add(1, |c| &mut c.radio_dropped);
             return;
+        }
+        // One copy of each (tick, sender, seq): a sender that repeats a
+        // message holds no more room than one honest copy.
+        if self.inbox.iter().any(|m| (m.tick, m.sender, m.seq) == (msg.tick, msg.sender, msg.seq)) {
+            self.report.add(1, |c| &mut c.radio_duplicates);
+            return;
+        }
+        while self.inbox.len() >= MAX_INBOX || self.inbox_bytes + bytes > MAX_INBOX_BYTES {
+            if !self.evict_for(msg.sender, bytes) {
+                self.report.add(1, |c| &mut c.radio_dropped);
+                return;
+            }
         }
         self.inbox_bytes += bytes;
         self.inbox.push(msg);
         self.try_process(out, false);
+    }
+
+    /// The inbox is full: make room for a message of `sender` (`bytes` long)
+    /// by dropping the newest message of the sender holding the most (by
+    /// bytes when the bytes are what is full), if that sender holds more than
+    /// `sender` would with it. So no sender can crowd out another: one that
+    /// floods only ever displaces its own. False when there is nothing fairer.
+    fn evict_for(&mut self, sender: RobotId, bytes: usize) -> bool {
+        let by_bytes = self.inbox_bytes + bytes > MAX_INBOX_BYTES;
+        let mut held: BTreeMap<RobotId, (usize, usize)> = BTreeMap::new();
+        for m in &self.inbox {
+            let h = held.entry(m.sender).or_default();
+            h.0 += 1;
+            h.1 += radio_bytes(m);
+        }
+        let size = |h: &(usize, usize)| if by_bytes { h.1 } else { h.0 };
+        let mine = held.get(&sender).copied().unwrap_or_default();
+        let mine_after = if by_bytes { mine.1 + bytes } else { mine.0 + 1 };
+        let Some((&top, h)) = held.iter().max_by_key(|(r, h)| (size(h), std::cmp::Reverse(**r))) else {
+            return false;
+        };
+        if top == sender || size(h) <= mine_after {
+            return false;
+        }
+        // Its newest: the last of its messages in the inbox.
+        let Some(at) = self.inbox.iter().rposition(|m| m.sender == top) else { return false };
+        let gone = self.inbox.remove(at);
+        self.inbox_bytes -= radio_bytes(&gone);
+        self.report.add(1, |c| &mut c.radio_evicted);
+        true
     }
 
     /// Called periodically by the driver: after `radio_wait_ms`, go on without
@@ -1048,6 +1086,75 @@ mod tests {
         }
         let (a, out) = with_setup(ok());
         assert!(a.fault().is_none() && out.iter().any(|e| matches!(e, Effect::Publish(Key::Act(_), _))));
+    }
+
+    /// Sends `m` on its own radio key to the bench's agent.
+    fn send(b: &mut Bench, m: &Radio, out: &mut Outbox) {
+        let kind = match m.body {
+            RadioBody::Query { .. } => RadioKind::Query,
+            RadioBody::Response { .. } => RadioKind::Response,
+        };
+        b.agent.on_radio(Key::Radio { kind, cell: Cell { x: 5, y: 5 }, sender: m.sender }, &encode(m), out);
+    }
+
+    /// The sample of the bench's next tick, owing one message from each of `from`.
+    fn owing(b: &Bench, from: &[u16]) -> SensorSample {
+        let mut s = crate::fixtures::sample(b.tick, 1000.0, 1000.0, None);
+        s.expect = from.iter().map(|r| Expect { sender: RobotId(*r), count: 1 }).collect();
+        s
+    }
+
+    /// One sender's copies of one message take no more room than one copy,
+    /// and a flood of distinct messages only displaces the flooder's own: the
+    /// victim steps at once with both senders' messages (on the old code it
+    /// waited for robot 6's, dropped as the inbox was full).
+    #[test]
+    fn no_sender_crowds_out_another_by_copies_or_by_volume() {
+        let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Eu, Model::default()));
+        b.step(None);
+        let heard = b.tick - 1;
+        let mut out = Outbox::new();
+        let q = |sender: u16, seq: u16, tick: u64| Radio {
+            tick,
+            sender: RobotId(sender),
+            seq,
+            body: RadioBody::Query { s_q: red_s_q() },
+        };
+        for _ in 0..10_000 {
+            send(&mut b, &q(5, 0, heard), &mut out);
+        }
+        send(&mut b, &q(6, 0, heard), &mut out);
+        let c = b.agent.report().counters;
+        assert_eq!((c.radio_duplicates, c.radio_dropped, c.radio_evicted), (9_999, 0, 0));
+        assert_eq!(b.agent.queues().inbox, 2);
+        b.agent.on_sense(&encode(&owing(&b, &[5, 6])), &mut out);
+        assert!(out.iter().any(|e| matches!(e, Effect::Publish(Key::Act(_), _))), "stepped at once");
+        assert_eq!(b.agent.report().counters.missing_radio, 0);
+        b.tick += 1;
+
+        // Volume: robot 5 fills the bytes with large distinct responses of
+        // both ticks that can still matter; robot 6's one message still gets in.
+        let heard = b.tick - 1;
+        let big = |sender: u16, seq: u16, tick: u64| Radio {
+            tick,
+            sender: RobotId(sender),
+            seq,
+            body: RadioBody::Response { querier: RobotId(9), s_q: red_s_q(), subtree: "x".repeat(60_000) },
+        };
+        for tick in [heard, heard + 1] {
+            for seq in 0..MAX_RADIO_PER_TICK {
+                send(&mut b, &big(5, seq, tick), &mut out);
+            }
+        }
+        assert!(b.agent.queues().inbox_bytes <= MAX_INBOX_BYTES);
+        let before = b.agent.report().counters;
+        assert!(before.radio_dropped > 0, "the flooder lost some of its own: {before:?}");
+        out.clear();
+        send(&mut b, &big(6, 0, heard), &mut out);
+        assert_eq!(b.agent.report().counters.radio_evicted, before.radio_evicted + 1, "one of robot 5's made room");
+        b.agent.on_sense(&encode(&owing(&b, &[6])), &mut out);
+        assert!(out.iter().any(|e| matches!(e, Effect::Publish(Key::Act(_), _))), "stepped at once");
+        assert!(b.agent.queues().within_bounds());
     }
 
     #[test]

@@ -121,6 +121,10 @@ counters! {
     radio_rejected = "radio/rejected", "radio messages refused by the world", World;
     /// Radio messages agents dropped unread (outside the ticks that matter, or past the inbox bound).
     radio_dropped = "radio/dropped", "radio messages dropped unread", Agent;
+    /// Copies of a radio message (tick, sender, sequence) an agent already held, dropped as they arrived.
+    radio_duplicates = "radio/duplicates", "radio copies dropped", Agent, layout;
+    /// Radio messages an agent with a full inbox dropped to make room for a sender holding less (fair share).
+    radio_evicted = "radio/evicted", "radio messages evicted", Agent, layout;
     /// Radio messages the world expected a robot to hear that did not arrive.
     missing_radio = "missing_radio", "radio messages missing", Agent;
     /// Messages that could not be decoded (by the world or an agent).
@@ -131,6 +135,10 @@ counters! {
     foreign_messages = "foreign_messages", "foreign messages", World;
     /// Actions of live robots that missed the tick's deadline (the world went on without them).
     deadline_misses = "deadline_misses", "deadline misses", World;
+    /// Robots recorded dead for missing `timing.strikes` deadlines in a row (hung, token kept).
+    struck_out = "struck_out", "robots struck out", World, layout;
+    /// Presence or actions of robots already recorded dead, refused (a dead robot never rejoins).
+    rejoins_refused = "rejoins_refused", "rejoins refused", World, layout;
 }
 
 impl Counters {

@@ -16,6 +16,7 @@ use crate::keys::{Key, RadioKind};
 use crate::types::{HubId, RobotId};
 use serde::{Deserialize, Serialize};
 use serde_bytes::ByteBuf;
+use std::fmt;
 
 /// The largest chunk (bytes, header included). An item's payload is at most
 /// [`MAX_PAYLOAD`], so one item always fits; a chunk holds a few of the largest.
@@ -25,6 +26,113 @@ pub const MAX_BATCH: usize = 4 * MAX_PAYLOAD;
 const ITEM_OVERHEAD: usize = 32;
 /// Header and `hub` field of a chunk: a bound.
 const CHUNK_OVERHEAD: usize = 16;
+
+/// The robots a hub speaks for: `first..=last`. The hub's id is its first
+/// robot. Written `first-last` (`0-19`) on the command line, in a hub
+/// certificate's common name (`ikt-hub-0-19`) and in the summary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct HubRange {
+    first: RobotId,
+    last: RobotId,
+}
+
+impl HubRange {
+    /// `first..=last`, or why not.
+    pub fn new(first: u16, last: u16) -> Result<HubRange, String> {
+        if first > last {
+            return Err(format!("hub range {first}-{last}: the first robot is after the last"));
+        }
+        Ok(HubRange { first: RobotId(first), last: RobotId(last) })
+    }
+    /// The hub's id (its first robot).
+    pub fn hub(self) -> HubId {
+        HubId(self.first.0)
+    }
+    /// Its first robot.
+    pub fn first(self) -> RobotId {
+        self.first
+    }
+    /// Its last robot.
+    pub fn last(self) -> RobotId {
+        self.last
+    }
+    /// Does it speak for `r`?
+    pub fn contains(self, r: RobotId) -> bool {
+        self.first <= r && r <= self.last
+    }
+    /// Do the two share a robot?
+    pub fn overlaps(self, o: HubRange) -> bool {
+        self.first <= o.last && o.first <= self.last
+    }
+    /// How many robots.
+    pub fn len(self) -> usize {
+        (self.last.0 - self.first.0) as usize + 1
+    }
+    /// Never empty (a range has at least its first robot); for clippy's sake.
+    pub fn is_empty(self) -> bool {
+        false
+    }
+    /// The ids, in order.
+    pub fn robots(self) -> impl Iterator<Item = RobotId> {
+        (self.first.0..=self.last.0).map(RobotId)
+    }
+    /// Ranges from `0-9,10-19` (commas; a lone id `7` is `7-7`), refused
+    /// with the reason when one is malformed or two overlap.
+    pub fn parse_list(text: &str) -> Result<Vec<HubRange>, String> {
+        let mut v: Vec<HubRange> = text.split(',').map(|p| p.trim().parse()).collect::<Result<_, _>>()?;
+        v.sort();
+        for w in v.windows(2) {
+            if w[0].overlaps(w[1]) {
+                return Err(format!("hub ranges {} and {} overlap", w[0], w[1]));
+            }
+        }
+        Ok(v)
+    }
+}
+
+impl fmt::Display for HubRange {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}-{}", self.first, self.last)
+    }
+}
+
+impl std::str::FromStr for HubRange {
+    type Err = String;
+    fn from_str(s: &str) -> Result<HubRange, String> {
+        let num = |t: &str| t.trim().parse::<u16>().map_err(|_| format!("hub range {s:?}: {t:?} is not a robot id"));
+        match s.split_once('-') {
+            Some((a, b)) => HubRange::new(num(a)?, num(b)?),
+            None => {
+                let a = num(s)?;
+                HubRange::new(a, a)
+            }
+        }
+    }
+}
+
+/// What the world refused from one hub, by reason (`summary.json`'s `hubs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HubRefusals {
+    /// Chunks that did not decode, or named another hub than their key.
+    pub bad_chunks: u64,
+    /// Claims of a range that is not the hub's (another's, overlapping, or not the planned one).
+    pub bad_claims: u64,
+    /// Items naming a robot outside the hub's range (another hub's robots).
+    pub foreign_robots: u64,
+    /// Items naming a robot id at or above the run's robot count.
+    pub unknown_robots: u64,
+    /// Items for a robot of its range that it had not reported present (or had reported gone).
+    pub not_present: u64,
+    /// Radio past the forwarding caps (per robot, per hub and tick), not forwarded.
+    pub over_cap: u64,
+}
+
+impl HubRefusals {
+    /// Everything refused.
+    pub fn total(&self) -> u64 {
+        self.bad_chunks + self.bad_claims + self.foreign_robots + self.unknown_robots + self.not_present + self.over_cap
+    }
+}
 
 /// Which radio key a message came on (the parts of `Key::Radio`), serialisable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -66,6 +174,9 @@ impl RadioKey {
 /// One thing a hub tells the world.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Up {
+    /// The robots this hub speaks for (first in its first chunk; its first
+    /// robot must be the chunk's hub). The world holds it to that range.
+    Claim(HubRange),
     /// The robot's liveliness token appeared at the hub.
     Present(RobotId),
     /// It went (the robot's process ended or its link broke).
@@ -143,7 +254,7 @@ pub fn chunks<I, C: codec::Wire>(
 /// The payload length of an up item (0 for presence).
 pub fn up_len(u: &Up) -> usize {
     match u {
-        Up::Present(_) | Up::Gone(_) => 0,
+        Up::Claim(_) | Up::Present(_) | Up::Gone(_) => 0,
         Up::Act(_, b) | Up::Radio(_, b) => b.len(),
     }
 }
@@ -198,6 +309,20 @@ mod tests {
         assert_eq!(c.items, vec![act(1, 10), act(3, 10)]);
         let (enc, _) = chunks(Vec::<Up>::new(), up_len, |items| UpChunk { hub: HubId(0), items });
         assert!(enc.is_empty(), "nothing to say sends nothing");
+    }
+
+    #[test]
+    fn hub_ranges_parse_print_and_refuse_overlaps() {
+        let v = HubRange::parse_list("10-19, 0-9,20").unwrap();
+        assert_eq!(v.iter().map(|r| r.to_string()).collect::<Vec<_>>(), ["0-9", "10-19", "20-20"]);
+        assert_eq!(v[1].hub(), HubId(10));
+        assert!(v[1].contains(RobotId(19)) && !v[1].contains(RobotId(20)) && !v[1].contains(RobotId(9)));
+        assert_eq!(v[0].len(), 10);
+        let e = HubRange::parse_list("0-9,5-12").unwrap_err();
+        assert!(e.contains("0-9 and 5-12 overlap"), "{e}");
+        assert!(HubRange::parse_list("9-0").unwrap_err().contains("after the last"));
+        assert!(HubRange::parse_list("a-3").unwrap_err().contains("not a robot id"));
+        assert!(HubRange::parse_list("").is_err());
     }
 
     #[test]

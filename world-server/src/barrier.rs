@@ -197,6 +197,8 @@ pub struct Barrier {
     /// This tick's actions, boxed as the in-memory bus hands them over (kept, not copied).
     actions: Vec<Option<Box<Action>>>,
     pending: usize,
+    /// Deadlines each robot has missed in a row (`timing.strikes` of them and it is dead).
+    strikes: Vec<u32>,
     created: Instant,
     tick_started: Instant,
     run_started: Option<Instant>,
@@ -210,6 +212,8 @@ pub struct Barrier {
     /// The transport carries samples unencoded (`Transport::hands_over_messages`).
     hand_over: bool,
     transport_foreign: u64,
+    /// What each host hub had refused (the transport's count, for the summary).
+    hub_refusals: std::collections::BTreeMap<ikt_wire::HubId, ikt_wire::hub::HubRefusals>,
     /// Emit telemetry frames to record.
     record: bool,
     /// Rows already handed to `take_new_rows`.
@@ -229,6 +233,7 @@ impl Barrier {
             present: vec![false; n],
             actions: vec![None; n],
             pending: 0,
+            strikes: vec![0; n],
             created: now,
             tick_started: now,
             run_started: None,
@@ -239,6 +244,7 @@ impl Barrier {
             result: None,
             hand_over: false,
             transport_foreign: 0,
+            hub_refusals: Default::default(),
             record: opts.record.is_some(),
             opts,
             rows_taken: 0,
@@ -305,6 +311,11 @@ impl Barrier {
                 }
             }
             (Phase::Handshake, false) => self.present[i] = false,
+            // Recorded dead (its token went, or it struck out): it never rejoins.
+            (Phase::Running | Phase::Finishing, true) if !self.world.slots[i].alive => {
+                tracing::warn!(robot = i, "a robot recorded dead came back: refused");
+                self.world.own.rejoins_refused += 1;
+            }
             // After the final sample robots leave by themselves: not a death.
             (Phase::Finishing, false) if self.world.slots[i].alive && self.actions[i].is_none() => {
                 self.pending = self.pending.saturating_sub(1);
@@ -340,10 +351,11 @@ impl Barrier {
             }
         };
         let i = id.0 as usize;
-        if !matches!(self.phase, Phase::Running | Phase::Finishing)
-            || i >= self.actions.len()
-            || !self.world.slots[i].alive
-        {
+        if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() {
+            return;
+        }
+        if !self.world.slots[i].alive {
+            self.world.own.rejoins_refused += 1;
             return;
         }
         if a.tree.as_ref().is_some_and(|t| t.len() > ikt_bt::stringbt::MAX_BYTES) {
@@ -357,6 +369,7 @@ impl Barrier {
             return; // late, duplicate, or from the future
         }
         self.actions[i] = Some(a);
+        self.strikes[i] = 0;
         self.pending -= 1;
         self.maybe_advance(out, now);
     }
@@ -374,6 +387,9 @@ impl Barrier {
             }
             Phase::Running | Phase::Finishing if now.saturating_duration_since(self.tick_started) > deadline => {
                 tracing::warn!(tick = self.world.tick, silent = self.pending, "tick deadline passed");
+                if self.phase == Phase::Running {
+                    self.strike_silent();
+                }
                 self.pending = 0;
                 self.maybe_advance(out, &|| now);
             }
@@ -381,9 +397,40 @@ impl Barrier {
         }
     }
 
+    /// Each live robot silent at this deadline has one strike more; one
+    /// with `timing.strikes` in a row is recorded dead and no longer awaited.
+    fn strike_silent(&mut self) {
+        let limit = self.world.scenario.timing.strikes;
+        for i in 0..self.actions.len() {
+            if !self.world.slots[i].alive || self.actions[i].is_some() {
+                continue;
+            }
+            self.strikes[i] += 1;
+            if self.strikes[i] >= limit {
+                tracing::warn!(robot = i, tick = self.world.tick, "robot missed {limit} deadlines in a row: dead");
+                // This tick's miss is still a miss.
+                self.world.own.deadline_misses += 1;
+                self.world.own.struck_out += 1;
+                self.world.kill(i);
+                self.progress.dead.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
     /// The transport's count of foreign messages so far.
     pub fn set_foreign(&mut self, n: u64) {
         self.transport_foreign = n;
+    }
+
+    /// The transport's refusals per host hub so far.
+    pub fn set_hub_refusals(&mut self, r: std::collections::BTreeMap<ikt_wire::HubId, ikt_wire::hub::HubRefusals>) {
+        self.hub_refusals = r;
+    }
+
+    /// The foreign count it was last told (the driver re-reads the per-hub
+    /// counts only when it moved).
+    pub fn foreign(&self) -> u64 {
+        self.transport_foreign
     }
 
     fn start_tick(&mut self, out: &mut Out, finish: bool, now: Clock) {
@@ -484,6 +531,7 @@ impl Barrier {
         self.world.own.foreign_messages = self.transport_foreign;
         self.world.finish_rows();
         let mut summary = self.world.summary(self.wall);
+        summary.hubs = self.hub_refusals.iter().map(|(h, r)| (h.to_string(), *r)).collect();
         summary.world.steady_ticks_per_second = match self.warm_seconds {
             Some(w) if self.wall > w && summary.ticks_run > self.warm_tick => {
                 (summary.ticks_run - self.warm_tick) as f64 / (self.wall - w)
@@ -637,6 +685,59 @@ mod tests {
         assert!(s.iter().all(|(_, x)| x.tick == 1));
     }
 
+    /// A hung robot (token kept, no action) costs `timing.strikes` deadlines
+    /// in all, not one a tick; one that acts in between starts again at
+    /// zero; once dead it cannot come back, by token or by action.
+    #[test]
+    fn a_robot_silent_for_strikes_deadlines_in_a_row_is_dead_and_never_rejoins() {
+        let mut b = barrier(100);
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut Out::new());
+        }
+        let limit = b.world().scenario.timing.strikes;
+        assert_eq!(limit, 3, "the default");
+        let deadline = Duration::from_millis(b.world().scenario.timing.deadline_ms + 1);
+        let mut t = Instant::now();
+        let mut out = Out::new();
+        // Robot 2 misses two, acts once (back to zero), then hangs.
+        for tick in 0..2 {
+            act(&mut b, 0, tick, &mut out);
+            act(&mut b, 1, tick, &mut out);
+            t += deadline;
+            b.on_timer(t, &mut out);
+        }
+        assert_eq!(b.world().tick, 2);
+        for r in 0..3 {
+            act(&mut b, r, 2, &mut out);
+        }
+        let mut deadlines = 0;
+        for tick in 3..20 {
+            out.clear();
+            act(&mut b, 0, tick, &mut out);
+            act(&mut b, 1, tick, &mut out);
+            if b.world().tick == tick {
+                t += deadline;
+                b.on_timer(t, &mut out);
+                deadlines += 1;
+            }
+            assert_eq!(b.world().tick, tick + 1, "tick {tick} went on");
+        }
+        assert_eq!(deadlines, limit, "three deadlines after it hung, then none");
+        assert!(!b.world().slots[2].alive);
+        assert_eq!(b.world().own.struck_out, 1);
+        assert_eq!(b.world().own.deadline_misses, 2 + limit as u64);
+        assert_eq!(b.progress.dead.load(Ordering::Relaxed), 1);
+        // It wakes up: its token and its action are refused and counted; nothing waits for it.
+        out.clear();
+        b.on_presence(Presence::Robot(RobotId(2)), true, &Instant::now, &mut out);
+        act(&mut b, 2, 20, &mut out);
+        assert_eq!(b.world().own.rejoins_refused, 2);
+        act(&mut b, 0, 20, &mut out);
+        act(&mut b, 1, 20, &mut out);
+        assert_eq!(b.world().tick, 21, "tick 20 did not wait for the dead robot");
+        assert!(samples(&out).iter().all(|(r, _)| *r != 2), "no sample for it");
+    }
+
     #[test]
     fn robots_that_never_appear_end_the_handshake_with_their_ids() {
         let mut b = barrier(5);
@@ -681,8 +782,10 @@ mod tests {
             b.on_presence(Presence::Robot(RobotId(i)), true, &|| t0, &mut out);
         }
         for tick in 0..20u64 {
-            // A slow first tick (10 s), then one second a tick.
-            let at = t0 + Duration::from_secs(10 + tick);
+            // A slow first tick (10 s), then ticks that each take longer than
+            // the last (tick k ends at 10 + k^2 s): a cut-off at any other
+            // tick than the tenth gives another rate.
+            let at = t0 + Duration::from_secs(10 + tick * tick);
             for r in 0..N as u16 {
                 b.on_act(RobotId(r), &encode(&Action::idle(tick, RobotState::Waiting)), &|| at, &mut out);
             }
@@ -691,9 +794,14 @@ mod tests {
             b.on_act(RobotId(r), &encode(&Action::idle(20, RobotState::Waiting)), &|| t0, &mut out);
         }
         let s = b.take_result().unwrap().unwrap().summary;
-        assert_eq!(s.wall_seconds, 29.0);
-        assert_eq!(s.ticks_per_second, 20.0 / 29.0);
-        assert_eq!(s.world.steady_ticks_per_second, 1.0, "ticks 2..20 took 18 s");
+        assert_eq!(s.wall_seconds, 371.0, "tick 19 ended at 10 + 19^2 s");
+        assert_eq!(s.ticks_per_second, 20.0 / 371.0);
+        // From tick 2 (reached at 11 s) to tick 20 (371 s): 18 ticks in 360 s.
+        assert_eq!(s.world.steady_ticks_per_second, 18.0 / 360.0);
+        for other in [1u64, 3] {
+            let (w, ticks) = (10 + (other - 1) * (other - 1), 20 - other);
+            assert_ne!(s.world.steady_ticks_per_second, ticks as f64 / (371 - w) as f64, "cut at tick {other}");
+        }
     }
 
     #[test]

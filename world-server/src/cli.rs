@@ -48,9 +48,25 @@ pub struct WorldArgs {
     #[arg(long)]
     pub tls: Option<PathBuf>,
     /// The robots come through host hubs (`ikt host`), not one link each:
-    /// the world hears one batch per hub and tick
+    /// the world hears one batch per hub and tick. Each hub's robots are
+    /// those it claims first (overlapping claims refused); give
+    /// `--hub-ranges` to fix them before the run
     #[arg(long)]
     pub hubs: bool,
+    /// The host hubs and the robots each speaks for (`0-19,20-39`; implies
+    /// `--hubs`): anything a hub says for another robot is refused and
+    /// counted. Needed with `--tls`: only these ranges' certificates may send
+    #[arg(long, value_parser = parse_hub_ranges)]
+    pub hub_ranges: Option<HubRanges>,
+}
+
+/// A parsed `--hub-ranges` (sorted, without overlaps).
+#[derive(Clone, Debug)]
+pub struct HubRanges(pub Vec<ikt_wire::hub::HubRange>);
+
+/// `--hub-ranges`' parser.
+pub fn parse_hub_ranges(s: &str) -> Result<HubRanges, String> {
+    ikt_wire::hub::HubRange::parse_list(s).map(HubRanges)
 }
 
 /// Exit codes: 0 done, 2 bad input or transport error, 3 robots never appeared.
@@ -92,13 +108,23 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     } else {
         (Role::Client, Endpoints { listen: vec![], connect: args.connect.clone() })
     };
-    let guard = Guard { keys: keys.clone(), robots: scenario.robots.total() as u16, hubs: args.hubs };
+    let robots = scenario.robots.total() as u16;
+    let ranges = args.hub_ranges.as_ref().map(|r| r.0.clone());
+    let hubs = args.hubs || ranges.is_some();
+    if let Some(last) = ranges.iter().flatten().map(|r| r.last()).max().filter(|l| l.0 >= robots) {
+        return Err(bad(format!("--hub-ranges names robot {last}; the scenario has {robots} robots")));
+    }
+    if hubs && args.tls.is_some() && ranges.is_none() {
+        return Err(bad("--hubs with --tls needs --hub-ranges (only the planned hubs' certificates may send)".into()));
+    }
+    let guard = Guard { keys: keys.clone(), robots, hubs: ranges.clone().unwrap_or_default() };
     let security = Security::from_option(args.tls.as_deref(), Identity::World, Some(guard));
     let n = scenario.robots.total();
     let t =
         Arc::new(ZenohTransport::open_serving(keys, role, &endpoints, &security, n).map_err(|e| bad(e.to_string()))?);
-    let link: Arc<dyn ikt_net::transport::Transport> = if args.hubs {
-        Arc::new(ikt_net::hublink::HubLink::new(t.clone()).map_err(|e| bad(e.to_string()))?)
+    let link: Arc<dyn ikt_net::transport::Transport> = if hubs {
+        let plan = ikt_net::hublink::HubPlan { robots, ranges };
+        Arc::new(ikt_net::hublink::HubLink::new(t.clone(), plan).map_err(|e| bad(e.to_string()))?)
     } else {
         t.clone()
     };

@@ -249,6 +249,10 @@ pub struct Summary {
     /// What the world's own network handling cost (depends on the layout).
     #[serde(default)]
     pub world: WorldLoad,
+    /// With host hubs: what the world refused from each hub, by reason
+    /// (keyed by the hub's id; absent without hubs or refusals).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub hubs: std::collections::BTreeMap<String, ikt_wire::hub::HubRefusals>,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).
     #[serde(flatten, with = "ikt_wire::counters::nested")]
@@ -330,6 +334,7 @@ pub fn process_cpu_seconds() -> f64 {
 /// scenario and seed (JSON pointers into summary.json).
 pub fn layout_dependent_fields() -> Vec<String> {
     let mut v = vec!["/wall_seconds".to_string(), "/ticks_per_second".to_string(), "/world".to_string()];
+    v.push("/hubs".to_string());
     v.extend(Counters::ALL.iter().filter(|c| c.layout_dependent).map(|c| format!("/{}", c.path)));
     v
 }
@@ -420,6 +425,7 @@ mod tests {
             wall_seconds: 1.0,
             ticks_per_second: 10.0,
             world: WorldLoad::new(30, 50, 0.25, 10),
+            hubs: Default::default(),
             counters: Counters {
                 queries: 2,
                 updates_total: 3,

@@ -198,6 +198,9 @@ pub struct Timing {
     pub avoid_turn_max_deg: f64,
     /// A robot silent this long in a tick does nothing that tick (faults only).
     pub deadline_ms: u64,
+    /// A live robot that misses this many deadlines in a row is recorded
+    /// dead (a hung process that keeps its token costs at most this many).
+    pub strikes: u32,
     /// An agent waits this long for expected radio messages before going on.
     pub radio_wait_ms: u64,
 }
@@ -275,6 +278,7 @@ impl Default for Timing {
             avoid_turn_min_deg: 70.0,
             avoid_turn_max_deg: 79.0,
             deadline_ms: 10_000,
+            strikes: 3,
             radio_wait_ms: 5_000,
         }
     }
@@ -604,6 +608,9 @@ impl Scenario {
         if tm.deadline_ms == 0 {
             return Err(err("timing.deadline_ms", "must be at least 1"));
         }
+        if tm.strikes == 0 {
+            return Err(err("timing.strikes", "must be at least 1"));
+        }
         if self.ticks > MAX_TICK {
             return Err(err("ticks", format!("at most {MAX_TICK}")));
         }
@@ -834,6 +841,7 @@ mod tests {
             (&["timing.walk_hold_min=300"][..], "timing.walk_hold_min"),
             (&["timing.avoid_turn_min_deg=90"][..], "timing.avoid_turn_min_deg"),
             (&["timing.deadline_ms=0"][..], "timing.deadline_ms"),
+            (&["timing.strikes=0"][..], "timing.strikes"),
             (&["timing.query_wait=2000000000000"][..], "timing.query_wait"),
             (&["timing.no_look=2000000000000"][..], "timing.no_look"),
             (&["timing.radio_wait_ms=99999999999"][..], "timing.radio_wait_ms"),

@@ -61,11 +61,21 @@ impl WorldRole {
         }
     }
 
+    /// The transport's refusal counts, as of now (the per-hub ones copied
+    /// only when the total moved: at most a few times a run).
+    fn transport_counts(&mut self, t: &dyn Transport) {
+        let n = t.foreign_messages();
+        if n != self.barrier.foreign() {
+            self.barrier.set_foreign(n);
+            self.barrier.set_hub_refusals(t.hub_refusals());
+        }
+    }
+
     /// An action from robot `id`, decoded or handed over.
     fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, t: &dyn Transport) {
         // The transport's count as of this action, so the final
         // tick's summary holds every foreign message before it.
-        self.barrier.set_foreign(t.foreign_messages());
+        self.transport_counts(t);
         if crate::signals::interrupted() {
             // Ctrl-C or SIGTERM: checked here too, so a driver with
             // no thread of its own (the in-memory bus) stops as well.
@@ -104,7 +114,7 @@ impl Role for WorldRole {
     }
 
     fn on_timer(&mut self, now: Instant, t: &dyn Transport, out: &mut Vec<Effect>) {
-        self.barrier.set_foreign(t.foreign_messages());
+        self.transport_counts(t);
         self.barrier.on_timer(now, &mut self.out);
         self.emit(out);
     }

@@ -411,6 +411,7 @@ impl World {
             ticks_per_second: if wall_seconds > 0.0 { self.tick as f64 / wall_seconds } else { 0.0 },
             // Filled in by the shell that drives the world (`server.rs`): only it knows the transport.
             world: Default::default(),
+            hubs: Default::default(),
             counters: t,
         }
     }
