@@ -47,12 +47,13 @@ use std::time::{Duration, Instant};
 pub type Harness = fn(&[u8]);
 
 /// The harnesses by name (the corpus folders and the cargo-fuzz targets).
-pub const HARNESSES: [(&str, Harness); 5] = [
+pub const HARNESSES: [(&str, Harness); 6] = [
     ("codec", codec),
     ("stringbt", stringbt_text),
     ("agent_bytes", agent_bytes),
     ("agent_trees", agent_trees),
     ("world", world),
+    ("hubs", hubs),
 ];
 
 /// The most leaves one tick of an agent may evaluate: its live tree and a
@@ -476,9 +477,258 @@ pub fn world(data: &[u8]) {
         }
     }
     b.stop("fuzz harness", now);
-    if let Some(Ok(r)) = b.take_result() {
-        let levels: u32 = r.summary.knowledge_levels.iter().sum();
-        assert_eq!(levels as usize, n as usize, "every robot at one knowledge level");
-        assert!(serde_json::to_string(&r.summary).is_ok());
+    // Every robot was present: the run has a result, finished or stopped.
+    let r = b.take_result().expect("a run that started has a result").expect("not a handshake error");
+    let levels: u32 = r.summary.knowledge_levels.iter().sum();
+    assert_eq!(levels as usize, n as usize, "every robot at one knowledge level");
+    assert!(serde_json::to_string(&r.summary).is_ok());
+}
+
+/// The host hubs' readers: chunk decoding (any bytes; what decodes
+/// re-encodes stably), the world's hub link fed well-formed but hostile
+/// batches from several hubs (claims of others' ranges, others' and made-up
+/// ids, duplicates, floods past every cap, `Gone` for others, replays,
+/// garbage and chunks in another hub's name) with flushes in between, and a
+/// hub's relay fed arbitrary robot traffic and down chunks. Properties: no
+/// panic; a robot is bound only to a hub whose range holds it, and ranges
+/// never overlap; every item is either delivered to the world or refused and
+/// counted, exactly; no down batch exceeds the forwarding caps; the relay
+/// sends only decodable chunks within the bounds, naming only its robots.
+pub fn hubs(data: &[u8]) {
+    use ikt_net::hublink::{HubLink, HubPlan, MAX_FORWARD_BYTES_PER_HUB};
+    use ikt_net::mem::{MemBus, MemTransport};
+    use ikt_net::transport::Transport;
+    use ikt_wire::hub::{self, Down, DownChunk, HubRange, RadioKey, Up, UpChunk, MAX_BATCH};
+    use ikt_wire::keys::Pattern;
+    use ikt_wire::HubId;
+    use serde_bytes::ByteBuf;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Mutex;
+
+    let mut u = Unstructured::new(data);
+    // A: chunk decoding.
+    let raw = gen::bytes(&mut u, 512);
+    for bytes in [raw.clone(), header_then(&raw)] {
+        if let Ok(c) = hub::decode_up(&bytes) {
+            assert_eq!(hub::decode_up(&encode(&c)), Ok(c), "an up chunk re-encodes to itself");
+        }
+        if let Ok(c) = hub::decode_down(&bytes) {
+            assert_eq!(hub::decode_down(&encode(&c)), Ok(c), "a down chunk re-encodes to itself");
+        }
     }
+
+    // B: the world's hub link, robots 0..12 behind hubs 0 (0-3), 4 (4-7), 8 (8-11).
+    let robots = 12u16;
+    let planned = u.arbitrary().unwrap_or(false);
+    let ranges = HubRange::parse_list("0-3,4-7,8-11").expect("ranges");
+    let bus = MemBus::new();
+    let under: Arc<dyn Transport> = Arc::new(MemTransport::new(&bus));
+    let link = HubLink::new(under.clone(), HubPlan { robots, ranges: planned.then(|| ranges.clone()) })
+        .expect("a hub link on the in-memory bus");
+    let delivered = Arc::new(AtomicU64::new(0));
+    let mut subs = Vec::new();
+    let d = delivered.clone();
+    subs.push(link.watch_presence(Box::new(move |_, _| {
+        d.fetch_add(1, Ordering::Relaxed);
+    })));
+    for r in 0..robots + 4 {
+        let d = delivered.clone();
+        subs.push(link.subscribe(
+            Pattern::Exact(Key::Act(RobotId(r))),
+            Box::new(move |_, _| {
+                d.fetch_add(1, Ordering::Relaxed);
+            }),
+        ));
+    }
+    let d = delivered.clone();
+    subs.push(link.subscribe(
+        Pattern::AllRadio,
+        Box::new(move |_, _| {
+            d.fetch_add(1, Ordering::Relaxed);
+        }),
+    ));
+    // What each hub is sent, per flush: (radio items, radio bytes).
+    let downs: Arc<Mutex<Vec<(u16, usize, usize)>>> = Arc::default();
+    for h in [0u16, 4, 8] {
+        let dl = downs.clone();
+        subs.push(MemTransport::new(&bus).subscribe(
+            Pattern::Exact(Key::HubDown(HubId(h))),
+            Box::new(move |_, p| {
+                let c = hub::decode_down(p).expect("the world sends decodable chunks");
+                let radio: Vec<usize> = c
+                    .items
+                    .iter()
+                    .filter_map(|i| match i {
+                        Down::Radio(_, b) => Some(b.len()),
+                        Down::Sense(..) => None,
+                    })
+                    .collect();
+                dl.lock().unwrap_or_else(|e| e.into_inner()).push((h, radio.len(), radio.iter().sum()));
+            }),
+        ));
+    }
+    let mut items_sent = 0u64;
+    let mut bad_sent = 0u64;
+    let hub_ids = [0u16, 4, 8, 12, 40];
+    for _ in 0..u.int_in_range(0..=60u8).unwrap_or(0) {
+        let h = pick(&mut u, &hub_ids);
+        match u.int_in_range(0..=9u8).unwrap_or(0) {
+            0 => {
+                // Garbage, or a chunk in another hub's name.
+                let bytes = if u.arbitrary().unwrap_or(false) {
+                    gen::bytes(&mut u, 64)
+                } else {
+                    encode(&UpChunk { hub: HubId(h.wrapping_add(1)), items: vec![Up::Gone(RobotId(0))] })
+                };
+                if hub::decode_up(&bytes).is_ok_and(|c| c.hub == HubId(h)) {
+                    // A valid chunk by chance: not counted as bad; not sent.
+                    continue;
+                }
+                bad_sent += 1;
+                under.publish(Key::HubUp(HubId(h)), bytes);
+            }
+            1 => link.flush(),
+            2 => link.publish(Key::Sense(RobotId(u.int_in_range(0..=robots + 2).unwrap_or(0))), vec![1, 2]),
+            _ => {
+                let mut items = Vec::new();
+                for _ in 0..u.int_in_range(1..=40u8).unwrap_or(1) {
+                    let r = RobotId(u.int_in_range(0..=robots + 3).unwrap_or(0));
+                    let item = match u.int_in_range(0..=5u8).unwrap_or(0) {
+                        0 => {
+                            let a = u.int_in_range(0..=robots + 3).unwrap_or(0);
+                            let b = u.int_in_range(a..=robots + 3).unwrap_or(a);
+                            match HubRange::new(a, b) {
+                                Ok(x) if u.arbitrary().unwrap_or(false) => Up::Claim(x),
+                                _ => Up::Claim(ranges[(h as usize / 4).min(2)]),
+                            }
+                        }
+                        1 => Up::Present(r),
+                        2 => Up::Gone(r),
+                        3 => Up::Act(r, ByteBuf::from(gen::bytes(&mut u, 16))),
+                        _ => {
+                            let len = pick(&mut u, &[1usize, 100, 60_000]);
+                            let rk = RadioKey::new(RadioKind::Query, gen::cell(&mut u), r);
+                            let most = if len > 100 { 4 } else { 200u16 };
+                            let n = u.int_in_range(1..=most).unwrap_or(1);
+                            for _ in 1..n {
+                                items.push(Up::Radio(rk, ByteBuf::from(vec![7u8; len])));
+                            }
+                            Up::Radio(rk, ByteBuf::from(vec![7u8; len]))
+                        }
+                    };
+                    items.push(item);
+                }
+                // Sent in chunks under the bound, as a hub would cut them.
+                let (chunks, _) = hub::chunks(items, hub::up_len, |items| UpChunk { hub: HubId(h), items });
+                for c in chunks {
+                    let n = hub::decode_up(&c).expect("a chunk of ours").items;
+                    items_sent += n.iter().filter(|i| !matches!(i, Up::Claim(_))).count() as u64;
+                    under.publish(Key::HubUp(HubId(h)), c);
+                }
+            }
+        }
+        // Bound robots lie in their hub's range, and ranges never overlap.
+        let bound = link.hubs();
+        for (h, rs) in &bound {
+            for r in rs {
+                assert!(r.0 < robots, "made-up robot {r} bound to hub {h}");
+                assert!(
+                    !planned || ranges.iter().any(|g| g.hub() == *h && g.contains(*r)),
+                    "robot {r} bound to hub {h}"
+                );
+            }
+        }
+        let all: Vec<RobotId> = bound.values().flatten().copied().collect();
+        let mut dedup = all.clone();
+        dedup.sort();
+        dedup.dedup();
+        assert_eq!(dedup.len(), all.len(), "a robot bound to two hubs");
+    }
+    link.flush();
+    // Every item delivered or refused, exactly; every bad chunk counted once.
+    let r = link.hub_refusals();
+    let total = |f: fn(&ikt_wire::hub::HubRefusals) -> u64| r.values().map(f).sum::<u64>();
+    let refused_items = total(|x| x.foreign_robots + x.unknown_robots + x.not_present);
+    assert_eq!(
+        delivered.load(Ordering::Relaxed) + refused_items,
+        items_sent,
+        "an item neither delivered nor refused: {r:?}"
+    );
+    let other = link.foreign_messages() - r.values().map(|x| x.total()).sum::<u64>();
+    assert_eq!(total(|x| x.bad_chunks) + other, bad_sent, "bad chunks counted once: {r:?}");
+    // Forwarding caps: per hub between two flushes (every sender of a hub shares them).
+    let per_flush = downs.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    for (h, n, bytes) in per_flush {
+        // From the other hubs (at most three in all), each within its byte cap,
+        // every sender within its own (the robots are 0..12 whatever the claims).
+        assert!(bytes <= 3 * MAX_FORWARD_BYTES_PER_HUB, "hub {h} was sent {bytes} bytes of radio in one flush");
+        assert!(
+            n <= robots as usize * 2 * MAX_RADIO_PER_TICK as usize,
+            "hub {h} was sent {n} radio items in one flush"
+        );
+    }
+    drop(subs);
+
+    // C: a relay for robots 4-7 fed robot traffic and down chunks.
+    let (local, world) = (MemBus::new(), MemBus::new());
+    let lt: Arc<dyn Transport> = Arc::new(MemTransport::new(&local));
+    let ups: Arc<Mutex<Vec<Vec<u8>>>> = Arc::default();
+    let up_log = ups.clone();
+    let _ups = MemTransport::new(&world).subscribe(
+        Pattern::AllHubUp,
+        Box::new(move |_, p| up_log.lock().unwrap_or_else(|e| e.into_inner()).push(p.to_vec())),
+    );
+    let opts = ikt_net::relay::RelayOptions { robots: 4..=7, flush_after: Duration::from_secs(3600) };
+    let relay = ikt_net::relay::start(lt.clone(), Arc::new(MemTransport::new(&world)), opts, false).expect("a relay");
+    let wt = MemTransport::new(&world);
+    let _w = wt.declare_presence(Presence::World);
+    let mut tokens = Vec::new();
+    for _ in 0..u.int_in_range(0..=60u8).unwrap_or(0) {
+        let r = RobotId(u.int_in_range(0..=10u16).unwrap_or(0));
+        match u.int_in_range(0..=5u8).unwrap_or(0) {
+            0 => tokens.push(lt.declare_presence(Presence::Robot(r))),
+            1 => {
+                if !tokens.is_empty() {
+                    let i = u.int_in_range(0..=tokens.len() - 1).unwrap_or(0);
+                    drop(tokens.remove(i));
+                }
+            }
+            2 => lt.publish(Key::Act(r), gen::bytes(&mut u, 64)),
+            3 => {
+                let len = pick(&mut u, &[0usize, 50, MAX_PAYLOAD, MAX_PAYLOAD + 1]);
+                let kind = pick(&mut u, &[RadioKind::Query, RadioKind::Response]);
+                let most = if len > 50 { 3 } else { 100u8 };
+                for _ in 0..u.int_in_range(1..=most).unwrap_or(1) {
+                    lt.publish(Key::Radio { kind, cell: gen::cell(&mut u), sender: r }, vec![1u8; len]);
+                }
+            }
+            _ => {
+                let bytes = if u.arbitrary().unwrap_or(false) {
+                    gen::bytes(&mut u, 128)
+                } else {
+                    let items = (0..u.int_in_range(0..=8u8).unwrap_or(0))
+                        .map(|_| Down::Sense(RobotId(u.int_in_range(0..=10u16).unwrap_or(0)), ByteBuf::from(vec![3])))
+                        .collect();
+                    encode(&DownChunk { items })
+                };
+                wt.publish(Key::HubDown(HubId(4)), bytes);
+            }
+        }
+    }
+    drop(tokens);
+    for c in ups.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+        assert!(c.len() <= MAX_BATCH, "an up chunk of {} bytes", c.len());
+        let c = hub::decode_up(c).expect("the relay sends decodable chunks");
+        assert_eq!(c.hub, HubId(4));
+        for i in &c.items {
+            let who = match i {
+                Up::Claim(g) => g.first(),
+                Up::Present(r) | Up::Gone(r) | Up::Act(r, _) => *r,
+                Up::Radio(k, _) => k.sender,
+            };
+            assert!((4..=7).contains(&who.0), "the relay spoke for robot {who}");
+            assert!(hub::up_len(i) <= MAX_PAYLOAD, "an item over the payload bound");
+        }
+    }
+    let _ = relay.stats();
 }

@@ -63,6 +63,11 @@ fn fuzz_world() {
 }
 
 #[test]
+fn fuzz_hubs() {
+    run("hubs", 5_000);
+}
+
+#[test]
 fn every_harness_has_a_seed_corpus_and_a_cargo_fuzz_target() {
     let targets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("targets").join("fuzz_targets");
     for (name, _) in HARNESSES {
