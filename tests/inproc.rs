@@ -683,13 +683,26 @@ fn an_oversized_payload_is_refused_and_the_run_goes_on() {
     let stranger2 = open(&keys, Role::Client, &ep);
     stranger2.publish(Key::Sense(RobotId(0)), big.clone());
     stranger2.publish(radio, big);
-    std::thread::sleep(Duration::from_millis(200));
+    // Then, on the same session, one more payload one byte past the codec
+    // bound: once it is counted, the big ones before it would have been.
+    let p = stranger2.session().declare_publisher(keys.key(Key::Sense(RobotId(0)))).wait().expect("publisher");
+    let end = Instant::now() + LIMIT;
+    while !p.matching_status().wait().is_ok_and(|m| m.matching()) {
+        assert!(Instant::now() < end, "the second stranger never learned of the agent's subscription");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    p.put(over.clone()).wait().expect("put");
+    let end = Instant::now() + LIMIT;
+    while w.report(0).counters.decode_errors < 3 {
+        assert!(Instant::now() < end, "the control after the big payloads was not counted");
+        w.step(&here);
+    }
     for _ in 0..3 {
         w.step(&here);
     }
     let r = w.report(0);
     assert_eq!(r.counters.missing_radio, 0);
-    assert_eq!(r.counters.decode_errors, 2, "exactly the two payloads one byte past the codec bound");
+    assert_eq!(r.counters.decode_errors, 3, "exactly the three payloads one byte past the codec bound");
     let tick = w.tick;
     assert_eq!(w.step(&here)[0].tick, tick, "the agent answers every tick");
     stranger.close();

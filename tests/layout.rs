@@ -51,7 +51,7 @@ fn crates_depend_only_as_the_dependency_rule_says() {
         ("ikt-world", &["ikt-wire", "ikt-bt", "ikt-net"][..]),
         ("ikt-agent", &["ikt-wire", "ikt-bt", "ikt-net"][..]),
         ("ikt-launch", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent"][..]),
-        ("ikt-fuzz", &["ikt-wire", "ikt-bt", "ikt-world", "ikt-agent"][..]),
+        ("ikt-fuzz", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent"][..]),
         ("ikt-examples", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent", "ikt-launch"][..]),
         ("ikt-python", &["ikt-net", "ikt-world", "ikt-launch"][..]),
     ]);

@@ -369,6 +369,17 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
         .callback(move |s| g.lock().unwrap().push(s.payload().to_bytes().to_vec()))
         .wait()
         .unwrap();
+    // Robot 3's own action key: its control, put after each forgery on the
+    // same link, so once a control is in, the forgery before it would be too.
+    let own3 = Arc::new(AtomicU64::new(0));
+    let o3 = own3.clone();
+    let _w3 = world
+        .declare_subscriber(keys.key(Key::Act(RobotId(3))))
+        .callback(move |_| {
+            o3.fetch_add(1, Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
     let got_sense = Arc::new(AtomicU64::new(0));
     let gs = got_sense.clone();
     let _ws = world
@@ -391,12 +402,13 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
     let end = Instant::now() + Duration::from_secs(20);
     loop {
         robot3.put(keys.key(Key::Act(RobotId(4))), b"forged by 3".to_vec()).wait().unwrap();
+        robot3.put(keys.key(Key::Act(RobotId(3))), b"robot 3's own".to_vec()).wait().unwrap();
         observer.put(keys.key(Key::Act(RobotId(4))), b"forged by the observer".to_vec()).wait().unwrap();
         observer.put(keys.key(Key::Sense(RobotId(4))), b"a sample from the observer".to_vec()).wait().unwrap();
         robot4.put(keys.key(Key::Act(RobotId(4))), b"robot 4".to_vec()).wait().unwrap();
         world.put(keys.key(Key::Telemetry), b"{}".to_vec()).wait().unwrap();
         let acts = got_act.lock().unwrap().len();
-        if acts >= 3 && got_tel.load(Ordering::Relaxed) >= 3 {
+        if acts >= 3 && got_tel.load(Ordering::Relaxed) >= 3 && own3.load(Ordering::Relaxed) >= 3 {
             break;
         }
         assert!(
@@ -406,7 +418,9 @@ fn the_router_enforces_the_rules_for_robots_and_the_observer() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    // Let anything still in flight arrive, then look.
+    // Robot 3's forgeries: each came before a control that arrived. The
+    // observer may put nothing at all, so it has no control of its own on
+    // its link: for its forgeries, a moment for anything in flight.
     std::thread::sleep(Duration::from_millis(300));
     let acts = got_act.lock().unwrap().clone();
     assert!(acts.iter().all(|a| a == b"robot 4"), "a forged action reached the world through the router");

@@ -460,6 +460,7 @@ mod tests {
     use ikt_wire::codec::encode;
     use ikt_wire::hub::{DownChunk, HubRange};
     use ikt_wire::keys::RadioKind;
+    use std::time::Instant;
 
     type Log = Arc<Mutex<Vec<String>>>;
 
@@ -838,5 +839,119 @@ mod tests {
         let forwarded = (9 * MAX_RADIO_PER_TICK as u64) - (w.link.hub_refusals()[&HubId(10)].over_cap - before);
         assert!(forwarded as usize * fat.len() <= crate::hublink::MAX_FORWARD_BYTES_PER_HUB, "{forwarded} forwarded");
         assert!(forwarded > 0);
+    }
+
+    /// A relay with its timer thread (as `ikt host` runs it) for robots
+    /// 10..=12, flushing a partial batch after `flush`.
+    fn timed_rig(flush: Duration) -> (Arc<MemBus>, RelayHandle, Log, Subscription, Token) {
+        let (local, world) = (MemBus::new(), MemBus::new());
+        let log: Log = Arc::default();
+        let l = log.clone();
+        let sub = MemTransport::new(&world)
+            .subscribe(
+                Pattern::AllHubUp,
+                Box::new(move |_, p| {
+                    let c = hub::decode_up(p).unwrap();
+                    l.lock().unwrap().push(format!("{:?}", c.items));
+                }),
+            )
+            .unwrap();
+        let ro = RelayOptions { robots: 10..=12, flush_after: flush };
+        let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
+        let h = start(Arc::new(MemTransport::new(&local)), up, ro, true).unwrap();
+        let w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        (local, h, log, sub, w)
+    }
+
+    /// Wait (bounded) until `log` holds `n` batches.
+    fn batches(log: &Log, n: usize) -> Vec<String> {
+        let end = Instant::now() + Duration::from_secs(10);
+        while log.lock().unwrap().len() < n {
+            assert!(Instant::now() < end, "{n} batches never came: {:?}", log.lock().unwrap());
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        log.lock().unwrap().clone()
+    }
+
+    /// The partial-batch flush: robot 11 never acts, so robot 10's action
+    /// waits `flush_after`, then goes (one timed flush); at 3 such flushes in
+    /// a row the hub stops waiting for robot 11 and the next batch goes as
+    /// soon as robot 10 acts (no timed flush more).
+    #[test]
+    fn a_silent_robot_costs_the_flush_timer_three_times_then_nothing() {
+        let flush = Duration::from_millis(150);
+        let (local, h, log, _s, _w) = timed_rig(flush);
+        let t = MemTransport::new(&local);
+        let _a = t.declare_presence(Presence::Robot(RobotId(10))).unwrap();
+        let _b = t.declare_presence(Presence::Robot(RobotId(11))).unwrap();
+        let mut n = batches(&log, 1).len();
+        for round in 1..=3u64 {
+            let t0 = Instant::now();
+            act(&local, 10);
+            batches(&log, n + 1);
+            n += 1;
+            assert!(t0.elapsed() >= flush, "round {round}: the batch went after {:?}, before the timer", t0.elapsed());
+            assert_eq!(h.stats().timed_flushes, round);
+        }
+        assert_eq!(h.stats().waived, 1, "robot 11 is no longer waited for");
+        let t0 = Instant::now();
+        act(&local, 10);
+        batches(&log, n + 1);
+        assert!(t0.elapsed() < flush, "waited {:?} for a robot waived", t0.elapsed());
+        assert_eq!(h.stats().timed_flushes, 3);
+        // It acts again: waited for again (the next batch needs both).
+        act(&local, 11);
+        act(&local, 10);
+        assert_eq!(batches(&log, n + 2).len(), n + 2);
+        assert_eq!(h.stats().timed_flushes, 3, "both acted: no timer");
+    }
+
+    /// Presence is coalesced: fifty robots joining within the presence delay
+    /// go up in a few batches, not fifty; a robot that dies completes a batch
+    /// the others made at once (no timer), and cannot come back.
+    #[test]
+    fn presence_is_coalesced_and_a_dead_robot_is_not_waited_for_nor_let_back() {
+        let (local, world) = (MemBus::new(), MemBus::new());
+        let log: Log = Arc::default();
+        let l = log.clone();
+        let _s = MemTransport::new(&world)
+            .subscribe(
+                Pattern::AllHubUp,
+                Box::new(move |_, p| l.lock().unwrap().push(format!("{:?}", hub::decode_up(p).unwrap().items))),
+            )
+            .unwrap();
+        let ro = RelayOptions { robots: 0..=49, flush_after: Duration::from_secs(3600) };
+        let h = start(Arc::new(MemTransport::new(&local)), Arc::new(MemTransport::new(&world)), ro, true).unwrap();
+        let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        let t = MemTransport::new(&local);
+        let tokens: Vec<Token> = (0..50).map(|r| t.declare_presence(Presence::Robot(RobotId(r))).unwrap()).collect();
+        let end = Instant::now() + Duration::from_secs(10);
+        while h.stats().up_items < 51 {
+            assert!(Instant::now() < end, "presence never went up: {:?}", h.stats());
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let sent = log.lock().unwrap().len();
+        assert!(sent <= 5, "50 presences in {sent} batches");
+        assert_eq!(h.stats().timed_flushes, 0, "presence goes on its own short delay, not the flush timer");
+        // Every robot but 7 acts; 7 dies: the batch goes at once.
+        log.lock().unwrap().clear();
+        for r in (0..50).filter(|r| *r != 7) {
+            act(&local, r);
+        }
+        assert!(log.lock().unwrap().is_empty(), "robot 7 is still waited for");
+        let mut tokens = tokens;
+        drop(tokens.remove(7));
+        let got = batches(&log, 1);
+        assert!(got[0].contains("Gone(RobotId(7))"), "{got:?}");
+        assert_eq!(h.stats().timed_flushes, 0);
+        // Its token comes back: refused and counted; it is not waited for.
+        let _again = t.declare_presence(Presence::Robot(RobotId(7))).unwrap();
+        assert_eq!(h.stats().rejoins_refused, 1);
+        log.lock().unwrap().clear();
+        for r in (0..50).filter(|r| *r != 7) {
+            act(&local, r);
+        }
+        assert_eq!(batches(&log, 1).len(), 1, "the batch went without robot 7");
+        drop(tokens);
     }
 }

@@ -1,6 +1,7 @@
 """The Python package against the `ikt` command: same numbers, same files,
 errors that name the key, Ctrl-C that keeps what was measured."""
 
+import faulthandler
 import json
 import os
 import pydoc
@@ -120,8 +121,14 @@ y = ["queries"]
 def test_ctrl_c_keeps_what_was_measured(tmp_path):
     timer = threading.Timer(1.0, lambda: signal.raise_signal(signal.SIGINT))
     timer.start()
-    with pytest.raises(ikt.Interrupted) as e:
-        ikt.run(SMOKE, set={"ticks": 50_000_000, "stop_when_collected": False}, out=tmp_path, progress=False)
+    # Bounded: if Ctrl-C did not stop the run, its 50 million ticks would
+    # never end; after 120 s the process prints every thread's stack and exits.
+    faulthandler.dump_traceback_later(120, exit=True)
+    try:
+        with pytest.raises(ikt.Interrupted) as e:
+            ikt.run(SMOKE, set={"ticks": 50_000_000, "stop_when_collected": False}, out=tmp_path, progress=False)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
     timer.cancel()
     s = e.value.run.summary
     assert s["complete"] is False and 0 < s["ticks_run"] < 50_000_000
