@@ -240,7 +240,7 @@ fn a_hung_robot_or_a_hub_that_stops_reading_costs_at_most_strikes_deadlines() {
         let mut lines = BufReader::new(world.stdout.take().unwrap()).lines();
         let mut kids = Kids(vec![world]);
         let ep = ready(lines.next(), "the world");
-        let mut eps = vec![ep.clone(), ep.clone()];
+        let mut eps = [ep.clone(), ep.clone()];
         if hubbed {
             for (k, r) in ["0-4", "5-9"].iter().enumerate() {
                 let (h, hep) = host(&run, &ep, r.parse().unwrap(), None);
