@@ -618,6 +618,40 @@ fn a_flood_of_distinct_valid_answers_stops_at_the_cap() {
     assert_eq!(a[0].tick, 5, "still answering");
 }
 
+/// One sender's copies crowd out no one: 10 000 copies of "robot 1's"
+/// query, then robot 2's message, through zenoh to robot 0, which owes one
+/// message from each. It keeps one copy, steps without waiting for its
+/// radio timer and misses nothing (on the agent before per-sender dedup the
+/// copies filled its inbox, robot 2's message was dropped, and it waited).
+#[test]
+fn copies_of_one_message_crowd_out_no_one() {
+    use zenoh::qos::CongestionControl;
+    use zenoh::Wait;
+    let mut w = Script::new("copies", Modality::Eu, &[Ignorant, Ignorant, Ignorant]);
+    let here = [at(1000.0, 1000.0), at(1100.0, 1000.0), at(1000.0, 1100.0)];
+    w.step(&here);
+    let keys = Keys::new(RunName::new(&run_name("copies")).unwrap());
+    let put = |from: u16, x: f64, y: f64, body: RadioBody| {
+        let key = w.radio_key(from, &body, x, y);
+        let m = Radio { tick: w.tick - 1, sender: RobotId(from), seq: 0, body };
+        // Blocking, on one session: every copy is sent, in order.
+        w.t.session().put(keys.key(key), encode(&m)).congestion_control(CongestionControl::Block).wait().unwrap();
+    };
+    let q = RadioBody::Query { s_q: RED_SQ.to_string() };
+    for _ in 0..10_000 {
+        put(1, 1100.0, 1000.0, q.clone());
+    }
+    put(2, 1000.0, 1100.0, q);
+    w.last[1].1 = 1;
+    w.last[2].1 = 1;
+    let t0 = Instant::now();
+    w.step(&here);
+    let r = w.report(0);
+    assert_eq!(r.counters.missing_radio, 0, "robot 2's message got in: {:?}", r.counters);
+    assert_eq!(r.counters.radio_duplicates, 9_999);
+    assert!(t0.elapsed() < Duration::from_millis(4_000), "it did not wait its radio timer (5 s): {:?}", t0.elapsed());
+}
+
 /// A radio message whose key names robot 1 but whose body claims robot 2;
 /// one from a tick that cannot matter; one with a sequence number out of
 /// bounds: counted and dropped, nothing learnt.

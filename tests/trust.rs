@@ -494,3 +494,41 @@ fn hub_5s_certificate_cannot_send_or_hear_hub_0s_batches() {
     hub.close();
     world.close();
 }
+
+/// A server is checked for who it is, not only for its CA: a hub's key
+/// (hub 5-9) serving on 127.0.0.1, where the world could be, is refused by
+/// robot 3 (not its robot) and by another hub, and taken only by a robot it
+/// serves (robot 7), which it can harm anyway.
+#[test]
+fn a_hub_key_cannot_pose_as_the_world() {
+    ikt_net::config::default_zenoh_runtime();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = write_certs(&tmp.path().join("certs"), 10);
+    let keys = Keys::new(RunName::new("trust-pose").unwrap());
+    let guard = Guard { keys: keys.clone(), robots: 10, hubs: vec![] };
+    let fake = tls(&dir, Identity::Hub("5-9".parse().unwrap()), Some(guard));
+    let impostor = ZenohTransport::open(
+        keys.clone(),
+        Role::Router,
+        &Endpoints { listen: vec![loopback_any(&fake)], connect: vec![] },
+        &fake,
+    )
+    .expect("hub 5-9's key serves");
+    let ep = impostor.endpoint().unwrap();
+    let join = |who: Identity| {
+        ZenohTransport::open(
+            keys.clone(),
+            Role::Client,
+            &Endpoints { listen: vec![], connect: vec![ep.clone()] },
+            &tls(&dir, who, None),
+        )
+    };
+    match join(Identity::Robot(RobotId(3))) {
+        Ok(_) => panic!("robot 3 took hub 5-9 for its server"),
+        Err(e) => assert!(e.to_string().contains("ikt-hub-5-9, which ikt-robot-3 does not connect to"), "{e}"),
+    }
+    assert!(join(Identity::Hub("0-4".parse().unwrap())).is_err(), "a hub connects to the world or a router only");
+    let seven = join(Identity::Robot(RobotId(7))).expect("robot 7 is hub 5-9's own");
+    seven.close();
+    impostor.close();
+}

@@ -43,6 +43,40 @@ impl Identity {
         matches!(self, Identity::World | Identity::Router | Identity::Hub(_))
     }
 
+    /// The identity a certificate's common name stands for (`None` for a
+    /// name that is none of ours).
+    pub fn from_common_name(cn: &str) -> Option<Identity> {
+        let rest = cn.strip_prefix("ikt-")?;
+        match rest {
+            "world" => Some(Identity::World),
+            "router" => Some(Identity::Router),
+            "observer" => Some(Identity::Observer),
+            _ => {
+                let who = if let Some(r) = rest.strip_prefix("robot-") {
+                    Identity::Robot(RobotId(r.parse().ok()?))
+                } else {
+                    let h: HubRange = rest.strip_prefix("hub-")?.parse().ok()?;
+                    Identity::Hub(h)
+                };
+                // Only the canonical spelling (`ikt-hub-0-19`, `ikt-robot-7`), so one name has one meaning.
+                (who.common_name() == cn).then_some(who)
+            }
+        }
+    }
+
+    /// May a session of this identity take `server` as the one it connects
+    /// to? A robot: the world, a router, or a hub whose range holds it (so a
+    /// hub's key can pose as a server only to robots it speaks for anyway);
+    /// a hub: the world or a router; the world (behind a router): a router;
+    /// an observer: the world or a router.
+    pub fn may_connect_to(self, server: Identity) -> bool {
+        match (self, server) {
+            (Identity::Robot(r), Identity::Hub(h)) => h.contains(r),
+            (Identity::World, s) => s == Identity::Router,
+            (_, s) => matches!(s, Identity::World | Identity::Router),
+        }
+    }
+
     fn stem(self) -> String {
         match self {
             Identity::World => "world".into(),
@@ -278,6 +312,32 @@ mod tests {
         assert!(alive.intersects(&ke(k.presence(Presence::World))));
         assert!(alive.intersects(&ke(k.presence(Presence::Robot(RobotId(3))))));
         assert!(keys.iter().all(|key| !alive.intersects(&ke(k.key(*key)))));
+    }
+
+    #[test]
+    fn common_names_read_back_and_a_client_accepts_only_its_own_servers() {
+        let all = [
+            Identity::World,
+            Identity::Router,
+            Identity::Observer,
+            Identity::Robot(RobotId(7)),
+            Identity::Hub("0-19".parse().unwrap()),
+        ];
+        for who in all {
+            assert_eq!(Identity::from_common_name(&who.common_name()), Some(who), "{who}");
+        }
+        for bad in ["ikt-hub-0", "ikt-hub-019", "ikt-hub-00-19", "ikt-robot-07", "ikt-robot-x", "world", "ikt-hub-9-0"]
+        {
+            assert_eq!(Identity::from_common_name(bad), None, "{bad}");
+        }
+        let robot = |r| Identity::Robot(RobotId(r));
+        let hub = |s: &str| Identity::Hub(s.parse().unwrap());
+        assert!(robot(3).may_connect_to(Identity::World) && robot(3).may_connect_to(Identity::Router));
+        assert!(robot(3).may_connect_to(hub("0-4")) && !robot(7).may_connect_to(hub("0-4")), "only its own hub");
+        assert!(!robot(3).may_connect_to(robot(4)) && !robot(3).may_connect_to(Identity::Observer));
+        assert!(!hub("0-4").may_connect_to(hub("5-9")) && hub("0-4").may_connect_to(Identity::World));
+        assert!(Identity::World.may_connect_to(Identity::Router) && !Identity::World.may_connect_to(hub("0-4")));
+        assert!(!Identity::Observer.may_connect_to(hub("0-4")));
     }
 
     #[test]

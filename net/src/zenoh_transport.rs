@@ -65,6 +65,12 @@ impl ZenohTransport {
     ) -> Result<ZenohTransport, TransportError> {
         let config = zenoh_config_serving(role, endpoints, security, clients)?;
         let session = zenoh::open(config).wait().map_err(|e| TransportError(format!("open: {e}")))?;
+        if let (Role::Client, Security::Tls(tls)) = (role, security) {
+            if let Err(e) = check_servers(&session, tls.me) {
+                let _ = session.close().wait();
+                return Err(e);
+            }
+        }
         Ok(ZenohTransport {
             session,
             keys: Arc::new(keys),
@@ -112,6 +118,27 @@ impl ZenohTransport {
     pub fn reliable_dropped(&self) -> u64 {
         self.reliable_dropped.load(Ordering::Relaxed)
     }
+}
+
+/// A client's check of whom it reached: every link's peer certificate (its
+/// common name, as TLS authenticated it) must name a server this identity may
+/// connect to (`Identity::may_connect_to`). The CA vouches for every
+/// certificate it signed; this says which of them may serve `me`, so a hub's
+/// key cannot pose as the world to robots it does not serve.
+fn check_servers(session: &Session, me: crate::tls::Identity) -> Result<(), TransportError> {
+    for link in session.info().links().wait() {
+        let cn = link.auth_identifier().unwrap_or("(no certificate)");
+        match crate::tls::Identity::from_common_name(cn) {
+            Some(server) if me.may_connect_to(server) => {}
+            _ => {
+                return Err(TransportError(format!(
+                    "{} presented the certificate of {cn}, which {me} does not connect to",
+                    link.dst()
+                )))
+            }
+        }
+    }
+    Ok(())
 }
 
 impl Transport for ZenohTransport {
