@@ -857,12 +857,16 @@ fn every_thread_count_gives_the_same_run() {
     // and 2 threads by default, where 40 robots' batches go the one-thread way.
     let mut pools: Vec<Pool> = [1, 2, 7].into_iter().map(|n| Pool::new(n).unwrap().min_batch(2)).collect();
     pools.push(Pool::new(2).unwrap());
-    for seed in [1u64, 2, 3] {
+    // Both motion rules: moves at once are decided on the pool too.
+    for (seed, motion) in
+        [(1u64, "simultaneous"), (2, "simultaneous"), (3, "simultaneous"), (1, "sequential"), (2, "sequential")]
+    {
         for modality in ["QRA", "QRU", "EU", "EBU"] {
             // Short ranges and cells: robots change cells every few ticks and radio is busy.
             let sets = [
                 format!("seed={seed}"),
                 format!("modality={modality}"),
+                format!("model.motion={motion}"),
                 "ticks=2500".into(),
                 "comm_range=150".into(),
                 "stop_when_collected=false".into(),
@@ -877,11 +881,11 @@ fn every_thread_count_gives_the_same_run() {
                     (summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.counters.radio_heard)
                 })
                 .collect();
-            assert!(runs[0].3 > 0, "seed {seed} {modality}: radio was heard");
+            assert!(runs[0].3 > 0, "seed {seed} {modality} {motion}: radio was heard");
             for (r, p) in runs.iter().zip(&pools).skip(1) {
-                assert!(r.0 == runs[0].0, "seed {seed} {modality}: summary on {} threads", p.threads());
-                assert!(r.1 == runs[0].1, "seed {seed} {modality}: time series on {} threads", p.threads());
-                assert!(r.2 == runs[0].2, "seed {seed} {modality}: trees on {} threads", p.threads());
+                assert!(r.0 == runs[0].0, "seed {seed} {modality} {motion}: summary on {} threads", p.threads());
+                assert!(r.1 == runs[0].1, "seed {seed} {modality} {motion}: time series on {} threads", p.threads());
+                assert!(r.2 == runs[0].2, "seed {seed} {modality} {motion}: trees on {} threads", p.threads());
             }
         }
     }
@@ -939,18 +943,25 @@ fn common_root() -> std::path::PathBuf {
 fn every_model_alternative_changes_a_built_run() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/smoke.toml");
     let text = std::fs::read_to_string(path).unwrap();
-    let summary = |modality: &str, extra: Option<&str>| {
+    // The motion rule decides only contested spots, which robots that avoid
+    // each other seldom reach at smoke's density (none in its run); a crowd of
+    // 151 robots in the same arena reaches them within a few hundred ticks.
+    let crowd = |kv: &str| kv.starts_with("motion=");
+    let summary = |modality: &str, extra: Option<&str>, in_crowd: bool| {
         let mut sets = vec![format!("modality={modality}"), "seed=1".to_string()];
+        if in_crowd {
+            sets.extend(["robots.ignorant=150", "ticks=3000", "stop_when_collected=false"].map(String::from));
+        }
         sets.extend(extra.map(|kv| format!("model.{kv}")));
         let sc = Scenario::from_toml(&text, &sets).unwrap();
         let r = ikt_launch::inproc::run_mem(sc, &run_name("model"), |_| {}).unwrap();
         ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap())
     };
     let modalities = ["QRA", "QRU", "EU", "EBU"];
-    let defaults: Vec<_> = modalities.iter().map(|m| summary(m, None)).collect();
     for (name, _) in ikt_wire::model::Model::alternatives() {
+        let c = crowd(&name);
         let changed: Vec<&str> =
-            modalities.iter().zip(&defaults).filter(|(m, d)| summary(m, Some(&name)) != **d).map(|(m, _)| *m).collect();
+            modalities.iter().filter(|m| summary(m, Some(&name), c) != summary(m, None, c)).copied().collect();
         assert!(!changed.is_empty(), "model {name} gives the defaults' numbers under every modality");
     }
 }

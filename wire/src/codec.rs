@@ -7,7 +7,7 @@ use std::fmt;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"IK";
 /// The third byte: bumped whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u8 = 8;
+pub const PROTOCOL_VERSION: u8 = 9;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;

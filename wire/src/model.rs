@@ -42,6 +42,22 @@ pub enum Eavesdrop {
     Both,
 }
 
+/// How a tick's moves are resolved against each other.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionRule {
+    /// Every robot moves at once, from where everyone stood at the end of
+    /// the last tick: a move is made unless its body would overlap another
+    /// robot where that one stood or where that one means to go (then
+    /// neither moves). No id and no order decides who gets a spot.
+    #[default]
+    Simultaneous,
+    /// Robots move one after another in id order, each seeing the moves
+    /// before it: a lower id wins every contested spot (the rule before
+    /// simultaneous moves, kept for comparison).
+    Sequential,
+}
+
 /// Every switchable modelling choice of a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -55,6 +71,8 @@ pub struct Model {
     pub cancel_on_learn: bool,
     /// Who can eavesdrop an answer.
     pub eavesdrop: Eavesdrop,
+    /// How a tick's moves are resolved against each other.
+    pub motion: MotionRule,
 }
 
 impl Model {
@@ -67,6 +85,7 @@ impl Model {
             ("query=open".into(), Model { query: QueryMode::Open, ..d }),
             ("cancel_on_learn=true".into(), Model { cancel_on_learn: true, ..d }),
             ("eavesdrop=both".into(), Model { eavesdrop: Eavesdrop::Both, ..d }),
+            ("motion=sequential".into(), Model { motion: MotionRule::Sequential, ..d }),
         ]
     }
 }

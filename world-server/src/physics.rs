@@ -5,6 +5,7 @@
 
 use crate::grid::Grid;
 use crate::scenario::{Obstacle, Scenario};
+use ikt_net::parallel::Pool;
 use ikt_wire::msg::{Motion, SeenTarget, Zone, COLLISION_SENSORS};
 use ikt_wire::Colour;
 use rand::Rng;
@@ -419,6 +420,56 @@ impl Physics {
         if !plan.clear && self.robot_in_the_way(i, nx, ny) {
             return;
         }
+        self.move_to(i, nx, ny);
+    }
+
+    /// Commit a tick's plans as if every robot moved at once (`motion =
+    /// "simultaneous"`): every plan turns its robot; a move is made unless
+    /// the body at its destination would overlap another robot where it
+    /// stands now or where its own plan takes it, in which case neither of
+    /// the two moves. Each decision reads only the positions before the tick
+    /// and the plans, so it is the same on any thread and in any order
+    /// (decided on `pool`, committed after), and symmetric in the two robots.
+    pub fn commit_at_once(&mut self, plans: &[(usize, Plan)], dests: &mut Vec<Option<(f64, f64)>>, pool: &Pool) {
+        dests.clear();
+        dests.resize(self.robots.len(), None);
+        for (i, p) in plans {
+            dests[*i] = p.to;
+        }
+        let this = &*self;
+        let d = &*dests;
+        let go = pool.map(plans, |(i, p)| {
+            let Some((nx, ny)) = p.to else { return false };
+            p.clear || !(this.robot_in_the_way(*i, nx, ny) || this.destination_taken(*i, nx, ny, d))
+        });
+        for ((i, p), go) in plans.iter().zip(go) {
+            self.robots[*i].heading = p.heading;
+            if let (true, Some((nx, ny))) = (go, p.to) {
+                self.move_to(*i, nx, ny);
+            }
+        }
+    }
+
+    /// Another robot's planned destination overlaps robot `i`'s body at (x,
+    /// y). Only robots within two moves of touching `i` now can plan a spot
+    /// that near, so the grid is asked about those alone.
+    fn destination_taken(&self, i: usize, x: f64, y: f64, dests: &[Option<(f64, f64)>]) -> bool {
+        let rad = self.p.radius;
+        let (ox, oy) = (self.robots[i].x, self.robots[i].y);
+        let mut hit = false;
+        self.robot_grid.for_each_near(ox, oy, 2.0 * rad + 2.0 * self.p.speed, |j| {
+            if j as usize != i {
+                if let Some(Some((dx, dy))) = dests.get(j as usize) {
+                    if (dx - x).hypot(dy - y) < 2.0 * rad {
+                        hit = true;
+                    }
+                }
+            }
+        });
+        hit
+    }
+
+    fn move_to(&mut self, i: usize, nx: f64, ny: f64) {
         let (ox, oy) = (self.robots[i].x, self.robots[i].y);
         self.robot_grid.moved(i as u32, (ox, oy), (nx, ny));
         self.robots[i].x = nx;
@@ -508,6 +559,84 @@ mod tests {
     }
 
     use super::*;
+
+    proptest::proptest! {
+        /// Moves at once: the same result whatever the order of the plans
+        /// and the number of threads, and no two bodies that were apart
+        /// overlap after the tick.
+        #[test]
+        fn moves_at_once_ignore_order_and_threads_and_never_overlap(
+            spacing in 22.5..40.0f64,
+            cells in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -3.2..3.2f64), 36),
+            turns in proptest::collection::vec(proptest::collection::vec(-0.3..0.3f64, 36), 1..10),
+        ) {
+            let jitter = (spacing - 22.0) / 2.0 * 0.99;
+            let bodies: Vec<(f64, f64, f64)> = cells.iter().enumerate().map(|(k, (jx, jy, h))| {
+                (300.0 + (k % 6) as f64 * spacing + jx * jitter, 300.0 + (k / 6) as f64 * spacing + jy * jitter, *h)
+            }).collect();
+            let (mut a, mut b) = (world(bodies.clone(), vec![], vec![]), world(bodies, vec![], vec![]));
+            let one = Pool::one();
+            let seven = Pool::new(7).unwrap().min_batch(2);
+            let mut dests = Vec::new();
+            for round in turns {
+                let motions: Vec<Motion> = round.iter().enumerate().map(|(i, d)| {
+                    if i % 7 == 3 { Motion::Stop } else { Motion::Heading(a.robots[i].heading + d) }
+                }).collect();
+                let before: Vec<(f64, f64)> = a.robots.iter().map(|r| (r.x, r.y)).collect();
+                let plans = |w: &Physics| -> Vec<(usize, Plan)> {
+                    motions.iter().enumerate().filter_map(|(i, m)| w.plan(i, *m).map(|p| (i, p))).collect()
+                };
+                let pa = plans(&a);
+                let mut pb = plans(&b);
+                pb.reverse();
+                a.commit_at_once(&pa, &mut dests, &one);
+                b.commit_at_once(&pb, &mut dests, &seven);
+                let bits = |w: &Physics| -> Vec<[u64; 3]> {
+                    w.robots.iter().map(|r| [r.x.to_bits(), r.y.to_bits(), r.heading.to_bits()]).collect()
+                };
+                proptest::prop_assert_eq!(bits(&a), bits(&b));
+                let d = 2.0 * a.p.radius;
+                for i in 0..a.robots.len() {
+                    for j in i + 1..a.robots.len() {
+                        let was = (before[i].0 - before[j].0).hypot(before[i].1 - before[j].1);
+                        let now = (a.robots[i].x - a.robots[j].x).hypot(a.robots[i].y - a.robots[j].y);
+                        proptest::prop_assert!(was < d || now >= d * (1.0 - 1e-9), "{i} and {j}: {was} -> {now}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Two robots stepping into one spot: at once, neither moves, whichever
+    /// has the lower id; in id order the lower id moves and the other is
+    /// blocked by where it went.
+    #[test]
+    fn a_contested_spot_stops_both_at_once_and_goes_to_the_lower_id_in_order() {
+        let gap = 2.0 * params().radius + 2.0 * params().speed - 0.5;
+        for flip in [false, true] {
+            let (east, west) = ((1000.0, 1000.0, 0.0), (1000.0 + gap, 1000.0, PI));
+            let bodies = if flip { vec![west, east] } else { vec![east, west] };
+            let go = |b: &[(f64, f64, f64)]| [Motion::Heading(b[0].2), Motion::Heading(b[1].2)];
+            let mut at_once = world(bodies.clone(), vec![], vec![]);
+            let plans: Vec<(usize, Plan)> =
+                go(&bodies).iter().enumerate().map(|(i, m)| (i, at_once.plan(i, *m).unwrap())).collect();
+            at_once.commit_at_once(&plans, &mut Vec::new(), &Pool::one());
+            let stood = |w: &Physics, i: usize| (w.robots[i].x, w.robots[i].y) == (bodies[i].0, bodies[i].1);
+            assert!(stood(&at_once, 0) && stood(&at_once, 1), "flip {flip}: both stop");
+            let mut in_order = world(bodies.clone(), vec![], vec![]);
+            for (i, m) in go(&bodies).iter().enumerate() {
+                in_order.drive(i, *m);
+            }
+            assert!(!stood(&in_order, 0) && stood(&in_order, 1), "flip {flip}: robot 0 moves, robot 1 is blocked");
+        }
+        // Apart by more than two steps: both move, either way.
+        let far = 2.0 * params().radius + 2.0 * params().speed + 0.5;
+        let bodies = vec![(1000.0, 1000.0, 0.0), (1000.0 + far, 1000.0, PI)];
+        let mut w = world(bodies.clone(), vec![], vec![]);
+        let plans = vec![(0, w.plan(0, Motion::Heading(0.0)).unwrap()), (1, w.plan(1, Motion::Heading(PI)).unwrap())];
+        w.commit_at_once(&plans, &mut Vec::new(), &Pool::one());
+        assert!(w.robots[0].x > 1000.0 && w.robots[1].x < 1000.0 + far);
+    }
 
     /// The move as it was before plans: every robot checked where it stands now.
     fn drive_checking_everyone(w: &mut Physics, i: usize, m: Motion) {

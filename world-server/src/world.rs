@@ -2,7 +2,7 @@
 //! the robots' actions. Pure: no I/O, no clock.
 
 use crate::metrics::{mean_level, state_counts, Collected, GroupSummary, Row, Summary};
-use crate::physics::Physics;
+use crate::physics::{Physics, Plan};
 use crate::radio::RadioModel;
 use crate::scenario::GroupPlan;
 use crate::scenario::Scenario;
@@ -11,6 +11,7 @@ use ikt_wire::cells::CellGrid;
 use ikt_wire::codec::decode;
 use ikt_wire::counters::Counters;
 use ikt_wire::keys::{Key, RadioKind};
+use ikt_wire::model::MotionRule;
 use ikt_wire::msg::Prior;
 use ikt_wire::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
@@ -77,6 +78,8 @@ pub struct World {
     pub stopped: Option<String>,
     /// Robots whose tree changed since the last telemetry frame.
     trees_changed: Vec<u16>,
+    /// Each robot's planned destination this tick (scratch for simultaneous moves, kept between ticks).
+    dests: Vec<Option<(f64, f64)>>,
 }
 
 impl World {
@@ -125,6 +128,7 @@ impl World {
             dead_robots: Vec::new(),
             stopped: None,
             trees_changed: Vec::new(),
+            dests: Vec::new(),
         };
         w.record_row();
         w
@@ -264,13 +268,23 @@ impl World {
         for i in places {
             self.phys.place(i);
         }
-        // Planned in parallel from where everyone stands, committed in id
-        // order: the same moves as driving each in turn (`Physics::plan`).
+        // Planned in parallel from where everyone stands.
         let phys = &self.phys;
         let plans = pool.map(&moving, |&(i, m)| phys.plan(i, m));
-        for (&(i, _), plan) in moving.iter().zip(plans) {
-            if let Some(plan) = plan {
-                self.phys.commit(i, plan);
+        match self.scenario.model.motion {
+            // Decided in parallel too, each from the positions before the tick.
+            MotionRule::Simultaneous => {
+                let plans: Vec<(usize, Plan)> =
+                    moving.iter().zip(plans).filter_map(|(&(i, _), p)| p.map(|p| (i, p))).collect();
+                self.phys.commit_at_once(&plans, &mut self.dests, pool);
+            }
+            // Committed in id order: the same moves as driving each in turn.
+            MotionRule::Sequential => {
+                for (&(i, _), plan) in moving.iter().zip(plans) {
+                    if let Some(plan) = plan {
+                        self.phys.commit(i, plan);
+                    }
+                }
             }
         }
         self.tick += 1;
