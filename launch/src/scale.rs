@@ -77,6 +77,9 @@ pub struct PointArgs {
     #[arg(long, default_value_t = 1)]
     /// Threads of the in-memory bus
     pub threads: usize,
+    /// Scenario keys to change, as for `ikt run` (`--set model.motion=sequential`)
+    #[arg(long = "set")]
+    pub sets: Vec<String>,
 }
 
 fn status_kib(field: &str) -> u64 {
@@ -92,7 +95,11 @@ fn status_kib(field: &str) -> u64 {
 pub fn point(a: &PointArgs) -> i32 {
     let run = || -> Result<FastPoint, String> {
         let base = status_kib("VmRSS:");
-        let sc = scaled_scenario(a.robots, a.ticks)?;
+        let mut sc = scaled_scenario(a.robots, a.ticks)?;
+        if !a.sets.is_empty() {
+            let text = toml::to_string(&sc).map_err(|e| e.to_string())?;
+            sc = Scenario::from_toml(&text, &a.sets).map_err(|e| e.to_string())?;
+        }
         let mo = crate::inproc::MemOptions { record: None, pool: ikt_net::parallel::Pool::new(a.threads)?, hosts: 0 };
         let r = crate::inproc::run_mem_with(sc, "scale", mo, |_| {})?;
         let peak = status_kib("VmHWM:");

@@ -409,8 +409,9 @@ mod tests {
         let m = Radio { tick: 1, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: "x".into() } };
         let mut b = encode(&m);
         assert_eq!(decode::<Radio>(&b[..2]), Err(DecodeError::TooShort { len: 2 }));
-        b[2] = 9;
-        assert_eq!(decode::<Radio>(&b), Err(DecodeError::WrongVersion { got: 9, want: PROTOCOL_VERSION }));
+        let other = PROTOCOL_VERSION.wrapping_add(1);
+        b[2] = other;
+        assert_eq!(decode::<Radio>(&b), Err(DecodeError::WrongVersion { got: other, want: PROTOCOL_VERSION }));
         b[0] = b'X';
         assert!(matches!(decode::<Radio>(&b), Err(DecodeError::BadMagic(_))));
         let mut b = encode(&m);
