@@ -161,6 +161,9 @@ pub struct Traffic {
     pub received: u64,
     /// Messages it published.
     pub sent: u64,
+    /// Messages it could not send because their key's queue was full (a
+    /// receiver that stopped reading: a hub whose batches pile up).
+    pub dropped: u64,
 }
 
 /// Counts a participant's traffic (shared by its callbacks and publishers).
@@ -186,7 +189,7 @@ impl TrafficCounter {
     /// The counts so far.
     pub fn get(&self) -> Traffic {
         use std::sync::atomic::Ordering::Relaxed;
-        Traffic { received: self.received.load(Relaxed), sent: self.sent.load(Relaxed) }
+        Traffic { received: self.received.load(Relaxed), sent: self.sent.load(Relaxed), dropped: 0 }
     }
 }
 

@@ -283,7 +283,7 @@ impl Transport for ZenohTransport {
     }
 
     fn traffic(&self) -> Traffic {
-        self.traffic.get()
+        Traffic { dropped: self.reliable_dropped(), ..self.traffic.get() }
     }
 }
 

@@ -301,6 +301,10 @@ pub struct WorldLoad {
     /// short run of many robots is a visible part of the whole.
     #[serde(default)]
     pub steady_ticks_per_second: f64,
+    /// Messages the world could not send because their queue was full (a
+    /// hub that stopped reading): that hub's robots then miss their deadlines.
+    #[serde(default)]
+    pub messages_dropped: u64,
 }
 
 impl WorldLoad {
@@ -315,6 +319,7 @@ impl WorldLoad {
             cpu_ms_per_tick: per(cpu_seconds * 1000.0),
             startup_seconds: 0.0,
             steady_ticks_per_second: 0.0,
+            messages_dropped: 0,
         }
     }
 }

@@ -194,6 +194,7 @@ impl WorldHandle {
                 // The run's wall time counts from tick 0; before it, robots were joining.
                 load.startup_seconds = (self.started.elapsed().as_secs_f64() - r.summary.wall_seconds).max(0.0);
                 load.steady_ticks_per_second = r.summary.world.steady_ticks_per_second;
+                load.messages_dropped = t.dropped;
                 r.summary.world = load;
                 r
             })
