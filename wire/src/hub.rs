@@ -31,9 +31,25 @@ const CHUNK_OVERHEAD: usize = 16;
 /// robot. Written `first-last` (`0-19`) on the command line, in a hub
 /// certificate's common name (`ikt-hub-0-19`) and in the summary.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "RawRange")]
 pub struct HubRange {
     first: RobotId,
     last: RobotId,
+}
+
+/// A range as it arrives, checked before it becomes a [`HubRange`] (a
+/// received range whose first robot is after its last does not decode).
+#[derive(Deserialize)]
+struct RawRange {
+    first: RobotId,
+    last: RobotId,
+}
+
+impl TryFrom<RawRange> for HubRange {
+    type Error = String;
+    fn try_from(r: RawRange) -> Result<HubRange, String> {
+        HubRange::new(r.first.0, r.last.0)
+    }
 }
 
 impl HubRange {
@@ -323,6 +339,13 @@ mod tests {
         assert!(HubRange::parse_list("9-0").unwrap_err().contains("after the last"));
         assert!(HubRange::parse_list("a-3").unwrap_err().contains("not a robot id"));
         assert!(HubRange::parse_list("").is_err());
+        // From the wire: an inverted range does not decode.
+        let ok = codec::encode(&UpChunk { hub: HubId(3), items: vec![Up::Claim(HubRange::new(3, 5).unwrap())] });
+        assert!(decode_up(&ok).is_ok());
+        let mut bad = ok.clone();
+        let n = bad.len();
+        bad.swap(n - 1, n - 2); // last and first (single-byte varints) swapped: 5-3
+        assert!(decode_up(&bad).is_err(), "{bad:?}");
     }
 
     #[test]
