@@ -8,6 +8,7 @@
 # Timings move with the machine; the share moves far less.
 #   bash scripts/serial-share.sh [ROBOTS] [TICKS]   (needs perf; ~1 min)
 #   IKT=path/to/ikt bash scripts/serial-share.sh   (another build, e.g. the one before a change)
+#   SETS="model.motion=sequential" bash scripts/serial-share.sh   (scenario keys, as `--set`)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 robots=${1:-10000}
@@ -18,7 +19,7 @@ ikt=${IKT:-target/profiling/ikt}
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 perf record -q -e cpu-clock -F 1000 --call-graph dwarf,16384 -o "$dir/perf.data" \
-  "$ikt" scale-point --robots "$robots" --ticks "$ticks" --threads 2 > /dev/null 2>&1
+  "$ikt" scale-point --robots "$robots" --ticks "$ticks" --threads 2 ${SETS:+$(printf -- '--set %s ' $SETS)} > /dev/null 2>&1
 perf script -i "$dir/perf.data" -F comm,time,ip,sym 2> /dev/null > "$dir/perf.txt"
 python3 - "$dir/perf.txt" <<'EOF'
 import collections, sys
