@@ -469,10 +469,17 @@ mod tests {
     fn rig() -> (Arc<MemBus>, Arc<MemBus>, RelayHandle, Log, Subscription) {
         let (local, world) = (MemBus::new(), MemBus::new());
         let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
+        let (log, sub) = up_log(&world);
+        let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60) };
+        let h = start(Arc::new(MemTransport::new(&local)), up, ro, false).unwrap();
+        (local, world, h, log, sub)
+    }
+
+    /// Every up batch sent on `world`, its items as text, in order.
+    fn up_log(world: &Arc<MemBus>) -> (Log, Subscription) {
         let log: Log = Arc::default();
         let l = log.clone();
-        let w = MemTransport::new(&world);
-        let sub = w
+        let sub = MemTransport::new(world)
             .subscribe(
                 Pattern::AllHubUp,
                 Box::new(move |_, p| {
@@ -481,9 +488,7 @@ mod tests {
                 }),
             )
             .unwrap();
-        let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60) };
-        let h = start(Arc::new(MemTransport::new(&local)), up, ro, false).unwrap();
-        (local, world, h, log, sub)
+        (log, sub)
     }
 
     fn act(bus: &Arc<MemBus>, r: u16) {
@@ -845,17 +850,7 @@ mod tests {
     /// 10..=12, flushing a partial batch after `flush`.
     fn timed_rig(flush: Duration) -> (Arc<MemBus>, RelayHandle, Log, Subscription, Token) {
         let (local, world) = (MemBus::new(), MemBus::new());
-        let log: Log = Arc::default();
-        let l = log.clone();
-        let sub = MemTransport::new(&world)
-            .subscribe(
-                Pattern::AllHubUp,
-                Box::new(move |_, p| {
-                    let c = hub::decode_up(p).unwrap();
-                    l.lock().unwrap().push(format!("{:?}", c.items));
-                }),
-            )
-            .unwrap();
+        let (log, sub) = up_log(&world);
         let ro = RelayOptions { robots: 10..=12, flush_after: flush };
         let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
         let h = start(Arc::new(MemTransport::new(&local)), up, ro, true).unwrap();
@@ -912,14 +907,7 @@ mod tests {
     #[test]
     fn presence_is_coalesced_and_a_dead_robot_is_not_waited_for_nor_let_back() {
         let (local, world) = (MemBus::new(), MemBus::new());
-        let log: Log = Arc::default();
-        let l = log.clone();
-        let _s = MemTransport::new(&world)
-            .subscribe(
-                Pattern::AllHubUp,
-                Box::new(move |_, p| l.lock().unwrap().push(format!("{:?}", hub::decode_up(p).unwrap().items))),
-            )
-            .unwrap();
+        let (log, _s) = up_log(&world);
         let ro = RelayOptions { robots: 0..=49, flush_after: Duration::from_secs(3600) };
         let h = start(Arc::new(MemTransport::new(&local)), Arc::new(MemTransport::new(&world)), ro, true).unwrap();
         let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
