@@ -96,17 +96,6 @@ pub struct HubLink {
     _subs: Vec<Subscription>,
 }
 
-/// Why an item was refused.
-#[derive(Clone, Copy)]
-enum Why {
-    BadChunk,
-    BadClaim,
-    Foreign,
-    Unknown,
-    NotPresent,
-    OverCap,
-}
-
 impl HubLink {
     /// Listen for hubs on `under` (the world's session): their up batches and tokens.
     pub fn new(under: Arc<dyn Transport>, plan: HubPlan) -> Result<HubLink, TransportError> {
@@ -163,25 +152,27 @@ impl Inner {
         }
     }
 
+    /// Count a refusal of hub `h` (in its reasons and in the lock-free total).
+    fn refuse(&self, st: &mut State, h: HubId, why: fn(&mut HubRefusals) -> &mut u64) {
+        st.refuse(h, why);
+        self.refused.fetch_add(1, Ordering::Relaxed);
+    }
+
     /// May hub `h` speak for `r` now? If not, counted under `h` and false.
     fn check(&self, st: &mut State, h: HubId, r: RobotId, must_be_present: bool) -> bool {
-        let why = if r.0 >= self.plan.robots {
-            Some(Why::Unknown)
+        let why: Option<fn(&mut HubRefusals) -> &mut u64> = if r.0 >= self.plan.robots {
+            Some(|c| &mut c.unknown_robots)
         } else if !st.ranges.get(&h).is_some_and(|g| g.contains(r)) {
-            Some(Why::Foreign)
+            Some(|c| &mut c.foreign_robots)
         } else if must_be_present && st.bound.get(&r) != Some(&h) {
-            Some(Why::NotPresent)
+            Some(|c| &mut c.not_present)
         } else {
             None
         };
-        match why {
-            Some(w) => {
-                st.refuse(h, w);
-                self.refused.fetch_add(1, Ordering::Relaxed);
-                false
-            }
-            None => true,
+        if let Some(w) = why {
+            self.refuse(st, h, w);
         }
+        why.is_none()
     }
 
     fn on_up(&self, h: HubId, payload: &[u8]) {
@@ -191,10 +182,10 @@ impl Inner {
                 let mut st = self.lock();
                 if self.plan.ranges.is_some() && !st.ranges.contains_key(&h) {
                     st.unplanned += 1;
+                    self.refused.fetch_add(1, Ordering::Relaxed);
                 } else {
-                    st.refuse(h, Why::BadChunk);
+                    self.refuse(&mut st, h, |c| &mut c.bad_chunks);
                 }
-                self.refused.fetch_add(1, Ordering::Relaxed);
                 return;
             }
         };
@@ -214,8 +205,7 @@ impl Inner {
                     if ok {
                         st.ranges.insert(h, range);
                     } else {
-                        st.refuse(h, Why::BadClaim);
-                        self.refused.fetch_add(1, Ordering::Relaxed);
+                        self.refuse(&mut st, h, |c| &mut c.bad_claims);
                     }
                 }
                 Up::Present(r) => {
@@ -271,8 +261,7 @@ impl Inner {
                                 st.down.entry(g).or_default().push(Down::Radio(rk, bytes.clone()));
                             }
                         } else {
-                            st.refuse(h, Why::OverCap);
-                            self.refused.fetch_add(1, Ordering::Relaxed);
+                            self.refuse(&mut st, h, |c| &mut c.over_cap);
                         }
                     }
                     let routes = self.routes.read().unwrap_or_else(|e| e.into_inner());
@@ -353,17 +342,9 @@ impl State {
         }
     }
 
-    fn refuse(&mut self, h: HubId, why: Why) {
-        let c = self.refused.entry(h).or_default();
-        let n = match why {
-            Why::BadChunk => &mut c.bad_chunks,
-            Why::BadClaim => &mut c.bad_claims,
-            Why::Foreign => &mut c.foreign_robots,
-            Why::Unknown => &mut c.unknown_robots,
-            Why::NotPresent => &mut c.not_present,
-            Why::OverCap => &mut c.over_cap,
-        };
-        *n += 1;
+    /// Count one refusal of hub `h` under the reason `why` picks.
+    fn refuse(&mut self, h: HubId, why: fn(&mut HubRefusals) -> &mut u64) {
+        *why(self.refused.entry(h).or_default()) += 1;
     }
 }
 

@@ -108,9 +108,10 @@ impl ZenohTransport {
     fn stop_reliable(&self) {
         let all: Vec<Reliable> =
             self.reliable.lock().unwrap_or_else(|e| e.into_inner()).drain().map(|(_, r)| r).collect();
-        let threads: Vec<_> = all.into_iter().map(|r| r.thread).collect();
-        for t in threads {
-            let _ = t.join();
+        for Reliable { queue, thread } in all {
+            // Its queue closed, the thread sends what is queued and ends.
+            drop(queue);
+            let _ = thread.join();
         }
     }
 
