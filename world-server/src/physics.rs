@@ -531,10 +531,7 @@ mod tests {
             cells in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -3.2..3.2f64), 36),
             turns in proptest::collection::vec(proptest::collection::vec(-0.3..0.3f64, 36), 1..12),
         ) {
-            let jitter = (spacing - 22.0) / 2.0 * 0.99;
-            let bodies: Vec<(f64, f64, f64)> = cells.iter().enumerate().map(|(k, (jx, jy, h))| {
-                (300.0 + (k % 6) as f64 * spacing + jx * jitter, 300.0 + (k / 6) as f64 * spacing + jy * jitter, *h)
-            }).collect();
+            let bodies = crowd(spacing, &cells);
             let (mut one, mut planned) = (world(bodies.clone(), vec![], vec![]), world(bodies, vec![], vec![]));
             for round in turns {
                 // Mostly along the current heading (so that robots move), some stopping.
@@ -570,10 +567,7 @@ mod tests {
             cells in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -3.2..3.2f64), 36),
             turns in proptest::collection::vec(proptest::collection::vec(-0.3..0.3f64, 36), 1..10),
         ) {
-            let jitter = (spacing - 22.0) / 2.0 * 0.99;
-            let bodies: Vec<(f64, f64, f64)> = cells.iter().enumerate().map(|(k, (jx, jy, h))| {
-                (300.0 + (k % 6) as f64 * spacing + jx * jitter, 300.0 + (k / 6) as f64 * spacing + jy * jitter, *h)
-            }).collect();
+            let bodies = crowd(spacing, &cells);
             let (mut a, mut b) = (world(bodies.clone(), vec![], vec![]), world(bodies, vec![], vec![]));
             let one = Pool::one();
             let seven = Pool::new(7).unwrap().min_batch(2);
@@ -659,6 +653,14 @@ mod tests {
                 w.robots[i].y = ny;
             }
         }
+    }
+
+    /// A 6 x 6 crowd `spacing` apart, each body jittered within its cell so
+    /// that no two overlap, with the headings given.
+    fn crowd(spacing: f64, cells: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
+        let jitter = (spacing - 22.0) / 2.0 * 0.99;
+        let at = |j: f64, line: usize| 300.0 + line as f64 * spacing + j * jitter;
+        cells.iter().enumerate().map(|(k, (jx, jy, h))| (at(*jx, k % 6), at(*jy, k / 6), *h)).collect()
     }
 
     fn params() -> Params {
