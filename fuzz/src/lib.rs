@@ -679,7 +679,8 @@ pub fn hubs(data: &[u8]) {
         Box::new(move |_, p| up_log.lock().unwrap_or_else(|e| e.into_inner()).push(p.to_vec())),
     );
     let opts = ikt_net::relay::RelayOptions { robots: 4..=7, flush_after: Duration::from_secs(3600) };
-    let relay = ikt_net::relay::start(lt.clone(), Arc::new(MemTransport::new(&world)), opts, false).expect("a relay");
+    // Held to the end: the relay stops when dropped.
+    let _relay = ikt_net::relay::start(lt.clone(), Arc::new(MemTransport::new(&world)), opts, false).expect("a relay");
     let wt = MemTransport::new(&world);
     let _w = wt.declare_presence(Presence::World);
     let mut tokens = Vec::new();
@@ -730,5 +731,4 @@ pub fn hubs(data: &[u8]) {
             assert!(hub::up_len(i) <= MAX_PAYLOAD, "an item over the payload bound");
         }
     }
-    let _ = relay.stats();
 }
