@@ -38,6 +38,7 @@ fn main() {
         handshake_timeout: Duration::from_secs(60),
         record: None,
         pool: Default::default(),
+        ..Default::default()
     };
     let world = server::start(world_t.clone(), sc.clone(), opts, true).expect("the world");
     println!("world listening on {a} and {b}");

@@ -81,7 +81,7 @@ fn reply(
     // stack overflowed, before received knowledge was control-only).
     for (querier, s_q) in asked.into_iter().take(16) {
         let body = RadioBody::Response { querier, s_q, subtree: subtrees[0].into() };
-        mine.push(Radio { tick: k, sender: ME, seq: mine.len() as u16, body });
+        mine.push(Radio { epoch: 0, tick: k, sender: ME, seq: mine.len() as u16, body });
     }
     sent.answers.fetch_add(mine.len() as u64, Ordering::Relaxed);
     let n = n.max(mine.len() as u16);
@@ -93,7 +93,7 @@ fn reply(
             let querier = RobotId((k as u16 + seq) % 10);
             RadioBody::Response { querier, s_q: red.clone(), subtree: subtrees[(k as usize + seq as usize) % 6].into() }
         };
-        mine.push(Radio { tick: k, sender: ME, seq, body });
+        mine.push(Radio { epoch: 0, tick: k, sender: ME, seq, body });
     }
     let kind = |m: &Radio| match m.body {
         RadioBody::Query { .. } => RadioKind::Query,

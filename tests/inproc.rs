@@ -165,6 +165,9 @@ impl Script {
                 expect,
                 setup: (self.tick == 0).then(|| Box::new(self.setup(i))),
                 finish: false,
+                epoch: 0,
+                checkpoint: false,
+                restore: None,
             };
             self.t.publish(Key::Sense(RobotId(i as u16)), encode(&sample));
         }
@@ -209,7 +212,7 @@ impl Script {
 
     fn inject_seq(&self, from: u16, seq: u16, body: RadioBody, x: f64, y: f64) {
         let key = self.radio_key(from, &body, x, y);
-        let m = Radio { tick: self.tick - 1, sender: RobotId(from), seq, body };
+        let m = Radio { epoch: 0, tick: self.tick - 1, sender: RobotId(from), seq, body };
         self.t.publish(key, encode(&m));
     }
 }
@@ -414,6 +417,7 @@ impl WithFake {
             handshake_timeout: LIMIT,
             record: None,
             pool: Default::default(),
+            ..Default::default()
         };
         let world = ikt_world::server::start(hub.clone(), sc, opts, true).unwrap();
         let agents = (0..2)
@@ -633,7 +637,7 @@ fn copies_of_one_message_crowd_out_no_one() {
     let keys = Keys::new(RunName::new(&run_name("copies")).unwrap());
     let put = |from: u16, x: f64, y: f64, body: RadioBody| {
         let key = w.radio_key(from, &body, x, y);
-        let m = Radio { tick: w.tick - 1, sender: RobotId(from), seq: 0, body };
+        let m = Radio { epoch: 0, tick: w.tick - 1, sender: RobotId(from), seq: 0, body };
         // Blocking, on one session: every copy is sent, in order.
         w.t.session().put(keys.key(key), encode(&m)).congestion_control(CongestionControl::Block).wait().unwrap();
     };
@@ -662,11 +666,11 @@ fn forged_and_untimely_radio_is_counted_and_dropped() {
     w.step(&here);
     let body = response(9, RED_SQ, "<sq><a>(pick)<a>(dest_red)<e>");
     let key = w.radio_key(1, &body, 1100.0, 1000.0);
-    let claim = Radio { tick: 0, sender: RobotId(2), seq: 0, body: body.clone() };
+    let claim = Radio { epoch: 0, tick: 0, sender: RobotId(2), seq: 0, body: body.clone() };
     w.t.publish(key, encode(&claim));
-    let future = Radio { tick: 500, sender: RobotId(1), seq: 0, body: body.clone() };
+    let future = Radio { epoch: 0, tick: 500, sender: RobotId(1), seq: 0, body: body.clone() };
     w.t.publish(key, encode(&future));
-    let far_seq = Radio { tick: 0, sender: RobotId(1), seq: 9999, body };
+    let far_seq = Radio { epoch: 0, tick: 0, sender: RobotId(1), seq: 9999, body };
     w.t.publish(key, encode(&far_seq));
     w.step(&here);
     w.step(&here);
@@ -831,7 +835,8 @@ fn an_over_announcing_robot_delays_nobody() {
     let w = WithFake::start("liar", sc, |s| {
         let wrong =
             Key::Radio { kind: RadioKind::Query, cell: ikt_wire::cells::Cell { x: 999, y: 999 }, sender: RobotId(2) };
-        let q = Radio { tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
+        let q =
+            Radio { epoch: 0, tick: s.tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: RED_SQ.into() } };
         let a = Action { radio_sent: 5, ..Action::idle(s.tick, RobotState::Querying) };
         vec![(wrong, encode(&q)), (Key::Act(RobotId(2)), encode(&a))]
     });
@@ -875,7 +880,7 @@ fn every_thread_count_gives_the_same_run() {
             let runs: Vec<_> = pools
                 .iter()
                 .map(|p| {
-                    let mo = MemOptions { record: None, pool: p.clone(), hosts: 0 };
+                    let mo = MemOptions { record: None, pool: p.clone(), hosts: 0, ..Default::default() };
                     let r = run_mem_with(sc.clone(), "threads", mo, |_| {}).unwrap();
                     let summary = ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap());
                     (summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.counters.radio_heard)
@@ -911,7 +916,7 @@ fn host_hubs_give_the_same_run() {
             let runs: Vec<_> = [0u16, 1, 3, 40]
                 .into_iter()
                 .map(|hosts| {
-                    let mo = MemOptions { record: None, pool: Default::default(), hosts };
+                    let mo = MemOptions { record: None, pool: Default::default(), hosts, ..Default::default() };
                     let r = run_mem_with(sc.clone(), "hubs", mo, |_| {}).unwrap();
                     let summary = ikt_world::metrics::comparable(serde_json::to_value(&r.summary).unwrap());
                     (hosts, summary, ikt_world::results::timeseries_csv(&r), r.trees.clone(), r.summary.world)

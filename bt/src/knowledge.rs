@@ -45,6 +45,21 @@ impl std::fmt::Display for Rejected {
     }
 }
 
+/// An item is kept (in a checkpoint) as its stringBT texts, and read back
+/// through the same checks as received knowledge: never a deep structure.
+impl serde::Serialize for Item {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&(self.s_q_text(), self.t_ka_text()), s)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Item {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Item, D::Error> {
+        let (s_q, t_ka): (String, String) = serde::Deserialize::deserialize(d)?;
+        Item::from_wire(&s_q, &t_ka).map_err(serde::de::Error::custom)
+    }
+}
+
 impl Item {
     /// The item of the foraging task for one colour: a seen target of that colour
     /// is picked up and destined for that colour's zone.
@@ -204,6 +219,19 @@ pub struct Knowledge {
     pub version: u64,
 }
 
+/// A robot's knowledge as a checkpoint keeps it: texts, parsed again (within
+/// stringBT's limits) when restored.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SavedKnowledge {
+    text: String,
+    /// The live tree, when it is not yet the text's (a merge waits for `refresh`).
+    live: Option<String>,
+    items: Vec<Item>,
+    merged: usize,
+    merged_bytes: usize,
+    version: u64,
+}
+
 /// The built-in tree is not a valid T_ikt (a programming error, not input).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum BadTree {
@@ -235,6 +263,46 @@ impl Knowledge {
         let compiled = Some(Flat::new(&live));
         let known = colours_of(&l_ks);
         Ok(Knowledge { text, live, compiled, next: None, l_ks, l_ka, known, merged: 0, merged_bytes: 0, version: 0 })
+    }
+
+    /// What a checkpoint keeps of it.
+    pub fn save(&self) -> SavedKnowledge {
+        let live = stringbt::print(&self.live);
+        SavedKnowledge {
+            live: (live != self.text || self.next.is_some()).then_some(live),
+            text: self.text.clone(),
+            items: self
+                .l_ks
+                .iter()
+                .zip(&self.l_ka)
+                .map(|(s_q, t_ka)| Item { s_q: s_q.clone(), t_ka: t_ka.clone() })
+                .collect(),
+            merged: self.merged,
+            merged_bytes: self.merged_bytes,
+            version: self.version,
+        }
+    }
+
+    /// Knowledge as it was saved, or why the saved texts are refused.
+    pub fn restore(s: SavedKnowledge) -> Result<Knowledge, ParseError> {
+        let text_tree = stringbt::parse(&s.text)?;
+        let (live, next) = match &s.live {
+            Some(l) => (stringbt::parse(l)?, Some(text_tree)),
+            None => (text_tree, None),
+        };
+        let (l_ks, l_ka): (Vec<CondSeq>, Vec<Node>) = s.items.into_iter().map(|i| (i.s_q, i.t_ka)).unzip();
+        Ok(Knowledge {
+            compiled: Some(Flat::new(&live)),
+            known: colours_of(&l_ks),
+            text: s.text,
+            live,
+            next,
+            l_ks,
+            l_ka,
+            merged: s.merged,
+            merged_bytes: s.merged_bytes,
+            version: s.version,
+        })
     }
 
     /// Is this s_q in L_ks?
@@ -335,7 +403,7 @@ impl Knowledge {
 }
 
 /// m_eve = <s_q, T_ka*, t_m>: one eavesdropped message in L_buffer.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Buffered {
     /// The overheard item.
     pub item: Item,
@@ -348,7 +416,7 @@ pub struct Buffered {
 }
 
 /// L_buffer: eavesdropped messages, each discarded `ttl` ticks after it was added.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Buffer {
     /// Oldest first.
     pub items: Vec<Buffered>,

@@ -197,7 +197,7 @@ pub fn cell(u: &mut Unstructured) -> Cell {
 
 /// A radio message of `tick` by `sender`.
 pub fn radio(u: &mut Unstructured, tick: u64, sender: RobotId, seq: u16, me: RobotId, robots: u16) -> Radio {
-    Radio { tick, sender, seq, body: radio_body(u, me, robots) }
+    Radio { epoch: 0, tick, sender, seq, body: radio_body(u, me, robots) }
 }
 
 /// A pose inside a `w` x `h` arena, or anywhere (NaN included).
@@ -310,6 +310,16 @@ pub fn action(u: &mut Unstructured, tick: u64, targets: u32) -> Action {
         state: pick(u, &RobotState::ALL),
         report: report.map(Box::new),
         tree,
+        // Mostly this epoch; sometimes an older or later one, or a state
+        // claimed for any robot and tick.
+        epoch: if u.int_in_range(0..=7u8).unwrap_or(0) == 0 { u.arbitrary().unwrap_or(1) } else { 0 },
+        saved: u.int_in_range(0..=7u8).unwrap_or(1).eq(&0).then(|| {
+            Box::new(ikt_wire::msg::AgentCheckpoint {
+                robot: RobotId(u.arbitrary().unwrap_or(0)),
+                tick: u.int_in_range(0..=tick.saturating_add(1)).unwrap_or(tick),
+                state: bytes(u, 64),
+            })
+        }),
     }
 }
 

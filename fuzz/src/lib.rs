@@ -107,6 +107,9 @@ fn sample(
         expect,
         setup: setup.map(Box::new),
         finish: false,
+        epoch: 0,
+        checkpoint: false,
+        restore: None,
     }
 }
 
@@ -328,7 +331,7 @@ pub fn agent_trees(data: &[u8]) {
                     _ => stringbt::print(&gen::control(&mut u, 3)),
                 };
                 let body = RadioBody::Response { querier: me, s_q, subtree };
-                prev.push(Radio { tick, sender, seq: 0, body });
+                prev.push(Radio { epoch: 0, tick, sender, seq: 0, body });
             }
         }
         for _ in 0..u.int_in_range(0..=5u8).unwrap_or(0) {
@@ -393,6 +396,7 @@ pub fn world(data: &[u8]) {
         handshake_timeout: Duration::from_secs(60),
         record: None,
         pool: Default::default(),
+        ..Default::default()
     };
     let mut now = Instant::now();
     let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), now);
@@ -465,7 +469,7 @@ pub fn world(data: &[u8]) {
             let lens: Vec<usize> = match o {
                 Output::Publish(_, p) => vec![p.payload().to_bytes().len()],
                 Output::PublishAll(v) => v.iter().map(|(_, p)| p.payload().to_bytes().len()).collect(),
-                Output::Record { .. } => vec![],
+                Output::Record { .. } | Output::Checkpoint(_) => vec![],
             };
             for len in lens {
                 assert!(len <= MAX_PAYLOAD, "the world published {len} bytes");

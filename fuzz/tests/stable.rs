@@ -97,8 +97,15 @@ fn write_seed_corpus() {
     let item = ikt_bt::knowledge::Item::for_colour(ikt_wire::Colour::Red);
     let codec = [
         encode(&Action::idle(7, RobotState::Carrying)),
-        encode(&Radio { tick: 3, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: item.s_q_text() } }),
         encode(&Radio {
+            epoch: 0,
+            tick: 3,
+            sender: RobotId(2),
+            seq: 0,
+            body: RadioBody::Query { s_q: item.s_q_text() },
+        }),
+        encode(&Radio {
+            epoch: 0,
             tick: 3,
             sender: RobotId(2),
             seq: 1,

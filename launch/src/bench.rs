@@ -337,7 +337,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         println!("(d) simulator, in-memory bus, one thread          {:>9.0} ticks/s", r.summary.ticks_per_second);
         mem_tps = Some(r.summary.ticks_per_second);
         if cores > 1 {
-            let mo = MemOptions { record: None, pool: Pool::new(cores)?, hosts: 0 };
+            let mo = MemOptions { record: None, pool: Pool::new(cores)?, hosts: 0, ..Default::default() };
             let rn = runcmd::run_in_process_with(sc_long, "bench-mn", TransportKind::Mem, mo, &ProgressBar::hidden())?;
             let tps = rn.summary.ticks_per_second;
             println!("    in-memory bus, {cores} threads                    {tps:>9.0} ticks/s");

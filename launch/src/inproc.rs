@@ -38,6 +38,10 @@ pub struct MemOptions {
     /// Host hubs to put between the world and the robots (0: none), each
     /// with a bus of its own: what `ikt run --hosts K` does across processes.
     pub hosts: u16,
+    /// Write checkpoints into this folder.
+    pub checkpoints: Option<std::path::PathBuf>,
+    /// Continue from this checkpoint.
+    pub resume: Option<Box<ikt_world::checkpoint::Checkpoint>>,
 }
 
 /// `run_mem` with options: recording, threads.
@@ -65,6 +69,9 @@ fn drive_mem(
         handshake_timeout: Duration::from_secs(3600),
         record: mo.record,
         pool: mo.pool,
+        checkpoints: mo.checkpoints,
+        resume: mo.resume,
+        ..ServerOptions::default()
     };
     // The world's traffic is counted for its summary; the agents' is not.
     let tw: Arc<dyn Transport> = Arc::new(MemTransport::counted(&bus));
@@ -148,8 +155,13 @@ pub fn run_tasks(
         .map_err(|e| e.to_string())?,
     );
     let ep = tw.endpoint().map_err(|e| e.to_string())?;
-    let opts =
-        ServerOptions { run: run.to_string(), handshake_timeout: Duration::from_secs(120), record, pool: Pool::one() };
+    let opts = ServerOptions {
+        run: run.to_string(),
+        handshake_timeout: Duration::from_secs(120),
+        record,
+        pool: Pool::one(),
+        ..ServerOptions::default()
+    };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;
     on_start(world.progress.clone());
     let mut sessions = Vec::with_capacity(n);

@@ -220,6 +220,8 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
                 record: args.record.then(|| out.join("telemetry.jsonl")),
                 pool: Pool::new(args.threads.map_or_else(Pool::cores, usize::from))?,
                 hosts: args.hosts.unwrap_or(0),
+                checkpoints: Some(out.clone()),
+                resume: None,
             };
             let r = run_in_process_with(scenario.clone(), &run_name, args.transport, mo, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;

@@ -100,7 +100,12 @@ pub fn point(a: &PointArgs) -> i32 {
             let text = toml::to_string(&sc).map_err(|e| e.to_string())?;
             sc = Scenario::from_toml(&text, &a.sets).map_err(|e| e.to_string())?;
         }
-        let mo = crate::inproc::MemOptions { record: None, pool: ikt_net::parallel::Pool::new(a.threads)?, hosts: 0 };
+        let mo = crate::inproc::MemOptions {
+            record: None,
+            pool: ikt_net::parallel::Pool::new(a.threads)?,
+            hosts: 0,
+            ..Default::default()
+        };
         let r = crate::inproc::run_mem_with(sc, "scale", mo, |_| {})?;
         let peak = status_kib("VmHWM:");
         let s = &r.summary;

@@ -382,7 +382,7 @@ pub fn share_cores(cores: usize, trials: usize, jobs: Option<usize>, threads: Op
 fn run_trial(job: &Job, run: &str, layout: Layout, pool: &Pool, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
     match layout {
         Layout::Tasks => {
-            let mo = crate::inproc::MemOptions { record: None, pool: pool.clone(), hosts: 0 };
+            let mo = crate::inproc::MemOptions { record: None, pool: pool.clone(), hosts: 0, ..Default::default() };
             let r = crate::inproc::run_mem_with(job.scenario.clone(), run, mo, |_| {})?;
             ikt_world::results::write_trial(&job.dir, &r).map_err(|e| e.to_string())?;
             if !r.summary.complete {

@@ -135,6 +135,9 @@ mod tests {
             expect: Vec::new(),
             setup: None,
             finish: false,
+            epoch: 0,
+            checkpoint: false,
+            restore: None,
         }));
         assert!(sample.payload().action().is_err() && sample.into_action().is_err());
         assert!(Message::default().into_action().is_err());

@@ -70,7 +70,7 @@ fn run(
     let ticks = scenario.ticks;
     let work = move || {
         let pb = runcmd::bar(ticks, !progress);
-        let mo = ikt_launch::inproc::MemOptions { record: None, pool, hosts: 0 };
+        let mo = ikt_launch::inproc::MemOptions { record: None, pool, hosts: 0, ..Default::default() };
         let r = runcmd::run_in_process_with(scenario, &run_name, TransportKind::Mem, mo, &pb);
         pb.finish_and_clear();
         r

@@ -81,6 +81,9 @@ fn sample(tick: u64) -> SensorSample {
         expect: vec![],
         setup: (tick == 0).then(|| Box::new(setup())),
         finish: false,
+        epoch: 0,
+        checkpoint: false,
+        restore: None,
     }
 }
 

@@ -17,8 +17,8 @@ use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, Pattern, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
 use ikt_wire::msg::{
-    Action, AgentSetup, Motion, Radio, RadioBody, Report, RobotState, SensorSample, SetupError, SetupField,
-    MAX_RADIO_PER_TICK, MAX_TICK,
+    Action, AgentCheckpoint, AgentSetup, Motion, Radio, RadioBody, Report, Restore, RobotState, SensorSample,
+    SetupError, SetupField, MAX_RADIO_PER_TICK, MAX_TICK,
 };
 use ikt_wire::RobotId;
 use rand::SeedableRng;
@@ -153,6 +153,8 @@ pub struct Agent {
     /// Sent again only when it changed.
     report: Tracked,
     kn: Option<Knowledge>,
+    /// The epoch of the run this agent steps in (see `SensorSample::epoch`).
+    epoch: u32,
     rng: ChaCha8Rng,
 }
 
@@ -181,6 +183,7 @@ impl Agent {
             finished: false,
             fault: None,
             leaf_calls: 0,
+            epoch: 0,
         }
     }
 
@@ -286,6 +289,18 @@ impl Agent {
                 return;
             }
         };
+        if sample.epoch < self.epoch {
+            return; // sent before the run rolled back
+        }
+        if let Some(r) = sample.restore.take() {
+            if sample.epoch > self.epoch {
+                self.restore(*r, sample, out);
+            }
+            return;
+        }
+        if sample.epoch > self.epoch {
+            return; // a later epoch begins with its restore, not seen yet
+        }
         if let Some(setup) = sample.setup.take() {
             if self.setup.is_none() {
                 self.init(setup);
@@ -338,8 +353,22 @@ impl Agent {
             self.report.add(1, |c| &mut c.decode_errors);
             return;
         }
+        if msg.epoch < self.epoch {
+            return; // sent before the run rolled back: stale, not wrong
+        }
         let lo = self.last_done.unwrap_or(0);
         let hi = self.last_done.map_or(0, |d| d + 1);
+        if msg.epoch > self.epoch {
+            // From a robot already restored while this one waits for its
+            // restore sample: kept (within the inbox bounds), sorted out then.
+            if self.inbox.len() < MAX_INBOX && self.inbox_bytes + radio_bytes(&msg) <= MAX_INBOX_BYTES {
+                self.inbox_bytes += radio_bytes(&msg);
+                self.inbox.push(msg);
+            } else {
+                self.report.add(1, |c| &mut c.radio_dropped);
+            }
+            return;
+        }
         if msg.tick.checked_add(1) == Some(lo) {
             return; // one tick late: a sender this robot did not need to hear
         }
@@ -350,7 +379,7 @@ impl Agent {
         }
         // One copy of each (tick, sender, seq): a sender that repeats a
         // message holds no more room than one honest copy.
-        if self.inbox.iter().any(|m| (m.tick, m.sender, m.seq) == (msg.tick, msg.sender, msg.seq)) {
+        if self.inbox.iter().any(|m| (m.epoch, m.tick, m.sender, m.seq) == (msg.epoch, msg.tick, msg.sender, msg.seq)) {
             self.report.add(1, |c| &mut c.radio_duplicates);
             return;
         }
@@ -424,18 +453,21 @@ impl Agent {
         };
         // Not enough messages of that tick yet: nothing to look up.
         let want: usize = sample.expect.iter().map(|e| e.count.min(MAX_RADIO_PER_TICK) as usize).sum();
-        if !force && self.inbox.iter().filter(|m| m.tick == heard_tick).count() < want {
+        if !force && self.inbox.iter().filter(|m| m.tick == heard_tick && m.epoch == self.epoch).count() < want {
             return;
         }
         // Sorted and without duplicates, so (sender, seq) can be looked up.
-        self.inbox.sort_by_key(|m| (m.tick, m.sender, m.seq));
-        self.inbox.dedup_by_key(|m| (m.tick, m.sender, m.seq));
+        // Only this epoch's (a later one's wait in the inbox for its restore).
+        self.inbox.sort_by_key(|m| (m.epoch != self.epoch, m.tick, m.sender, m.seq));
+        self.inbox.dedup_by_key(|m| (m.epoch, m.tick, m.sender, m.seq));
+        let ours = self.inbox.partition_point(|m| m.epoch == self.epoch);
         let has = |inbox: &[Radio], sender, seq| {
             inbox.binary_search_by_key(&(heard_tick, sender, seq), |m| (m.tick, m.sender, m.seq)).is_ok()
         };
         let mut missing = 0u64;
         for e in &sample.expect {
-            missing += (0..e.count.min(MAX_RADIO_PER_TICK)).filter(|q| !has(&self.inbox, e.sender, *q)).count() as u64;
+            missing +=
+                (0..e.count.min(MAX_RADIO_PER_TICK)).filter(|q| !has(&self.inbox[..ours], e.sender, *q)).count() as u64;
         }
         if missing > 0 && !force {
             return;
@@ -447,10 +479,13 @@ impl Agent {
         let inbox = std::mem::take(&mut self.inbox);
         self.inbox_bytes = 0;
         for m in inbox {
-            if m.tick > heard_tick {
+            if m.tick > heard_tick || m.epoch > self.epoch {
                 self.inbox_bytes += radio_bytes(&m);
                 self.inbox.push(m);
-            } else if m.tick == heard_tick && sample.expect.iter().any(|e| e.sender == m.sender && m.seq < e.count) {
+            } else if m.epoch == self.epoch
+                && m.tick == heard_tick
+                && sample.expect.iter().any(|e| e.sender == m.sender && m.seq < e.count)
+            {
                 heard.push(m);
             }
         }
@@ -485,6 +520,8 @@ impl Agent {
     }
 
     fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
+        // Before anything of this tick changes the state: what a checkpoint keeps.
+        let saved = if s.checkpoint { self.save(s.tick, &heard) } else { None };
         // Taken out for the tick (and put back below) instead of cloned.
         let Some(setup) = self.setup.take() else { return };
         if self.kn.is_none() {
@@ -542,7 +579,7 @@ impl Agent {
                 RadioBody::Query { .. } => RadioKind::Query,
                 RadioBody::Response { .. } => RadioKind::Response,
             };
-            let m = Radio { tick: s.tick, sender: self.id, seq: seq as u16, body };
+            let m = Radio { epoch: self.epoch, tick: s.tick, sender: self.id, seq: seq as u16, body };
             let bytes = encode(&m);
             self.report.add(1, |c| &mut c.radio_sent);
             self.report.add(bytes.len() as u64, |c| &mut c.radio_bytes);
@@ -582,6 +619,8 @@ impl Agent {
             report: report.map(Box::new),
             // The tree goes with the first action, after every change, and at the end.
             tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
+            epoch: self.epoch,
+            saved: saved.map(|state| Box::new(AgentCheckpoint { robot: self.id, tick: s.tick, state })),
         };
         self.tree_sent = Some(kn.version);
         // Handed over as it is; a transport that needs bytes encodes it.
@@ -591,6 +630,99 @@ impl Agent {
             self.finished = true;
         }
         self.setup = Some(setup);
+    }
+
+    /// This agent's state as it begins tick `tick`, with the radio it heard
+    /// for it; None when it passes `MAX_AGENT_STATE`.
+    fn save(&self, tick: u64, heard: &[Radio]) -> Option<Vec<u8>> {
+        let (setup, kn) = (self.setup.as_deref()?, self.kn.as_ref()?);
+        crate::checkpoint::SavedRef {
+            format: crate::checkpoint::CURRENT,
+            id: self.id,
+            tick,
+            setup,
+            last_done: self.last_done,
+            tree_sent: self.tree_sent,
+            leaf_calls: self.leaf_calls,
+            report: self.report.get(),
+            report_changed: self.report.changed(),
+            knowledge: kn.save(),
+            buffer: &self.buffer,
+            bb: &self.bb,
+            rng: &self.rng,
+            heard,
+        }
+        .encode()
+    }
+
+    /// The run rolled back (or resumed) to `sample.tick` in a new epoch:
+    /// become the saved state (or a robot at its start) and step that tick
+    /// again. What this agent listens to stays as it is: the step moves its
+    /// subscriptions from there. A state that does not hold is a fault, named.
+    fn restore(&mut self, r: Restore, mut sample: SensorSample, out: &mut Outbox) {
+        // Radio of older epochs is stale; a later epoch's waits as before.
+        self.epoch = sample.epoch;
+        let epoch = self.epoch;
+        self.inbox.retain(|m| m.epoch >= epoch);
+        self.inbox_bytes = self.inbox.iter().map(radio_bytes).sum();
+        self.pending = None;
+        self.outgoing.clear();
+        self.finished = false;
+        match r {
+            Restore::Fresh => {
+                let Some(setup) = sample.setup.take() else {
+                    self.fault =
+                        Some(SetupError { field: SetupField::Restore, reason: "a fresh start without a setup".into() });
+                    return;
+                };
+                self.kn = None;
+                self.setup = None;
+                self.buffer = Buffer::default();
+                self.bb = Blackboard::default();
+                self.report = Tracked::default();
+                self.tree_sent = None;
+                self.last_done = None;
+                self.leaf_calls = 0;
+                self.init(setup);
+                if self.fault.is_some() {
+                    return;
+                }
+                self.pending = Some(Box::new((sample, None)));
+                self.try_process(out, false);
+            }
+            Restore::From(cp) => {
+                let saved = if cp.robot == self.id && cp.tick == sample.tick {
+                    crate::checkpoint::decode(&cp.state, self.id, sample.tick)
+                } else {
+                    Err(crate::checkpoint::Refused::NotOurs { id: cp.robot, tick: cp.tick })
+                };
+                let s = match saved.and_then(|s| {
+                    let kn = Knowledge::restore(s.knowledge.clone())
+                        .map_err(|e| crate::checkpoint::Refused::Bound(format!("its tree: {e}")))?;
+                    Ok((s, kn))
+                }) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        tracing::error!(robot = %self.id, "refusing the restore of tick {}: {e}", sample.tick);
+                        self.fault = Some(SetupError { field: SetupField::Restore, reason: e.to_string() });
+                        return;
+                    }
+                };
+                let (s, kn) = s;
+                self.setup = Some(Box::new(s.setup));
+                self.kn = Some(kn);
+                self.last_done = s.last_done;
+                self.tree_sent = s.tree_sent;
+                self.leaf_calls = s.leaf_calls;
+                self.report = Tracked::restored(s.report, s.report_changed);
+                self.buffer = s.buffer;
+                self.bb = s.bb;
+                self.rng = s.rng;
+                // What it heard for this tick, as it heard it (this epoch's now).
+                let heard = s.heard.into_iter().map(|m| Radio { epoch, ..m }).collect();
+                self.step(sample, heard, out);
+            }
+        }
     }
 
     /// Sort what was heard into the blackboard: queries, the answer to our
@@ -792,8 +924,13 @@ mod tests {
             let pending = std::mem::take(&mut self.pending);
             for (sender, bodies) in &pending {
                 for (seq, body) in bodies.iter().enumerate() {
-                    let m =
-                        Radio { tick: self.tick.wrapping_sub(1), sender: *sender, seq: seq as u16, body: body.clone() };
+                    let m = Radio {
+                        epoch: 0,
+                        tick: self.tick.wrapping_sub(1),
+                        sender: *sender,
+                        seq: seq as u16,
+                        body: body.clone(),
+                    };
                     let kind = match body {
                         RadioBody::Query { .. } => RadioKind::Query,
                         RadioBody::Response { .. } => RadioKind::Response,
@@ -812,6 +949,9 @@ mod tests {
                 expect: pending.iter().map(|(s, b)| Expect { sender: *s, count: b.len() as u16 }).collect(),
                 setup: self.setup.take().map(Box::new),
                 finish: false,
+                epoch: 0,
+                checkpoint: false,
+                restore: None,
             };
             self.agent.on_sense(&encode(&sample), &mut out);
             self.tick += 1;
@@ -1115,6 +1255,7 @@ mod tests {
         let heard = b.tick - 1;
         let mut out = Outbox::new();
         let q = |sender: u16, seq: u16, tick: u64| Radio {
+            epoch: 0,
             tick,
             sender: RobotId(sender),
             seq,
@@ -1136,6 +1277,7 @@ mod tests {
         // both ticks that can still matter; robot 6's one message still gets in.
         let heard = b.tick - 1;
         let big = |sender: u16, seq: u16, tick: u64| Radio {
+            epoch: 0,
             tick,
             sender: RobotId(sender),
             seq,
@@ -1163,7 +1305,7 @@ mod tests {
         b.step(None);
         let mut out = Outbox::new();
         for tick in [MAX_TICK + 1, u64::MAX] {
-            let m = Radio { tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: red_s_q() } };
+            let m = Radio { epoch: 0, tick, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: red_s_q() } };
             let key = Key::Radio { kind: RadioKind::Query, cell: Cell { x: 5, y: 5 }, sender: RobotId(2) };
             b.agent.on_radio(key, &encode(&m), &mut out);
             let sample = crate::fixtures::sample(tick, 0.0, 0.0, None);

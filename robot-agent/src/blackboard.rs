@@ -5,9 +5,10 @@ use ikt_bt::knowledge::{CondSeq, Item};
 use ikt_bt::tree::Flat;
 use ikt_wire::msg::{Motion, Pose, SeenTarget, COLLISION_SENSORS};
 use ikt_wire::{Colour, RobotId};
+use serde::{Deserialize, Serialize};
 
 /// A query this robot launched and waits an answer for.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PendingQuery {
     /// The unknown condition sequence asked about.
     pub s_q: CondSeq,
@@ -21,7 +22,7 @@ pub struct PendingQuery {
 
 /// `responders = "first"`: the pauses this robot took for answering, kept
 /// provisional until the next tick shows whether a lower-id robot answered too.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Provisional {
     /// The tick the answers were sent.
     pub tick: u64,
@@ -34,8 +35,10 @@ pub struct Provisional {
 /// At most this many recently heard queries are remembered (`eavesdrop = "both"`).
 pub const MAX_RECENT_QUERIES: usize = 64;
 
-/// QRA: an answer held for the target at hand, not merged.
-#[derive(Clone, Debug)]
+/// QRA: an answer held for the target at hand, not merged. Kept in a
+/// checkpoint without its compiled tree, which is built again.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(from = "SavedHeld", into = "SavedHeld")]
 pub struct Held {
     /// The answer.
     pub item: Item,
@@ -55,8 +58,27 @@ impl Held {
     }
 }
 
+#[derive(Serialize, Deserialize)]
+struct SavedHeld {
+    item: Item,
+    until: Option<u64>,
+    target: Option<u32>,
+}
+
+impl From<SavedHeld> for Held {
+    fn from(h: SavedHeld) -> Held {
+        Held::new(h.item, h.until, h.target)
+    }
+}
+
+impl From<Held> for SavedHeld {
+    fn from(h: Held) -> SavedHeld {
+        SavedHeld { item: h.item, until: h.until, target: h.target }
+    }
+}
+
 /// Collision avoidance in progress: one heading, held until clear.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct AvoidEpisode {
     /// The heading taken.
     pub heading: f64,
@@ -66,7 +88,7 @@ pub struct AvoidEpisode {
     pub started: u64,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 /// What the tree reads and the actions write, one per robot.
 pub struct Blackboard {
     /// The current tick.

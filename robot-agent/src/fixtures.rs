@@ -46,5 +46,8 @@ pub fn sample(tick: u64, x: f64, y: f64, setup: Option<AgentSetup>) -> SensorSam
         expect: vec![],
         setup: setup.map(Box::new),
         finish: false,
+        epoch: 0,
+        checkpoint: false,
+        restore: None,
     }
 }

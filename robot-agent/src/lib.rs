@@ -22,6 +22,9 @@
 //!     expect: vec![],
 //!     setup: Some(Box::new(ikt_agent::fixtures::setup(RobotType::Ignorant, Modality::Ebu, 1))),
 //!     finish: false,
+//!     epoch: 0,
+//!     checkpoint: false,
+//!     restore: None,
 //! };
 //! let mut out = Outbox::new();
 //! agent.on_sense(&encode(&sample), &mut out);
@@ -32,6 +35,7 @@
 
 pub mod agent;
 pub mod blackboard;
+pub mod checkpoint;
 pub mod fixtures;
 mod leaves;
 pub mod modality;

@@ -63,6 +63,16 @@ impl Tracked {
     }
 
     /// The report to send, if it changed since last taken or `always`.
+    /// Whether it changed since last taken (a checkpoint keeps that too).
+    pub(crate) fn changed(&self) -> bool {
+        self.changed
+    }
+
+    /// As it was saved.
+    pub(crate) fn restored(report: Report, changed: bool) -> Tracked {
+        Tracked { report, changed }
+    }
+
     pub(crate) fn take_if_changed(&mut self, always: bool) -> Option<Report> {
         let send = always || self.changed;
         self.changed = false;

@@ -7,7 +7,7 @@ use std::fmt;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"IK";
 /// The third byte: bumped whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u8 = 9;
+pub const PROTOCOL_VERSION: u8 = 10;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;
@@ -190,18 +190,33 @@ mod tests {
             proptest::collection::vec((robot(), any::<u16>()), 0..10),
             proptest::option::of(setup()),
             any::<bool>(),
+            (any::<u32>(), any::<bool>(), proptest::option::of(restore())),
         )
-            .prop_map(|(tick, pose, t, collision, zone, carrying, ex, setup, finish)| SensorSample {
-                tick,
-                pose,
-                target: t.map(|(id, colour, x, y)| SeenTarget { id, colour, x, y }),
-                collision,
-                zone,
-                carrying,
-                expect: ex.into_iter().map(|(sender, count)| Expect { sender, count }).collect(),
-                setup: setup.map(Box::new),
-                finish,
-            })
+            .prop_map(
+                |(tick, pose, t, collision, zone, carrying, ex, setup, finish, (epoch, checkpoint, restore))| {
+                    SensorSample {
+                        tick,
+                        pose,
+                        target: t.map(|(id, colour, x, y)| SeenTarget { id, colour, x, y }),
+                        collision,
+                        zone,
+                        carrying,
+                        expect: ex.into_iter().map(|(sender, count)| Expect { sender, count }).collect(),
+                        setup: setup.map(Box::new),
+                        finish,
+                        epoch,
+                        checkpoint,
+                        restore: restore.map(Box::new),
+                    }
+                },
+            )
+    }
+    fn saved() -> impl Strategy<Value = AgentCheckpoint> {
+        (robot(), any::<u64>(), proptest::collection::vec(any::<u8>(), 0..40))
+            .prop_map(|(robot, tick, state)| AgentCheckpoint { robot, tick, state })
+    }
+    fn restore() -> impl Strategy<Value = Restore> {
+        prop_oneof![Just(Restore::Fresh), saved().prop_map(Restore::From)]
     }
     fn action() -> impl Strategy<Value = Action> {
         (
@@ -215,29 +230,35 @@ mod tests {
             any::<u8>(),
             proptest::option::of(".{0,40}"),
             any::<bool>(),
+            (any::<u32>(), proptest::option::of(saved())),
         )
-            .prop_map(|(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report)| {
-                let mut counters = Counters::default();
-                for (e, v) in Counters::ALL.iter().zip(c) {
-                    (e.set)(&mut counters, v);
-                }
-                Action {
-                    tick,
-                    motion,
-                    pick,
-                    place,
-                    radio_sent,
-                    state,
-                    report: with_report.then(|| Box::new(Report { counters, known: ColourSet(k) })),
-                    tree,
-                }
-            })
+            .prop_map(
+                |(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report, (epoch, saved))| {
+                    let mut counters = Counters::default();
+                    for (e, v) in Counters::ALL.iter().zip(c) {
+                        (e.set)(&mut counters, v);
+                    }
+                    Action {
+                        tick,
+                        motion,
+                        pick,
+                        place,
+                        radio_sent,
+                        state,
+                        report: with_report.then(|| Box::new(Report { counters, known: ColourSet(k) })),
+                        tree,
+                        epoch,
+                        saved: saved.map(Box::new),
+                    }
+                },
+            )
     }
     fn radio() -> impl Strategy<Value = Radio> {
         (
             any::<u64>(),
             robot(),
             any::<u16>(),
+            any::<u32>(),
             prop_oneof![
                 ".{0,30}".prop_map(|s_q| RadioBody::Query { s_q }),
                 (robot(), ".{0,30}", ".{0,60}").prop_map(|(querier, s_q, subtree)| RadioBody::Response {
@@ -247,7 +268,7 @@ mod tests {
                 }),
             ],
         )
-            .prop_map(|(tick, sender, seq, body)| Radio { tick, sender, seq, body })
+            .prop_map(|(tick, sender, seq, epoch, body)| Radio { tick, sender, seq, epoch, body })
     }
 
     /// Field by field, NaN equal to NaN: the Debug form names every field, so
@@ -325,6 +346,9 @@ mod tests {
             expect: vec![Expect { sender: RobotId(300), count: 1 }],
             setup: None,
             finish: false,
+            epoch: 0,
+            checkpoint: false,
+            restore: None,
         };
         let body = postcard_body(&s);
         assert_eq!(body[0], 0);
@@ -338,7 +362,7 @@ mod tests {
         wide.push(0x00);
         wide.extend_from_slice(&body[1..]);
         assert!(SensorSample::read_fast(&wide).is_none() && postcard_read::<SensorSample>(&wide).is_none());
-        let at = body.len() - 6; // expect: len, sender (2 bytes), count; setup tag, finish
+        let at = body.len() - 9; // expect: len, sender (2 bytes), count; setup tag, finish, epoch, checkpoint, restore tag
         assert_eq!(&body[at..at + 3], &[1, 0xac, 0x02]);
         let mut wide = body[..at + 1].to_vec();
         wide.extend_from_slice(&[0xff, 0xff, 0x04]);
@@ -359,21 +383,21 @@ mod tests {
             m in sample(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
         ) {
             let body = mangle(postcard_body(&m), at, byte, cut);
-            agrees(&m, m.setup.is_none(), &body)?;
+            agrees(&m, m.setup.is_none() && m.restore.is_none(), &body)?;
         }
         #[test]
         fn actions_by_hand_are_postcards(
             m in action(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
         ) {
             let body = mangle(postcard_body(&m), at, byte, cut);
-            agrees(&m, true, &body)?;
+            agrees(&m, m.saved.is_none(), &body)?;
         }
         #[test]
         fn any_body_the_hand_written_reader_takes_postcard_reads_the_same(
             s in sample(), a in action(), bytes in proptest::collection::vec(any::<u8>(), 0..200),
         ) {
-            agrees(&s, s.setup.is_none(), &bytes)?;
-            agrees(&a, true, &bytes)?;
+            agrees(&s, s.setup.is_none() && s.restore.is_none(), &bytes)?;
+            agrees(&a, a.saved.is_none(), &bytes)?;
         }
         #[test]
         fn sample_round_trip(m in sample()) { check(&m)?; }
@@ -406,7 +430,7 @@ mod tests {
 
     #[test]
     fn header_errors_name_what_is_wrong() {
-        let m = Radio { tick: 1, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: "x".into() } };
+        let m = Radio { epoch: 0, tick: 1, sender: RobotId(2), seq: 0, body: RadioBody::Query { s_q: "x".into() } };
         let mut b = encode(&m);
         assert_eq!(decode::<Radio>(&b[..2]), Err(DecodeError::TooShort { len: 2 }));
         let other = PROTOCOL_VERSION.wrapping_add(1);

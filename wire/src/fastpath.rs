@@ -144,8 +144,8 @@ impl<'a> Reader<'a> {
 
 impl Wire for SensorSample {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
-        if self.setup.is_some() {
-            return false; // once a run: postcard's
+        if self.setup.is_some() || self.restore.is_some() {
+            return false; // once a run, or after a fault: postcard's
         }
         let mut w = Writer(out);
         w.varint(self.tick);
@@ -174,6 +174,9 @@ impl Wire for SensorSample {
         }
         w.byte(0); // no setup
         w.bool(self.finish);
+        w.varint(self.epoch.into());
+        w.bool(self.checkpoint);
+        w.byte(0); // no restore
         true
     }
 
@@ -205,6 +208,11 @@ impl Wire for SensorSample {
             return None; // a setup: postcard's
         }
         let finish = r.bool()?;
+        let epoch = r.u32()?;
+        let checkpoint = r.bool()?;
+        if r.some()? {
+            return None; // a restore: postcard's
+        }
         r.is_empty().then_some(SensorSample {
             tick,
             pose,
@@ -215,12 +223,18 @@ impl Wire for SensorSample {
             expect,
             setup: None,
             finish,
+            epoch,
+            checkpoint,
+            restore: None,
         })
     }
 }
 
 impl Wire for Action {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
+        if self.saved.is_some() {
+            return false; // a checkpoint's: postcard's
+        }
         let mut w = Writer(out);
         w.varint(self.tick);
         match self.motion {
@@ -258,6 +272,8 @@ impl Wire for Action {
                 w.0.extend_from_slice(t.as_bytes());
             }
         }
+        w.varint(self.epoch.into());
+        w.byte(0); // nothing saved
         true
     }
 
@@ -283,7 +299,22 @@ impl Wire for Action {
             None
         };
         let tree = if r.some()? { Some(r.string()?) } else { None };
-        r.is_empty().then_some(Action { tick, motion, pick, place, radio_sent, state, report, tree })
+        let epoch = r.u32()?;
+        if r.some()? {
+            return None; // a checkpoint's: postcard's
+        }
+        r.is_empty().then_some(Action {
+            tick,
+            motion,
+            pick,
+            place,
+            radio_sent,
+            state,
+            report,
+            tree,
+            epoch,
+            saved: None,
+        })
     }
 }
 

@@ -189,6 +189,8 @@ pub enum SetupField {
     RadioCell,
     /// `hearing_margin`.
     HearingMargin,
+    /// Not a field: the state a rollback restored (see `SensorSample::restore`).
+    Restore,
 }
 
 impl SetupField {
@@ -211,6 +213,7 @@ impl SetupField {
             SetupField::RadioWaitMs => "radio_wait_ms",
             SetupField::RadioCell => "radio_cell",
             SetupField::HearingMargin => "hearing_margin",
+            SetupField::Restore => "restore",
         }
     }
 }
@@ -339,7 +342,44 @@ pub struct SensorSample {
     pub setup: Option<Box<AgentSetup>>,
     /// The run is over: answer with the final report and the tree, then exit.
     pub finish: bool,
+    /// How many times the run was rolled back to a checkpoint (`checkpoint.rs`
+    /// of the world): a message of another epoch is stale and dropped.
+    pub epoch: u32,
+    /// A checkpoint is taken at this tick: send your state with the action.
+    pub checkpoint: bool,
+    /// The run rolled back to this tick: become this state first (the epoch
+    /// above is the new one). Boxed: sent only after a fault or on resume.
+    pub restore: Option<Box<Restore>>,
 }
+
+/// What a robot becomes when the run rolls back to a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Restore {
+    /// Tick 0: a robot as it started (the sample carries the setup).
+    Fresh,
+    /// The state this robot sent with its action of the checkpoint's tick.
+    From(AgentCheckpoint),
+}
+
+/// A robot's own part of a checkpoint: its whole state as it began the
+/// checkpoint's tick (what it had heard included), sent with that tick's
+/// action. `state` is the agent's to read; the world checks only who and when.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AgentCheckpoint {
+    /// Whose.
+    pub robot: RobotId,
+    /// The checkpoint's tick.
+    pub tick: u64,
+    /// The agent's state, in the agent's own encoding.
+    #[serde(with = "serde_bytes")]
+    pub state: Vec<u8>,
+}
+
+/// At most this many bytes of agent state go with an action (so that the
+/// action, with a tree of `stringbt::MAX_BYTES`, stays under the payload
+/// bound); a robot whose state is larger sends none and the world takes the
+/// checkpoint a tick later.
+pub const MAX_AGENT_STATE: usize = 88 * 1024;
 
 /// How the robot wants to move this tick.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -426,13 +466,28 @@ pub struct Action {
     pub report: Option<Box<Report>>,
     /// The T_ikt tree in stringBT: with the first action, whenever it changed, and with the last.
     pub tree: Option<String>,
+    /// The epoch of the sample it answers.
+    pub epoch: u32,
+    /// This robot's state, when the sample asked for a checkpoint.
+    pub saved: Option<Box<AgentCheckpoint>>,
 }
 
 impl Action {
     /// A robot that stands still this tick, sends nothing and reports nothing
     /// (fake robots in tests, a robot with nothing to do).
     pub fn idle(tick: u64, state: RobotState) -> Action {
-        Action { tick, motion: Motion::Stop, pick: None, place: false, radio_sent: 0, state, report: None, tree: None }
+        Action {
+            tick,
+            motion: Motion::Stop,
+            pick: None,
+            place: false,
+            radio_sent: 0,
+            state,
+            report: None,
+            tree: None,
+            epoch: 0,
+            saved: None,
+        }
     }
 }
 
@@ -449,6 +504,8 @@ pub struct Radio {
     pub sender: RobotId,
     /// Index among the sender's messages of that tick (0, 1, ...).
     pub seq: u16,
+    /// The epoch of the tick (see `SensorSample::epoch`).
+    pub epoch: u32,
     /// What it says. The sender's position is not claimed here: the key names
     /// its cell and the world, which knows where everyone is, checks it.
     pub body: RadioBody,

@@ -37,14 +37,9 @@ fn tick(b: Bencher, robots: u16) {
     let actions: Vec<Option<Action>> = (0..n)
         .map(|i| {
             Some(Action {
-                tick: 0,
                 motion: Motion::Heading(i as f64 * 0.37),
-                pick: None,
-                place: false,
                 radio_sent: u16::from(i % 50 == 0),
-                state: RobotState::RandomWalk,
-                report: None,
-                tree: None,
+                ..Action::idle(0, RobotState::RandomWalk)
             })
         })
         .collect();

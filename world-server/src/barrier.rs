@@ -11,14 +11,15 @@
 //! world goes on without it. At the end a final sample asks every robot for
 //! its last report and its tree.
 
-use crate::metrics::{Row, Summary};
+use crate::checkpoint::{Checkpoint, WorldState};
+use crate::metrics::{Recovered, Row, Summary};
 use crate::scenario::Scenario;
 use crate::world::World;
 use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::TransportError;
 use ikt_wire::codec::{encode, DecodeError};
 use ikt_wire::keys::{Key, Presence};
-use ikt_wire::msg::Action;
+use ikt_wire::msg::{Action, AgentCheckpoint, Restore, MAX_AGENT_STATE};
 use ikt_wire::RobotId;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -155,6 +156,33 @@ pub struct ServerOptions {
     /// The threads the robots' samples are computed on (the same samples
     /// whatever their number).
     pub pool: ikt_net::parallel::Pool,
+    /// Write checkpoints into this folder (`checkpoint.bin`); without it
+    /// they are kept in memory only (a rollback still finds the last).
+    pub checkpoints: Option<std::path::PathBuf>,
+    /// How many times a robot whose process dies may come back (someone
+    /// starts it again: `ikt run`, `ikt host`); each time the run rolls back
+    /// to its last checkpoint. 0: a robot that dies is recorded dead.
+    pub respawn: u32,
+    /// How long the world waits for a dead robot to come back before it
+    /// records it dead and goes on.
+    pub respawn_wait: Duration,
+    /// Continue this run from this checkpoint (`--resume`).
+    pub resume: Option<Box<Checkpoint>>,
+}
+
+impl Default for ServerOptions {
+    fn default() -> Self {
+        ServerOptions {
+            run: "run".into(),
+            handshake_timeout: Duration::from_secs(120),
+            record: None,
+            pool: Default::default(),
+            checkpoints: None,
+            respawn: 0,
+            respawn_wait: Duration::from_secs(30),
+            resume: None,
+        }
+    }
 }
 
 /// What the barrier asks its driver to do, in order.
@@ -164,6 +192,8 @@ pub enum Output {
     Publish(Key, Message),
     /// Publish each of these, in order (a tick's samples, by robot id).
     PublishAll(Vec<(Key, Message)>),
+    /// Write this checkpoint file (`checkpoint::FILE`), replacing the last.
+    Checkpoint(Vec<u8>),
     /// Append this telemetry frame to the recording (`last`: the run's final frame).
     Record {
         /// The frame, JSON.
@@ -218,6 +248,35 @@ pub struct Barrier {
     record: bool,
     /// Rows already handed to `take_new_rows`.
     rows_taken: usize,
+    /// The rows were rolled back: the next `take_new_rows` starts the file again.
+    rows_rewound: bool,
+    /// The checkpoint being taken this tick: the world as the tick began, and
+    /// the robots' parts as their actions bring them.
+    taking: Option<(WorldState, Vec<Option<AgentCheckpoint>>)>,
+    /// The last whole checkpoint (None: a rollback goes to tick 0).
+    last: Option<Arc<Checkpoint>>,
+    /// The scenario as run (what a checkpoint names), written once.
+    scenario_toml: String,
+    /// A checkpoint was due and put off: take it at the next tick.
+    due: bool,
+    /// The next tick's samples restore every robot (after a rollback, on resume).
+    restoring: bool,
+    /// Robots whose process died and is awaited back, and since when.
+    absent: Vec<bool>,
+    waiting_since: Option<Instant>,
+    /// Times each robot came back.
+    respawned: Vec<u32>,
+    recovered: Recovered,
+}
+
+/// What `take_new_rows` gives: rows to append, or (after a rollback) every
+/// row, to write the file again from its header.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NewRows {
+    /// The file starts again with these rows.
+    pub restart: bool,
+    /// The rows.
+    pub rows: Vec<Row>,
 }
 
 impl Barrier {
@@ -228,7 +287,6 @@ impl Barrier {
         let n = world.robots();
         progress.targets.store(world.scenario.targets.total(), Ordering::Relaxed);
         Barrier {
-            world,
             phase: Phase::Handshake,
             present: vec![false; n],
             actions: vec![None; n],
@@ -246,9 +304,43 @@ impl Barrier {
             transport_foreign: 0,
             hub_refusals: Default::default(),
             record: opts.record.is_some(),
+            scenario_toml: world.scenario.to_toml(),
+            world,
             opts,
             rows_taken: 0,
+            rows_rewound: false,
+            taking: None,
+            last: None,
+            due: false,
+            restoring: false,
+            absent: vec![false; n],
+            waiting_since: None,
+            respawned: vec![0; n],
+            recovered: Recovered::default(),
         }
+    }
+
+    /// A barrier that continues a run from `cp` (already checked against the
+    /// scenario by `Checkpoint::load`): every robot is restored at its tick.
+    pub fn resumed(
+        scenario: Scenario,
+        mut opts: ServerOptions,
+        progress: Arc<Progress>,
+        now: Instant,
+    ) -> Result<Barrier, crate::checkpoint::Refused> {
+        let cp = opts.resume.take();
+        let mut b = Barrier::new(scenario, opts, progress, now);
+        if let Some(cp) = cp {
+            let mut w = World::restored(b.world.scenario.clone(), cp.world.clone())?;
+            w.epoch = cp.epoch + 1;
+            b.recovered.resumed_from = Some(w.tick);
+            b.progress.dead.store(w.dead_robots.len() as u32, Ordering::Relaxed);
+            b.world = w;
+            b.last = Some(Arc::new(*cp));
+            b.restoring = true;
+            b.rows_rewound = true;
+        }
+        Ok(b)
     }
 
     /// Publish samples unencoded: the transport hands messages over in-process
@@ -264,10 +356,12 @@ impl Barrier {
     }
 
     /// The time-series rows recorded since the last call, for writing as the run goes.
-    pub fn take_new_rows(&mut self) -> Vec<crate::metrics::Row> {
-        let rows = self.world.rows.get(self.rows_taken..).unwrap_or_default().to_vec();
+    pub fn take_new_rows(&mut self) -> NewRows {
+        let restart = std::mem::take(&mut self.rows_rewound);
+        let from = if restart { 0 } else { self.rows_taken };
+        let rows = self.world.rows.get(from..).unwrap_or_default().to_vec();
         self.rows_taken = self.world.rows.len();
-        rows
+        NewRows { restart, rows }
     }
 
     /// End the run now (Ctrl-C, SIGTERM): the result holds what was measured
@@ -321,6 +415,22 @@ impl Barrier {
                 self.pending = self.pending.saturating_sub(1);
                 self.maybe_advance(out, now);
             }
+            // A robot awaited back is back: once every one is, roll back.
+            (Phase::Running, true) if self.absent[i] => {
+                tracing::warn!(robot = i, tick = self.world.tick, "robot back: rolling back to the last checkpoint");
+                self.absent[i] = false;
+                self.respawned[i] += 1;
+                self.recovered.respawned.push(i as u16);
+                if !self.absent.iter().any(|a| *a) {
+                    self.rollback(out, now);
+                }
+            }
+            // Someone starts it again: wait for it (bounded) instead of recording it dead.
+            (Phase::Running, false) if self.world.slots[i].alive && self.respawned[i] < self.opts.respawn => {
+                tracing::warn!(robot = i, tick = self.world.tick, "robot died: waiting for it to come back");
+                self.absent[i] = true;
+                self.waiting_since.get_or_insert_with(now);
+            }
             (Phase::Running, false) if self.world.slots[i].alive => {
                 tracing::warn!(robot = i, tick = self.world.tick, "robot died");
                 self.world.kill(i);
@@ -350,9 +460,14 @@ impl Barrier {
                 return;
             }
         };
+        let mut a = a;
         let i = id.0 as usize;
         if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() {
             return;
+        }
+        if a.epoch != self.world.epoch {
+            self.world.stale += 1;
+            return; // answers a sample from before the run rolled back
         }
         if !self.world.slots[i].alive {
             self.world.own.rejoins_refused += 1;
@@ -368,6 +483,11 @@ impl Barrier {
             }
             return; // late, duplicate, or from the future
         }
+        if let (Some(saved), Some((state, parts))) = (a.saved.take(), self.taking.as_mut()) {
+            if saved.robot == id && saved.tick == state.tick() && saved.state.len() <= MAX_AGENT_STATE {
+                parts[i] = Some(*saved);
+            }
+        }
         self.actions[i] = Some(a);
         self.strikes[i] = 0;
         self.pending -= 1;
@@ -378,6 +498,13 @@ impl Barrier {
     /// this tick. `now` is the driver's clock (tests pass any instant).
     pub fn on_timer(&mut self, now: Instant, out: &mut Out) {
         let deadline = Duration::from_millis(self.world.scenario.timing.deadline_ms);
+        if let Some(since) = self.waiting_since {
+            if now.saturating_duration_since(since) <= self.opts.respawn_wait {
+                return; // no deadline while a robot is awaited back
+            }
+            self.give_up_waiting(now, out);
+            return;
+        }
         match self.phase {
             Phase::Handshake if now.saturating_duration_since(self.created) > self.opts.handshake_timeout => {
                 let missing = (0..self.present.len()).filter(|i| !self.present[*i]).map(|i| i as u16).collect();
@@ -395,6 +522,57 @@ impl Barrier {
             }
             _ => {}
         }
+    }
+
+    /// The robots awaited back did not come within `respawn_wait`: recorded
+    /// dead where they died, and the run goes on without them.
+    fn give_up_waiting(&mut self, now: Instant, out: &mut Out) {
+        self.recovered.waited_seconds +=
+            self.waiting_since.take().map_or(0.0, |s| now.saturating_duration_since(s).as_secs_f64());
+        for i in 0..self.absent.len() {
+            if std::mem::take(&mut self.absent[i]) {
+                tracing::warn!(robot = i, "robot did not come back: dead");
+                self.world.kill(i);
+                self.progress.dead.fetch_add(1, Ordering::Relaxed);
+                if self.actions[i].is_none() {
+                    self.pending -= 1;
+                }
+            }
+        }
+        self.maybe_advance(out, &|| now);
+    }
+
+    /// Every robot that died is back: the world becomes its last checkpoint
+    /// (or tick 0) in a new epoch, and every robot becomes its own part of it.
+    fn rollback(&mut self, out: &mut Out, now: Clock) {
+        let t = now();
+        self.recovered.waited_seconds +=
+            self.waiting_since.take().map_or(0.0, |s| t.saturating_duration_since(s).as_secs_f64());
+        let scenario = self.world.scenario.clone();
+        let restored = match &self.last {
+            Some(cp) => World::restored(scenario, cp.world.clone()),
+            None => Ok(World::new(scenario)),
+        };
+        let mut w = match restored {
+            Ok(w) => w,
+            Err(e) => {
+                // Our own checkpoint, checked when taken: never expected.
+                tracing::error!("cannot roll back: {e}");
+                return;
+            }
+        };
+        w.epoch = self.world.epoch + 1;
+        w.stale = self.world.stale;
+        self.recovered.rollbacks += 1;
+        self.recovered.ticks_replayed += self.world.tick.saturating_sub(w.tick);
+        self.world = w;
+        self.progress.dead.store(self.world.dead_robots.len() as u32, Ordering::Relaxed);
+        self.strikes.iter_mut().for_each(|s| *s = 0);
+        self.taking = None;
+        self.due = false;
+        self.restoring = true;
+        self.rows_rewound = true;
+        self.start_tick(out, false, now);
     }
 
     /// Each live robot silent at this deadline has one strike more; one
@@ -439,11 +617,27 @@ impl Barrier {
         self.opts.pool.each_mut(&mut self.actions, |a| *a = None);
         let alive: Vec<usize> = (0..self.actions.len()).filter(|i| self.world.slots[*i].alive).collect();
         self.pending = alive.len();
+        let tick = self.world.tick;
+        let every = self.world.scenario.checkpoint.every;
+        let restore = std::mem::take(&mut self.restoring).then(|| self.last.clone());
+        let checkpoint = !finish
+            && restore.is_none()
+            && tick > 0
+            && (self.due || (every > 0 && tick.is_multiple_of(every)))
+            && self.last.as_ref().is_none_or(|c| c.world.tick() != tick);
+        self.taking = checkpoint.then(|| (self.world.save(), vec![None; self.actions.len()]));
         // Each sample reads the world only: computed on the pool, published in id order.
         let world = &self.world;
         let hand_over = self.hand_over;
         let samples = self.opts.pool.map(&alive, |&i| {
-            let s = world.sample(i, finish);
+            let mut s = world.sample(i, finish);
+            s.checkpoint = checkpoint;
+            s.restore = restore.as_ref().map(|cp| {
+                Box::new(match cp.as_ref().and_then(|c| c.agents.get(i).cloned().flatten()) {
+                    Some(part) => Restore::From(part),
+                    None => Restore::Fresh,
+                })
+            });
             let key = Key::Sense(RobotId(i as u16));
             if hand_over {
                 (key, Message::Sample(Box::new(s)))
@@ -482,6 +676,10 @@ impl Barrier {
     fn advance(&mut self, out: &mut Out, now: Clock) -> bool {
         match self.phase {
             Phase::Running => {
+                if self.waiting_since.is_some() {
+                    return false; // a robot is awaited back: the tick waits
+                }
+                self.finish_checkpoint(out);
                 self.world.apply_on(&self.actions, &self.opts.pool);
                 if self.world.tick == self.warm_tick {
                     self.warm_seconds = Some(self.since_start(now()));
@@ -521,6 +719,31 @@ impl Barrier {
         }
     }
 
+    /// The tick's actions are in: the checkpoint taken at its start is whole
+    /// if every robot alive then is alive now and sent its part; then it is
+    /// the last, and written. Else it is put off to the next tick.
+    fn finish_checkpoint(&mut self, out: &mut Out) {
+        let Some((state, parts)) = self.taking.take() else { return };
+        let whole = self.world.slots.iter().zip(&parts).all(|(s, p)| !s.alive || p.is_some())
+            && state.alive() == self.world.slots.iter().map(|s| s.alive).collect::<Vec<_>>();
+        if !whole {
+            tracing::info!(tick = self.world.tick, "checkpoint put off a tick");
+            self.recovered.deferred += 1;
+            self.due = true;
+            return;
+        }
+        self.due = false;
+        let cp =
+            Checkpoint { scenario: self.scenario_toml.clone(), epoch: self.world.epoch, world: state, agents: parts };
+        if self.opts.checkpoints.is_some() {
+            let bytes = cp.to_bytes();
+            self.recovered.checkpoint_bytes = bytes.len() as u64;
+            out.push(Output::Checkpoint(bytes));
+        }
+        self.recovered.checkpoints += 1;
+        self.last = Some(Arc::new(cp));
+    }
+
     /// Seconds from tick 0 to `now` (0 before the start).
     fn since_start(&self, now: Instant) -> f64 {
         self.run_started.map_or(0.0, |s| now.saturating_duration_since(s).as_secs_f64())
@@ -532,6 +755,7 @@ impl Barrier {
         self.world.finish_rows();
         let mut summary = self.world.summary(self.wall);
         summary.hubs = self.hub_refusals.iter().map(|(h, r)| (h.to_string(), *r)).collect();
+        summary.recovered = Recovered { stale: self.world.stale, ..self.recovered.clone() };
         summary.world.steady_ticks_per_second = match self.warm_seconds {
             Some(w) if self.wall > w && summary.ticks_run > self.warm_tick => {
                 (summary.ticks_run - self.warm_tick) as f64 / (self.wall - w)
@@ -576,7 +800,7 @@ mod tests {
             .flat_map(|o| match o {
                 Output::Publish(k, p) => vec![(*k, p.clone())],
                 Output::PublishAll(v) => v.clone(),
-                Output::Record { .. } => vec![],
+                Output::Record { .. } | Output::Checkpoint(_) => vec![],
             })
             .filter_map(|(k, p)| match k {
                 Key::Sense(r) => Some((r.0, p.payload().sample().unwrap())),
@@ -816,6 +1040,7 @@ mod tests {
             handshake_timeout: Duration::from_secs(60),
             record: Some("never-opened-by-the-barrier.jsonl".into()),
             pool: Default::default(),
+            ..Default::default()
         };
         let t0 = Instant::now();
         let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);
@@ -889,6 +1114,7 @@ mod tests {
             handshake_timeout: Duration::from_secs(60),
             record: None,
             pool: Default::default(),
+            ..Default::default()
         };
         Barrier::new(s, opts, Arc::new(Progress::default()), t0)
     }
@@ -929,7 +1155,8 @@ mod tests {
         use ikt_wire::msg::{Radio, RadioBody};
         let mut b = barrier(5);
         let me = RobotId(1);
-        let query = encode(&Radio { tick: 0, sender: me, seq: 0, body: RadioBody::Query { s_q: "<sq><e>".into() } });
+        let query =
+            encode(&Radio { epoch: 0, tick: 0, sender: me, seq: 0, body: RadioBody::Query { s_q: "<sq><e>".into() } });
         let p = &b.world().phys.robots[1];
         let cell = b.world().grid.cell_of(p.x, p.y);
         let key = Key::Radio { kind: ikt_wire::keys::RadioKind::Query, cell, sender: me };
@@ -947,8 +1174,8 @@ mod tests {
     #[test]
     fn new_rows_are_handed_out_once() {
         let (mut b, _) = started();
-        assert_eq!(b.take_new_rows().iter().map(|r| r.tick).collect::<Vec<_>>(), vec![0]);
-        assert!(b.take_new_rows().is_empty(), "taken already");
+        assert_eq!(b.take_new_rows().rows.iter().map(|r| r.tick).collect::<Vec<_>>(), vec![0]);
+        assert!(b.take_new_rows().rows.is_empty(), "taken already");
         for tick in 0..=5 {
             let mut out = Out::new();
             for r in 0..N as u16 {
@@ -956,7 +1183,7 @@ mod tests {
             }
         }
         assert!(b.done());
-        let rows = b.take_new_rows();
+        let rows = b.take_new_rows().rows;
         assert_eq!(rows.iter().map(|r| r.tick).collect::<Vec<_>>(), vec![5], "the final row");
         assert_eq!(b.world().rows.len(), 2);
     }
@@ -1046,6 +1273,7 @@ mod tests {
             handshake_timeout: Duration::from_secs(60),
             record: Some("never-opened.jsonl".into()),
             pool: Default::default(),
+            ..Default::default()
         };
         let mut b = Barrier::new(s, opts, Arc::new(Progress::default()), t0);
         let mut out = Out::new();

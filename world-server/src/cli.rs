@@ -58,6 +58,19 @@ pub struct WorldArgs {
     /// counted. Needed with `--tls`: only these ranges' certificates may send
     #[arg(long, value_parser = parse_hub_ranges)]
     pub hub_ranges: Option<HubRanges>,
+    /// Continue the run in this folder from its last checkpoint
+    /// (`checkpoint.bin`): its results are written there, every robot is
+    /// restored, and the files end as an undisturbed run's would
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// A robot whose process dies may come back this many times (whoever
+    /// started it starts it again); each time the run rolls back to its last
+    /// checkpoint. 0: a robot that dies is recorded dead
+    #[arg(long, default_value_t = 0)]
+    pub respawn: u32,
+    /// Seconds to wait for a dead robot to come back before recording it dead
+    #[arg(long, default_value_t = 30)]
+    pub respawn_wait_seconds: u64,
 }
 
 /// A parsed `--hub-ranges` (sorted, without overlaps).
@@ -128,14 +141,25 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     } else {
         t.clone()
     };
+    let out = args.resume.clone().unwrap_or_else(|| args.out.clone());
+    let resume = match &args.resume {
+        Some(dir) => Some(Box::new(
+            crate::checkpoint::Checkpoint::load(dir, &scenario).map_err(|e| bad(format!("{}: {e}", dir.display())))?,
+        )),
+        None => None,
+    };
     let opts = ServerOptions {
         run: args.run.clone(),
         handshake_timeout: Duration::from_secs(args.handshake_seconds),
-        record: args.record.then(|| args.out.join("telemetry.jsonl")),
+        record: args.record.then(|| out.join("telemetry.jsonl")),
         pool: Default::default(),
+        checkpoints: Some(out.clone()),
+        respawn: args.respawn,
+        respawn_wait: Duration::from_secs(args.respawn_wait_seconds),
+        resume,
     };
-    let mut files = crate::results::TrialWriter::create(&args.out, &scenario)
-        .map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    let mut files =
+        crate::results::TrialWriter::create(&out, &scenario).map_err(|e| bad(format!("{}: {e}", out.display())))?;
     crate::signals::install();
     let h = server::start(link, scenario, opts, true).map_err(|e| bad(e.to_string()))?;
     // The launcher waits for this line before it starts robots; it names the
@@ -144,7 +168,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     let p = h.progress.clone();
     let write_rows = |files: &mut crate::results::TrialWriter| {
         if let Err(e) = files.rows(&h.take_new_rows()) {
-            eprintln!("world-server: {}: {e}", args.out.display());
+            eprintln!("world-server: {}: {e}", out.display());
         }
     };
     let res = loop {
@@ -163,7 +187,7 @@ fn run(args: &WorldArgs) -> Result<(), (i32, String)> {
     drop(h);
     t.close();
     let res = res.map_err(|e| (3, e.to_string()))?;
-    files.finish(&res).map_err(|e| bad(format!("{}: {e}", args.out.display())))?;
+    files.finish(&res).map_err(|e| bad(format!("{}: {e}", out.display())))?;
     if !res.summary.complete {
         say(&format!("STOPPED {}", res.summary.ticks_run));
         return Ok(());

@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod barrier;
+pub mod checkpoint;
 pub mod cli;
 pub mod grid;
 pub mod metrics;

@@ -19,7 +19,7 @@ pub fn mean_level(levels: &[u32; 5]) -> f64 {
 }
 
 /// One row of `timeseries.csv`.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Row {
     /// The tick the row was recorded at.
     pub tick: u64,
@@ -253,10 +253,38 @@ pub struct Summary {
     /// (keyed by the hub's id; absent without hubs or refusals).
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub hubs: std::collections::BTreeMap<String, ikt_wire::hub::HubRefusals>,
+    /// Checkpoints taken and what the run did to survive faults (the numbers
+    /// are an undisturbed run's: this object aside, and the timing).
+    #[serde(default)]
+    pub recovered: Recovered,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).
     #[serde(flatten, with = "ikt_wire::counters::nested")]
     pub counters: Counters,
+}
+
+/// `summary.json`'s `recovered`: checkpoints, rollbacks, respawns, resumes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Recovered {
+    /// Checkpoints written.
+    pub checkpoints: u64,
+    /// Bytes of the last one.
+    pub checkpoint_bytes: u64,
+    /// Checkpoints put off a tick (a robot died in that tick, or a robot's state was too large to send).
+    pub deferred: u64,
+    /// Times the run rolled back to its last checkpoint (a robot process died and came back).
+    pub rollbacks: u64,
+    /// Robots whose process died and was started again, in the order they came back.
+    pub respawned: Vec<u16>,
+    /// Ticks run again after rollbacks.
+    pub ticks_replayed: u64,
+    /// The tick this run resumed from (`--resume`), if it did.
+    pub resumed_from: Option<u64>,
+    /// Actions and radio of an older epoch that reached the world (dropped).
+    pub stale: u64,
+    /// Seconds spent waiting for dead robots to come back.
+    pub waited_seconds: f64,
 }
 
 /// A group in `summary.json`.
@@ -340,6 +368,7 @@ pub fn process_cpu_seconds() -> f64 {
 pub fn layout_dependent_fields() -> Vec<String> {
     let mut v = vec!["/wall_seconds".to_string(), "/ticks_per_second".to_string(), "/world".to_string()];
     v.push("/hubs".to_string());
+    v.push("/recovered".to_string());
     v.extend(Counters::ALL.iter().filter(|c| c.layout_dependent).map(|c| format!("/{}", c.path)));
     v
 }
@@ -431,6 +460,7 @@ mod tests {
             ticks_per_second: 10.0,
             world: WorldLoad::new(30, 50, 0.25, 10),
             hubs: Default::default(),
+            recovered: Default::default(),
             counters: Counters {
                 queries: 2,
                 updates_total: 3,

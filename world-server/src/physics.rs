@@ -12,7 +12,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::{PI, TAU};
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 /// A robot's body.
 pub struct Robot {
     /// Position.
@@ -25,7 +25,7 @@ pub struct Robot {
     pub carrying: Option<u32>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 /// Where a target is in its life.
 pub enum TargetState {
     /// Lying in the arena.
@@ -36,7 +36,7 @@ pub enum TargetState {
     Delivered,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 /// A target.
 pub struct Target {
     /// Position.
@@ -216,6 +216,14 @@ impl Physics {
             }
         }
         Physics::new(p, s.zones(), obstacles, robots, targets)
+    }
+
+    /// The same arena with these bodies and deliveries (a checkpoint's):
+    /// the grids are built again from where the bodies are.
+    pub fn with_bodies(&self, robots: Vec<Robot>, targets: Vec<Target>, delivered: [u32; 4]) -> Physics {
+        let mut ph = Physics::new(self.p.clone(), self.zones.clone(), self.obstacles.clone(), robots, targets);
+        ph.delivered = delivered;
+        ph
     }
 
     fn rebuild_robot_grid(&mut self) {

@@ -24,6 +24,16 @@ impl RadioModel {
         RadioModel { range, loss, rng, scratch: Vec::new() }
     }
 
+    /// Where its loss draws are (a checkpoint keeps it).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    /// Draw on from where a checkpoint was.
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Per receiver, the senders (ascending) and message counts it hears.
     /// `pos[i]` is robot i's position at the send tick; `sent[i]` its message count.
     /// Every robot is looked at for every sender: the definition, for tests;

@@ -33,6 +33,7 @@ pub fn timeseries_csv(r: &RunResult) -> Vec<u8> {
 pub struct TrialWriter {
     dir: std::path::PathBuf,
     csv: csv::Writer<std::fs::File>,
+    groups: Vec<String>,
 }
 
 impl TrialWriter {
@@ -45,17 +46,31 @@ impl TrialWriter {
             _ => {}
         }
         write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
-        let mut csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
-        let groups = scenario.groups();
-        let names: Vec<&str> = groups.iter().map(|g| g.name.as_str()).collect();
-        crate::metrics::Row::write_csv(&mut csv, &[], Some(&names)).map_err(std::io::Error::other)?;
-        csv.flush()?;
-        Ok(TrialWriter { dir: dir.to_path_buf(), csv })
+        let groups: Vec<String> = scenario.groups().into_iter().map(|g| g.name).collect();
+        let csv = Self::start_csv(dir, &groups, &[])?;
+        Ok(TrialWriter { dir: dir.to_path_buf(), csv, groups })
     }
 
-    /// Append rows and flush them to the file.
-    pub fn rows(&mut self, rows: &[crate::metrics::Row]) -> std::io::Result<()> {
-        crate::metrics::Row::write_csv(&mut self.csv, rows, None).map_err(std::io::Error::other)?;
+    fn start_csv(
+        dir: &Path,
+        groups: &[String],
+        rows: &[crate::metrics::Row],
+    ) -> std::io::Result<csv::Writer<std::fs::File>> {
+        let mut csv = csv::Writer::from_writer(std::fs::File::create(dir.join("timeseries.csv"))?);
+        let names: Vec<&str> = groups.iter().map(String::as_str).collect();
+        crate::metrics::Row::write_csv(&mut csv, rows, Some(&names)).map_err(std::io::Error::other)?;
+        csv.flush()?;
+        Ok(csv)
+    }
+
+    /// Append rows and flush them to the file; after a rollback (or on
+    /// resume), write the file again with the rows the run now has.
+    pub fn rows(&mut self, new: &crate::barrier::NewRows) -> std::io::Result<()> {
+        if new.restart {
+            self.csv = Self::start_csv(&self.dir, &self.groups, &new.rows)?;
+            return Ok(());
+        }
+        crate::metrics::Row::write_csv(&mut self.csv, &new.rows, None).map_err(std::io::Error::other)?;
         self.csv.flush()
     }
 

@@ -49,6 +49,22 @@ pub struct Scenario {
     pub timing: Timing,
     /// The modelling choices the paper leaves open (see `ikt_wire::model`).
     pub model: Model,
+    /// Checkpoints, which let a run survive a fault with its numbers.
+    pub checkpoint: Checkpointing,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+/// How often the run saves its whole state (`checkpoint.rs`).
+pub struct Checkpointing {
+    /// Every this many ticks (0: never; a fault then rolls back to tick 0).
+    pub every: u64,
+}
+
+impl Default for Checkpointing {
+    fn default() -> Self {
+        Checkpointing { every: 2000 }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -224,6 +240,7 @@ impl Default for Scenario {
             body: Body::default(),
             timing: Timing::default(),
             model: Model::default(),
+            checkpoint: Checkpointing::default(),
         }
     }
 }
@@ -690,6 +707,7 @@ fn setup_key(f: SetupField) -> &'static str {
         SetupField::RadioWaitMs => "timing.radio_wait_ms",
         SetupField::RadioCell => "radio_cell",
         SetupField::HearingMargin => "body.speed",
+        SetupField::Restore => "checkpoint",
     }
 }
 

@@ -25,6 +25,8 @@ use std::time::{Duration, Instant};
 pub struct WorldRole {
     barrier: Barrier,
     recorder: Option<Recorder>,
+    /// Where checkpoints are written.
+    checkpoints: Option<std::path::PathBuf>,
     out: Out,
 }
 
@@ -46,6 +48,13 @@ impl WorldRole {
                 Output::Record { frame, last } => {
                     if let Some(r) = self.recorder.as_mut() {
                         r.frame(&frame, last);
+                    }
+                }
+                Output::Checkpoint(bytes) => {
+                    if let Some(dir) = &self.checkpoints {
+                        if let Err(e) = crate::checkpoint::write(dir, &bytes) {
+                            tracing::warn!("cannot write the checkpoint into {}: {e}", dir.display());
+                        }
                     }
                 }
             }
@@ -152,9 +161,11 @@ pub fn start(
         }
     });
     let (cpu_at_start, started) = (crate::metrics::process_cpu_seconds(), Instant::now());
-    let mut barrier = Barrier::new(scenario, opts, progress.clone(), Instant::now());
+    let checkpoints = opts.checkpoints.clone();
+    let mut barrier = Barrier::resumed(scenario, opts, progress.clone(), Instant::now())
+        .map_err(|e| RunError::Transport(e.to_string()))?;
     barrier.hand_over_messages(transport.hands_over_messages());
-    let role = WorldRole { barrier, recorder, out: Out::new() };
+    let role = WorldRole { barrier, recorder, checkpoints, out: Out::new() };
     // One subscriber per robot key: zenoh routes exact keys without
     // re-matching a wildcard for every message.
     let mut listen: Vec<Pattern> = (0..n).map(|i| Pattern::Exact(Key::Act(RobotId(i as u16)))).collect();
@@ -180,7 +191,7 @@ impl WorldHandle {
     }
 
     /// The time-series rows recorded since the last call.
-    pub fn take_new_rows(&self) -> Vec<crate::metrics::Row> {
+    pub fn take_new_rows(&self) -> crate::barrier::NewRows {
         self.driver.act(|w, _| w.barrier.take_new_rows())
     }
 

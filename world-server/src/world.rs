@@ -29,7 +29,7 @@ fn round(v: f64, scale: f64) -> f64 {
 /// Time-series rows are recorded every this many ticks.
 pub const ROW_EVERY: u64 = 100;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 /// What the world keeps of one robot.
 pub struct Slot {
     /// Its group: an index into [`World::groups`].
@@ -80,6 +80,11 @@ pub struct World {
     trees_changed: Vec<u16>,
     /// Each robot's planned destination this tick (scratch for simultaneous moves, kept between ticks).
     dests: Vec<Option<(f64, f64)>>,
+    /// How many times the run rolled back to a checkpoint (or resumed): what
+    /// samples, actions and radio carry, so that older messages are stale.
+    pub epoch: u32,
+    /// Actions and radio of an older epoch that arrived (dropped).
+    pub stale: u64,
 }
 
 impl World {
@@ -129,9 +134,38 @@ impl World {
             stopped: None,
             trees_changed: Vec::new(),
             dests: Vec::new(),
+            epoch: 0,
+            stale: 0,
         };
         w.record_row();
         w
+    }
+
+    /// The loss generator (a checkpoint keeps where it is).
+    pub(crate) fn radio_rng(&self) -> &ChaCha8Rng {
+        self.radio.rng()
+    }
+
+    pub(crate) fn set_radio_rng(&mut self, rng: ChaCha8Rng) {
+        self.radio.set_rng(rng);
+    }
+
+    /// Per robot, what its next sample lists.
+    pub(crate) fn expect(&self) -> &[Vec<Expect>] {
+        &self.expect
+    }
+
+    pub(crate) fn set_expect(&mut self, e: Vec<Vec<Expect>>) {
+        self.expect = e;
+    }
+
+    /// Robots whose tree changed since the last telemetry frame.
+    pub(crate) fn trees_changed(&self) -> &[u16] {
+        &self.trees_changed
+    }
+
+    pub(crate) fn set_trees_changed(&mut self, t: Vec<u16>) {
+        self.trees_changed = t;
     }
 
     /// How many robots.
@@ -158,6 +192,10 @@ impl World {
                 return false;
             }
         };
+        if m.epoch != self.epoch {
+            self.stale += 1;
+            return false; // sent before the run rolled back: stale, not wrong
+        }
         let i = sender.0 as usize;
         let kind_ok = match m.body {
             RadioBody::Query { .. } => kind == RadioKind::Query,
@@ -192,6 +230,9 @@ impl World {
             expect: self.expect[i].clone(),
             setup: (self.tick == 0).then(|| Box::new(self.setup_for(i))),
             finish,
+            epoch: self.epoch,
+            checkpoint: false,
+            restore: None,
         }
     }
 
@@ -426,6 +467,7 @@ impl World {
             // Filled in by the shell that drives the world (`server.rs`): only it knows the transport.
             world: Default::default(),
             hubs: Default::default(),
+            recovered: Default::default(),
             counters: t,
         }
     }
@@ -514,7 +556,8 @@ mod tests {
         let mut w = World::new(s);
         let me = RobotId(1);
         let cell = w.grid.cell_of(w.phys.robots[1].x, w.phys.robots[1].y);
-        let query = |tick, sender, seq| Radio { tick, sender, seq, body: RadioBody::Query { s_q: "<sq><e>".into() } };
+        let query =
+            |tick, sender, seq| Radio { epoch: 0, tick, sender, seq, body: RadioBody::Query { s_q: "<sq><e>".into() } };
         let key = |kind, cell, sender| Key::Radio { kind, cell, sender };
         let other = ikt_wire::cells::Cell { x: cell.x + 1, y: cell.y };
         let wrong: Vec<(&str, Key, Vec<u8>)> = vec![
