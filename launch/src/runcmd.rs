@@ -39,8 +39,9 @@ pub enum TransportKind {
 #[derive(clap::Args, Debug, Clone)]
 /// `ikt run`: one trial.
 pub struct RunArgs {
-    /// Scenario file (TOML)
-    pub scenario: PathBuf,
+    /// Scenario file (TOML); with --resume, the run's own (DIR/scenario.toml)
+    #[arg(required_unless_present = "resume")]
+    pub scenario: Option<PathBuf>,
     #[arg(long)]
     /// Seed (default: the scenario's)
     pub seed: Option<u64>,
@@ -96,6 +97,19 @@ pub struct RunArgs {
     /// robots split between them in id order: what K machines would do
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     pub hosts: Option<u16>,
+    /// Continue the run in DIR from its last checkpoint (a stopped or
+    /// crashed run): every robot is restored and the files end as an
+    /// undisturbed run's would
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["seed", "sets", "out", "connect"])]
+    pub resume: Option<PathBuf>,
+    /// A robot process that dies is started again up to N times (each time
+    /// the run rolls back to its last checkpoint); then it is recorded dead
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub respawn: u32,
+    /// A world-server process that dies is started again from the last
+    /// checkpoint up to N times, with every robot
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub restart: u32,
 }
 
 impl RunArgs {
@@ -103,7 +117,7 @@ impl RunArgs {
     /// under run name `run`: what sweeps and benchmarks start.
     pub fn quiet(scenario: PathBuf, out: PathBuf, run: String) -> RunArgs {
         RunArgs {
-            scenario,
+            scenario: Some(scenario),
             seed: None,
             sets: vec![],
             out: Some(out),
@@ -121,6 +135,18 @@ impl RunArgs {
             tls: None,
             threads: None,
             hosts: None,
+            resume: None,
+            respawn: 3,
+            restart: 1,
+        }
+    }
+
+    /// The scenario file: the one given, or the resumed run's own.
+    pub fn scenario_file(&self) -> PathBuf {
+        match (&self.resume, &self.scenario) {
+            (Some(dir), _) => dir.join("scenario.toml"),
+            (None, Some(f)) => f.clone(),
+            (None, None) => PathBuf::from("scenario.toml"),
         }
     }
 }
@@ -171,7 +197,8 @@ fn watch_progress(p: &Progress, pb: &ProgressBar) {
 
 /// Returns the process exit code.
 pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
-    let scenario = load_scenario(&args.scenario, args.seed, &args.sets)?;
+    let scenario = load_scenario(&args.scenario_file(), args.seed, &args.sets)?;
+    let args = &RunArgs { out: args.resume.clone().or_else(|| args.out.clone()), ..args.clone() };
     let run_name = args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), scenario.seed));
     if let Some(connect) = &args.connect {
         return robots_only(args, exe, &scenario, &run_name, connect);
@@ -216,21 +243,35 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
         }
         Layout::Tasks => {
             procs::install_signal_handlers();
+            let resume = match &args.resume {
+                Some(dir) => Some(Box::new(
+                    ikt_world::checkpoint::Checkpoint::load(dir, &scenario)
+                        .map_err(|e| format!("{}: {e}", dir.display()))?,
+                )),
+                None => None,
+            };
+            // Started as the world-server starts its folder: a crash leaves
+            // the scenario beside the checkpoints, enough to resume.
+            if args.resume.is_none() {
+                ikt_world::results::TrialWriter::create(&out, &scenario)
+                    .map_err(|e| format!("{}: {e}", out.display()))?;
+            }
             let mo = MemOptions {
                 record: args.record.then(|| out.join("telemetry.jsonl")),
                 pool: Pool::new(args.threads.map_or_else(Pool::cores, usize::from))?,
                 hosts: args.hosts.unwrap_or(0),
                 checkpoints: Some(out.clone()),
-                resume: None,
+                resume,
             };
             let r = run_in_process_with(scenario.clone(), &run_name, args.transport, mo, &pb)?;
             ikt_world::results::write_trial(&out, &r).map_err(|e| format!("{}: {e}", out.display()))?;
             if !r.summary.complete {
                 pb.finish_and_clear();
                 return Err(format!(
-                    "interrupted at tick {}: what was measured is in {}/ (summary.json says \"complete\": false)",
+                    "interrupted at tick {}: what was measured is in {}/ (summary.json says \"complete\": false){}",
                     r.summary.ticks_run,
-                    out.display()
+                    out.display(),
+                    resume_hint(&out)
                 ));
             }
             r.summary
@@ -250,6 +291,15 @@ pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
         }
     }
     Ok(0)
+}
+
+/// How to go on from a run's last checkpoint, if it has one.
+pub fn resume_hint(out: &Path) -> String {
+    if out.join(ikt_world::checkpoint::FILE).exists() {
+        format!("; continue it from its last checkpoint with: ikt run --resume {}", out.display())
+    } else {
+        String::new()
+    }
 }
 
 /// A trial in this process with a progress bar fed from the world's counters.
@@ -341,10 +391,10 @@ pub fn children_cpu_seconds() -> f64 {
 /// ends ([`watch`]), then collect what the world wrote ([`collect`]).
 pub fn run_processes(args: &RunArgs, exe: &Path, pb: &ProgressBar) -> Result<(Summary, ProcStats), String> {
     let cpu_before = children_cpu_seconds();
-    let sc = load_scenario(&args.scenario, args.seed, &args.sets)?;
+    let sc = load_scenario(&args.scenario_file(), args.seed, &args.sets)?;
     procs::install_signal_handlers();
     let mut run = spawn_run(args, exe, &sc, pb)?;
-    let status = watch(&mut run, pb)?;
+    let status = watch(&mut run, args, exe, &sc, pb)?;
     collect(run, status, pb, cpu_before)
 }
 
@@ -359,6 +409,12 @@ pub struct Running {
     progress: Arc<Progress>,
     lines: std::thread::JoinHandle<()>,
     max_rss: Vec<u64>,
+    /// What a robot process is started with again: the run's name and each robot's endpoint.
+    run: String,
+    robot_ep: Vec<String>,
+    /// Times each robot process was started again, and the world's.
+    respawns: Vec<u32>,
+    restarts: u32,
 }
 
 /// Start the world-server (and wait for its READY line), the host hubs if
@@ -384,18 +440,28 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
     let _ = std::fs::remove_file(out.join("summary.json"));
     let mut group = Group::default();
     let mut wc = procs::command(exe);
-    wc.arg("world").arg(&args.scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(&out);
-    for s in &args.sets {
-        wc.args(["--set", s]);
+    let scenario = if args.resume.is_some() { out.join("scenario.toml") } else { args.scenario_file() };
+    wc.arg("world").arg(&scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(&out);
+    // Behind host hubs a robot that dies is not taken back (a hub refuses a
+    // gone robot's return): recorded dead, as before.
+    let respawn = if args.hosts.is_some() { 0 } else { args.respawn };
+    wc.args(["--respawn", &respawn.to_string()]);
+    if args.resume.is_some() {
+        // The scenario as run already holds the seed and every override.
+        wc.arg("--resume").arg(&out);
+    } else {
+        for s in &args.sets {
+            wc.args(["--set", s]);
+        }
+        if args.view && sc.telemetry_every == 0 {
+            wc.args(["--set", "telemetry_every=10"]);
+        }
+        if let Some(s) = args.seed {
+            wc.args(["--seed", &s.to_string()]);
+        }
     }
     if args.record {
         wc.arg("--record");
-    }
-    if args.view && sc.telemetry_every == 0 {
-        wc.args(["--set", "telemetry_every=10"]);
-    }
-    if let Some(s) = args.seed {
-        wc.args(["--seed", &s.to_string()]);
     }
     if let Some(d) = &args.tls {
         wc.arg("--tls").arg(d);
@@ -465,14 +531,36 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
         }
     });
     let max_rss = vec![0u64; group.procs.len()];
-    Ok(Running { group, first_robot, out, viewer, progress, lines, max_rss })
+    let respawns = vec![0; n as usize];
+    Ok(Running {
+        group,
+        first_robot,
+        out,
+        viewer,
+        progress,
+        lines,
+        max_rss,
+        run: run.clone(),
+        robot_ep,
+        respawns,
+        restarts: 0,
+    })
 }
 
 /// Watch the processes until the world-server exits (its status): the
-/// progress bar, the robots' memory, a robot that dies (said once; the world
-/// goes on without it), and Ctrl-C (the world ends first, so that it writes
-/// what it measured; then every child is ended).
-pub fn watch(r: &mut Running, pb: &ProgressBar) -> Result<std::process::ExitStatus, String> {
+/// progress bar, the robots' memory, a robot that dies (started again up to
+/// `--respawn` times, the run rolling back to its last checkpoint; past that
+/// said once, and the world goes on without it), a world-server that dies
+/// (started again from the last checkpoint with every robot, `--restart`),
+/// and Ctrl-C (the world ends first, so that it writes what it measured;
+/// then every child is ended).
+pub fn watch(
+    r: &mut Running,
+    args: &RunArgs,
+    exe: &Path,
+    sc: &Scenario,
+    pb: &ProgressBar,
+) -> Result<std::process::ExitStatus, String> {
     let mut reported = vec![false; r.group.procs.len()];
     let mut polls = 0u64;
     loop {
@@ -491,14 +579,48 @@ pub fn watch(r: &mut Running, pb: &ProgressBar) -> Result<std::process::ExitStat
             r.group.kill_all();
             let tick = r.progress.tick.load(Ordering::Relaxed);
             let out = r.out.display();
+            let hint = resume_hint(&r.out);
             return Err(if r.out.join("summary.json").exists() {
-                format!("interrupted near tick {tick}: what was measured is in {out}/ (summary.json says \"complete\": false); every child process was ended")
+                format!("interrupted near tick {tick}: what was measured is in {out}/ (summary.json says \"complete\": false); every child process was ended{hint}")
             } else {
-                format!("interrupted near tick {tick}: the world-server wrote no summary; rows so far are in {out}/timeseries.csv; every child process was ended")
+                format!("interrupted near tick {tick}: the world-server wrote no summary; rows so far are in {out}/timeseries.csv; every child process was ended{hint}")
             });
         }
         if let Some(s) = r.group.procs[0].poll() {
-            return Ok(s);
+            if s.success() || r.restarts >= args.restart || r.out.join("summary.json").exists() {
+                return Ok(s);
+            }
+            // The world died: everything again from its last checkpoint (or from the start).
+            let restarts = r.restarts + 1;
+            pb.println(format!("warning: the world-server exited: {s}; starting the run again from its last checkpoint ({restarts} of {})", args.restart));
+            r.group.kill_all();
+            let resume = r.out.join(ikt_world::checkpoint::FILE).exists().then(|| r.out.clone());
+            let again = RunArgs { resume, out: Some(r.out.clone()), run: Some(r.run.clone()), ..args.clone() };
+            let fresh = spawn_run(&again, exe, sc, pb)?;
+            let old = std::mem::replace(r, fresh);
+            r.restarts = restarts;
+            drop(old);
+            reported = vec![false; r.group.procs.len()];
+            continue;
+        }
+        for i in r.first_robot..r.group.procs.len() {
+            let robot = i - r.first_robot;
+            let Some(s) = r.group.procs[i].poll() else { continue };
+            if s.success() || r.respawns[robot] >= args.respawn || args.hosts.is_some() {
+                continue;
+            }
+            r.respawns[robot] += 1;
+            pb.println(format!(
+                "warning: robot {robot} (pid {}) exited: {s}; started again ({} of {}), the run rolls back to its last checkpoint",
+                r.group.procs[i].pid(),
+                r.respawns[robot],
+                args.respawn
+            ));
+            let cmd = agent_cmd(exe, &r.run, robot as u16, &r.robot_ep[robot], args.tls.as_deref());
+            match Proc::spawn(format!("robot {robot}"), cmd, false) {
+                Ok(p) => r.group.procs[i] = p,
+                Err(e) => pb.println(format!("warning: cannot start robot {robot} again: {e}")),
+            }
         }
         for (i, p) in r.group.procs.iter_mut().enumerate().skip(1) {
             if let Some(s) = p.poll() {
@@ -636,6 +758,22 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
         "  speed             {:.0} ticks/s ({:.2} s of ticks, {:.2} s joining before tick 0, {wall:.2} s in all)",
         s.ticks_per_second, s.wall_seconds, s.world.startup_seconds
     );
+    let rc = &s.recovered;
+    if rc.rollbacks > 0 || rc.resumed_from.is_some() {
+        let resumed = rc.resumed_from.map(|t| format!("resumed from tick {t} · ")).unwrap_or_default();
+        println!(
+            "  recovered         {resumed}{} rollback(s) for robots {:?} · {} ticks run again · {:.1} s waiting",
+            rc.rollbacks, rc.respawned, rc.ticks_replayed, rc.waited_seconds
+        );
+    }
+    if rc.checkpoints > 0 {
+        println!(
+            "  checkpoints       {} ({} KiB each) in {}",
+            rc.checkpoints,
+            rc.checkpoint_bytes / 1024,
+            out.join(ikt_world::checkpoint::FILE).display()
+        );
+    }
     println!(
         "  world             {:.1} messages a tick · {:.3} ms CPU a tick (its process)",
         s.world.messages_per_tick, s.world.cpu_ms_per_tick
