@@ -880,7 +880,7 @@ mod tests {
     use crate::blackboard::Held;
     use ikt_bt::knowledge::s_q_for;
     use ikt_wire::model::{Model, Responders};
-    use ikt_wire::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS};
+    use ikt_wire::msg::{Expect, Pose, SeenTarget, COLLISION_SENSORS, MAX_AGENT_STATE};
     use ikt_wire::msg::{Prior, MAX_PRIOR_BYTES, MAX_PRIOR_ITEMS};
     use ikt_wire::Modality;
     use ikt_wire::{Colour, RobotType};
@@ -898,6 +898,10 @@ mod tests {
         tick: u64,
         /// Messages for the next tick: (sender, bodies).
         pending: Vec<(RobotId, Vec<RadioBody>)>,
+        /// The epoch samples and radio carry; the next sample's checkpoint flag and restore.
+        epoch: u32,
+        checkpoint: bool,
+        restore: Option<Restore>,
     }
 
     #[derive(Default)]
@@ -908,7 +912,15 @@ mod tests {
 
     impl Bench {
         fn new(id: u16, s: AgentSetup) -> Bench {
-            Bench { agent: Agent::new(RobotId(id)), setup: Some(s), tick: 0, pending: vec![] }
+            Bench {
+                agent: Agent::new(RobotId(id)),
+                setup: Some(s),
+                tick: 0,
+                pending: vec![],
+                epoch: 0,
+                checkpoint: false,
+                restore: None,
+            }
         }
 
         /// Radio from `sender`, heard by the robot with the next sample.
@@ -925,7 +937,7 @@ mod tests {
             for (sender, bodies) in &pending {
                 for (seq, body) in bodies.iter().enumerate() {
                     let m = Radio {
-                        epoch: 0,
+                        epoch: self.epoch,
                         tick: self.tick.wrapping_sub(1),
                         sender: *sender,
                         seq: seq as u16,
@@ -949,9 +961,9 @@ mod tests {
                 expect: pending.iter().map(|(s, b)| Expect { sender: *s, count: b.len() as u16 }).collect(),
                 setup: self.setup.take().map(Box::new),
                 finish: false,
-                epoch: 0,
-                checkpoint: false,
-                restore: None,
+                epoch: self.epoch,
+                checkpoint: std::mem::take(&mut self.checkpoint),
+                restore: self.restore.take().map(Box::new),
             };
             self.agent.on_sense(&encode(&sample), &mut out);
             self.tick += 1;
@@ -972,6 +984,82 @@ mod tests {
 
     fn red_s_q() -> String {
         knowledge::s_q_text(&s_q_for(Colour::Red))
+    }
+
+    /// What a robot does at tick `t` of a scripted run: a red target in view
+    /// now and then (queries, answers, merges), walking otherwise (its RNG).
+    fn script(b: &mut Bench, t: u64) -> Out {
+        if t % 7 == 3 {
+            b.hear(2, red_answer(5));
+            b.hear(4, RadioBody::Query { s_q: red_s_q() });
+        }
+        if t == 12 {
+            b.hear(6, red_answer(b.agent.id().0));
+        }
+        b.step((t % 5 == 1).then_some(RED))
+    }
+
+    #[test]
+    fn a_robot_restored_from_its_part_of_a_checkpoint_steps_as_the_original() {
+        for modality in Modality::ALL {
+            let s = setup(RobotType::Ignorant, modality, Model::default());
+            let mut a = Bench::new(5, s.clone());
+            let mut saved = None;
+            let mut original = Vec::new();
+            for t in 0..300 {
+                a.checkpoint = t == 10;
+                let o = script(&mut a, t);
+                if t == 10 {
+                    saved = o.action.as_ref().and_then(|x| x.saved.clone());
+                }
+                original.push(o);
+            }
+            let saved = saved.expect("a part with the checkpoint's action");
+            assert!(saved.state.len() < MAX_AGENT_STATE);
+            // A new process: it becomes the saved state at tick 10 of epoch 1,
+            // hears what the original heard after it, and does what it did.
+            let mut b = Bench::new(5, s.clone());
+            b.setup = None;
+            b.epoch = 1;
+            b.tick = 10;
+            b.restore = Some(Restore::From(*saved.clone()));
+            for t in 10..300 {
+                // Tick 10's radio (an answer, a query) is in the part, not sent again.
+                let o = if t == 10 { b.step(None) } else { script(&mut b, t) };
+                let (want, got) = (&original[t as usize], &o);
+                let norm = |x: &Action| Action { epoch: 0, saved: None, ..x.clone() };
+                assert_eq!(
+                    want.action.as_ref().map(norm),
+                    got.action.as_ref().map(norm),
+                    "{modality:?} tick {t}: the restored robot acts otherwise"
+                );
+                assert_eq!(want.radio, got.radio, "{modality:?} tick {t}: the restored robot says otherwise");
+                assert!(got.action.as_ref().is_some_and(|x| x.epoch == 1));
+            }
+            assert_eq!(a.agent.report(), b.agent.report(), "{modality:?}: counters");
+            // A part that is not this robot's, or damaged, is refused by name.
+            for (bad, why) in [
+                (AgentCheckpoint { robot: RobotId(4), ..*saved.clone() }, "robot 4"),
+                (AgentCheckpoint { tick: 8, ..*saved.clone() }, "tick 8"),
+                (AgentCheckpoint { state: vec![9; 40], ..*saved.clone() }, "format 9"),
+                (AgentCheckpoint { state: saved.state[..saved.state.len() / 2].to_vec(), ..*saved.clone() }, "decode"),
+            ] {
+                let mut c = Bench::new(5, s.clone());
+                c.setup = None;
+                c.epoch = 1;
+                c.restore = Some(Restore::From(bad));
+                let mut out = Outbox::new();
+                let sample = SensorSample {
+                    epoch: 1,
+                    restore: c.restore.take().map(Box::new),
+                    ..crate::fixtures::sample(10, 1000.0, 1000.0, None)
+                };
+                c.agent.on_sense(&encode(&sample), &mut out);
+                let f = c.agent.fault().expect("refused");
+                assert_eq!(f.field, SetupField::Restore);
+                assert!(f.reason.contains(why), "{why}: {}", f.reason);
+            }
+        }
     }
 
     fn red_answer(querier: u16) -> RadioBody {

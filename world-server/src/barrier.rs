@@ -563,6 +563,14 @@ impl Barrier {
         };
         w.epoch = self.world.epoch + 1;
         w.stale = self.world.stale;
+        // A robot recorded dead since the checkpoint is gone for good: it
+        // stays dead (from the checkpoint's tick on; a run with a death is
+        // not an undisturbed run's).
+        for i in 0..w.robots() {
+            if !self.world.slots[i].alive && w.slots[i].alive {
+                w.kill(i);
+            }
+        }
         self.recovered.rollbacks += 1;
         self.recovered.ticks_replayed += self.world.tick.saturating_sub(w.tick);
         self.world = w;
@@ -1117,6 +1125,103 @@ mod tests {
             ..Default::default()
         };
         Barrier::new(s, opts, Arc::new(Progress::default()), t0)
+    }
+
+    /// Robots that act at every tick of `ticks`, sending their part when a
+    /// sample asks (its state: the robot and tick as text).
+    fn act_all(b: &mut Barrier, out: &Out, robots: &[u16]) -> Out {
+        let mut next = Out::new();
+        for (r, s) in samples(out) {
+            if !robots.contains(&r) {
+                continue;
+            }
+            let saved = s.checkpoint.then(|| {
+                Box::new(AgentCheckpoint { robot: RobotId(r), tick: s.tick, state: format!("{r}@{}", s.tick).into_bytes() })
+            });
+            let a = Action { epoch: s.epoch, saved, ..Action::idle(s.tick, RobotState::Waiting) };
+            b.on_act(RobotId(r), &encode(&a), &Instant::now, &mut next);
+        }
+        next
+    }
+
+    #[test]
+    fn a_robot_that_dies_and_comes_back_rolls_the_run_back_to_the_last_checkpoint() {
+        let t0 = Instant::now();
+        let mut b = created_at(30, t0);
+        b.world.scenario.checkpoint.every = 4;
+        b.opts.respawn = 1;
+        b.opts.respawn_wait = Duration::from_secs(5);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
+        }
+        let all: Vec<u16> = (0..N as u16).collect();
+        while b.world().tick < 9 {
+            out = act_all(&mut b, &out, &all);
+        }
+        assert_eq!(b.last.as_ref().map(|c| c.world.tick()), Some(8), "checkpoints at 4 and 8");
+        // Robot 1 dies at tick 9 after the others acted: the world waits for it.
+        let others = [0u16, 2];
+        let waiting = act_all(&mut b, &out, &others);
+        assert!(samples(&waiting).is_empty());
+        b.on_presence(Presence::Robot(RobotId(1)), false, &Instant::now, &mut out);
+        b.on_timer(t0 + Duration::from_secs(2), &mut out);
+        assert!(samples(&out).iter().all(|(_, s)| s.tick == 9), "no tick while it is awaited");
+        assert_eq!(b.world().own.deadline_misses, 0);
+        // It is back: every robot is told to become its part of tick 8, in epoch 1.
+        let mut back = Out::new();
+        b.on_presence(Presence::Robot(RobotId(1)), true, &Instant::now, &mut back);
+        let s = samples(&back);
+        assert_eq!(s.len(), N);
+        for (r, x) in &s {
+            assert_eq!((x.tick, x.epoch), (8, 1));
+            match x.restore.as_deref() {
+                Some(Restore::From(p)) => assert_eq!(p.state, format!("{r}@8").into_bytes()),
+                other => panic!("robot {r}: {other:?}"),
+            }
+        }
+        // An action of the old epoch is stale: dropped, counted apart.
+        b.on_act(RobotId(0), &encode(&Action::idle(8, RobotState::Waiting)), &Instant::now, &mut Out::new());
+        assert_eq!(b.world().stale, 1);
+        let mut out = back;
+        while !b.done() {
+            let next = act_all(&mut b, &out, &all);
+            out = if samples(&next).is_empty() { break } else { next };
+        }
+        let r = b.take_result().unwrap().unwrap();
+        assert!(r.summary.dead_robots.is_empty());
+        assert_eq!((r.summary.recovered.rollbacks, r.summary.recovered.respawned.clone()), (1, vec![1]));
+        assert_eq!(r.summary.recovered.ticks_replayed, 1);
+    }
+
+    #[test]
+    fn a_robot_that_does_not_come_back_in_time_or_past_its_respawns_is_dead() {
+        let t0 = Instant::now();
+        let mut b = created_at(30, t0);
+        b.opts.respawn = 1;
+        b.opts.respawn_wait = Duration::from_secs(5);
+        let mut out = Out::new();
+        for i in 0..N as u16 {
+            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
+        }
+        let all: Vec<u16> = (0..N as u16).collect();
+        out = act_all(&mut b, &out, &all);
+        b.on_presence(Presence::Robot(RobotId(2)), false, &Instant::now, &mut Out::new());
+        let mut late = Out::new();
+        b.on_timer(Instant::now() + Duration::from_secs(6), &mut late);
+        assert_eq!(b.world().dead_robots, vec![2], "not back within respawn_wait");
+        // The others' actions of the tick complete it without robot 2.
+        let next = act_all(&mut b, &out, &[0, 1]);
+        assert!(samples(&next).iter().all(|(r, s)| *r != 2 && s.tick == 2));
+        // Robot 0 comes back once (a rollback to tick 0), then dies for good.
+        b.on_presence(Presence::Robot(RobotId(0)), false, &Instant::now, &mut Out::new());
+        let mut again = Out::new();
+        b.on_presence(Presence::Robot(RobotId(0)), true, &Instant::now, &mut again);
+        let s = samples(&again);
+        assert!(s.iter().all(|(_, x)| x.tick == 0 && x.restore.as_deref() == Some(&Restore::Fresh) && x.setup.is_some()));
+        assert_eq!(s.iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![0, 1], "robot 2 stays dead");
+        b.on_presence(Presence::Robot(RobotId(0)), false, &Instant::now, &mut Out::new());
+        assert_eq!(b.world().dead_robots, vec![2, 0]);
     }
 
     #[test]

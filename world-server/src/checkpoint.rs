@@ -255,3 +255,104 @@ impl Checkpoint {
 pub fn write(dir: &Path, bytes: &[u8]) -> std::io::Result<()> {
     crate::results::write_atomic(&dir.join(FILE), bytes)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ikt_wire::msg::{Action, Motion, RobotState};
+
+    fn scenario(seed: u64) -> Scenario {
+        let mut s = Scenario::default();
+        s.robots.ignorant = 6;
+        s.seed = seed;
+        s.validate().unwrap();
+        s
+    }
+
+    /// Tick k's actions: every robot turning and moving, some picking, some placing.
+    fn actions(w: &World) -> Vec<Option<Action>> {
+        let k = w.tick;
+        (0..w.robots())
+            .map(|i| {
+                let pick = w.sample(i, false).target.map(|t| t.id).filter(|_| (k + i as u64) % 3 == 0);
+                Some(Action {
+                    motion: Motion::Heading((i as f64 * 0.9 + k as f64 * 0.013) % std::f64::consts::TAU),
+                    pick,
+                    place: (k + i as u64) % 97 == 0,
+                    ..Action::idle(k, RobotState::RandomWalk)
+                })
+            })
+            .collect()
+    }
+
+    fn checkpoint_at(s: &Scenario, ticks: u64) -> (World, Checkpoint) {
+        let mut w = World::new(s.clone());
+        while w.tick < ticks {
+            let a = actions(&w);
+            w.apply(&a);
+        }
+        let cp = Checkpoint { scenario: s.to_toml(), epoch: 2, world: w.save(), agents: vec![None; w.robots()] };
+        (w, cp)
+    }
+
+    #[test]
+    fn a_world_restored_from_its_file_goes_on_as_the_original() {
+        let s = scenario(3);
+        let (mut w, cp) = checkpoint_at(&s, 700);
+        let back = Checkpoint::from_bytes(&cp.to_bytes(), &s).expect("its own file");
+        assert_eq!(back, cp);
+        let mut r = World::restored(s, back.world).expect("it fits");
+        for _ in 0..900 {
+            let a = actions(&w);
+            w.apply(&a);
+            r.apply(&a);
+            assert_eq!(w.phys.robots, r.phys.robots, "tick {}", w.tick);
+            assert_eq!(w.phys.targets, r.phys.targets, "tick {}", w.tick);
+        }
+        assert_eq!(w.rows, r.rows);
+        assert_eq!(
+            (0..w.robots()).map(|i| w.sample(i, false)).collect::<Vec<_>>(),
+            (0..r.robots()).map(|i| r.sample(i, false)).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn a_damaged_truncated_or_foreign_checkpoint_is_refused_with_the_reason() {
+        let s = scenario(3);
+        let (_, cp) = checkpoint_at(&s, 150);
+        let bytes = cp.to_bytes();
+        // Every byte flipped, every cut: never loaded.
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] ^= 0x5a;
+            let e = Checkpoint::from_bytes(&b, &s).expect_err("a flipped byte");
+            if i >= HEADER {
+                assert_eq!(e, Refused::Checksum, "byte {i}");
+            }
+        }
+        for cut in 0..bytes.len() {
+            let e = Checkpoint::from_bytes(&bytes[..cut], &s).expect_err("a cut file");
+            if cut >= 7 {
+                assert!(matches!(e, Refused::Truncated { .. }), "cut at {cut}: {e}");
+            }
+        }
+        let mut b = bytes.clone();
+        b[8] = b[8].wrapping_add(1);
+        assert_eq!(Checkpoint::from_bytes(&b, &s), Err(Refused::Protocol(b[8])));
+        let mut b = bytes.clone();
+        b[7] = FORMAT + 1;
+        assert!(Checkpoint::from_bytes(&b, &s).unwrap_err().to_string().contains("format 2"));
+        assert_eq!(Checkpoint::from_bytes(b"not a checkpoint at all....", &s), Err(Refused::BadMagic));
+        // Another seed's: named by the line that differs.
+        let e = Checkpoint::from_bytes(&bytes, &scenario(4)).unwrap_err();
+        assert_eq!(e, Refused::OtherScenario("it has `seed = 3` where this run has `seed = 4`".into()), "{e}");
+        // Well-formed, checksummed, and wrong inside: refused too.
+        let mut bad = cp.clone();
+        bad.agents.pop();
+        assert!(matches!(Checkpoint::from_bytes(&bad.to_bytes(), &s), Err(Refused::Mismatch(_))));
+        let mut bad = cp;
+        bad.world.dead_robots.push(99);
+        let back = Checkpoint::from_bytes(&bad.to_bytes(), &s).expect("the file itself is whole");
+        assert!(matches!(World::restored(s, back.world), Err(Refused::Mismatch(_))));
+    }
+}
