@@ -1136,7 +1136,11 @@ mod tests {
                 continue;
             }
             let saved = s.checkpoint.then(|| {
-                Box::new(AgentCheckpoint { robot: RobotId(r), tick: s.tick, state: format!("{r}@{}", s.tick).into_bytes() })
+                Box::new(AgentCheckpoint {
+                    robot: RobotId(r),
+                    tick: s.tick,
+                    state: format!("{r}@{}", s.tick).into_bytes(),
+                })
             });
             let a = Action { epoch: s.epoch, saved, ..Action::idle(s.tick, RobotState::Waiting) };
             b.on_act(RobotId(r), &encode(&a), &Instant::now, &mut next);
@@ -1218,7 +1222,9 @@ mod tests {
         let mut again = Out::new();
         b.on_presence(Presence::Robot(RobotId(0)), true, &Instant::now, &mut again);
         let s = samples(&again);
-        assert!(s.iter().all(|(_, x)| x.tick == 0 && x.restore.as_deref() == Some(&Restore::Fresh) && x.setup.is_some()));
+        assert!(s
+            .iter()
+            .all(|(_, x)| x.tick == 0 && x.restore.as_deref() == Some(&Restore::Fresh) && x.setup.is_some()));
         assert_eq!(s.iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![0, 1], "robot 2 stays dead");
         b.on_presence(Presence::Robot(RobotId(0)), false, &Instant::now, &mut Out::new());
         assert_eq!(b.world().dead_robots, vec![2, 0]);

@@ -1,0 +1,148 @@
+//! Faults cost time, never numbers: a robot process or the world-server
+//! killed (SIGKILL) at a seeded tick, or the whole run killed and resumed,
+//! and every result file ends as the undisturbed run's (`ikt same`: timing
+//! and `recovered` aside). The undisturbed runs are the in-memory ones of the
+//! same seeds (the same numbers on every layout, `tests/e2e.rs`).
+
+mod common;
+use common::{scenario, Kids, IKT};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// 20 robots, checkpoints every 400 ticks, at most 2 400 ticks.
+fn sets(seed: u64, modality: &str) -> Vec<String> {
+    [
+        "robots.ignorant=19".to_string(),
+        "ticks=2400".into(),
+        "checkpoint.every=400".into(),
+        format!("modality={modality}"),
+        format!("seed={seed}"),
+    ]
+    .into()
+}
+
+/// `ikt run` of the smoke scenario into `out` with `sets` and `args`.
+fn ikt_run(out: &Path, sets: &[String], args: &[&str]) -> Command {
+    let mut c = Command::new(IKT);
+    c.arg("run").arg(scenario("smoke.toml")).arg("--quiet").arg("--out").arg(out).args(args);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    c.stdout(Stdio::null()).stderr(Stdio::null());
+    c
+}
+
+/// The undisturbed run, in memory.
+fn reference(dir: &Path, sets: &[String]) -> PathBuf {
+    let out = dir.join("reference");
+    assert!(ikt_run(&out, sets, &["--layout", "tasks", "--transport", "mem"]).status().unwrap().success());
+    out
+}
+
+/// The pid of the process whose command line holds every one of `words` in a row.
+fn pid_of(words: &[&str]) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let args: Vec<String> = cmd.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        if args.windows(words.len()).any(|w| w.iter().zip(words).all(|(a, b)| a == b)) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// Wait until the run in `out` has written its row of `tick` (rows come every 100 ticks).
+fn wait_for_row(out: &Path, tick: u64, run: &mut Child) {
+    let end = Instant::now() + Duration::from_secs(60);
+    let want = (tick / 100 * 100).to_string();
+    loop {
+        let text = std::fs::read_to_string(out.join("timeseries.csv")).unwrap_or_default();
+        if text.lines().any(|l| l.split(',').next() == Some(want.as_str())) {
+            return;
+        }
+        assert!(run.try_wait().unwrap().is_none(), "the run ended before tick {tick}");
+        assert!(Instant::now() < end, "no row of tick {want} within a minute");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn kill(pid: i32) {
+    // SAFETY: a pid of a process of this test's run, found a moment ago.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+}
+
+fn same(a: &Path, b: &Path) {
+    let o = Command::new(IKT).arg("same").arg(a).arg(b).output().unwrap();
+    assert!(o.status.success(), "{} vs {}: {}", a.display(), b.display(), String::from_utf8_lossy(&o.stdout));
+}
+
+fn recovered(out: &Path) -> serde_json::Value {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    s["recovered"].clone()
+}
+
+/// A small seeded generator (the test's own draws; splitmix64).
+fn draw(seed: u64, k: u64) -> u64 {
+    let mut z = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(k);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+#[test]
+fn a_robot_killed_at_a_random_tick_comes_back_and_the_run_is_the_undisturbed_one() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 1..=10u64 {
+        let modality = if seed % 2 == 0 { "EBU" } else { "EU" };
+        let s = sets(seed, modality);
+        let want = reference(&dir.path().join(format!("s{seed}")), &s);
+        let out = dir.path().join(format!("s{seed}/killed"));
+        let (robot, tick) = (draw(seed, 1) % 20, 150 + draw(seed, 2) % 1200);
+        let name = format!("rec-{}-{seed}", std::process::id());
+        let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name]).spawn().unwrap()]);
+        wait_for_row(&out, tick, &mut run.0[0]);
+        let pid = pid_of(&["agent", "--run", &name, "--id", &robot.to_string()]).expect("the robot's process");
+        kill(pid);
+        let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
+        assert!(st.success(), "seed {seed}: {st}");
+        let r = recovered(&out);
+        assert_eq!(r["rollbacks"], 1, "seed {seed}: robot {robot} killed near tick {tick}: {r}");
+        assert_eq!(r["respawned"], serde_json::json!([robot]), "seed {seed}");
+        same(&want, &out);
+    }
+}
+
+#[test]
+fn a_killed_world_server_is_started_again_and_a_killed_run_resumes_both_with_the_undisturbed_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = sets(11, "EU");
+    let want = reference(dir.path(), &s);
+    // The world-server killed: `ikt run` starts it again from its last checkpoint, with every robot.
+    let out = dir.path().join("world-killed");
+    let name = format!("recw-{}", std::process::id());
+    let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name]).spawn().unwrap()]);
+    wait_for_row(&out, 900, &mut run.0[0]);
+    kill(pid_of(&["world", &scenario("smoke.toml").to_string_lossy(), "--run", &name]).expect("the world-server"));
+    let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
+    assert!(st.success(), "{st}");
+    assert_eq!(recovered(&out)["resumed_from"], 800, "the last checkpoint before tick 900");
+    same(&want, &out);
+    // The whole run killed (the launcher; its children die with it), then `ikt run --resume`.
+    let out = dir.path().join("all-killed");
+    let name = format!("reca-{}", std::process::id());
+    let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name]).spawn().unwrap()]);
+    wait_for_row(&out, 1300, &mut run.0[0]);
+    let _ = run.0[0].kill();
+    let _ = run.0[0].wait();
+    // Its children go with it (PR_SET_PDEATHSIG); the resumed run names the run anew.
+    let st =
+        Command::new(IKT).arg("run").arg("--resume").arg(&out).arg("--quiet").stdout(Stdio::null()).status().unwrap();
+    assert!(st.success());
+    assert_eq!(recovered(&out)["resumed_from"], 1200);
+    same(&want, &out);
+}
