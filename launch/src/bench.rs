@@ -65,6 +65,14 @@ pub struct BenchArgs {
     /// Host hubs of the hub runs (with --hubs)
     #[arg(long, default_value_t = 3)]
     pub hub_count: u16,
+    /// Measure checkpoints instead: their cost in ticks/s at the default
+    /// interval (alternated pairs, fast layout and processes), their size,
+    /// and the seconds a killed robot process or world-server costs
+    #[arg(long)]
+    pub checkpoint: bool,
+    /// Runs killed and undisturbed per kind of fault (with --checkpoint)
+    #[arg(long, default_value_t = 10)]
+    pub recoveries: usize,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -261,6 +269,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     }
     if a.hubs {
         return crate::hubbench::run(exe, &a.out, &a.hub_sizes, a.hub_count);
+    }
+    if a.checkpoint {
+        return crate::ckbench::run(exe, a.robots, a.pairs.max(1), a.recoveries, a.json.as_deref());
     }
     let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
     let scen = bench_scenario(&dir, a.robots, a.ticks)?;

@@ -17,6 +17,7 @@
 pub mod bench;
 pub mod btexport;
 pub mod certs;
+pub mod ckbench;
 pub mod claims;
 pub mod host;
 pub mod hubbench;

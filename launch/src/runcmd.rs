@@ -768,10 +768,9 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
     }
     if rc.checkpoints > 0 {
         println!(
-            "  checkpoints       {} ({} KiB each) in {}",
+            "  checkpoints       {} of {} KiB (the last removed once the run finished)",
             rc.checkpoints,
-            rc.checkpoint_bytes / 1024,
-            out.join(ikt_world::checkpoint::FILE).display()
+            rc.checkpoint_bytes / 1024
         );
     }
     println!(

@@ -382,7 +382,24 @@ pub fn share_cores(cores: usize, trials: usize, jobs: Option<usize>, threads: Op
 fn run_trial(job: &Job, run: &str, layout: Layout, pool: &Pool, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
     match layout {
         Layout::Tasks => {
-            let mo = crate::inproc::MemOptions { record: None, pool: pool.clone(), hosts: 0, ..Default::default() };
+            // An interrupted trial goes on from its last checkpoint (one of
+            // another scenario or damaged is refused: the trial starts over).
+            let resume = match ikt_world::checkpoint::Checkpoint::load(&job.dir, &job.scenario) {
+                Ok(c) => Some(Box::new(c)),
+                Err(ikt_world::checkpoint::Refused::Io(_)) => None,
+                Err(e) => {
+                    tracing::warn!("{}: {e}; running the trial from its start", job.dir.display());
+                    None
+                }
+            };
+            std::fs::create_dir_all(&job.dir).map_err(|e| e.to_string())?;
+            let mo = crate::inproc::MemOptions {
+                record: None,
+                pool: pool.clone(),
+                hosts: 0,
+                checkpoints: Some(job.dir.clone()),
+                resume,
+            };
             let r = crate::inproc::run_mem_with(job.scenario.clone(), run, mo, |_| {})?;
             ikt_world::results::write_trial(&job.dir, &r).map_err(|e| e.to_string())?;
             if !r.summary.complete {
@@ -394,7 +411,10 @@ fn run_trial(job: &Job, run: &str, layout: Layout, pool: &Pool, exe: &Path) -> R
             std::fs::create_dir_all(&job.dir).map_err(|e| e.to_string())?;
             let f = job.dir.join("input.toml");
             std::fs::write(&f, job.scenario.to_toml()).map_err(|e| e.to_string())?;
-            let args = RunArgs::quiet(f, job.dir.clone(), run.to_string());
+            let mut args = RunArgs::quiet(f, job.dir.clone(), run.to_string());
+            if ikt_world::checkpoint::Checkpoint::load(&job.dir, &job.scenario).is_ok() {
+                args = RunArgs { resume: Some(job.dir.clone()), ..args };
+            }
             runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
             read_trial(&job.dir).ok_or_else(|| "no results".into())
         }

@@ -256,6 +256,58 @@ pub fn write(dir: &Path, bytes: &[u8]) -> std::io::Result<()> {
     crate::results::write_atomic(&dir.join(FILE), bytes)
 }
 
+type Pending = std::sync::Arc<(std::sync::Mutex<(Option<Vec<u8>>, bool)>, std::sync::Condvar)>;
+
+/// Writes checkpoints on a thread of its own, so that a tick never waits for
+/// the disk (a file is synced before it replaces the last one). Only the
+/// newest waiting checkpoint is written; dropping the writer writes what
+/// waits and returns when it is on disk.
+pub struct Writer {
+    slot: Pending,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Writer {
+    /// A writer into `dir`.
+    pub fn new(dir: std::path::PathBuf) -> Writer {
+        let slot: Pending = Default::default();
+        let s = slot.clone();
+        let thread = std::thread::spawn(move || loop {
+            let (next, closed) = {
+                let mut g = s.0.lock().unwrap_or_else(|e| e.into_inner());
+                while g.0.is_none() && !g.1 {
+                    g = s.1.wait(g).unwrap_or_else(|e| e.into_inner());
+                }
+                (g.0.take(), g.1)
+            };
+            if let Some(bytes) = next {
+                if let Err(e) = write(&dir, &bytes) {
+                    tracing::warn!("cannot write the checkpoint into {}: {e}", dir.display());
+                }
+            } else if closed {
+                return;
+            }
+        });
+        Writer { slot, thread: Some(thread) }
+    }
+
+    /// Write this checkpoint (replacing one that waits, if any).
+    pub fn put(&self, bytes: Vec<u8>) {
+        self.slot.0.lock().unwrap_or_else(|e| e.into_inner()).0 = Some(bytes);
+        self.slot.1.notify_one();
+    }
+}
+
+impl Drop for Writer {
+    fn drop(&mut self) {
+        self.slot.0.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
+        self.slot.1.notify_one();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

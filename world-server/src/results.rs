@@ -90,5 +90,12 @@ pub fn write_trial(dir: &Path, r: &RunResult) -> std::io::Result<()> {
         r.trees.iter().enumerate().filter_map(|(i, t)| t.as_deref().map(|t| (i, t))).collect();
     write_atomic(&dir.join("trees.json"), &serde_json::to_vec_pretty(&trees).expect("json"))?;
     write_atomic(&dir.join("summary.json"), &serde_json::to_vec_pretty(&r.summary).expect("json"))?;
+    if r.summary.complete {
+        // A finished run needs no way back; a stopped one keeps it to resume.
+        match std::fs::remove_file(dir.join(crate::checkpoint::FILE)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+    }
     Ok(())
 }

@@ -25,8 +25,8 @@ use std::time::{Duration, Instant};
 pub struct WorldRole {
     barrier: Barrier,
     recorder: Option<Recorder>,
-    /// Where checkpoints are written.
-    checkpoints: Option<std::path::PathBuf>,
+    /// Writes checkpoints (on its own thread).
+    checkpoints: Option<crate::checkpoint::Writer>,
     out: Out,
 }
 
@@ -51,10 +51,8 @@ impl WorldRole {
                     }
                 }
                 Output::Checkpoint(bytes) => {
-                    if let Some(dir) = &self.checkpoints {
-                        if let Err(e) = crate::checkpoint::write(dir, &bytes) {
-                            tracing::warn!("cannot write the checkpoint into {}: {e}", dir.display());
-                        }
+                    if let Some(w) = &self.checkpoints {
+                        w.put(bytes);
                     }
                 }
             }
@@ -161,7 +159,7 @@ pub fn start(
         }
     });
     let (cpu_at_start, started) = (crate::metrics::process_cpu_seconds(), Instant::now());
-    let checkpoints = opts.checkpoints.clone();
+    let checkpoints = opts.checkpoints.clone().map(crate::checkpoint::Writer::new);
     let mut barrier = Barrier::resumed(scenario, opts, progress.clone(), Instant::now())
         .map_err(|e| RunError::Transport(e.to_string()))?;
     barrier.hand_over_messages(transport.hands_over_messages());
