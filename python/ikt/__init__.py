@@ -132,28 +132,39 @@ def scenario(path: PathLike, *, set: Optional[Mapping[str, Any]] = None, seed: O
 
 
 def run(
-    path: PathLike,
+    path: Optional[PathLike] = None,
     *,
     seed: Optional[int] = None,
     set: Optional[Mapping[str, Any]] = None,
     threads: Optional[int] = None,
     out: Optional[PathLike] = None,
     progress: bool = True,
+    resume: Optional[PathLike] = None,
 ) -> Run:
     """Run the scenario file at ``path`` in this process (the world and every
     robot on the in-memory bus) and return its :class:`Run`.
 
     ``seed`` and ``set`` override the file as ``--seed`` and ``--set`` do;
     ``threads`` (default: every core) changes the speed, never the numbers;
-    ``out`` also writes the trial folder ``ikt run`` writes; ``progress``
-    draws a progress bar on a terminal. Raises :class:`ScenarioError` for a
-    bad scenario and :class:`Interrupted` on Ctrl-C (with what was measured).
+    ``out`` also writes the trial folder ``ikt run`` writes, checkpoints
+    included; ``resume`` continues the run in that folder from its last
+    checkpoint (a stopped run: no ``path``, ``seed`` or ``set``), with the
+    numbers of an undisturbed run; ``progress`` draws a progress bar on a
+    terminal. Raises :class:`ScenarioError` for a bad scenario and
+    :class:`Interrupted` on Ctrl-C (with what was measured).
     """
     import pandas as pd
 
+    if resume is not None and out is None:
+        out = resume
     try:
         summary, csv, trees, toml, interrupted = _ikt.run(
-            os.fspath(path), _seeded(set, seed), threads, None if out is None else os.fspath(out), progress
+            None if path is None else os.fspath(path),
+            _seeded(set, seed),
+            threads,
+            None if out is None else os.fspath(out),
+            progress,
+            None if resume is None else os.fspath(resume),
         )
     except ValueError as e:
         raise _scenario_error(e) from None

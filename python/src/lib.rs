@@ -52,25 +52,45 @@ fn scenario_json(path: PathBuf, sets: Vec<String>) -> PyResult<String> {
     serde_json::to_string(&s).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-/// Run a scenario in this process on the in-memory bus. Returns
-/// (summary JSON, timeseries CSV, trees JSON, scenario TOML, interrupted).
+/// Run a scenario in this process on the in-memory bus (with `out`,
+/// checkpoints go there; with `resume`, the run in that folder goes on from
+/// its last checkpoint). Returns (summary JSON, timeseries CSV, trees JSON,
+/// scenario TOML, interrupted).
 #[pyfunction]
-#[pyo3(signature = (path, sets, threads=None, out=None, progress=true))]
+#[pyo3(signature = (path, sets, threads=None, out=None, progress=true, resume=None))]
 fn run(
     py: Python<'_>,
-    path: PathBuf,
+    path: Option<PathBuf>,
     sets: Vec<String>,
     threads: Option<usize>,
     out: Option<PathBuf>,
     progress: bool,
+    resume: Option<PathBuf>,
 ) -> PyResult<(String, String, String, String, bool)> {
-    let scenario = load(&path, &sets)?;
+    let (scenario, checkpoint, out) = match (&resume, &path) {
+        (Some(dir), _) => {
+            if !sets.is_empty() {
+                return Err(PyValueError::new_err("resume= continues a run as it was: no seed= or set="));
+            }
+            let s = load(&dir.join("scenario.toml"), &[])?;
+            let c = ikt_world::checkpoint::Checkpoint::load(dir, &s)
+                .map_err(|e| PyRuntimeError::new_err(format!("{}: {e}", dir.display())))?;
+            (s, Some(Box::new(c)), Some(out.clone().unwrap_or_else(|| dir.clone())))
+        }
+        (None, Some(p)) => (load(p, &sets)?, None, out.clone()),
+        (None, None) => return Err(PyValueError::new_err("a scenario path, or resume= a run's folder")),
+    };
+    if let (Some(dir), None) = (&out, &checkpoint) {
+        ikt_world::results::TrialWriter::create(dir, &scenario)
+            .map_err(|e| PyRuntimeError::new_err(format!("{}: {e}", dir.display())))?;
+    }
     let pool = Pool::new(threads.unwrap_or_else(Pool::cores)).map_err(PyValueError::new_err)?;
     let run_name = format!("py-{}-{}", std::process::id(), scenario.seed);
     let ticks = scenario.ticks;
+    let out2 = out.clone();
     let work = move || {
         let pb = runcmd::bar(ticks, !progress);
-        let mo = ikt_launch::inproc::MemOptions { record: None, pool, hosts: 0, ..Default::default() };
+        let mo = ikt_launch::inproc::MemOptions { record: None, pool, hosts: 0, checkpoints: out2, resume: checkpoint };
         let r = runcmd::run_in_process_with(scenario, &run_name, TransportKind::Mem, mo, &pb);
         pb.finish_and_clear();
         r

@@ -138,6 +138,29 @@ def test_ctrl_c_keeps_what_was_measured(tmp_path):
     assert ikt.run(SMOKE, set={"ticks": 300}, progress=False).summary["complete"] is True
 
 
+def test_a_stopped_run_resumes_from_its_checkpoint_with_the_undisturbed_numbers(tmp_path):
+    sets = {"ticks": 200_000, "stop_when_collected": False, "checkpoint.every": 500}
+    timer = threading.Timer(1.0, lambda: signal.raise_signal(signal.SIGINT))
+    timer.start()
+    faulthandler.dump_traceback_later(120, exit=True)
+    try:
+        with pytest.raises(ikt.Interrupted) as e:
+            ikt.run(SMOKE, set=sets, out=tmp_path / "stopped", progress=False)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    timer.cancel()
+    stopped_at = e.value.run.summary["ticks_run"]
+    assert 0 < stopped_at < 200_000 and (tmp_path / "stopped" / "checkpoint.bin").exists()
+    r = ikt.run(resume=tmp_path / "stopped", progress=False)
+    # The last checkpoint whose tick was complete when the run stopped.
+    assert r.summary["recovered"]["resumed_from"] in (stopped_at // 500 * 500, stopped_at // 500 * 500 - 500)
+    whole = ikt.run(SMOKE, set=sets, out=tmp_path / "whole", progress=False)
+    assert ikt.comparable(r.summary) == ikt.comparable(whole.summary)
+    assert files(tmp_path / "stopped") == files(tmp_path / "whole")
+    with pytest.raises(ValueError):
+        ikt.run(resume=tmp_path / "whole", set={"ticks": 5}, progress=False)
+
+
 def test_help_says_what_each_function_does():
     text = pydoc.render_doc(ikt, renderer=pydoc.plaintext)
     for name in ["run(", "sweep(", "scenario(", "comparable(", "ScenarioError", "Interrupted", "DataFrame"]:
