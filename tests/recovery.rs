@@ -118,7 +118,7 @@ fn a_robot_killed_at_a_random_tick_comes_back_and_the_run_is_the_undisturbed_one
 }
 
 #[test]
-fn a_killed_world_server_is_started_again_and_a_killed_run_resumes_both_with_the_undisturbed_numbers() {
+fn a_killed_world_server_or_hub_is_started_again_and_a_killed_run_resumes_all_with_the_undisturbed_numbers() {
     let dir = tempfile::tempdir().unwrap();
     let s = sets(11, "EU");
     let want = reference(dir.path(), &s);
@@ -144,5 +144,16 @@ fn a_killed_world_server_is_started_again_and_a_killed_run_resumes_both_with_the
         Command::new(IKT).arg("run").arg("--resume").arg(&out).arg("--quiet").stdout(Stdio::null()).status().unwrap();
     assert!(st.success());
     assert_eq!(recovered(&out)["resumed_from"], 1200);
+    same(&want, &out);
+    // A host hub killed (`--hosts 2`): `ikt run` starts it again, and its robots, whose links went with it.
+    let out = dir.path().join("hub-killed");
+    let name = format!("rech-{}", std::process::id());
+    let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name, "--hosts", "2"]).spawn().unwrap()]);
+    wait_for_row(&out, 700, &mut run.0[0]);
+    kill(pid_of(&["host", "--run", &name]).expect("a hub"));
+    let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
+    assert!(st.success(), "{st}");
+    let r = recovered(&out);
+    assert_eq!((r["rollbacks"].as_u64(), r["respawned"].as_array().map(Vec::len)), (Some(1), Some(10)), "{r}");
     same(&want, &out);
 }

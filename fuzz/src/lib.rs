@@ -682,7 +682,7 @@ pub fn hubs(data: &[u8]) {
         Pattern::AllHubUp,
         Box::new(move |_, p| up_log.lock().unwrap_or_else(|e| e.into_inner()).push(p.to_vec())),
     );
-    let opts = ikt_net::relay::RelayOptions { robots: 4..=7, flush_after: Duration::from_secs(3600) };
+    let opts = ikt_net::relay::RelayOptions { robots: 4..=7, flush_after: Duration::from_secs(3600), respawn: 0 };
     // Held to the end: the relay stops when dropped.
     let _relay = ikt_net::relay::start(lt.clone(), Arc::new(MemTransport::new(&world)), opts, false).expect("a relay");
     let wt = MemTransport::new(&world);

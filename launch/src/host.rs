@@ -43,6 +43,11 @@ pub struct HostArgs {
     /// `ikt run --hosts K`, or by `ikt run --connect` pointed at this hub)
     #[arg(long)]
     pub no_robots: bool,
+    /// A robot of this host whose process dies may come back this many
+    /// times (started again here, unless --no-robots; the world, given the
+    /// same --respawn, rolls the run back for it)
+    #[arg(long, default_value_t = 0)]
+    pub respawn: u32,
 }
 
 /// Exit codes: 0 the run ended, 2 bad input or transport error.
@@ -88,7 +93,7 @@ fn run(a: &HostArgs) -> Result<(), String> {
         .map_err(|e| format!("the link to the world at {}: {e}", a.connect))?,
     );
     crate::procs::install_signal_handlers();
-    let ro = RelayOptions { robots: range, flush_after: Duration::from_millis(a.flush_ms) };
+    let ro = RelayOptions { robots: range, flush_after: Duration::from_millis(a.flush_ms), respawn: a.respawn };
     let h = relay::start(local.clone(), up.clone(), ro, true).map_err(|e| e.to_string())?;
     let ep = local.endpoint().map_err(|e| e.to_string())?;
     ikt_world::cli::say(&ikt_world::cli::ready_line(&local.listening()));
@@ -104,6 +109,7 @@ fn run(a: &HostArgs) -> Result<(), String> {
         }
     }
     let mut reported = vec![false; robots.procs.len()];
+    let mut respawned = vec![0u32; robots.procs.len()];
     // Until the world has come and gone (then a moment for the robots to
     // take their final sample and leave), or a signal.
     let mut gone_at = None;
@@ -116,6 +122,23 @@ fn run(a: &HostArgs) -> Result<(), String> {
         }
         for (i, p) in robots.procs.iter_mut().enumerate() {
             if let Some(st) = p.poll() {
+                if !st.success() && !h.world_gone() && respawned[i] < a.respawn {
+                    respawned[i] += 1;
+                    let id = a.robots_from + i as u16;
+                    eprintln!(
+                        "hub {hub}: {} (pid {}) exited: {st}; started again ({} of {})",
+                        p.label,
+                        p.pid(),
+                        respawned[i],
+                        a.respawn
+                    );
+                    let c = crate::runcmd::agent_cmd(&exe, &a.run, id, &ep, a.tls.as_deref());
+                    match crate::procs::Proc::spawn(format!("robot {id}"), c, false) {
+                        Ok(q) => *p = q,
+                        Err(e) => eprintln!("hub {hub}: cannot start robot {id} again: {e}"),
+                    }
+                    continue;
+                }
                 if !reported[i] && !st.success() && !h.world_gone() {
                     reported[i] = true;
                     eprintln!("hub {hub}: {} (pid {}) exited: {st}; the world goes on without it", p.label, p.pid());

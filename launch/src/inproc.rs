@@ -116,7 +116,7 @@ fn drive_mem_hubs(
     let mut agents = Vec::new();
     for range in relay::split(n, hosts)? {
         let local = MemBus::new();
-        let ro = RelayOptions { robots: range.clone(), flush_after: Duration::from_secs(3600) };
+        let ro = RelayOptions { robots: range.clone(), flush_after: Duration::from_secs(3600), respawn: 0 };
         // Each hub on a transport of its own: the world's counts only its own traffic.
         let up = Arc::new(MemTransport::new(bus));
         relays.push(relay::start(Arc::new(MemTransport::new(&local)), up, ro, false).map_err(|e| e.to_string())?);

@@ -409,8 +409,11 @@ pub struct Running {
     progress: Arc<Progress>,
     lines: std::thread::JoinHandle<()>,
     max_rss: Vec<u64>,
-    /// What a robot process is started with again: the run's name and each robot's endpoint.
+    /// What a robot process or a hub is started with again: the run's name,
+    /// the world's endpoint, each hub's robots (`group.procs[1..]`), each robot's endpoint.
     run: String,
+    world_ep: String,
+    hub_ranges: Vec<std::ops::RangeInclusive<u16>>,
     robot_ep: Vec<String>,
     /// Times each robot process was started again, and the world's.
     respawns: Vec<u32>,
@@ -442,10 +445,7 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
     let mut wc = procs::command(exe);
     let scenario = if args.resume.is_some() { out.join("scenario.toml") } else { args.scenario_file() };
     wc.arg("world").arg(&scenario).args(["--run", run, "--listen", &listen, "--progress"]).arg("--out").arg(&out);
-    // Behind host hubs a robot that dies is not taken back (a hub refuses a
-    // gone robot's return): recorded dead, as before.
-    let respawn = if args.hosts.is_some() { 0 } else { args.respawn };
-    wc.args(["--respawn", &respawn.to_string()]);
+    wc.args(["--respawn", &args.respawn.to_string()]);
     if args.resume.is_some() {
         // The scenario as run already holds the seed and every override.
         wc.arg("--resume").arg(&out);
@@ -478,23 +478,15 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
     let ep = listening.into_iter().next().ok_or("the world-server listens on no endpoint")?;
     // With hubs: one `ikt host` per (simulated) machine, its robots connect to it.
     let mut robot_ep = vec![ep.clone(); n as usize];
+    let mut hub_ranges = Vec::new();
     if let Some(k) = args.hosts {
         for range in ikt_net::relay::split(n, k)? {
-            let label = format!("hub {}", range.start());
-            let mut hc = procs::command(exe);
-            hc.args(["host", "--run", run, "--connect", &ep, "--no-robots"]);
-            hc.args(["--robots-from", &range.start().to_string(), "--robots-to", &range.end().to_string()]);
-            if let Some(d) = &args.tls {
-                hc.arg("--tls").arg(d);
-            }
-            let mut h = Proc::spawn(label.clone(), hc, true).map_err(|e| format!("spawn {label}: {e}"))?;
-            let hout = h.take_stdout().ok_or("the hub's output is not piped")?;
+            let (h, hep) = spawn_hub(exe, run, &ep, &range, args)?;
             group.procs.push(h);
-            let (_, words) = procs::wait_for_line(hout, "READY", Duration::from_secs(60), &label)?;
-            let hep = words.into_iter().next().ok_or(format!("{label} listens on no endpoint"))?;
-            for r in range {
+            for r in range.clone() {
                 robot_ep[r as usize] = hep.clone();
             }
+            hub_ranges.push(range);
         }
     }
     let first_robot = group.procs.len();
@@ -541,10 +533,35 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
         lines,
         max_rss,
         run: run.clone(),
+        world_ep: ep,
+        hub_ranges,
         robot_ep,
         respawns,
         restarts: 0,
     })
+}
+
+/// Start `ikt host` for `range` against the world at `ep`; wait for its
+/// READY line. Returns the process and the endpoint its robots connect to.
+fn spawn_hub(
+    exe: &Path,
+    run: &str,
+    ep: &str,
+    range: &std::ops::RangeInclusive<u16>,
+    args: &RunArgs,
+) -> Result<(Proc, String), String> {
+    let label = format!("hub {}", range.start());
+    let mut hc = procs::command(exe);
+    hc.args(["host", "--run", run, "--connect", ep, "--no-robots", "--respawn", &args.respawn.to_string()]);
+    hc.args(["--robots-from", &range.start().to_string(), "--robots-to", &range.end().to_string()]);
+    if let Some(d) = &args.tls {
+        hc.arg("--tls").arg(d);
+    }
+    let mut h = Proc::spawn(label.clone(), hc, true).map_err(|e| format!("spawn {label}: {e}"))?;
+    let hout = h.take_stdout().ok_or("the hub's output is not piped")?;
+    let (_, words) = procs::wait_for_line(hout, "READY", Duration::from_secs(60), &label)?;
+    let hep = words.into_iter().next().ok_or(format!("{label} listens on no endpoint"))?;
+    Ok((h, hep))
 }
 
 /// Watch the processes until the world-server exits (its status): the
@@ -603,10 +620,34 @@ pub fn watch(
             reported = vec![false; r.group.procs.len()];
             continue;
         }
+        // A hub that died took its robots' links with it: the hub again, then its robots.
+        for k in 0..r.hub_ranges.len() {
+            let Some(s) = r.group.procs[1 + k].poll() else { continue };
+            let range = r.hub_ranges[k].clone();
+            if s.success() || range.clone().all(|x| r.respawns[x as usize] >= args.respawn) {
+                continue;
+            }
+            pb.println(format!("warning: hub {} exited: {s}; started again with its robots", range.start()));
+            let (h, hep) = spawn_hub(exe, &r.run, &r.world_ep, &range, args)?;
+            r.group.procs[1 + k] = h;
+            for x in range {
+                let i = r.first_robot + x as usize;
+                r.group.procs[i].kill();
+                r.robot_ep[x as usize] = hep.clone();
+                if r.respawns[x as usize] < args.respawn {
+                    r.respawns[x as usize] += 1;
+                    let cmd = agent_cmd(exe, &r.run, x, &hep, args.tls.as_deref());
+                    match Proc::spawn(format!("robot {x}"), cmd, false) {
+                        Ok(p) => r.group.procs[i] = p,
+                        Err(e) => pb.println(format!("warning: cannot start robot {x} again: {e}")),
+                    }
+                }
+            }
+        }
         for i in r.first_robot..r.group.procs.len() {
             let robot = i - r.first_robot;
             let Some(s) = r.group.procs[i].poll() else { continue };
-            if s.success() || r.respawns[robot] >= args.respawn || args.hosts.is_some() {
+            if s.success() || r.respawns[robot] >= args.respawn {
                 continue;
             }
             r.respawns[robot] += 1;

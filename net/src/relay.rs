@@ -21,7 +21,7 @@ use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::msg::MAX_RADIO_PER_TICK;
 use ikt_wire::{HubId, RobotId};
 use serde_bytes::ByteBuf;
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::ops::RangeInclusive;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -37,6 +37,10 @@ pub struct RelayOptions {
     pub robots: RangeInclusive<u16>,
     /// Send what is pending after this long even if a robot has not acted.
     pub flush_after: Duration,
+    /// How many times a robot whose token went may come back (started
+    /// again by a supervisor; the world rolls the run back for it). Past
+    /// that, or with 0, a robot gone never rejoins.
+    pub respawn: u32,
 }
 
 impl RelayOptions {
@@ -89,8 +93,10 @@ struct St {
     waived: BTreeSet<RobotId>,
     /// Timed flushes each live robot has missed in a row.
     strikes: HashMap<RobotId, u32>,
-    /// Robots whose token went: a robot gone never rejoins the run.
+    /// Robots whose token went: a robot gone never rejoins the run (past its respawns).
     gone: BTreeSet<RobotId>,
+    /// Times each robot came back.
+    returned: BTreeMap<RobotId, u32>,
     items: HashMap<RobotId, u16>,
     world: WorldSeen,
     /// A presence change is pending (sent within [`PRESENCE_DELAY`] with a timer, at once without).
@@ -248,8 +254,13 @@ impl Shared {
         let mut st = self.lock();
         if alive {
             if st.gone.contains(&r) {
-                add(&self.n.rejoins, 1);
-                return;
+                let back = st.returned.entry(r).or_default();
+                if *back >= self.opts.respawn {
+                    add(&self.n.rejoins, 1);
+                    return;
+                }
+                *back += 1;
+                st.gone.remove(&r);
             }
             st.live.insert(r);
             self.push(&mut st, r, Up::Present(r));
@@ -362,6 +373,7 @@ pub fn start(
             waived: BTreeSet::new(),
             strikes: HashMap::new(),
             gone: BTreeSet::new(),
+            returned: BTreeMap::new(),
             items: HashMap::new(),
             world: WorldSeen::NotYet,
             presence: false,
@@ -470,7 +482,7 @@ mod tests {
         let (local, world) = (MemBus::new(), MemBus::new());
         let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
         let (log, sub) = up_log(&world);
-        let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60) };
+        let ro = RelayOptions { robots: 10..=12, flush_after: Duration::from_secs(60), respawn: 0 };
         let h = start(Arc::new(MemTransport::new(&local)), up, ro, false).unwrap();
         (local, world, h, log, sub)
     }
@@ -851,7 +863,7 @@ mod tests {
     fn timed_rig(flush: Duration) -> (Arc<MemBus>, RelayHandle, Log, Subscription, Token) {
         let (local, world) = (MemBus::new(), MemBus::new());
         let (log, sub) = up_log(&world);
-        let ro = RelayOptions { robots: 10..=12, flush_after: flush };
+        let ro = RelayOptions { robots: 10..=12, flush_after: flush, respawn: 0 };
         let up: Arc<dyn Transport> = Arc::new(MemTransport::new(&world));
         let h = start(Arc::new(MemTransport::new(&local)), up, ro, true).unwrap();
         let w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
@@ -908,7 +920,7 @@ mod tests {
     fn presence_is_coalesced_and_a_dead_robot_is_not_waited_for_nor_let_back() {
         let (local, world) = (MemBus::new(), MemBus::new());
         let (log, _s) = up_log(&world);
-        let ro = RelayOptions { robots: 0..=49, flush_after: Duration::from_secs(3600) };
+        let ro = RelayOptions { robots: 0..=49, flush_after: Duration::from_secs(3600), respawn: 0 };
         let h = start(Arc::new(MemTransport::new(&local)), Arc::new(MemTransport::new(&world)), ro, true).unwrap();
         let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
         let t = MemTransport::new(&local);
@@ -941,5 +953,26 @@ mod tests {
         }
         assert_eq!(batches(&log, 1).len(), 1, "the batch went without robot 7");
         drop(tokens);
+    }
+
+    /// With respawns, a robot whose token went comes back that many times
+    /// (the world decides what its return means), and no more.
+    #[test]
+    fn a_robot_started_again_is_let_back_as_often_as_its_respawns() {
+        let (local, world) = (MemBus::new(), MemBus::new());
+        let (log, _s) = up_log(&world);
+        let ro = RelayOptions { robots: 0..=1, flush_after: Duration::from_secs(3600), respawn: 1 };
+        let h = start(Arc::new(MemTransport::new(&local)), Arc::new(MemTransport::new(&world)), ro, false).unwrap();
+        let _w = MemTransport::new(&world).declare_presence(Presence::World).unwrap();
+        let t = MemTransport::new(&local);
+        let _one = t.declare_presence(Presence::Robot(RobotId(1))).unwrap();
+        drop(t.declare_presence(Presence::Robot(RobotId(0))).unwrap());
+        let back = t.declare_presence(Presence::Robot(RobotId(0))).unwrap();
+        let ups = log.lock().unwrap().concat();
+        assert_eq!(ups.matches("Present(RobotId(0))").count(), 2, "{ups}");
+        assert_eq!(h.stats().rejoins_refused, 0);
+        drop(back);
+        let _again = t.declare_presence(Presence::Robot(RobotId(0))).unwrap();
+        assert_eq!(h.stats().rejoins_refused, 1, "past its one respawn");
     }
 }

@@ -417,7 +417,7 @@ impl Barrier {
             }
             // A robot awaited back is back: once every one is, roll back.
             (Phase::Running, true) if self.absent[i] => {
-                tracing::warn!(robot = i, tick = self.world.tick, "robot back: rolling back to the last checkpoint");
+                tracing::info!(robot = i, tick = self.world.tick, "robot back");
                 self.absent[i] = false;
                 self.respawned[i] += 1;
                 self.recovered.respawned.push(i as u16);
@@ -561,6 +561,11 @@ impl Barrier {
                 return;
             }
         };
+        tracing::warn!(
+            from = self.world.tick,
+            to = w.tick,
+            "every robot is back: the run rolls back to its last checkpoint"
+        );
         w.epoch = self.world.epoch + 1;
         w.stale = self.world.stale;
         // A robot recorded dead since the checkpoint is gone for good: it
