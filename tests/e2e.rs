@@ -473,7 +473,8 @@ fn a_world_killed_mid_run_leaves_its_rows_and_the_launcher_says_where() {
     let out = tmp.path().join("w");
     let run = Command::new(IKT)
         .args(["run", scenario("smoke.toml").to_str().unwrap(), "--set", "ticks=10000000", "--set"])
-        .args(["stop_when_collected=false", "--quiet", "--out"])
+        // No restart (`tests/recovery.rs` has the world started again).
+        .args(["stop_when_collected=false", "--quiet", "--restart", "0", "--out"])
         .arg(&out)
         .stdin(Stdio::null())
         .stderr(Stdio::piped())

@@ -326,29 +326,42 @@ fn a_robot_process_refuses_a_forged_setup_by_field_and_leaves() {
     let (tx, rx) = std::sync::mpsc::channel();
     let _watch = hub
         .watch_presence(Box::new(move |who, alive| {
-            if who == Presence::Robot(RobotId(4)) {
-                let _ = tx.send(alive);
+            if let Presence::Robot(r) = who {
+                let _ = tx.send((r, alive));
             }
         }))
         .unwrap();
-    let robot = Command::new(IKT)
-        .args(["agent", "--run", &run, "--id", "4", "--connect", &ep])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut kids = Kids(vec![robot]);
-    assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(true), "robot 4 joined");
     let mut setup = ikt_agent::fixtures::setup(ikt_wire::RobotType::Ignorant, ikt_wire::Modality::Qra, 10);
     setup.comm_range = f64::NAN;
-    let sample = ikt_agent::fixtures::sample(0, 0.0, 0.0, Some(setup));
-    hub.publish(Key::Sense(RobotId(4)), encode(&sample));
-    assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok(false), "robot 4 withdrew its presence");
-    let status = wait_exit(&mut kids.0[0], Duration::from_secs(20), "robot 4");
-    let mut err = String::new();
-    std::io::Read::read_to_string(&mut kids.0[0].stderr.take().unwrap(), &mut err).unwrap();
-    assert_eq!(status.code(), Some(5), "{err}");
-    assert!(err.contains("bad setup field `comm_range`"), "{err}");
+    let bad_setup = ikt_agent::fixtures::sample(0, 0.0, 0.0, Some(setup));
+    // A rollback's restore whose state is garbage (a forged or damaged part).
+    let part = ikt_wire::msg::AgentCheckpoint { robot: RobotId(5), tick: 40, state: vec![1, 255, 255, 255, 7] };
+    let bad_restore = ikt_wire::msg::SensorSample {
+        epoch: 1,
+        restore: Some(Box::new(ikt_wire::msg::Restore::From(part))),
+        ..ikt_agent::fixtures::sample(40, 0.0, 0.0, None)
+    };
+    for (id, sample, field) in [(4u16, bad_setup, "comm_range"), (5, bad_restore, "restore")] {
+        let robot = Command::new(IKT)
+            .args(["agent", "--run", &run, "--id", &id.to_string(), "--connect", &ep])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut kids = Kids(vec![robot]);
+        assert_eq!(rx.recv_timeout(Duration::from_secs(20)), Ok((RobotId(id), true)), "robot {id} joined");
+        hub.publish(Key::Sense(RobotId(id)), encode(&sample));
+        assert_eq!(
+            rx.recv_timeout(Duration::from_secs(20)),
+            Ok((RobotId(id), false)),
+            "robot {id} withdrew its presence"
+        );
+        let status = wait_exit(&mut kids.0[0], Duration::from_secs(20), "the robot");
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut kids.0[0].stderr.take().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(5), "{err}");
+        assert!(err.contains(&format!("bad setup field `{field}`")), "{err}");
+    }
     hub.close();
 }

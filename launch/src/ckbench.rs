@@ -115,8 +115,8 @@ pub fn run(exe: &Path, robots: u16, pairs: usize, recoveries: usize, json: Optio
     let dir = std::env::temp_dir().join(format!("ikt-ckbench-{}", std::process::id()));
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("ikt bench --checkpoint: {robots} robots, checkpoints every {every} ticks (the default), {cores} cores");
-    // The fast layout, one thread: 20 000 ticks, ten checkpoints.
-    let fast_ticks = 20_000;
+    // The fast layout, one thread: 60 000 ticks, thirty checkpoints.
+    let fast_ticks = 60_000;
     let scen = scenario(&dir, robots, fast_ticks)?;
     let sc = runcmd::load_scenario(&scen, None, &[])?;
     let mut fast = Vec::new();
@@ -163,7 +163,8 @@ pub fn run(exe: &Path, robots: u16, pairs: usize, recoveries: usize, json: Optio
     let mut robot_cost = Vec::new();
     let mut world_cost = Vec::new();
     for k in 0..recoveries {
-        let at = 1000 + (k as u64 * 389) % 4000;
+        // After the first checkpoint (2 000), before the end (6 000).
+        let at = 2100 + (k as u64 * 389) % 3700;
         let victim = (k as u16 * 7) % robots.max(1);
         let base = process_run(exe, &pscen, &dir.join("undisturbed"), &[], Victim::Nobody, 0)?;
         let r = process_run(exe, &pscen, &dir.join("robot"), &[], Victim::Robot(victim), at)?;
@@ -179,7 +180,7 @@ pub fn run(exe: &Path, robots: u16, pairs: usize, recoveries: usize, json: Optio
         }
     }
     let (rc, wc) = (median(robot_cost.clone()), median(world_cost.clone()));
-    println!("(c) a robot process SIGKILLed at a tick in 1 000..5 000: seconds lost, median of {} {rc:>6.2}  {robot_cost:.2?}", robot_cost.len());
+    println!("(c) a robot process SIGKILLed at a tick in 2 100..5 800: seconds lost, median of {} {rc:>6.2}  {robot_cost:.2?}", robot_cost.len());
     println!("(d) the world-server SIGKILLed likewise (restarted from the checkpoint, every robot with it): seconds lost, median of {} {wc:>6.2}  {world_cost:.2?}", world_cost.len());
     if let Some(p) = json {
         let j = serde_json::json!({
