@@ -4,6 +4,7 @@
 //! and `recovered` aside). The undisturbed runs are the in-memory ones of the
 //! same seeds (the same numbers on every layout, `tests/e2e.rs`).
 
+#[allow(dead_code)] // the helpers this file does not use (`ready`)
 mod common;
 use common::{scenario, Kids, IKT};
 use std::path::{Path, PathBuf};

@@ -326,11 +326,11 @@ mod tests {
         let k = w.tick;
         (0..w.robots())
             .map(|i| {
-                let pick = w.sample(i, false).target.map(|t| t.id).filter(|_| (k + i as u64) % 3 == 0);
+                let pick = w.sample(i, false).target.map(|t| t.id).filter(|_| (k + i as u64).is_multiple_of(3));
                 Some(Action {
                     motion: Motion::Heading((i as f64 * 0.9 + k as f64 * 0.013) % std::f64::consts::TAU),
                     pick,
-                    place: (k + i as u64) % 97 == 0,
+                    place: (k + i as u64).is_multiple_of(97),
                     ..Action::idle(k, RobotState::RandomWalk)
                 })
             })
