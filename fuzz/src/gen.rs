@@ -200,6 +200,12 @@ pub fn radio(u: &mut Unstructured, tick: u64, sender: RobotId, seq: u16, me: Rob
     Radio { epoch: 0, tick, sender, seq, body: radio_body(u, me, robots) }
 }
 
+/// `radio`, now and then of another epoch than the run's (0): stale, or from a later one.
+pub fn radio_any_epoch(u: &mut Unstructured, tick: u64, sender: RobotId, seq: u16, me: RobotId, robots: u16) -> Radio {
+    let epoch = if u.ratio(1u8, 8u8).unwrap_or(false) { u.arbitrary().unwrap_or(1) } else { 0 };
+    Radio { epoch, ..radio(u, tick, sender, seq, me, robots) }
+}
+
 /// A pose inside a `w` x `h` arena, or anywhere (NaN included).
 pub fn pose(u: &mut Unstructured, w: f64, h: f64) -> Pose {
     if u.ratio(1u8, 8u8).unwrap_or(false) {

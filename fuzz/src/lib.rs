@@ -243,7 +243,7 @@ pub fn agent_bytes(data: &[u8]) {
                 } else {
                     let t = if u.arbitrary().unwrap_or(true) { tick } else { gen::u64_edge(&mut u) };
                     let seq = u.int_in_range(0..=70u16).unwrap_or(0);
-                    let r = gen::radio(&mut u, t, sender, seq, me, 10);
+                    let r = gen::radio_any_epoch(&mut u, t, sender, seq, me, 10);
                     gen::mutate(&mut u, encode(&r))
                 };
                 expected += u64::from(valid && sender != me && bad_radio(&b, kind, sender));
@@ -251,7 +251,9 @@ pub fn agent_bytes(data: &[u8]) {
             }
             4 => {
                 tick += 1;
-                let s = sample(&mut u, tick, None, vec![]);
+                let mut s = sample(&mut u, tick, None, vec![]);
+                // Now and then a checkpoint: the agent saves its state with the action.
+                s.checkpoint = u.ratio(1u8, 4u8).unwrap_or(false);
                 a.on_sense(&encode(&s), &mut out);
             }
             _ => a.on_timer(&mut out),
@@ -262,6 +264,19 @@ pub fn agent_bytes(data: &[u8]) {
         check_agent(&a, &out);
     }
     assert_eq!(a.report().counters.decode_errors, expected, "decode errors do not account for the bad inputs");
+    // A rollback whose part is arbitrary bytes: refused by name, never a crash.
+    if valid && a.fault().is_none() {
+        let part = ikt_wire::msg::AgentCheckpoint { robot: me, tick, state: gen::bytes(&mut u, 512) };
+        let s = SensorSample {
+            epoch: 1,
+            restore: Some(Box::new(ikt_wire::msg::Restore::From(part))),
+            ..sample(&mut u, tick, None, vec![])
+        };
+        let mut out = Outbox::new();
+        a.on_sense(&encode(&s), &mut out);
+        let f = a.fault().map(|f| f.field);
+        assert_eq!(f, Some(ikt_wire::msg::SetupField::Restore), "arbitrary saved bytes were taken");
+    }
 }
 
 /// An agent fed well-formed samples and radio carrying arbitrary trees built
@@ -438,15 +453,18 @@ pub fn world(data: &[u8]) {
                     gen::bytes(&mut u, 256)
                 } else {
                     let seq = u.int_in_range(0..=70u16).unwrap_or(0);
-                    let r = gen::radio(&mut u, tick, id, seq, RobotId(0), n);
+                    let r = gen::radio_any_epoch(&mut u, tick, id, seq, RobotId(0), n);
                     gen::mutate(&mut u, encode(&r))
                 };
                 // The world hears radio while it runs (not after its last tick).
                 let running = !b.done() && !b.world().done();
+                let stale_before = b.world().stale;
                 let accepted = b.on_radio(key, &bytes);
                 let after = b.world().own;
-                let counted =
-                    (after.decode_errors - before.decode_errors) + (after.radio_rejected - before.radio_rejected);
+                // Refused and counted, or of another epoch and counted as stale.
+                let counted = (after.decode_errors - before.decode_errors)
+                    + (after.radio_rejected - before.radio_rejected)
+                    + (b.world().stale - stale_before);
                 assert_eq!(
                     counted,
                     u64::from(running && !accepted),
