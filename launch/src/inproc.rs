@@ -140,7 +140,7 @@ fn drive_mem_hubs(
 pub fn run_tasks(
     scenario: Scenario,
     run: &str,
-    record: Option<std::path::PathBuf>,
+    mo: MemOptions,
     on_start: impl FnOnce(Arc<Progress>),
 ) -> Result<RunResult, String> {
     let keys = Keys::new(RunName::new(run)?);
@@ -158,8 +158,10 @@ pub fn run_tasks(
     let opts = ServerOptions {
         run: run.to_string(),
         handshake_timeout: Duration::from_secs(120),
-        record,
+        record: mo.record,
         pool: Pool::one(),
+        checkpoints: mo.checkpoints,
+        resume: mo.resume,
         ..ServerOptions::default()
     };
     let world = server::start(tw.clone(), scenario, opts, true).map_err(|e| e.to_string())?;

@@ -331,7 +331,7 @@ pub fn run_in_process_with(
     };
     let r = match t {
         TransportKind::Mem => inproc::run_mem_with(scenario, run, mo, on_start),
-        TransportKind::Zenoh => inproc::run_tasks(scenario, run, mo.record, on_start),
+        TransportKind::Zenoh => inproc::run_tasks(scenario, run, mo, on_start),
     };
     let _ = drawer.join();
     r
