@@ -112,6 +112,15 @@ fn reply(
         t.publish(Key::Radio { kind: kind(m), cell, sender: ME }, encode(&over));
         extra += 2;
     }
+    // Copies of another epoch: a stale one, the next one's (held by the
+    // others until a rollback that never comes), one far ahead; and an action of another epoch.
+    if let Some(m) = mine.last() {
+        for epoch in [1, 7, u32::MAX] {
+            t.publish(Key::Radio { kind: kind(m), cell, sender: ME }, encode(&Radio { epoch, ..m.clone() }));
+        }
+        t.publish(Key::Act(ME), encode(&Action { epoch: 3, ..still.clone() }));
+        extra += 4;
+    }
     if past.len() > 5 {
         let old = past.remove(0);
         t.publish(Key::Radio { kind: kind(&old), cell, sender: ME }, encode(&old));
@@ -284,6 +293,7 @@ fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
     assert!(h["rejected_knowledge"].as_u64().unwrap() > 100, "the others heard and refused the answers: {h}");
     assert!(h["radio"]["rejected"].as_u64().unwrap() > 100, "the world refused wrong cells, replays, bad seqs: {h}");
     assert!(h["decode_errors"].as_u64().unwrap() > 100, "garbage radio and actions were counted: {h}");
+    assert!(h["recovered"]["stale"].as_u64().unwrap() > 300, "radio and actions of other epochs were counted: {h}");
     assert!(h["radio"]["heard"].as_u64() > silent.summary["radio"]["heard"].as_u64());
     assert_eq!(h["dead_robots"], serde_json::json!([]), "no one crashed");
     assert_eq!(h["deadline_misses"], 0, "no one waited past the deadline");

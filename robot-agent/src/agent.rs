@@ -360,8 +360,10 @@ impl Agent {
         let hi = self.last_done.map_or(0, |d| d + 1);
         if msg.epoch > self.epoch {
             // From a robot already restored while this one waits for its
-            // restore sample: kept (within the inbox bounds), sorted out then.
-            if self.inbox.len() < MAX_INBOX && self.inbox_bytes + radio_bytes(&msg) <= MAX_INBOX_BYTES {
+            // restore sample: kept (within the inbox bounds), sorted out
+            // then. Only the next epoch's: a rollback moves one at a time.
+            let next = msg.epoch == self.epoch.saturating_add(1);
+            if next && self.inbox.len() < MAX_INBOX && self.inbox_bytes + radio_bytes(&msg) <= MAX_INBOX_BYTES {
                 self.inbox_bytes += radio_bytes(&msg);
                 self.inbox.push(msg);
             } else {
