@@ -6,9 +6,10 @@ use clap::{Parser, Subcommand};
 // (an agent's action is freed by the world); glibc's per-thread arenas lock
 // on every such free, mimalloc frees to the owning thread without a lock.
 // Without transparent huge pages (the `no_thp` feature): with them a robot
-// process grew from 14 to 24 MB resident.
+// process grew from 14 to 24 MB resident. Through `alloc::Alloc`, which asks
+// for alignment only when malloc's own does not do (see there).
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: ikt_launch::alloc::Alloc = ikt_launch::alloc::Alloc;
 use ikt_launch::{bench, btexport, runcmd, snapshot, sweep, view};
 
 #[derive(Parser)]
