@@ -35,19 +35,6 @@ fn scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String> {
     Ok(p)
 }
 
-/// The pid of the process whose arguments hold `words` in a row.
-fn pid_of(words: &[&str]) -> Option<i32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let args: Vec<String> = cmd.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
-        if args.windows(words.len()).any(|w| w.iter().zip(words).all(|(a, b)| a == b)) {
-            return Some(pid);
-        }
-    }
-    None
-}
-
 /// What is killed in a run.
 #[derive(Clone, Copy, PartialEq)]
 enum Victim {
@@ -90,9 +77,9 @@ fn process_run(
                 let pid = match victim {
                     Victim::Robot(r) => {
                         id = r.to_string();
-                        pid_of(&["agent", "--run", &name, "--id", &id])
+                        crate::procs::pid_of(&["agent", "--run", &name, "--id", &id])
                     }
-                    _ => pid_of(&["world", &scen_s, "--run", &name]),
+                    _ => crate::procs::pid_of(&["world", &scen_s, "--run", &name]),
                 };
                 if let Some(p) = pid {
                     // SAFETY: a pid of this benchmark's own run, found a moment ago.

@@ -51,6 +51,20 @@ pub fn robot_command(exe: &std::path::Path, id: u16) -> Command {
     }
 }
 
+/// The pid of a process whose arguments hold `words` in a row (found in
+/// /proc): how a benchmark or a test finds one process of a run to kill.
+pub fn pid_of(words: &[&str]) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let args: Vec<String> = cmd.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        if args.windows(words.len()).any(|w| w.iter().zip(words).all(|(a, b)| a == b)) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
 /// A supervised child.
 pub struct Proc {
     /// What it is, for messages.

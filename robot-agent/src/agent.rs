@@ -639,7 +639,7 @@ impl Agent {
     fn save(&self, tick: u64, heard: &[Radio]) -> Option<Vec<u8>> {
         let (setup, kn) = (self.setup.as_deref()?, self.kn.as_ref()?);
         crate::checkpoint::SavedRef {
-            format: crate::checkpoint::CURRENT,
+            format: crate::checkpoint::FORMAT,
             id: self.id,
             tick,
             setup,
@@ -698,19 +698,17 @@ impl Agent {
                 } else {
                     Err(crate::checkpoint::Refused::NotOurs { id: cp.robot, tick: cp.tick })
                 };
-                let s = match saved.and_then(|s| {
-                    let kn = Knowledge::restore(s.knowledge.clone())
-                        .map_err(|e| crate::checkpoint::Refused::Bound(format!("its tree: {e}")))?;
-                    Ok((s, kn))
-                }) {
+                let s = match saved {
                     Ok(s) => s,
+                    Err(e) => return self.refuse_restore(e, sample.tick),
+                };
+                let kn = match Knowledge::restore(s.knowledge) {
+                    Ok(k) => k,
                     Err(e) => {
-                        tracing::error!(robot = %self.id, "refusing the restore of tick {}: {e}", sample.tick);
-                        self.fault = Some(SetupError { field: SetupField::Restore, reason: e.to_string() });
-                        return;
+                        return self
+                            .refuse_restore(crate::checkpoint::Refused::Bound(format!("its tree: {e}")), sample.tick)
                     }
                 };
-                let (s, kn) = s;
                 self.setup = Some(Box::new(s.setup));
                 self.kn = Some(kn);
                 self.last_done = s.last_done;
@@ -725,6 +723,12 @@ impl Agent {
                 self.step(sample, heard, out);
             }
         }
+    }
+
+    /// A restore that does not hold: the agent does nothing more, and says why.
+    fn refuse_restore(&mut self, e: crate::checkpoint::Refused, tick: u64) {
+        tracing::error!(robot = %self.id, "refusing the restore of tick {tick}: {e}");
+        self.fault = Some(SetupError { field: SetupField::Restore, reason: e.to_string() });
     }
 
     /// Sort what was heard into the blackboard: queries, the answer to our

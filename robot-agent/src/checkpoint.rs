@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 /// Bumped whenever the saved layout changes (the checkpoint file names the
 /// protocol version too; this guards the agent's own part).
-const FORMAT: u8 = 1;
+pub(crate) const FORMAT: u8 = 1;
 
 /// What an agent keeps. Field order is the encoding: `SavedRef` below writes
 /// the same fields from borrows.
@@ -91,8 +91,6 @@ impl std::fmt::Display for Refused {
         }
     }
 }
-
-pub(crate) const CURRENT: u8 = FORMAT;
 
 /// Read a saved state for robot `id` at `tick`: decoded, and every bound checked.
 pub(crate) fn decode(bytes: &[u8], id: RobotId, tick: u64) -> Result<Saved, Refused> {

@@ -1153,18 +1153,23 @@ mod tests {
         next
     }
 
-    #[test]
-    fn a_robot_that_dies_and_comes_back_rolls_the_run_back_to_the_last_checkpoint() {
+    /// A started run of 30 ticks whose robots may come back once, awaited 5 s.
+    fn respawning(every: u64) -> (Barrier, Out, Instant, Vec<u16>) {
         let t0 = Instant::now();
         let mut b = created_at(30, t0);
-        b.world.scenario.checkpoint.every = 4;
+        b.world.scenario.checkpoint.every = every;
         b.opts.respawn = 1;
         b.opts.respawn_wait = Duration::from_secs(5);
         let mut out = Out::new();
         for i in 0..N as u16 {
             b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
         }
-        let all: Vec<u16> = (0..N as u16).collect();
+        (b, out, t0, (0..N as u16).collect())
+    }
+
+    #[test]
+    fn a_robot_that_dies_and_comes_back_rolls_the_run_back_to_the_last_checkpoint() {
+        let (mut b, mut out, t0, all) = respawning(4);
         while b.world().tick < 9 {
             out = act_all(&mut b, &out, &all);
         }
@@ -1205,15 +1210,7 @@ mod tests {
 
     #[test]
     fn a_robot_that_does_not_come_back_in_time_or_past_its_respawns_is_dead() {
-        let t0 = Instant::now();
-        let mut b = created_at(30, t0);
-        b.opts.respawn = 1;
-        b.opts.respawn_wait = Duration::from_secs(5);
-        let mut out = Out::new();
-        for i in 0..N as u16 {
-            b.on_presence(Presence::Robot(RobotId(i)), true, &Instant::now, &mut out);
-        }
-        let all: Vec<u16> = (0..N as u16).collect();
+        let (mut b, mut out, _, all) = respawning(2000);
         out = act_all(&mut b, &out, &all);
         b.on_presence(Presence::Robot(RobotId(2)), false, &Instant::now, &mut Out::new());
         let mut late = Out::new();
