@@ -41,19 +41,6 @@ fn reference(dir: &Path, sets: &[String]) -> PathBuf {
     out
 }
 
-/// The pid of the process whose command line holds every one of `words` in a row.
-fn pid_of(words: &[&str]) -> Option<i32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let args: Vec<String> = cmd.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
-        if args.windows(words.len()).any(|w| w.iter().zip(words).all(|(a, b)| a == b)) {
-            return Some(pid);
-        }
-    }
-    None
-}
-
 /// Wait until the run in `out` has written its row of `tick` (rows come every 100 ticks).
 fn wait_for_row(out: &Path, tick: u64, run: &mut Child) {
     let end = Instant::now() + Duration::from_secs(60);
@@ -107,7 +94,8 @@ fn a_robot_killed_at_a_random_tick_comes_back_and_the_run_is_the_undisturbed_one
         let name = format!("rec-{}-{seed}", std::process::id());
         let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name]).spawn().unwrap()]);
         wait_for_row(&out, tick, &mut run.0[0]);
-        let pid = pid_of(&["agent", "--run", &name, "--id", &robot.to_string()]).expect("the robot's process");
+        let pid = ikt_launch::procs::pid_of(&["agent", "--run", &name, "--id", &robot.to_string()])
+            .expect("the robot's process");
         kill(pid);
         let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
         assert!(st.success(), "seed {seed}: {st}");
@@ -128,10 +116,18 @@ fn a_killed_world_server_or_hub_is_started_again_and_a_killed_run_resumes_all_wi
     let name = format!("recw-{}", std::process::id());
     let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name]).spawn().unwrap()]);
     wait_for_row(&out, 900, &mut run.0[0]);
-    kill(pid_of(&["world", &scenario("smoke.toml").to_string_lossy(), "--run", &name]).expect("the world-server"));
+    kill(
+        ikt_launch::procs::pid_of(&["world", &scenario("smoke.toml").to_string_lossy(), "--run", &name])
+            .expect("the world-server"),
+    );
     let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
     assert!(st.success(), "{st}");
     assert_eq!(recovered(&out)["resumed_from"], 800, "the last checkpoint before tick 900");
+    same(&want, &out);
+    // A finished run has nothing to resume: said, and its files stay as they are.
+    let o = Command::new(IKT).arg("run").arg("--resume").arg(&out).arg("--quiet").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("nothing to resume"), "{err}");
     same(&want, &out);
     // The whole run killed (the launcher; its children die with it), then `ikt run --resume`.
     let out = dir.path().join("all-killed");
@@ -151,10 +147,58 @@ fn a_killed_world_server_or_hub_is_started_again_and_a_killed_run_resumes_all_wi
     let name = format!("rech-{}", std::process::id());
     let mut run = Kids(vec![ikt_run(&out, &s, &["--run", &name, "--hosts", "2"]).spawn().unwrap()]);
     wait_for_row(&out, 700, &mut run.0[0]);
-    kill(pid_of(&["host", "--run", &name]).expect("a hub"));
+    kill(ikt_launch::procs::pid_of(&["host", "--run", &name]).expect("a hub"));
     let st = common::wait_exit(&mut run.0[0], Duration::from_secs(120), "the run");
     assert!(st.success(), "{st}");
     let r = recovered(&out);
     assert_eq!((r["rollbacks"].as_u64(), r["respawned"].as_array().map(Vec::len)), (Some(1), Some(10)), "{r}");
     same(&want, &out);
+}
+
+#[test]
+fn a_sweep_goes_on_with_an_interrupted_trial_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"resumed\"\nscenario = \"{}\"\ntrials = 1\nfirst_seed = 3\nclaims = []\n[set]\nticks = 60000\nstop_when_collected = false\n\"checkpoint.every\" = 500\n[grid]\nmodality = [\"EBU\"]\n",
+            scenario("smoke.toml").display()
+        ),
+    )
+    .unwrap();
+    let sweep = |out: &Path| {
+        let st = Command::new(IKT).arg("sweep").arg(&study).args(["--quiet", "--out"]).arg(out).status().unwrap();
+        assert!(st.success());
+        out.join("trials/modality-EBU/seed-3")
+    };
+    let want = sweep(&dir.path().join("whole"));
+    // The same trial, stopped in this process once it is past tick 1 500
+    // (as Ctrl-C would), its checkpoints in the trial's folder.
+    let trial = dir.path().join("stopped/trials/modality-EBU/seed-3");
+    std::fs::create_dir_all(&trial).unwrap();
+    let sc =
+        ikt_world::scenario::Scenario::from_toml(&std::fs::read_to_string(want.join("scenario.toml")).unwrap(), &[])
+            .unwrap();
+    let mo = ikt_launch::inproc::MemOptions { checkpoints: Some(trial.clone()), ..Default::default() };
+    ikt_world::signals::clear();
+    let r = ikt_launch::inproc::run_mem_with(sc, "stop", mo, |p| {
+        std::thread::spawn(move || {
+            let end = Instant::now() + Duration::from_secs(60);
+            while p.tick.load(std::sync::atomic::Ordering::Relaxed) < 1500 && Instant::now() < end {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            ikt_world::signals::request_stop();
+        });
+    })
+    .unwrap();
+    ikt_world::signals::clear();
+    assert!(!r.summary.complete && r.summary.ticks_run >= 1500, "stopped at {}", r.summary.ticks_run);
+    ikt_world::results::write_trial(&trial, &r).unwrap();
+    assert!(trial.join("checkpoint.bin").exists());
+    // The sweep runs it on from there, and it ends as the whole one.
+    sweep(&dir.path().join("stopped"));
+    let from = recovered(&trial)["resumed_from"].as_u64().expect("resumed from its checkpoint");
+    assert!(from >= 1000 && from <= r.summary.ticks_run, "{from}");
+    same(&want, &trial);
 }

@@ -199,6 +199,10 @@ fn watch_progress(p: &Progress, pb: &ProgressBar) {
 pub fn run(args: &RunArgs, exe: &Path) -> Result<i32, String> {
     let scenario = load_scenario(&args.scenario_file(), args.seed, &args.sets)?;
     let args = &RunArgs { out: args.resume.clone().or_else(|| args.out.clone()), ..args.clone() };
+    // A checkpoint that will not do is said here, before any process starts.
+    if let Some(dir) = &args.resume {
+        ikt_world::checkpoint::Checkpoint::load(dir, &scenario).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
     let run_name = args.run.clone().unwrap_or_else(|| format!("ikt-{}-{}", std::process::id(), scenario.seed));
     if let Some(connect) = &args.connect {
         return robots_only(args, exe, &scenario, &run_name, connect);

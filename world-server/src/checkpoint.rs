@@ -245,8 +245,15 @@ impl Checkpoint {
 
     /// Read and check `dir/checkpoint.bin`.
     pub fn load(dir: &Path, scenario: &Scenario) -> Result<Checkpoint, Refused> {
-        let bytes =
-            std::fs::read(dir.join(FILE)).map_err(|e| Refused::Io(format!("{}: {e}", dir.join(FILE).display())))?;
+        let bytes = std::fs::read(dir.join(FILE)).map_err(|e| {
+            let finished = e.kind() == std::io::ErrorKind::NotFound
+                && std::fs::read_to_string(dir.join("summary.json")).is_ok_and(|t| t.contains("\"complete\": true"));
+            Refused::Io(if finished {
+                "the run finished, and a finished run keeps no checkpoint: there is nothing to resume".to_string()
+            } else {
+                format!("{}: {e}", dir.join(FILE).display())
+            })
+        })?;
         Checkpoint::from_bytes(&bytes, scenario)
     }
 }
