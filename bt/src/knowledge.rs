@@ -107,6 +107,22 @@ impl Item {
     pub fn colour(&self) -> Option<Colour> {
         colour_of(&self.s_q)
     }
+
+    /// Whether it sends its colour's targets to another colour's zone: the
+    /// knowledge is well-formed and wrong (what a lying robot sends).
+    pub fn misdirects(&self) -> bool {
+        use crate::tree::Act;
+        fn dests(n: &Node, out: &mut Vec<Colour>) {
+            match n {
+                Node::Action(Act::SetDestination(c)) => out.push(*c),
+                _ => n.children().iter().for_each(|c| dests(c, out)),
+            }
+        }
+        let Some(c) = self.colour() else { return false };
+        let mut d = Vec::new();
+        dests(&self.t_ka, &mut d);
+        d.iter().any(|x| *x != c)
+    }
 }
 
 /// The s_q of the item for colour `c`.
@@ -349,6 +365,31 @@ impl Knowledge {
         Merge::Merged
     }
 
+    /// Take back a merged item (its outcome failed, `model.trust`): T_NK
+    /// without it, L_ks and L_ka without its s_q. False if it is not a
+    /// merged item (prior knowledge is never taken back). The live tree
+    /// follows on `refresh`.
+    pub fn forget(&mut self, s_q: &[Cond]) -> bool {
+        let Some(i) = self.l_ks.iter().position(|k| k == s_q) else { return false };
+        let Some(t_ka) = self.l_ka.get(i) else { return false };
+        let printed = stringbt::print(&Item { s_q: s_q.to_vec(), t_ka: t_ka.clone() }.tree());
+        let Some(nk) = self.text.find(NK_OPEN) else { return false };
+        let Some(at) = self.text[nk..].find(&printed).map(|j| nk + j) else { return false };
+        let mut text = String::with_capacity(self.text.len());
+        text.push_str(&self.text[..at]);
+        text.push_str(&self.text[at + printed.len()..]);
+        let Ok(tree) = stringbt::parse(&text) else { return false };
+        self.text = text;
+        self.next = Some(tree);
+        self.l_ks.remove(i);
+        self.l_ka.remove(i);
+        self.known = colours_of(&self.l_ks);
+        self.merged = self.merged.saturating_sub(1);
+        self.merged_bytes = self.merged_bytes.saturating_sub(printed.len());
+        self.version += 1;
+        true
+    }
+
     /// Make the tree of the last merge the live tree (after a tick, so that
     /// the tree being ticked never changes under its own feet).
     pub fn refresh(&mut self) {
@@ -413,6 +454,9 @@ pub struct Buffered {
     pub ttl: u64,
     /// Size of the item as stringBT, computed once.
     pub bytes: usize,
+    /// Who sent it.
+    #[serde(default)]
+    pub from: Option<ikt_wire::RobotId>,
 }
 
 /// L_buffer: eavesdropped messages, each discarded `ttl` ticks after it was added.
@@ -432,12 +476,17 @@ impl Buffer {
     /// (its timer restarts), so the buffer holds at most one per s_q. A new
     /// s_q that would pass `MAX_BUFFERED` or `MAX_BUFFERED_BYTES` is refused (false).
     pub fn add(&mut self, item: Item, now: u64, ttl: u64) -> bool {
+        self.add_from(item, None, now, ttl)
+    }
+
+    /// `add`, remembering who sent it.
+    pub fn add_from(&mut self, item: Item, from: Option<ikt_wire::RobotId>, now: u64, ttl: u64) -> bool {
         self.items.retain(|b| b.item.s_q != item.s_q);
         let bytes = item.bytes();
         if self.items.len() >= MAX_BUFFERED || self.bytes() + bytes > MAX_BUFFERED_BYTES {
             return false;
         }
-        self.items.push(Buffered { item, added: now, ttl, bytes });
+        self.items.push(Buffered { item, added: now, ttl, bytes, from });
         true
     }
 
@@ -486,13 +535,27 @@ pub struct Outcome {
 /// Algorithm 1 (query-response/eavesdrop-update): merge every unknown item of
 /// the buffer, clear it.
 pub fn eavesdrop_update(k: &mut Knowledge, buffer: &mut Buffer) -> Outcome {
+    eavesdrop_update_judged(k, buffer, |_| true, |_| {})
+}
+
+/// Algorithm 1 with a judge: an item `believe` refuses is dropped unmerged,
+/// `merged` is told of each item merged (the trust models' seam).
+pub fn eavesdrop_update_judged(
+    k: &mut Knowledge,
+    buffer: &mut Buffer,
+    believe: impl Fn(&Buffered) -> bool,
+    mut merged: impl FnMut(&Buffered),
+) -> Outcome {
     let mut o = Outcome { status: Status::Failure, merged: 0, refused: 0 };
     if buffer.is_empty() {
         return o;
     }
-    for m in &buffer.items {
+    for m in buffer.items.iter().filter(|m| believe(m)) {
         match k.merge(&m.item) {
-            Merge::Merged => o.merged += 1,
+            Merge::Merged => {
+                o.merged += 1;
+                merged(m);
+            }
             Merge::Known => {}
             Merge::Refused(_) => o.refused += 1,
         }
@@ -505,15 +568,27 @@ pub fn eavesdrop_update(k: &mut Knowledge, buffer: &mut Buffer) -> Outcome {
 /// Algorithm 2 (eavesdrop-buffer-update): when faced with an unknown s_q, merge
 /// its buffered item if there is one. Success means knowledge was updated.
 pub fn buffer_update(k: &mut Knowledge, buffer: &Buffer, s_q: &[Cond]) -> Outcome {
+    buffer_update_judged(k, buffer, s_q, |_| true, |_| {})
+}
+
+/// Algorithm 2 with a judge, as `eavesdrop_update_judged`.
+pub fn buffer_update_judged(
+    k: &mut Knowledge,
+    buffer: &Buffer,
+    s_q: &[Cond],
+    believe: impl Fn(&Buffered) -> bool,
+    mut merged: impl FnMut(&Buffered),
+) -> Outcome {
     let mut o = Outcome { status: Status::Failure, merged: 0, refused: 0 };
     if s_q.is_empty() || k.knows(s_q) {
         return o;
     }
-    if let Some(m) = buffer.items.iter().find(|m| m.item.s_q == s_q) {
+    if let Some(m) = buffer.items.iter().find(|m| m.item.s_q == s_q && believe(m)) {
         match k.merge(&m.item) {
             Merge::Merged => {
                 o.status = Status::Success;
                 o.merged = 1;
+                merged(m);
             }
             Merge::Known => {}
             Merge::Refused(_) => o.refused = 1,

@@ -232,7 +232,16 @@ pub fn setup(u: &mut Unstructured, robot_type: RobotType, modality: Modality, ro
     let mut s = ikt_agent::fixtures::setup(robot_type, modality, robots);
     s.seed = u.arbitrary().unwrap_or(1);
     for _ in 0..u.int_in_range(0..=3u8).unwrap_or(0) {
-        match u.int_in_range(0..=15u8).unwrap_or(0) {
+        match u.int_in_range(0..=16u8).unwrap_or(0) {
+            16 => {
+                // Any conduct, any trust model with its parameters at their edges.
+                use ikt_wire::trust::{Conduct, TrustModel};
+                s.conduct = pick(u, &[Conduct::Honest, Conduct::Liar, Conduct::Spammer, Conduct::Silent]);
+                s.model.trust = pick(u, &TrustModel::ALL);
+                s.model.trust_bound = u64_edge(u);
+                s.model.trust_threshold = u.arbitrary().unwrap_or(50);
+                s.model.corroborate = u.arbitrary().unwrap_or(2);
+            }
             15 => {
                 // A group's own items: valid, invalid or garbage text.
                 let n = u.int_in_range(0..=3usize).unwrap_or(0);
@@ -326,6 +335,11 @@ pub fn action(u: &mut Unstructured, tick: u64, targets: u32) -> Action {
                 state: bytes(u, 64),
             })
         }),
+        // Now and then news of distrust: any ids, itself, repeats, too many.
+        distrusted: match u.int_in_range(0..=7u8).unwrap_or(1) {
+            0 => (0..u.int_in_range(0..=200usize).unwrap_or(3)).map(|_| RobotId(u.arbitrary().unwrap_or(0))).collect(),
+            _ => Vec::new(),
+        },
     }
 }
 

@@ -10,12 +10,14 @@ use crate::blackboard::{Blackboard, Held, MAX_RECENT_QUERIES};
 use crate::leaves::Ctx;
 use crate::modality::{self, OnAnswer};
 use crate::report::Tracked;
+use crate::trust::{Seen, Trust};
 use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_net::payload::{Message, Payload};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, Pattern, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
+use ikt_wire::trust::TrustModel;
 use ikt_wire::msg::{
     Action, AgentCheckpoint, AgentSetup, Motion, Radio, RadioBody, Report, Restore, RobotState, SensorSample,
     SetupError, SetupField, MAX_RADIO_PER_TICK, MAX_TICK,
@@ -155,6 +157,8 @@ pub struct Agent {
     kn: Option<Knowledge>,
     /// The epoch of the run this agent steps in (see `SensorSample::epoch`).
     epoch: u32,
+    /// Whom it believes (`model.trust`; empty under `none`).
+    trust: Trust,
     rng: ChaCha8Rng,
 }
 
@@ -184,6 +188,7 @@ impl Agent {
             fault: None,
             leaf_calls: 0,
             epoch: 0,
+            trust: Trust::default(),
         }
     }
 
@@ -531,7 +536,8 @@ impl Agent {
             return;
         }
         let bb = &mut self.bb;
-        let was_carrying = bb.carrying.is_some();
+        let carried = bb.carrying;
+        let was_carrying = carried.is_some();
         bb.prev_pose = bb.pose;
         bb.tick = s.tick;
         bb.pose = s.pose;
@@ -542,12 +548,19 @@ impl Agent {
         if bb.carrying.is_none() {
             bb.dest = None;
         }
+        let placed = (bb.placed_last_tick && bb.carrying.is_none()).then_some(carried).flatten();
         if bb.placed_last_tick && was_carrying && bb.carrying.is_none() {
             // Delivered: wait, then do not look for targets for a while.
             bb.wait_until = s.tick + setup.delivery_wait;
             bb.no_look_until = bb.wait_until + setup.no_look;
         }
         bb.placed_last_tick = false;
+        if setup.model.trust.verifies_outcomes() {
+            let picked = if carried.is_none() { bb.carrying } else { None };
+            let seen = Seen { picked, placed: placed.map(|c| (c, s.zone)) };
+            self.judge(&setup, seen);
+        }
+        let bb = &mut self.bb;
         if bb.query.as_ref().is_some_and(|q| s.tick >= q.until) {
             // Unanswered: give up and leave this target alone for a while.
             bb.query = None;
@@ -623,6 +636,7 @@ impl Agent {
             tree: (s.finish || self.tree_sent != Some(kn.version)).then(|| kn.text().to_string()),
             epoch: self.epoch,
             saved: saved.map(|state| Box::new(AgentCheckpoint { robot: self.id, tick: s.tick, state })),
+            distrusted: self.trust.take_news(),
         };
         self.tree_sent = Some(kn.version);
         // Handed over as it is; a transport that needs bytes encodes it.
@@ -632,6 +646,21 @@ impl Agent {
             self.finished = true;
         }
         self.setup = Some(setup);
+    }
+
+    /// What this tick's sample shows of received knowledge in use: an
+    /// update whose outcome failed is taken back (a held QRA answer let go).
+    fn judge(&mut self, setup: &AgentSetup, seen: Seen) {
+        for s_q in self.trust.observe(&setup.model, self.bb.tick, seen) {
+            let forgot = self.kn.as_mut().is_some_and(|k| k.forget(&s_q));
+            let held = self.bb.held.as_ref().is_some_and(|h| h.item.s_q == s_q);
+            if held {
+                self.bb.held = None;
+            }
+            if forgot || held {
+                self.report.add(1, |c| &mut c.reverted_updates);
+            }
+        }
     }
 
     /// This agent's state as it begins tick `tick`, with the radio it heard
@@ -652,6 +681,7 @@ impl Agent {
             buffer: &self.buffer,
             bb: &self.bb,
             rng: &self.rng,
+            trust: &self.trust,
             heard,
         }
         .encode()
@@ -682,6 +712,7 @@ impl Agent {
                 self.buffer = Buffer::default();
                 self.bb = Blackboard::default();
                 self.report = Tracked::default();
+                self.trust = Trust::default();
                 self.tree_sent = None;
                 self.last_done = None;
                 self.leaf_calls = 0;
@@ -718,6 +749,7 @@ impl Agent {
                 self.buffer = s.buffer;
                 self.bb = s.bb;
                 self.rng = s.rng;
+                self.trust = s.trust;
                 // What it heard for this tick, as it heard it (this epoch's now).
                 let heard = s.heard.into_iter().map(|m| Radio { epoch, ..m }).collect();
                 self.step(sample, heard, out);
@@ -738,6 +770,7 @@ impl Agent {
         let bb = &mut self.bb;
         bb.heard_queries.clear();
         bb.answer = None;
+        bb.answer_from = None;
         bb.overheard.clear();
         let tick = bb.tick;
         // Queries first, so that `eavesdrop = "both"` does not depend on order.
@@ -768,19 +801,28 @@ impl Agent {
         }
         // `responders = "first"`: did a lower-id robot answer what we answered last tick?
         let mut beaten = Vec::new();
+        let mut items = Vec::with_capacity(responses.len());
         for (sender, _, querier, s_q, subtree) in responses {
-            let item = match Item::from_wire(&s_q, &subtree) {
-                Ok(i) => i,
+            match Item::from_wire(&s_q, &subtree) {
+                Ok(i) => {
+                    self.trust.heard(&model, sender, &i, tick);
+                    items.push((sender, querier, i));
+                }
                 Err(e) => {
                     self.report.add(1, |c| &mut c.rejected_knowledge);
                     tracing::debug!(robot = %self.id, from = %sender, "rejected knowledge: {e}");
-                    continue;
                 }
-            };
+            }
+        }
+        for (sender, querier, item) in items {
             if sender < self.id {
                 beaten.push((querier, item.s_q.clone()));
             }
             let mine = querier == self.id && bb.query.as_ref().is_some_and(|q| q.s_q == item.s_q);
+            if (mine || querier != self.id) && !self.trust.accepts(&model, sender, &item) {
+                self.report.add(1, |c| &mut c.answers_disbelieved);
+                continue;
+            }
             if mine {
                 let target = bb.query.as_ref().and_then(|q| q.target);
                 bb.query = None;
@@ -788,17 +830,35 @@ impl Agent {
                 match modality::on_answer(setup.modality) {
                     OnAnswer::Hold => {
                         let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
+                        self.trust.learned(&model, Some(sender), &item);
                         bb.held = Some(Box::new(Held::new(item, until, target)));
                     }
-                    OnAnswer::Merge => bb.answer = Some(Box::new(item)),
+                    OnAnswer::Merge => {
+                        bb.answer = Some(Box::new(item));
+                        bb.answer_from = Some(sender);
+                    }
                 }
             } else if querier != self.id {
                 let heard_query = model.eavesdrop == Eavesdrop::Responder
                     || bb.recent_queries.iter().any(|(who, q, _)| *who == querier && *q == item.s_q);
                 if heard_query {
-                    bb.overheard.push(item);
+                    bb.overheard.push((sender, item));
                 }
             }
+        }
+        if model.trust == TrustModel::Reputation && bb.overheard.len() > 1 {
+            // Of several answers for one s_q, the best-reputed sender's
+            // (the lowest id of equals: they come in sender order).
+            let trust = &self.trust;
+            let mut kept: Vec<(RobotId, Item)> = Vec::new();
+            for (from, item) in std::mem::take(&mut bb.overheard) {
+                match kept.iter_mut().find(|(_, k)| k.s_q == item.s_q) {
+                    Some(k) if trust.reputation(from) > trust.reputation(k.0) => *k = (from, item),
+                    Some(_) => {}
+                    None => kept.push((from, item)),
+                }
+            }
+            bb.overheard = kept;
         }
         if let Some(p) = bb.provisional.take() {
             let released = p.tick + 1 == tick && p.answered.iter().all(|a| beaten.contains(a));
@@ -840,6 +900,7 @@ impl Agent {
             rng: &mut self.rng,
             report: &mut self.report,
             outgoing: &mut self.outgoing,
+            trust: &mut self.trust,
             id: self.id,
             calls: 0,
         };

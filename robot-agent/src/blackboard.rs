@@ -120,14 +120,16 @@ pub struct Blackboard {
     pub heard_queries: Vec<(RobotId, CondSeq)>,
     /// The answer addressed to this robot, received this tick.
     pub answer: Option<Box<Item>>,
+    /// Who sent it.
+    pub answer_from: Option<RobotId>,
     /// QRA: the answer held for the target at hand.
     pub held: Option<Box<Held>>,
     /// Answers sent last tick whose pause may still be lifted (`responders = "first"`).
     pub provisional: Option<Box<Provisional>>,
     /// Queries heard lately: (querier, s_q, tick heard), newest last, bounded.
     pub recent_queries: Vec<(RobotId, CondSeq, u64)>,
-    /// Responses to others overheard this tick.
-    pub overheard: Vec<Item>,
+    /// Responses to others overheard this tick, with their senders.
+    pub overheard: Vec<(RobotId, Item)>,
     /// Random walk: the waypoint and the tick it is renewed.
     pub walk: Option<(f64, f64, u64)>,
     /// The collision avoidance in progress.

@@ -5,6 +5,7 @@
 //! checks received knowledge meets (a restored state is bytes off the network).
 
 use crate::blackboard::Blackboard;
+use crate::trust::Trust;
 use ikt_bt::knowledge::{self, Buffer, SavedKnowledge};
 use ikt_wire::msg::{AgentSetup, Radio, Report, MAX_AGENT_STATE};
 use ikt_wire::RobotId;
@@ -13,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 /// Bumped whenever the saved layout changes (the checkpoint file names the
 /// protocol version too; this guards the agent's own part).
-pub(crate) const FORMAT: u8 = 1;
+pub(crate) const FORMAT: u8 = 2;
 
 /// What an agent keeps. Field order is the encoding: `SavedRef` below writes
 /// the same fields from borrows.
@@ -32,6 +33,7 @@ pub(crate) struct Saved {
     pub buffer: Buffer,
     pub bb: Blackboard,
     pub rng: ChaCha8Rng,
+    pub trust: Trust,
     pub heard: Vec<Radio>,
 }
 
@@ -51,6 +53,7 @@ pub(crate) struct SavedRef<'a> {
     pub buffer: &'a Buffer,
     pub bb: &'a Blackboard,
     pub rng: &'a ChaCha8Rng,
+    pub trust: &'a Trust,
     pub heard: &'a [Radio],
 }
 
@@ -119,6 +122,9 @@ pub(crate) fn decode(bytes: &[u8], id: RobotId, tick: u64) -> Result<Saved, Refu
     }
     if s.heard.len() > crate::agent::MAX_INBOX || s.bb.recent_queries.len() > crate::blackboard::MAX_RECENT_QUERIES {
         return Err(Refused::Bound("more radio or queries than an agent holds".into()));
+    }
+    if !s.trust.within_bounds() {
+        return Err(Refused::Bound("more trust records than an agent keeps".into()));
     }
     Ok(s)
 }

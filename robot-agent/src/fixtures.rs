@@ -30,6 +30,7 @@ pub fn setup(robot_type: RobotType, modality: Modality, robots: u16) -> AgentSet
         radio_cell: 200.0,
         hearing_margin: 4.0,
         model: Model::default(),
+        conduct: ikt_wire::trust::Conduct::Honest,
     }
 }
 

@@ -42,6 +42,7 @@ pub mod modality;
 mod report;
 pub mod runner;
 pub mod trees;
+pub mod trust;
 
 pub use agent::Agent;
 pub mod cli;

@@ -7,7 +7,7 @@ use std::fmt;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"IK";
 /// The third byte: bumped whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u8 = 10;
+pub const PROTOCOL_VERSION: u8 = 11;
 /// The largest payload any message may have (a response carries two stringBT
 /// texts of at most 64 KiB each): anything longer is refused before decoding.
 pub const MAX_PAYLOAD: usize = 160 * 1024;
@@ -177,6 +177,12 @@ mod tests {
                 radio_cell: 200.0,
                 hearing_margin: 4.0,
                 model: Default::default(),
+                conduct: [
+                    crate::trust::Conduct::Honest,
+                    crate::trust::Conduct::Liar,
+                    crate::trust::Conduct::Spammer,
+                    crate::trust::Conduct::Silent,
+                ][(seed % 4) as usize],
             })
     }
     fn sample() -> impl Strategy<Value = SensorSample> {
@@ -230,10 +236,10 @@ mod tests {
             any::<u8>(),
             proptest::option::of(".{0,40}"),
             any::<bool>(),
-            (any::<u32>(), proptest::option::of(saved())),
+            (any::<u32>(), proptest::option::of(saved()), proptest::collection::vec(robot(), 0..3)),
         )
             .prop_map(
-                |(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report, (epoch, saved))| {
+                |(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report, (epoch, saved, distrusted))| {
                     let mut counters = Counters::default();
                     for (e, v) in Counters::ALL.iter().zip(c) {
                         (e.set)(&mut counters, v);
@@ -249,6 +255,7 @@ mod tests {
                         tree,
                         epoch,
                         saved: saved.map(Box::new),
+                        distrusted,
                     }
                 },
             )
@@ -390,14 +397,14 @@ mod tests {
             m in action(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
         ) {
             let body = mangle(postcard_body(&m), at, byte, cut);
-            agrees(&m, m.saved.is_none(), &body)?;
+            agrees(&m, m.saved.is_none() && m.distrusted.is_empty(), &body)?;
         }
         #[test]
         fn any_body_the_hand_written_reader_takes_postcard_reads_the_same(
             s in sample(), a in action(), bytes in proptest::collection::vec(any::<u8>(), 0..200),
         ) {
             agrees(&s, s.setup.is_none() && s.restore.is_none(), &bytes)?;
-            agrees(&a, a.saved.is_none(), &bytes)?;
+            agrees(&a, a.saved.is_none() && a.distrusted.is_empty(), &bytes)?;
         }
         #[test]
         fn sample_round_trip(m in sample()) { check(&m)?; }

@@ -131,6 +131,14 @@ counters! {
     decode_errors = "decode_errors", "decode errors", Both;
     /// Received sub-trees refused (unparseable, not a Sequence, or over the size bounds).
     rejected_knowledge = "rejected_knowledge", "sub-trees refused", Agent;
+    /// Sub-trees merged that take their colour anywhere but its own zone (whoever sent them).
+    wrong_updates = "trust/wrong_updates", "wrong updates", Agent;
+    /// Merged sub-trees taken back because their outcome failed (`model.trust`).
+    reverted_updates = "trust/reverted_updates", "updates reverted", Agent;
+    /// Well-formed answers not taken because the trust model did not believe their sender (yet).
+    answers_disbelieved = "trust/disbelieved", "answers disbelieved", Agent;
+    /// Targets put down in a zone of another colour.
+    wrong_deliveries = "trust/wrong_deliveries", "wrong deliveries", World;
     /// Messages on the run's keys that the transport could not parse as a key of the run.
     foreign_messages = "foreign_messages", "foreign messages", World;
     /// Actions of live robots that missed the tick's deadline (the world went on without them).

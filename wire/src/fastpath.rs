@@ -232,8 +232,8 @@ impl Wire for SensorSample {
 
 impl Wire for Action {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
-        if self.saved.is_some() {
-            return false; // a checkpoint's: postcard's
+        if self.saved.is_some() || !self.distrusted.is_empty() {
+            return false; // a checkpoint's, or news of distrust: postcard's
         }
         let mut w = Writer(out);
         w.varint(self.tick);
@@ -274,6 +274,7 @@ impl Wire for Action {
         }
         w.varint(self.epoch.into());
         w.byte(0); // nothing saved
+        w.byte(0); // no one distrusted
         true
     }
 
@@ -300,8 +301,8 @@ impl Wire for Action {
         };
         let tree = if r.some()? { Some(r.string()?) } else { None };
         let epoch = r.u32()?;
-        if r.some()? {
-            return None; // a checkpoint's: postcard's
+        if r.some()? || r.byte()? != 0 {
+            return None; // a checkpoint's, or distrust: postcard's
         }
         r.is_empty().then_some(Action {
             tick,
@@ -314,6 +315,7 @@ impl Wire for Action {
             tree,
             epoch,
             saved: None,
+            distrusted: Vec::new(),
         })
     }
 }

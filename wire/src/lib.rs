@@ -30,6 +30,7 @@ pub mod hub;
 pub mod keys;
 pub mod model;
 pub mod msg;
+pub mod trust;
 pub mod types;
 
 pub use types::{Colour, HubId, Modality, RobotId, RobotType};

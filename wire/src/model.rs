@@ -59,7 +59,7 @@ pub enum MotionRule {
 }
 
 /// Every switchable modelling choice of a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Model {
     /// Who pays for answering.
@@ -73,6 +73,33 @@ pub struct Model {
     pub eavesdrop: Eavesdrop,
     /// How a tick's moves are resolved against each other.
     pub motion: MotionRule,
+    /// How a robot weighs the knowledge others send it (see `trust`).
+    pub trust: crate::trust::TrustModel,
+    /// `trust = "outcome" | "reputation"`: ticks from picking a target up
+    /// under received knowledge to its delivery; `"corroborate"`: how long
+    /// a sent subtree counts towards corroboration.
+    pub trust_bound: u64,
+    /// `trust = "reputation"`: the least mean reputation, in percent, whose
+    /// knowledge is taken.
+    pub trust_threshold: u8,
+    /// `trust = "corroborate"`: distinct senders of the same subtree needed.
+    pub corroborate: u8,
+}
+
+impl Default for Model {
+    fn default() -> Model {
+        Model {
+            responders: Responders::default(),
+            query: QueryMode::default(),
+            cancel_on_learn: false,
+            eavesdrop: Eavesdrop::default(),
+            motion: MotionRule::default(),
+            trust: crate::trust::TrustModel::None,
+            trust_bound: 2000,
+            trust_threshold: 50,
+            corroborate: 2,
+        }
+    }
 }
 
 impl Model {

@@ -108,6 +108,8 @@ pub struct AgentSetup {
     pub hearing_margin: f64,
     /// The switchable modelling choices (`[model]`).
     pub model: crate::model::Model,
+    /// How this robot answers queries (its group's `conduct`).
+    pub conduct: crate::trust::Conduct,
 }
 
 /// What a robot knows before the mission starts: the items of its T_PK.
@@ -189,6 +191,8 @@ pub enum SetupField {
     RadioCell,
     /// `hearing_margin`.
     HearingMargin,
+    /// `model` (its trust parameters).
+    Model,
     /// Not a field: the state a rollback restored (see `SensorSample::restore`).
     Restore,
 }
@@ -213,6 +217,7 @@ impl SetupField {
             SetupField::RadioWaitMs => "radio_wait_ms",
             SetupField::RadioCell => "radio_cell",
             SetupField::HearingMargin => "hearing_margin",
+            SetupField::Model => "model",
             SetupField::Restore => "restore",
         }
     }
@@ -292,6 +297,13 @@ impl AgentSetup {
         timer(F::NoLook, self.no_look)?;
         timer(F::BufferTtl, self.buffer_ttl)?;
         timer(F::QraMemory, self.qra_memory)?;
+        let m = &self.model;
+        if m.trust_bound == 0 || m.trust_bound > MAX_TIMER_TICKS {
+            return bad(F::Model, format!("trust_bound {} ticks, 1 to {MAX_TIMER_TICKS}", m.trust_bound));
+        }
+        if m.trust_threshold > 100 || m.corroborate == 0 {
+            return bad(F::Model, format!("trust_threshold {} (0-100), corroborate {} (at least 1)", m.trust_threshold, m.corroborate));
+        }
         let [lo, hi] = self.walk_hold;
         if lo > hi {
             return bad(F::WalkHold, format!("[{lo}, {hi}] is not ordered"));
@@ -470,6 +482,9 @@ pub struct Action {
     pub epoch: u32,
     /// This robot's state, when the sample asked for a checkpoint.
     pub saved: Option<Box<AgentCheckpoint>>,
+    /// Peers this robot stopped believing in this tick (`model.trust`), at
+    /// most `trust::MAX_DISTRUSTED` over a run.
+    pub distrusted: Vec<RobotId>,
 }
 
 impl Action {
@@ -487,6 +502,7 @@ impl Action {
             tree: None,
             epoch: 0,
             saved: None,
+            distrusted: Vec::new(),
         }
     }
 }

@@ -257,6 +257,10 @@ pub struct Summary {
     /// are an undisturbed run's: this object aside, and the timing).
     #[serde(default)]
     pub recovered: Recovered,
+    /// Every time a robot stopped believing a peer, by robot then peer
+    /// (`model.trust`; absent when no one did).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub distrust: Vec<Distrust>,
     /// Every counter, nested as each counter's path says (`updates/query` is
     /// `"updates": {"query": ..}`).
     #[serde(flatten, with = "ikt_wire::counters::nested")]
@@ -304,6 +308,33 @@ pub struct GroupSummary {
     pub knowledge_levels: [u32; 5],
     /// Their mean knowledge level at the end.
     pub mean_level: f64,
+    /// How its robots answer queries (absent: honest).
+    #[serde(default, skip_serializing_if = "is_honest")]
+    pub conduct: ikt_wire::trust::Conduct,
+    /// Targets its robots delivered to their zone.
+    #[serde(default)]
+    pub delivered: u32,
+    /// Targets its robots put down in a zone of another colour.
+    #[serde(default)]
+    pub wrong_deliveries: u32,
+}
+
+fn is_honest(c: &ikt_wire::trust::Conduct) -> bool {
+    *c == ikt_wire::trust::Conduct::Honest
+}
+
+/// One robot stopping to believe another (`model.trust`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Distrust {
+    /// Who stopped believing.
+    pub by: u16,
+    /// Whom.
+    pub peer: u16,
+    /// The tick it did.
+    pub tick: u64,
+    /// Whether the peer's group misleads (a liar or a spammer): false is a
+    /// false accusation (e.g. an honest robot that passed on wrong knowledge).
+    pub misleading: bool,
 }
 
 /// The world's network handling in a run: messages through its transport
@@ -454,7 +485,11 @@ mod tests {
                 items: vec!["<st:T_k><sq><c>(target_seen)<c>(target_is_red)<a>(pick)<e><e>".into()],
                 knowledge_levels: [0, 1, 1, 0, 0],
                 mean_level: 1.5,
+                conduct: ikt_wire::trust::Conduct::Liar,
+                delivered: 3,
+                wrong_deliveries: 1,
             }],
+            distrust: vec![Distrust { by: 1, peer: 0, tick: 700, misleading: true }],
             dead_robots: vec![],
             wall_seconds: 1.0,
             ticks_per_second: 10.0,
@@ -476,6 +511,8 @@ mod tests {
         assert_eq!(j["collected"]["total"], 1);
         assert_eq!(j["groups"][0]["name"], "scouts");
         assert_eq!(j["groups"][0]["known_at_start"][0], "red");
+        assert_eq!(j["groups"][0]["conduct"], "liar");
+        assert_eq!(j["distrust"][0]["tick"], 700);
         let back: Summary = serde_json::from_value(j.clone()).unwrap();
         assert_eq!(back, s);
         assert_eq!(j["world"]["messages_per_tick"], 8.0);

@@ -5,6 +5,7 @@
 use ikt_bt::group::{self, Format};
 use ikt_bt::knowledge::Item;
 use ikt_wire::model::Model;
+use ikt_wire::trust::Conduct;
 use ikt_wire::msg::{AgentSetup, Prior, PriorItem, SetupField, Zone, MAX_TICK};
 use ikt_wire::types::ColourSet;
 use ikt_wire::{Colour, Modality, RobotType};
@@ -108,6 +109,13 @@ pub struct Group {
     /// (so a run's `scenario.toml` carries the tree it ran; this one counts).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stringbt: Option<String>,
+    /// How its robots answer queries (honest unless said).
+    #[serde(default, skip_serializing_if = "is_honest")]
+    pub conduct: Conduct,
+}
+
+fn is_honest(c: &Conduct) -> bool {
+    *c == Conduct::Honest
 }
 
 /// A group as a run uses it: the built-in types with robots, then the
@@ -126,6 +134,8 @@ pub struct GroupPlan {
     pub known: ColourSet,
     /// Its items in stringBT (T_k each), for the summary.
     pub items: Vec<String>,
+    /// How its robots answer queries (the built-in types are honest).
+    pub conduct: Conduct,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -465,17 +475,18 @@ impl Scenario {
         // (name, count, items, told as colours rather than as items)
         let types =
             self.robots.of_types().into_iter().filter(|(_, n)| *n > 0).map(|(t, n)| {
-                (t.name().to_string(), n, t.prior_knowledge().iter().map(Item::for_colour).collect(), true)
+                let items = t.prior_knowledge().iter().map(Item::for_colour).collect();
+                (t.name().to_string(), n, items, true, Conduct::Honest)
             });
         let own = self
             .robots
             .group
             .iter()
-            .filter_map(|g| Some((g.name.clone(), g.count, g.items().ok()?, g.colours.is_some())));
+            .filter_map(|g| Some((g.name.clone(), g.count, g.items().ok()?, g.colours.is_some(), g.conduct)));
         let mut first = 0u16;
         types
             .chain(own)
-            .map(|(name, count, items, as_colours): (String, u16, Vec<Item>, bool)| {
+            .map(|(name, count, items, as_colours, conduct): (String, u16, Vec<Item>, bool, Conduct)| {
                 let mut known = ColourSet::default();
                 for c in items.iter().filter_map(Item::colour) {
                     known.insert(c);
@@ -486,7 +497,7 @@ impl Scenario {
                     Prior::Items(items.iter().map(|i| PriorItem { s_q: i.s_q_text(), t_ka: i.t_ka_text() }).collect())
                 };
                 let items = items.iter().map(|i| ikt_bt::stringbt::print(&i.tree())).collect();
-                let plan = GroupPlan { name, first, count, prior, known, items };
+                let plan = GroupPlan { name, first, count, prior, known, items, conduct };
                 first = first.saturating_add(count);
                 plan
             })
@@ -494,10 +505,11 @@ impl Scenario {
     }
 
     /// What a robot with this prior knowledge is told with tick 0.
-    pub fn agent_setup(&self, prior: Prior) -> AgentSetup {
+    pub fn agent_setup(&self, prior: Prior, conduct: Conduct) -> AgentSetup {
         let s = self;
         AgentSetup {
             prior,
+            conduct,
             modality: s.modality,
             seed: s.seed,
             robots: s.robots.total().min(u16::MAX as usize) as u16,
@@ -567,6 +579,15 @@ impl Scenario {
         if !self.arena.zone_offset.is_finite() || self.arena.zone_offset < 0.0 {
             return Err(err("arena.zone_offset", "must be a non-negative number"));
         }
+        if self.model.trust_bound == 0 {
+            return Err(err("model.trust_bound", "must be at least 1 tick"));
+        }
+        if self.model.trust_threshold > 100 {
+            return Err(err("model.trust_threshold", format!("a percentage, 0-100, got {}", self.model.trust_threshold)));
+        }
+        if self.model.corroborate == 0 {
+            return Err(err("model.corroborate", "at least 1 sender"));
+        }
         self.validate_groups()?;
         let n = self.robots.total();
         if n == 0 {
@@ -634,7 +655,7 @@ impl Scenario {
         // The robots check their setup too (a forged one must not crash
         // them): a scenario the world accepts gives a setup they accept.
         for g in self.groups() {
-            if let Err(e) = self.agent_setup(g.prior).validate() {
+            if let Err(e) = self.agent_setup(g.prior, g.conduct).validate() {
                 return Err(err(setup_key(e.field), e.reason));
             }
         }
@@ -707,6 +728,7 @@ fn setup_key(f: SetupField) -> &'static str {
         SetupField::RadioWaitMs => "timing.radio_wait_ms",
         SetupField::RadioCell => "radio_cell",
         SetupField::HearingMargin => "body.speed",
+        SetupField::Model => "model",
         SetupField::Restore => "checkpoint",
     }
 }

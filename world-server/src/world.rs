@@ -1,7 +1,7 @@
 //! The world: physics, radio and metrics advanced one tick at a time from
 //! the robots' actions. Pure: no I/O, no clock.
 
-use crate::metrics::{mean_level, state_counts, Collected, GroupSummary, Row, Summary};
+use crate::metrics::{mean_level, state_counts, Collected, Distrust, GroupSummary, Row, Summary};
 use crate::physics::{Physics, Plan};
 use crate::radio::RadioModel;
 use crate::scenario::GroupPlan;
@@ -12,6 +12,7 @@ use ikt_wire::codec::decode;
 use ikt_wire::counters::Counters;
 use ikt_wire::keys::{Key, RadioKind};
 use ikt_wire::model::MotionRule;
+use ikt_wire::trust::{Conduct, MAX_DISTRUSTED};
 use ikt_wire::msg::Prior;
 use ikt_wire::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
@@ -42,6 +43,15 @@ pub struct Slot {
     pub report: Report,
     /// Its last tree (stringBT).
     pub tree: Option<String>,
+    /// Targets it delivered to their zone.
+    #[serde(default)]
+    pub delivered: u32,
+    /// Targets it put down in a zone of another colour.
+    #[serde(default)]
+    pub misplaced: u32,
+    /// (peer, tick) for each peer it stopped believing (`model.trust`), the first time.
+    #[serde(default)]
+    pub distrusted: Vec<(u16, u64)>,
 }
 
 /// The arena and every robot's record, advanced one tick at a time.
@@ -107,6 +117,9 @@ impl World {
                         state: RobotState::RandomWalk,
                         report: Report { known: g.known, ..Report::default() },
                         tree: None,
+                        delivered: 0,
+                        misplaced: 0,
+                        distrusted: Vec::new(),
                     },
                     g.count as usize,
                 )
@@ -176,7 +189,10 @@ impl World {
     /// What robot `i` needs to know, sent with tick 0.
     pub fn setup_for(&self, i: usize) -> AgentSetup {
         let g = self.slots.get(i).and_then(|s| self.groups.get(s.group as usize));
-        self.scenario.agent_setup(g.map_or(Prior::Colours(Default::default()), |g| g.prior.clone()))
+        match g {
+            Some(g) => self.scenario.agent_setup(g.prior.clone(), g.conduct),
+            None => self.scenario.agent_setup(Prior::Colours(Default::default()), Conduct::Honest),
+        }
     }
 
     /// A radio message reached the world (it hears every cell). It counts only
@@ -236,6 +252,19 @@ impl World {
         }
     }
 
+    /// Robot `i` says it stopped believing these peers at `tick`: the first
+    /// time for each real peer is kept, at most `MAX_DISTRUSTED` of them.
+    fn take_distrust(&mut self, i: usize, tick: u64, peers: &[ikt_wire::RobotId]) {
+        let n = self.slots.len();
+        let list = &mut self.slots[i].distrusted;
+        for p in peers.iter().take(MAX_DISTRUSTED) {
+            let ok = (p.0 as usize) < n && p.0 as usize != i && !list.iter().any(|(q, _)| *q == p.0);
+            if ok && list.len() < MAX_DISTRUSTED {
+                list.push((p.0, tick));
+            }
+        }
+    }
+
     /// Keep robot `i`'s latest report; what only the world measures is not
     /// the robot's to report, so those fields are zeroed.
     pub fn take_report(&mut self, i: usize, r: Report) {
@@ -282,6 +311,9 @@ impl World {
                     self.take_report(i, **r);
                 }
                 self.slots[i].state = a.state;
+                if !a.distrusted.is_empty() {
+                    self.take_distrust(i, a.tick, &a.distrusted);
+                }
                 if alive {
                     if let Some(t) = a.pick {
                         picks.push((i, t));
@@ -307,7 +339,15 @@ impl World {
             self.phys.pick(i, t);
         }
         for i in places {
-            self.phys.place(i);
+            let carried = self.phys.carried_colour(i);
+            let r = &self.phys.robots[i];
+            let zone = self.phys.zone_at(r.x, r.y);
+            if self.phys.place(i).is_some() {
+                self.slots[i].delivered += 1;
+            } else if carried.is_some() && zone.is_some() && zone != carried {
+                self.slots[i].misplaced += 1;
+                self.own.wrong_deliveries += 1;
+            }
         }
         // Planned in parallel from where everyone stands.
         let phys = &self.phys;
@@ -426,6 +466,28 @@ impl World {
         area / cap
     }
 
+    fn group_slots<'a>(&'a self, g: &GroupPlan) -> impl Iterator<Item = &'a Slot> + 'a {
+        self.slots.iter().skip(g.first as usize).take(g.count as usize)
+    }
+
+    /// Every robot's distrust of a peer, by robot then peer.
+    fn distrust(&self) -> Vec<Distrust> {
+        let misleads = |p: u16| {
+            self.slots.get(p as usize).and_then(|s| self.groups.get(s.group as usize)).is_some_and(|g| g.conduct.misleads())
+        };
+        let mut v: Vec<Distrust> = self
+            .slots
+            .iter()
+            .enumerate()
+            .flat_map(|(i, s)| {
+                s.distrusted.iter().map(move |&(peer, tick)| Distrust { by: i as u16, peer, tick, misleading: false })
+            })
+            .collect();
+        v.iter_mut().for_each(|d| d.misleading = misleads(d.peer));
+        v.sort_by_key(|d| (d.by, d.peer));
+        v
+    }
+
     /// `summary.json` as of now.
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let t = self.totals();
@@ -459,8 +521,12 @@ impl World {
                     items: g.items.clone(),
                     knowledge_levels: l,
                     mean_level: mean_level(&l),
+                    conduct: g.conduct,
+                    delivered: self.group_slots(g).map(|s| s.delivered).sum(),
+                    wrong_deliveries: self.group_slots(g).map(|s| s.misplaced).sum(),
                 })
                 .collect(),
+            distrust: self.distrust(),
             dead_robots: dead,
             wall_seconds,
             ticks_per_second: if wall_seconds > 0.0 { self.tick as f64 / wall_seconds } else { 0.0 },

@@ -2,6 +2,7 @@
 //! (`ikt_bt::tree`, `Cond::doc` / `Act::doc`); here is how the agent does it.
 
 use super::*;
+use ikt_bt::knowledge::Buffered;
 use ikt_wire::counters::Source;
 
 pub(super) fn target_unknown(ctx: &Ctx<'_>) -> bool {
@@ -21,6 +22,7 @@ pub(super) fn update(ctx: &mut Ctx<'_>) -> Status {
         Some(item) => {
             if ctx.merge(&item) {
                 ctx.report.learned(Source::Query, 1);
+                ctx.learned_from(ctx.bb.answer_from, &item);
             }
             Status::Success
         }
@@ -42,10 +44,10 @@ pub(super) fn use_answer(ctx: &mut Ctx<'_>) -> Status {
 pub(super) fn eavesdrop(ctx: &mut Ctx<'_>) -> Status {
     let setup = ctx.setup;
     let items = std::mem::take(&mut ctx.bb.overheard);
-    for item in items {
+    for (from, item) in items {
         // Only what is news to this robot is worth remembering.
         if !ctx.kn.knows(&item.s_q) {
-            if ctx.buffer.add(item, ctx.bb.tick, setup.buffer_ttl) {
+            if ctx.buffer.add_from(item, Some(from), ctx.bb.tick, setup.buffer_ttl) {
                 ctx.bb.eavesdropped = true;
             } else {
                 ctx.report.add(1, |c| &mut c.rejected_knowledge); // the buffer is full
@@ -60,18 +62,34 @@ pub(super) fn eavesdrop(ctx: &mut Ctx<'_>) -> Status {
 }
 
 pub(super) fn eavesdrop_update(ctx: &mut Ctx<'_>) -> Status {
-    let o = ikt_bt::knowledge::eavesdrop_update(ctx.kn, ctx.buffer);
+    let (model, trust) = (&ctx.setup.model, &*ctx.trust);
+    let believe = |b: &Buffered| b.from.is_none_or(|f| trust.believes(model, f));
+    let mut merged = Vec::new();
+    let o = ikt_bt::knowledge::eavesdrop_update_judged(ctx.kn, ctx.buffer, believe, |b| {
+        merged.push((b.from, b.item.clone()))
+    });
     ctx.report.learned(Source::Eavesdrop, o.merged as u64);
     ctx.report.add(o.refused as u64, |c| &mut c.rejected_knowledge);
+    for (from, item) in merged {
+        ctx.learned_from(from, &item);
+    }
     o.status
 }
 
 pub(super) fn buffer_update(ctx: &mut Ctx<'_>) -> Status {
     match ctx.faced_unknown() {
         Some(c) => {
-            let o = ikt_bt::knowledge::buffer_update(ctx.kn, ctx.buffer, &s_q_for(c));
+            let (model, trust) = (&ctx.setup.model, &*ctx.trust);
+            let believe = |b: &Buffered| b.from.is_none_or(|f| trust.believes(model, f));
+            let mut merged = None;
+            let o = ikt_bt::knowledge::buffer_update_judged(ctx.kn, ctx.buffer, &s_q_for(c), believe, |b| {
+                merged = Some((b.from, b.item.clone()))
+            });
             ctx.report.learned(Source::Buffer, o.merged as u64);
             ctx.report.add(o.refused as u64, |c| &mut c.rejected_knowledge);
+            if let Some((from, item)) = merged {
+                ctx.learned_from(from, &item);
+            }
             o.status
         }
         None => Status::Failure,

@@ -41,6 +41,7 @@ pub(crate) struct Ctx<'a> {
     pub(crate) rng: &'a mut ChaCha8Rng,
     pub(crate) report: &'a mut Tracked,
     pub(crate) outgoing: &'a mut Vec<RadioBody>,
+    pub(crate) trust: &'a mut crate::trust::Trust,
     pub(crate) id: RobotId,
     /// Leaves evaluated this tick (the work bound the fuzz harnesses check).
     pub(crate) calls: u32,
@@ -81,6 +82,15 @@ impl Ctx<'_> {
                 false
             }
         }
+    }
+
+    /// Received knowledge from `from` is now merged: counted if it is
+    /// wrong, and its outcome watched (`model.trust`).
+    pub(crate) fn learned_from(&mut self, from: Option<RobotId>, item: &Item) {
+        if item.misdirects() {
+            self.report.add(1, |c| &mut c.wrong_updates);
+        }
+        self.trust.learned(&self.setup.model, from, item);
     }
 
     pub(crate) fn free(&self) -> bool {
