@@ -970,3 +970,28 @@ fn every_model_alternative_changes_a_built_run() {
         assert!(!changed.is_empty(), "model {name} gives the defaults' numbers under every modality");
     }
 }
+
+/// Liars mislead without trust, and every trust model changes a run built
+/// for it (scenarios/trust.toml: 2 liars among 20 robots).
+#[test]
+fn every_trust_model_changes_a_run_with_liars() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/trust.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let run = |trust: &str| {
+        let sets = [format!("model.trust={trust}"), "ticks=4000".into()];
+        let sc = Scenario::from_toml(&text, &sets).unwrap();
+        ikt_launch::inproc::run_mem(sc, &run_name("trust"), |_| {}).unwrap().summary
+    };
+    let none = run("none");
+    assert!(none.counters.wrong_updates > 0 && none.counters.wrong_deliveries > 0, "liars mislead");
+    assert!(none.distrust.is_empty() && none.counters.answers_disbelieved == 0);
+    let json = |s: &ikt_world::metrics::Summary| ikt_world::metrics::comparable(serde_json::to_value(s).unwrap());
+    for t in ["outcome", "reputation", "corroborate"] {
+        let s = run(t);
+        assert_ne!(json(&s), json(&none), "trust = {t} gives the numbers of no trust");
+        match t {
+            "corroborate" => assert!(s.counters.answers_disbelieved > 0, "{t}: nothing waited for corroboration"),
+            _ => assert!(s.distrust.iter().any(|d| d.misleading), "{t}: no liar was found out"),
+        }
+    }
+}

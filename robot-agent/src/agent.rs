@@ -847,13 +847,13 @@ impl Agent {
             }
         }
         if model.trust == TrustModel::Reputation && bb.overheard.len() > 1 {
-            // Of several answers for one s_q, the best-reputed sender's
-            // (the lowest id of equals: they come in sender order).
+            // Of several answers for one s_q, the best-reputed sender's; of
+            // equals the last, as the buffer keeps it without trust.
             let trust = &self.trust;
             let mut kept: Vec<(RobotId, Item)> = Vec::new();
             for (from, item) in std::mem::take(&mut bb.overheard) {
                 match kept.iter_mut().find(|(_, k)| k.s_q == item.s_q) {
-                    Some(k) if trust.reputation(from) > trust.reputation(k.0) => *k = (from, item),
+                    Some(k) if trust.reputation(from) >= trust.reputation(k.0) => *k = (from, item),
                     Some(_) => {}
                     None => kept.push((from, item)),
                 }
@@ -1150,6 +1150,67 @@ mod tests {
             assert_eq!(b.agent.report().counters.queries_repeated as usize, want - 1, "{mode:?}");
             assert!(b.agent.blackboard().query.is_some());
         }
+    }
+
+    #[test]
+    fn a_liar_answers_wrongly_a_spammer_answers_anything_a_silent_robot_nothing() {
+        use ikt_wire::trust::Conduct;
+        let answers = |robot_type, conduct| {
+            let mut b = Bench::new(5, AgentSetup { conduct, ..setup(robot_type, Modality::Qru, Model::default()) });
+            b.step(None);
+            b.hear(9, RadioBody::Query { s_q: red_s_q() });
+            let o = b.step(None);
+            o.radio
+                .into_iter()
+                .filter_map(|r| match r {
+                    RadioBody::Response { s_q, subtree, .. } => Item::from_wire(&s_q, &subtree).ok(),
+                    _ => None,
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(answers(RobotType::Multi, Conduct::Honest), vec![Item::for_colour(Colour::Red)]);
+        let lie = answers(RobotType::Multi, Conduct::Liar);
+        assert!(lie.len() == 1 && lie[0].misdirects() && lie[0].colour() == Some(Colour::Red), "{lie:?}");
+        assert!(answers(RobotType::Ignorant, Conduct::Liar).is_empty(), "a liar answers only what it knows");
+        let spam = answers(RobotType::Ignorant, Conduct::Spammer);
+        assert!(spam.len() == 1 && spam[0].misdirects(), "a spammer answers what it does not know");
+        assert!(answers(RobotType::Multi, Conduct::Silent).is_empty());
+    }
+
+    #[test]
+    fn outcome_trust_takes_back_what_a_liar_taught_and_asks_again() {
+        use ikt_wire::trust::{Conduct, TrustModel};
+        let model = Model { trust: TrustModel::Outcome, ..Model::default() };
+        let mut b = Bench::new(3, setup(RobotType::Ignorant, Modality::Qru, model));
+        b.step(None);
+        b.step(Some(RED)); // asks
+        let s_q = knowledge::s_q_text(&s_q_for(Colour::Red));
+        let lie = crate::trust::wrong_subtree(1, RobotId(8), &s_q_for(Colour::Red));
+        b.hear(8, RadioBody::Response { querier: RobotId(3), s_q, subtree: lie });
+        b.step(None);
+        assert!(b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))));
+        assert_eq!(b.agent.report().counters.wrong_updates, 1);
+        let _ = Conduct::Liar;
+        // It picks a red target up, and puts it down in the green zone.
+        let mut out = Outbox::new();
+        let sample = |tick, carrying, zone| {
+            encode(&SensorSample { carrying, zone, ..crate::fixtures::sample(tick, 1000.0, 1000.0, None) })
+        };
+        b.agent.on_sense(&sample(3, Some(Colour::Red), None), &mut out);
+        b.agent.bb.placed_last_tick = true;
+        b.agent.on_sense(&sample(4, None, Some(Colour::Green)), &mut out);
+        assert!(!b.agent.knowledge().is_some_and(|k| k.knows(&s_q_for(Colour::Red))), "taken back");
+        assert_eq!(b.agent.report().counters.reverted_updates, 1);
+        assert_eq!(b.agent.trust.distrusted(), &[(RobotId(8), 4)]);
+        let news: Vec<RobotId> = out
+            .iter()
+            .filter_map(|e| match e {
+                Effect::Publish(Key::Act(_), m) => m.payload().action().ok(),
+                _ => None,
+            })
+            .flat_map(|a| a.distrusted)
+            .collect();
+        assert_eq!(news, vec![RobotId(8)], "the world is told once");
     }
 
     #[test]
