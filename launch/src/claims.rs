@@ -57,11 +57,24 @@ pub enum Claim {
     Proposition1,
     /// n_u(EBU) ≤ n_u(EU).
     Proposition2,
+    // Beyond the paper: the trust study's own claims, written before its run.
+    /// Without trust, liars slow every modality.
+    LiarsSlowTheSwarm,
+    /// Without trust, eavesdropping spreads wrong knowledge further than querying.
+    EavesdroppingSpreadsWrongKnowledge,
+    /// Every trust model cuts the wrong updates at 10 % liars.
+    TrustCutsWrongUpdates,
+    /// Outcome verification keeps ≥ 90 % of the honest swarm's speed at 10 % liars.
+    OutcomeKeepsSpeedAtTenPercent,
+    /// With no liars, every trust model keeps ≥ 90 % of the speed without trust.
+    TrustFreeWithoutLiars,
+    /// Corroboration costs EU its speed advantage over QRU.
+    CorroborationCostsEuItsLead,
 }
 
 impl Claim {
     /// Every claim, in report order.
-    pub const ALL: [Claim; 24] = [
+    pub const ALL: [Claim; 30] = [
         Claim::QraSlowest,
         Claim::IndirectFasterThanQru,
         Claim::EuAheadOfEbu,
@@ -86,7 +99,26 @@ impl Claim {
         Claim::EuHigherLevelsThanEbu,
         Claim::Proposition1,
         Claim::Proposition2,
+        Claim::LiarsSlowTheSwarm,
+        Claim::EavesdroppingSpreadsWrongKnowledge,
+        Claim::TrustCutsWrongUpdates,
+        Claim::OutcomeKeepsSpeedAtTenPercent,
+        Claim::TrustFreeWithoutLiars,
+        Claim::CorroborationCostsEuItsLead,
     ];
+
+    /// A claim of this implementation's own studies, not of the paper.
+    pub fn beyond_the_paper(self) -> bool {
+        matches!(
+            self,
+            Claim::LiarsSlowTheSwarm
+                | Claim::EavesdroppingSpreadsWrongKnowledge
+                | Claim::TrustCutsWrongUpdates
+                | Claim::OutcomeKeepsSpeedAtTenPercent
+                | Claim::TrustFreeWithoutLiars
+                | Claim::CorroborationCostsEuItsLead
+        )
+    }
 
     /// The grid keys its test reads (a study that lists it must vary them).
     pub fn needs(self) -> &'static [GridKey] {
@@ -114,6 +146,12 @@ impl Claim {
             | Claim::BufferTotalUpdatesConstant
             | Claim::LongerTmSpeedsEbu
             | Claim::BufferLevelsUnchanged => &[BUFFER_TTL],
+            Claim::LiarsSlowTheSwarm
+            | Claim::EavesdroppingSpreadsWrongKnowledge
+            | Claim::TrustCutsWrongUpdates
+            | Claim::OutcomeKeepsSpeedAtTenPercent
+            | Claim::TrustFreeWithoutLiars
+            | Claim::CorroborationCostsEuItsLead => &[MODALITY, TRUST, LIARS],
         }
     }
 
@@ -144,6 +182,12 @@ impl Claim {
             Claim::EuHigherLevelsThanEbu => "EU's robots reach higher knowledge levels than EBU's",
             Claim::Proposition1 => "Proposition 1: n_q(QRA) > n_q(QRU) ≥ n_q(EU), n_q(EBU)",
             Claim::Proposition2 => "Proposition 2: n_u(EBU) ≤ n_u(EU)",
+            Claim::LiarsSlowTheSwarm => "Without trust, liars slow every modality",
+            Claim::EavesdroppingSpreadsWrongKnowledge => "Without trust, eavesdropping spreads wrong knowledge further than querying",
+            Claim::TrustCutsWrongUpdates => "Every trust model cuts the wrong updates at 10% liars",
+            Claim::OutcomeKeepsSpeedAtTenPercent => "Outcome verification keeps 90% of the honest swarm's speed at 10% liars",
+            Claim::TrustFreeWithoutLiars => "Without liars, every trust model keeps 90% of the speed of no trust",
+            Claim::CorroborationCostsEuItsLead => "Corroboration costs EU its speed advantage over QRU",
         }
     }
 
@@ -174,6 +218,12 @@ impl Claim {
             Claim::EuHigherLevelsThanEbu => "Also, the relatively higher knowledge levels in EU are due to the frequent and immediate knowledge updates obtained through eavesdropping compared to EBU.",
             Claim::Proposition1 => "In an MRS group of size P, the number of cumulative queries is greater in direct transfer modalities than in indirect transfer modalities. (n_q(G_QRA/QRU) ≥ n_q(G_EU/EBU); tested here also: n_q(QRA) > n_q(QRU))",
             Claim::Proposition2 => "In an indirect knowledge transfer, the number of updates in eavesdrop-buffer-update is never greater than that of the eavesdrop-update modality.",
+            Claim::LiarsSlowTheSwarm => "Beyond the paper, written before the run: with no trust model, a swarm with 20% liars collects more slowly than one with none, under QRU, EU and EBU.",
+            Claim::EavesdroppingSpreadsWrongKnowledge => "Beyond the paper, written before the run: with no trust model and liars present, EU and EBU robots merge more wrong subtrees than QRU robots (a robot that learns every answer in range also learns every wrong one).",
+            Claim::TrustCutsWrongUpdates => "Beyond the paper, written before the run: at 10% liars, each of outcome, reputation and corroborate makes fewer wrong updates than no trust model, under every modality.",
+            Claim::OutcomeKeepsSpeedAtTenPercent => "Beyond the paper, written before the run: with outcome verification, a swarm with 10% liars keeps at least 90% of the speed of a swarm with no liars and no trust model.",
+            Claim::TrustFreeWithoutLiars => "Beyond the paper, written before the run: with no liars, each trust model keeps at least 90% of the speed of no trust model (a trust model costs little when no one lies).",
+            Claim::CorroborationCostsEuItsLead => "Beyond the paper, written before the run: with no liars, EU collects faster than QRU without trust, and no faster than QRU under corroboration (waiting for a second sender takes away what eavesdropping gains).",
         }
     }
 
@@ -206,6 +256,12 @@ impl Claim {
             Claim::BufferLevelsUnchanged => "§5.4 ¶4",
             Claim::Proposition1 => "Proposition 1 (§3), validated in §5.1 ¶3",
             Claim::Proposition2 => "Proposition 2 (§3), validated in §5.2 ¶6; §6 ¶1-2",
+            Claim::LiarsSlowTheSwarm
+            | Claim::EavesdroppingSpreadsWrongKnowledge
+            | Claim::TrustCutsWrongUpdates
+            | Claim::OutcomeKeepsSpeedAtTenPercent
+            | Claim::TrustFreeWithoutLiars
+            | Claim::CorroborationCostsEuItsLead => "beyond the paper (§6: \"we plan to investigate the effect of trust\")",
         }
     }
 }

@@ -29,7 +29,7 @@
 
 pub use crate::claims::Claim;
 use crate::stats::{estimate, holm, lack_of_fit, slope_test, spearman, Diff, Estimate};
-use crate::study::key::{BUFFER_TTL, COMM_RANGE, MODALITY, MODEL, TARGETS_EACH};
+use crate::study::key::{BUFFER_TTL, COMM_RANGE, LIARS, MODALITY, MODEL, TARGETS_EACH, TRUST};
 use crate::study::metric::*;
 use crate::study::{GridKey, Metric};
 use crate::study::{Point, StudyResult};
@@ -524,6 +524,52 @@ fn is(p: &Point, k: GridKey, v: &str) -> bool {
     p.get(k).is_none_or(|x| x == v)
 }
 
+/// The point with these grid values (`a`) against the one with `b`, for
+/// metric `m`, under each modality the study has (the other keys as given).
+fn versus(r: &StudyResult, m: Metric, a: &[(GridKey, &str)], b: &[(GridKey, &str)], assert: Assert, out: &mut Vec<Test>) {
+    let mut mods: Vec<&str> = r.points.iter().filter_map(|p| p.get(MODALITY.name())).collect();
+    mods.sort_unstable();
+    mods.dedup();
+    let short = |k: GridKey| match k {
+        LIARS => "liars",
+        TRUST => "trust",
+        _ => k.name(),
+    };
+    let desc = |v: &[(GridKey, &str)]| v.iter().map(|(k, x)| format!("{}={x}", short(*k))).collect::<Vec<_>>().join(" ");
+    for mo in mods {
+        let find = |v: &[(GridKey, &str)]| {
+            let mut want: Vec<(&str, &str)> = v.iter().map(|(k, x)| (k.name(), *x)).collect();
+            want.push((MODALITY.name(), mo));
+            r.find(&want)
+        };
+        let (Some(pa), Some(pb)) = (find(a), find(b)) else { continue };
+        let (d, xa, xb) = compare(r, pa, m, pb, m);
+        let shown = format!("{} · {}", e(estimate(&xa)), e(estimate(&xb)));
+        let op = match assert {
+            Assert::Greater => ">",
+            Assert::AtLeast => "≥",
+            _ => "≈",
+        };
+        let margin = if assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
+        let label = format!("{m}: {} {op} {}", desc(a), desc(b));
+        out.push(Test::of_diff(format!("modality={mo}"), label, assert, d, margin, shown));
+    }
+}
+
+/// The liar counts a study has above 0.
+fn liar_counts(r: &StudyResult) -> Vec<String> {
+    let mut v: Vec<String> =
+        r.points.iter().filter_map(|p| p.get(LIARS.name())).filter(|x| *x != "0").map(String::from).collect();
+    v.sort_by_key(|x| x.parse::<u32>().unwrap_or(0));
+    v.dedup();
+    v
+}
+
+const TRUST_TEXT: &str = "Beyond the paper: a claim of this implementation's trust study, written before its run. \
+Wrong updates: merged subtrees that take their colour to another colour's zone, whoever sent them. \
+Speed: targets collected averaged over the ticks of the run. Liars are 0, 2, 4 or 8 of the 40 robots (0, 5, 10, 20%), \
+ignorant at the start like the robots they replace.";
+
 /// The comparisons one claim makes on one study's results.
 pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
     use Assert::*;
@@ -637,6 +683,42 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
         Claim::EuHigherLevelsThanEbu => {
             level_modalities(r, &[("EU", "EBU")], &mut t);
             LEVELS_TEXT
+        }
+        Claim::LiarsSlowTheSwarm => {
+            if let Some(most) = liar_counts(r).last() {
+                versus(r, SPEED, &[(TRUST, "none"), (LIARS, "0")], &[(TRUST, "none"), (LIARS, most)], Greater, &mut t);
+            }
+            TRUST_TEXT
+        }
+        Claim::EavesdroppingSpreadsWrongKnowledge => {
+            for n in liar_counts(r) {
+                let keep = |p: &Point| is(p, TRUST, "none") && p.get(LIARS.name()) == Some(n.as_str());
+                modalities(r, WRONG_UPDATES, &[("EU", "QRU", Greater), ("EBU", "QRU", Greater)], keep, &mut t);
+            }
+            TRUST_TEXT
+        }
+        Claim::TrustCutsWrongUpdates => {
+            for model in ["outcome", "reputation", "corroborate"] {
+                versus(r, WRONG_UPDATES, &[(TRUST, "none"), (LIARS, "4")], &[(TRUST, model), (LIARS, "4")], Greater, &mut t);
+            }
+            TRUST_TEXT
+        }
+        Claim::OutcomeKeepsSpeedAtTenPercent => {
+            versus(r, SPEED, &[(TRUST, "outcome"), (LIARS, "4")], &[(TRUST, "none"), (LIARS, "0")], AtLeast, &mut t);
+            TRUST_TEXT
+        }
+        Claim::TrustFreeWithoutLiars => {
+            for model in ["outcome", "reputation", "corroborate"] {
+                versus(r, SPEED, &[(TRUST, model), (LIARS, "0")], &[(TRUST, "none"), (LIARS, "0")], AtLeast, &mut t);
+            }
+            TRUST_TEXT
+        }
+        Claim::CorroborationCostsEuItsLead => {
+            for (model, assert) in [("none", Greater), ("corroborate", Same)] {
+                let keep = |p: &Point| is(p, TRUST, model) && is(p, LIARS, "0");
+                modalities(r, SPEED, &[("EU", "QRU", assert)], keep, &mut t);
+            }
+            TRUST_TEXT
         }
         Claim::Proposition1 => {
             let pairs = [

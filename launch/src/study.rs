@@ -179,8 +179,11 @@ pub mod metric {
     pub const EFFECTIVE_QUERIES: Metric = Metric("effective_queries");
     /// Updates from queries over all updates.
     pub const SHARE_QUERY: Metric = Metric("share_query");
+    /// Merged subtrees that send their colour to another zone.
+    pub const WRONG_UPDATES: Metric = Metric("wrong_updates");
     /// Every one of them.
-    pub const ALL: [Metric; 9] = [
+    pub const ALL: [Metric; 10] = [
+        WRONG_UPDATES,
         SPEED,
         EQ_PERCENT,
         UPDATES_TOTAL,
@@ -223,6 +226,10 @@ pub mod key {
     pub const TARGETS_EACH: GridKey = GridKey("targets.each");
     /// A sensitivity study's variant.
     pub const MODEL: GridKey = GridKey("model");
+    /// The trust model.
+    pub const TRUST: GridKey = GridKey("model.trust");
+    /// How many robots lie (the trust study's liar group).
+    pub const LIARS: GridKey = GridKey("robots.group.liars.count");
 }
 
 /// The `timeseries.csv` column a time-series plot's `y` names.
@@ -395,7 +402,7 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-const DERIVED: [Derived; 11] = [
+const DERIVED: [Derived; 14] = [
     // A trial that did not collect every target is counted at its cap.
     Derived {
         name: "collection_ticks",
@@ -475,6 +482,32 @@ const DERIVED: [Derived; 11] = [
         from: "`updates.query` / `updates.total`",
         column: "",
         get: |s| ratio(s.counters.updates_query as f64, s.counters.updates_total as f64),
+    },
+    // The trust study's: what honest robots delivered, and whom they stopped believing.
+    Derived {
+        name: "honest_delivered",
+        label: "targets delivered by honest robots",
+        from: "`groups[].delivered` of the groups without a `conduct`",
+        column: "",
+        get: |s| s.groups.iter().filter(|g| !g.conduct.misleads()).map(|g| g.delivered as f64).sum(),
+    },
+    Derived {
+        name: "liars_found",
+        label: "robots that stopped believing a misleading robot",
+        from: "`distrust[]` with `misleading`, distinct `by`",
+        column: "",
+        get: |s| {
+            let mut by: Vec<u16> = s.distrust.iter().filter(|d| d.misleading).map(|d| d.by).collect();
+            by.dedup();
+            by.len() as f64
+        },
+    },
+    Derived {
+        name: "false_accusations",
+        label: "times a robot stopped believing an honest one",
+        from: "`distrust[]` without `misleading`",
+        column: "",
+        get: |s| s.distrust.iter().filter(|d| !d.misleading).count() as f64,
     },
 ];
 

@@ -112,6 +112,10 @@ pub struct Group {
     /// How its robots answer queries (honest unless said).
     #[serde(default, skip_serializing_if = "is_honest")]
     pub conduct: Conduct,
+    /// Its robots are taken from this built-in type's count (so a study
+    /// can turn a share of the swarm into liars and keep its size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instead_of: Option<RobotType>,
 }
 
 fn is_honest(c: &Conduct) -> bool {
@@ -339,15 +343,12 @@ fn err(key: &str, reason: impl Into<String>) -> ScenarioError {
 impl Robots {
     /// All robots.
     pub fn total(&self) -> usize {
-        [self.ignorant, self.multi, self.red, self.green, self.yellow, self.blue]
-            .iter()
-            .map(|n| *n as usize)
-            .sum::<usize>()
+        self.of_types().iter().map(|(_, n)| *n as usize).sum::<usize>()
             + self.group.iter().map(|g| g.count as usize).sum::<usize>()
     }
 
-    /// Robots per built-in type, in id order.
-    pub fn of_types(&self) -> [(RobotType, u16); 6] {
+    /// The counts as given, before groups take their robots.
+    fn of_types_given(&self) -> [(RobotType, u16); 6] {
         [
             (RobotType::Ignorant, self.ignorant),
             (RobotType::Multi, self.multi),
@@ -356,6 +357,16 @@ impl Robots {
             (RobotType::Yellow, self.yellow),
             (RobotType::Blue, self.blue),
         ]
+    }
+
+    /// The robots of groups taken from type `t` (`instead_of`).
+    fn taken_from(&self, t: RobotType) -> usize {
+        self.group.iter().filter(|g| g.instead_of == Some(t)).map(|g| g.count as usize).sum()
+    }
+
+    /// Robots per built-in type, in id order.
+    pub fn of_types(&self) -> [(RobotType, u16); 6] {
+        self.of_types_given().map(|(t, n)| (t, n.saturating_sub(self.taken_from(t).min(u16::MAX as usize) as u16)))
     }
 }
 
@@ -683,8 +694,14 @@ impl Scenario {
             if self.robots.group[..i].iter().any(|o| o.name == g.name) {
                 return Err(err(&k("name"), format!("a second group named {:?}", g.name)));
             }
-            if g.count == 0 {
-                return Err(err(&k("count"), "a group needs at least one robot"));
+            if let Some(t) = g.instead_of {
+                let had = self.robots.of_types_given().iter().find(|(x, _)| *x == t).map_or(0, |x| x.1 as usize);
+                if self.robots.taken_from(t) > had {
+                    return Err(err(
+                        &k("instead_of"),
+                        format!("groups take {} robots from `robots.{}`, which has {had}", self.robots.taken_from(t), t.name()),
+                    ));
+                }
             }
             if let Some(c) = &g.colours {
                 if g.tree.is_some() || g.stringbt.is_some() {
@@ -946,7 +963,12 @@ mod tests {
         assert_eq!(s.robots.group[0].colours, Some(vec![Colour::Blue]));
         assert_eq!(key_of(&text, &["robots.group.c.count=2"]).key, "robots.group.c");
         assert_eq!(key_of(&text, &["robots.group.b=2"]).key, "robots.group.b");
-        assert_eq!(key_of(&text, &["robots.group.b.count=0"]).key, "robots.group[1].count");
+        assert_eq!(key_of(&text, &["robots.group.b.instead_of=\"red\""]).key, "robots.group[1].instead_of");
+        // A group may be empty (a sweep's zero), and may take its robots from a type.
+        let s = Scenario::from_toml(&text, &["robots.group.b.count=0".into(), "robots.group.a.instead_of=\"ignorant\"".into()])
+            .unwrap();
+        assert_eq!((s.robots.total(), s.robots.of_types()[0].1), (4, 2));
+        assert_eq!(s.groups().iter().map(|g| (g.first, g.count)).collect::<Vec<_>>(), [(0, 2), (2, 1), (3, 1), (4, 0)]);
     }
 
     #[test]
@@ -961,7 +983,7 @@ mod tests {
         for (body, key, says) in [
             ("name = \"Bad Name\"\ncount = 1\ncolours = []", "robots.group[0].name", "a-z"),
             ("name = \"multi\"\ncount = 1\ncolours = []", "robots.group[0].name", "built-in"),
-            ("name = \"a\"\ncount = 0\ncolours = []", "robots.group[0].count", "at least one"),
+            ("name = \"a\"\ncount = 4\ncolours = []\ninstead_of = \"ignorant\"", "robots.group[0].instead_of", "which has 3"),
             ("name = \"a\"\ncount = 1", "robots.group[0].name", "either"),
             ("name = \"a\"\ncount = 1\ncolours = [\"red\", \"red\"]", "robots.group[0].colours", "twice"),
             ("name = \"a\"\ncount = 1\ncolours = [\"red\"]\nstringbt = \"x\"", "robots.group[0].colours", "not both"),
