@@ -24,6 +24,11 @@ PNG=target/07_python.png
 rm -f "$PNG"
 "$PYVENV/bin/python" examples/07_python.py --out "$PNG" | sed 's/^/  07_python: /'
 [ -s "$PNG" ] || { echo "examples: 07 wrote no PNG"; exit 1; }
+# 08: speed against the share of liars, from Python.
+PNG=target/08_trust.png
+rm -f "$PNG"
+"$PYVENV/bin/python" examples/08_trust.py --out "$PNG" | tail -3 | sed 's/^/  08_trust: /'
+[ -s "$PNG" ] || { echo "examples: 08 wrote no PNG"; exit 1; }
 
 # 02: the Python telemetry reader against a real run.
 VENV=${IKT_PY_VENV:-target/py-zenoh}
@@ -32,7 +37,7 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import zenoh" 2>/dev/
   install /tmp/ikt-pip-zenoh.log sh -c "python3 -m venv '$VENV' && '$VENV/bin/pip' install -q -r examples/02_requirements.txt" || true
 fi
 if ! "$VENV/bin/python" -c "import zenoh" 2>/dev/null; then
-  echo "examples: 6 passed, 1 skipped"
+  echo "examples: 7 passed, 1 skipped"
   skip "  02_telemetry" "the Python zenoh client could not be installed from PyPI"
 fi
 OUT=$(mktemp -d)
@@ -50,4 +55,4 @@ head -3 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
 tail -1 "$OUT/frames.txt" | sed 's/^/  02_telemetry: /'
 grep -q "run finished" "$OUT/frames.txt" || { echo "examples: 02 saw no end of run"; exit 1; }
 [ "$(grep -c '^tick ' "$OUT/frames.txt")" -ge 100 ] || { echo "examples: 02 saw too few frames"; exit 1; }
-echo "examples: 7 passed"
+echo "examples: 8 passed"

@@ -137,7 +137,10 @@ fn reply(
     // move (ignored: the first one in counts), one for the next tick, and
     // bytes that are no action.
     // It announces more than it sent: the world expects only what arrived.
-    t.publish(Key::Act(ME), encode(&Action { radio_sent: n + 7, ..still.clone() }));
+    // And it says it stopped believing 300 robots (itself, robots that do
+    // not exist, each of them again every tick): kept at most once per real peer.
+    let distrusted = (0..300).map(RobotId).chain([RobotId(u16::MAX)]).collect();
+    t.publish(Key::Act(ME), encode(&Action { radio_sent: n + 7, distrusted, ..still.clone() }));
     let moving = Action { motion: Motion::Heading(1.0), pick: Some(0), place: true, ..still.clone() };
     t.publish(Key::Act(ME), encode(&moving));
     // (Still, since it may arrive after the world moved on and count for
@@ -300,8 +303,15 @@ fn a_hostile_robot_with_a_valid_certificate_changes_no_one_elses_numbers() {
     assert_eq!(h["missing_radio"], 0, "no one waited for radio that never came");
     assert!(silent.summary["queries"].as_u64().unwrap() > 0, "a run in which robots talk");
 
+    let d = h["distrust"].as_array().expect("its distrust is kept");
+    let peers: Vec<u64> = d.iter().map(|x| x["peer"].as_u64().unwrap()).collect();
+    assert_eq!(peers, (1..10).collect::<Vec<u64>>(), "each real peer once, never itself: {d:?}");
+    assert!(d.iter().all(|x| x["by"] == 0), "only robot 0 said so");
+
     // Everyone else's numbers are those of the silent run.
-    assert_eq!(without_traffic(hostile.summary.clone()), without_traffic(silent.summary.clone()));
+    let mut h = hostile.summary.clone();
+    h.as_object_mut().map(|o| o.remove("distrust"));
+    assert_eq!(without_traffic(h), without_traffic(silent.summary.clone()));
     assert_eq!(hostile.trees, silent.trees, "every tree is the same");
     assert_eq!(hostile.header, silent.header);
     let skip: Vec<usize> =

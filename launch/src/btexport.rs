@@ -43,6 +43,20 @@ pub struct ExportArgs {
     /// BehaviorTree.CPP v4 TreeNodesModel (load it in Groot2, draw, save, `ikt bt import`)
     #[arg(long)]
     pub palette: bool,
+    /// Print instead what a liar (`conduct = "liar"`) answers a query for
+    /// this colour with: the item it sends, as the asker would merge it
+    #[arg(long, value_parser = parse_colour)]
+    pub lie: Option<ikt_wire::Colour>,
+    /// With `--lie`: the run's seed and the liar's id (what it sends depends on both)
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// With `--lie`: the liar's id
+    #[arg(long, default_value_t = 0)]
+    pub robot: u16,
+}
+
+fn parse_colour(s: &str) -> Result<ikt_wire::Colour, String> {
+    ikt_wire::Colour::from_name(s).ok_or_else(|| format!("{s:?} is not a colour (red, green, yellow, blue)"))
 }
 
 fn parse_type(s: &str) -> Result<RobotType, String> {
@@ -57,6 +71,13 @@ fn parse_modality(s: &str) -> Result<Modality, String> {
 pub fn export(a: &ExportArgs) -> Result<String, String> {
     if a.palette {
         return Ok(export::palette());
+    }
+    if let Some(c) = a.lie {
+        let s_q = ikt_bt::knowledge::s_q_for(c);
+        let t_ka = ikt_agent::trust::wrong_subtree(a.seed, ikt_wire::RobotId(a.robot), &s_q);
+        let item = ikt_bt::knowledge::Item::from_wire(&ikt_bt::knowledge::s_q_text(&s_q), &t_ka)
+            .map_err(|e| format!("a liar's answer failed the checks: {e}"))?;
+        return Ok(render(&item.tree(), a.format, &format!("lie_{}", c.name())));
     }
     let (text, name) = match &a.tree {
         Some(t) => {

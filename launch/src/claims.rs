@@ -183,9 +183,13 @@ impl Claim {
             Claim::Proposition1 => "Proposition 1: n_q(QRA) > n_q(QRU) ≥ n_q(EU), n_q(EBU)",
             Claim::Proposition2 => "Proposition 2: n_u(EBU) ≤ n_u(EU)",
             Claim::LiarsSlowTheSwarm => "Without trust, liars slow every modality",
-            Claim::EavesdroppingSpreadsWrongKnowledge => "Without trust, eavesdropping spreads wrong knowledge further than querying",
+            Claim::EavesdroppingSpreadsWrongKnowledge => {
+                "Without trust, eavesdropping spreads wrong knowledge further than querying"
+            }
             Claim::TrustCutsWrongUpdates => "Every trust model cuts the wrong updates at 10% liars",
-            Claim::OutcomeKeepsSpeedAtTenPercent => "Outcome verification keeps 90% of the honest swarm's speed at 10% liars",
+            Claim::OutcomeKeepsSpeedAtTenPercent => {
+                "Outcome verification keeps 90% of the honest swarm's speed at 10% liars"
+            }
             Claim::TrustFreeWithoutLiars => "Without liars, every trust model keeps 90% of the speed of no trust",
             Claim::CorroborationCostsEuItsLead => "Corroboration costs EU its speed advantage over QRU",
         }
@@ -261,7 +265,9 @@ impl Claim {
             | Claim::TrustCutsWrongUpdates
             | Claim::OutcomeKeepsSpeedAtTenPercent
             | Claim::TrustFreeWithoutLiars
-            | Claim::CorroborationCostsEuItsLead => "beyond the paper (§6: \"we plan to investigate the effect of trust\")",
+            | Claim::CorroborationCostsEuItsLead => {
+                "beyond the paper (§6: \"we plan to investigate the effect of trust\")"
+            }
         }
     }
 }

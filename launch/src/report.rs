@@ -526,7 +526,14 @@ fn is(p: &Point, k: GridKey, v: &str) -> bool {
 
 /// The point with these grid values (`a`) against the one with `b`, for
 /// metric `m`, under each modality the study has (the other keys as given).
-fn versus(r: &StudyResult, m: Metric, a: &[(GridKey, &str)], b: &[(GridKey, &str)], assert: Assert, out: &mut Vec<Test>) {
+fn versus(
+    r: &StudyResult,
+    m: Metric,
+    a: &[(GridKey, &str)],
+    b: &[(GridKey, &str)],
+    assert: Assert,
+    out: &mut Vec<Test>,
+) {
     let mut mods: Vec<&str> = r.points.iter().filter_map(|p| p.get(MODALITY.name())).collect();
     mods.sort_unstable();
     mods.dedup();
@@ -535,7 +542,8 @@ fn versus(r: &StudyResult, m: Metric, a: &[(GridKey, &str)], b: &[(GridKey, &str
         TRUST => "trust",
         _ => k.name(),
     };
-    let desc = |v: &[(GridKey, &str)]| v.iter().map(|(k, x)| format!("{}={x}", short(*k))).collect::<Vec<_>>().join(" ");
+    let desc =
+        |v: &[(GridKey, &str)]| v.iter().map(|(k, x)| format!("{}={x}", short(*k))).collect::<Vec<_>>().join(" ");
     for mo in mods {
         let find = |v: &[(GridKey, &str)]| {
             let mut want: Vec<(&str, &str)> = v.iter().map(|(k, x)| (k.name(), *x)).collect();
@@ -699,7 +707,14 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
         }
         Claim::TrustCutsWrongUpdates => {
             for model in ["outcome", "reputation", "corroborate"] {
-                versus(r, WRONG_UPDATES, &[(TRUST, "none"), (LIARS, "4")], &[(TRUST, model), (LIARS, "4")], Greater, &mut t);
+                versus(
+                    r,
+                    WRONG_UPDATES,
+                    &[(TRUST, "none"), (LIARS, "4")],
+                    &[(TRUST, model), (LIARS, "4")],
+                    Greater,
+                    &mut t,
+                );
             }
             TRUST_TEXT
         }

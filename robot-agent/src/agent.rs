@@ -17,11 +17,11 @@ use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
 use ikt_wire::keys::{Key, Pattern, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
-use ikt_wire::trust::TrustModel;
 use ikt_wire::msg::{
     Action, AgentCheckpoint, AgentSetup, Motion, Radio, RadioBody, Report, Restore, RobotState, SensorSample,
     SetupError, SetupField, MAX_RADIO_PER_TICK, MAX_TICK,
 };
+use ikt_wire::trust::TrustModel;
 use ikt_wire::RobotId;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -1068,8 +1068,12 @@ mod tests {
 
     #[test]
     fn a_robot_restored_from_its_part_of_a_checkpoint_steps_as_the_original() {
-        for modality in Modality::ALL {
-            let s = setup(RobotType::Ignorant, modality, Model::default());
+        // Under corroboration too: what the trust model remembers is kept.
+        let corroborate = Model { trust: ikt_wire::trust::TrustModel::Corroborate, ..Model::default() };
+        for (modality, model) in
+            Modality::ALL.into_iter().map(|m| (m, Model::default())).chain([(Modality::Eu, corroborate)])
+        {
+            let s = setup(RobotType::Ignorant, modality, model);
             let mut a = Bench::new(5, s.clone());
             let mut saved = None;
             let mut original = Vec::new();

@@ -239,7 +239,19 @@ mod tests {
             (any::<u32>(), proptest::option::of(saved()), proptest::collection::vec(robot(), 0..3)),
         )
             .prop_map(
-                |(tick, motion, pick, place, radio_sent, state, c, k, tree, with_report, (epoch, saved, distrusted))| {
+                |(
+                    tick,
+                    motion,
+                    pick,
+                    place,
+                    radio_sent,
+                    state,
+                    c,
+                    k,
+                    tree,
+                    with_report,
+                    (epoch, saved, distrusted),
+                )| {
                     let mut counters = Counters::default();
                     for (e, v) in Counters::ALL.iter().zip(c) {
                         (e.set)(&mut counters, v);

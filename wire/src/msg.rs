@@ -302,7 +302,10 @@ impl AgentSetup {
             return bad(F::Model, format!("trust_bound {} ticks, 1 to {MAX_TIMER_TICKS}", m.trust_bound));
         }
         if m.trust_threshold > 100 || m.corroborate == 0 {
-            return bad(F::Model, format!("trust_threshold {} (0-100), corroborate {} (at least 1)", m.trust_threshold, m.corroborate));
+            return bad(
+                F::Model,
+                format!("trust_threshold {} (0-100), corroborate {} (at least 1)", m.trust_threshold, m.corroborate),
+            );
         }
         let [lo, hi] = self.walk_hold;
         if lo > hi {
@@ -586,6 +589,9 @@ pub struct GroupView {
     pub first: u16,
     /// How many robots.
     pub count: u16,
+    /// How its robots answer queries.
+    #[serde(default)]
+    pub conduct: crate::trust::Conduct,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -619,6 +625,9 @@ pub struct RobotView {
     /// Its group: an index into the frame's `groups`.
     #[serde(default)]
     pub group: u16,
+    /// The peers it has stopped believing (`model.trust`), by id.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub distrusts: Vec<u16>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

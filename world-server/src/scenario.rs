@@ -5,8 +5,8 @@
 use ikt_bt::group::{self, Format};
 use ikt_bt::knowledge::Item;
 use ikt_wire::model::Model;
-use ikt_wire::trust::Conduct;
 use ikt_wire::msg::{AgentSetup, Prior, PriorItem, SetupField, Zone, MAX_TICK};
+use ikt_wire::trust::Conduct;
 use ikt_wire::types::ColourSet;
 use ikt_wire::{Colour, Modality, RobotType};
 use serde::{Deserialize, Serialize};
@@ -484,11 +484,10 @@ impl Scenario {
     /// left out, which `validate` refuses.
     pub fn groups(&self) -> Vec<GroupPlan> {
         // (name, count, items, told as colours rather than as items)
-        let types =
-            self.robots.of_types().into_iter().filter(|(_, n)| *n > 0).map(|(t, n)| {
-                let items = t.prior_knowledge().iter().map(Item::for_colour).collect();
-                (t.name().to_string(), n, items, true, Conduct::Honest)
-            });
+        let types = self.robots.of_types().into_iter().filter(|(_, n)| *n > 0).map(|(t, n)| {
+            let items = t.prior_knowledge().iter().map(Item::for_colour).collect();
+            (t.name().to_string(), n, items, true, Conduct::Honest)
+        });
         let own = self
             .robots
             .group
@@ -594,7 +593,10 @@ impl Scenario {
             return Err(err("model.trust_bound", "must be at least 1 tick"));
         }
         if self.model.trust_threshold > 100 {
-            return Err(err("model.trust_threshold", format!("a percentage, 0-100, got {}", self.model.trust_threshold)));
+            return Err(err(
+                "model.trust_threshold",
+                format!("a percentage, 0-100, got {}", self.model.trust_threshold),
+            ));
         }
         if self.model.corroborate == 0 {
             return Err(err("model.corroborate", "at least 1 sender"));
@@ -699,7 +701,11 @@ impl Scenario {
                 if self.robots.taken_from(t) > had {
                     return Err(err(
                         &k("instead_of"),
-                        format!("groups take {} robots from `robots.{}`, which has {had}", self.robots.taken_from(t), t.name()),
+                        format!(
+                            "groups take {} robots from `robots.{}`, which has {had}",
+                            self.robots.taken_from(t),
+                            t.name()
+                        ),
                     ));
                 }
             }
@@ -965,8 +971,11 @@ mod tests {
         assert_eq!(key_of(&text, &["robots.group.b=2"]).key, "robots.group.b");
         assert_eq!(key_of(&text, &["robots.group.b.instead_of=\"red\""]).key, "robots.group[1].instead_of");
         // A group may be empty (a sweep's zero), and may take its robots from a type.
-        let s = Scenario::from_toml(&text, &["robots.group.b.count=0".into(), "robots.group.a.instead_of=\"ignorant\"".into()])
-            .unwrap();
+        let s = Scenario::from_toml(
+            &text,
+            &["robots.group.b.count=0".into(), "robots.group.a.instead_of=\"ignorant\"".into()],
+        )
+        .unwrap();
         assert_eq!((s.robots.total(), s.robots.of_types()[0].1), (4, 2));
         assert_eq!(s.groups().iter().map(|g| (g.first, g.count)).collect::<Vec<_>>(), [(0, 2), (2, 1), (3, 1), (4, 0)]);
     }
@@ -983,7 +992,11 @@ mod tests {
         for (body, key, says) in [
             ("name = \"Bad Name\"\ncount = 1\ncolours = []", "robots.group[0].name", "a-z"),
             ("name = \"multi\"\ncount = 1\ncolours = []", "robots.group[0].name", "built-in"),
-            ("name = \"a\"\ncount = 4\ncolours = []\ninstead_of = \"ignorant\"", "robots.group[0].instead_of", "which has 3"),
+            (
+                "name = \"a\"\ncount = 4\ncolours = []\ninstead_of = \"ignorant\"",
+                "robots.group[0].instead_of",
+                "which has 3",
+            ),
             ("name = \"a\"\ncount = 1", "robots.group[0].name", "either"),
             ("name = \"a\"\ncount = 1\ncolours = [\"red\", \"red\"]", "robots.group[0].colours", "twice"),
             ("name = \"a\"\ncount = 1\ncolours = [\"red\"]\nstringbt = \"x\"", "robots.group[0].colours", "not both"),

@@ -12,12 +12,12 @@ use ikt_wire::codec::decode;
 use ikt_wire::counters::Counters;
 use ikt_wire::keys::{Key, RadioKind};
 use ikt_wire::model::MotionRule;
-use ikt_wire::trust::{Conduct, MAX_DISTRUSTED};
 use ikt_wire::msg::Prior;
 use ikt_wire::msg::{
     Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
     Telemetry, MAX_RADIO_PER_TICK,
 };
+use ikt_wire::trust::{Conduct, MAX_DISTRUSTED};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::borrow::Borrow;
@@ -473,7 +473,10 @@ impl World {
     /// Every robot's distrust of a peer, by robot then peer.
     fn distrust(&self) -> Vec<Distrust> {
         let misleads = |p: u16| {
-            self.slots.get(p as usize).and_then(|s| self.groups.get(s.group as usize)).is_some_and(|g| g.conduct.misleads())
+            self.slots
+                .get(p as usize)
+                .and_then(|s| self.groups.get(s.group as usize))
+                .is_some_and(|g| g.conduct.misleads())
         };
         let mut v: Vec<Distrust> = self
             .slots
@@ -575,6 +578,7 @@ impl World {
                     known: s.report.known.iter().collect(),
                     alive: s.alive,
                     group: s.group,
+                    distrusts: s.distrusted.iter().map(|d| d.0).collect(),
                 })
                 .collect(),
             targets: self
@@ -589,7 +593,12 @@ impl World {
             groups: self
                 .groups
                 .iter()
-                .map(|g| ikt_wire::msg::GroupView { name: g.name.clone(), first: g.first, count: g.count })
+                .map(|g| ikt_wire::msg::GroupView {
+                    name: g.name.clone(),
+                    first: g.first,
+                    count: g.count,
+                    conduct: g.conduct,
+                })
                 .collect(),
         }
     }
