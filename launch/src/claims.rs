@@ -29,7 +29,7 @@ pub enum Claim {
     BufferUpdatesGrowWithRange,
     /// Updates grow linearly with opportunities.
     UpdatesLinearInOpportunities,
-    /// About half of EU's updates come from queries.
+    /// About half of EU's (and EBU's) updates come from queries.
     EuQueryShareHalf,
     /// With few opportunities EU and EBU update more than QRU.
     IndirectMoreUpdatesAtFewOpportunities,
@@ -168,7 +168,7 @@ impl Claim {
             Claim::EbuQueryUpdatesAboveBufferAtLowRange => "EBU(Q) above EBU's buffer updates at low range",
             Claim::BufferUpdatesGrowWithRange => "EBU's buffer updates grow with the range",
             Claim::UpdatesLinearInOpportunities => "Updates grow linearly with opportunities",
-            Claim::EuQueryShareHalf => "EU(Q) is about 50% of EU's updates at high opportunities",
+            Claim::EuQueryShareHalf => "EU(Q) and EBU(Q) are about 50% of their updates at high opportunities",
             Claim::IndirectMoreUpdatesAtFewOpportunities => "With few opportunities EU and EBU update more than QRU",
             Claim::LevelsGrowWithOpportunities => "Knowledge levels grow with opportunities",
             Claim::IndirectHigherKnowledgeLevels => "EU and EBU reach higher knowledge levels than QRU",

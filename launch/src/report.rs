@@ -48,11 +48,11 @@ pub const LEVEL_MARGIN: f64 = 0.10;
 pub const SPEED_SAME_MARGIN: f64 = 0.02;
 
 const LEVELS_TEXT: &str =
-    "Knowledge levels at the end as distributions: the robots at each level 0-4 (colours known), \
-pooled over the trials, compared by a rank-sum (Mann–Whitney) test on the counts; the effect is the probability \
-that a robot of the first point ends at a higher level than one of the second, less 0.5 (ties count half), and \
-\"the same\" means within ±0.1. Robots of one trial are not independent draws, so these p-values are optimistic; \
-the level shares are printed for each point. (In this model a robot's level is its prior knowledge plus its \
+    "Knowledge levels at the end as distributions: the robots at each level 0-4 (colours known). The effect is \
+the probability that a robot of the first point ends at a higher level than one of the second, less 0.5 (ties count \
+half; the Mann–Whitney statistic), and \"the same\" means within ±0.1. Robots of one trial are not independent \
+draws, so the trial is the unit: the effect is computed for each seed both points ran, and those effects are tested \
+by a one-sample t-test (paired by seed). The level shares printed are pooled over the trials. (In this model a robot's level is its prior knowledge plus its \
 updates, so the mean level repeats the update claims; the distribution says how the updates are spread.)";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -107,9 +107,10 @@ pub enum Method {
     Spearman,
     /// Slope of a line fitted to every trial, and a lack-of-fit F test.
     SlopeAndLackOfFit,
-    /// Mann–Whitney on the robots' knowledge levels at the end, pooled over
-    /// the trials: a test on the counts at each level.
-    RankSumOnLevels,
+    /// The Mann–Whitney effect on the robots' knowledge levels at the end,
+    /// computed per seed (the trial is the unit), then a one-sample t-test
+    /// of those effects.
+    RankSumPerSeed,
 }
 
 impl Method {
@@ -120,7 +121,7 @@ impl Method {
             Method::OneSample => "one-sample t",
             Method::Spearman => "Spearman rank",
             Method::SlopeAndLackOfFit => "slope t, lack-of-fit F",
-            Method::RankSumOnLevels => "rank sum on level counts",
+            Method::RankSumPerSeed => "rank-sum effect per seed, t",
         }
     }
 }
@@ -147,6 +148,10 @@ pub struct Test {
     pub p_against: f64,
     /// Means shown beside the test.
     pub shown: String,
+    /// For a test with a margin ("at least", "no difference"): the margin
+    /// from which its p for falls below α, and the one below which its p
+    /// against does (raw, before Holm): where its verdict would change.
+    pub flip: Option<(Option<f64>, Option<f64>)>,
 }
 
 impl Test {
@@ -159,23 +164,90 @@ impl Test {
         margin: f64,
         shown: String,
     ) -> Test {
-        let (diff, method, p_for, p_against) = match d {
-            None => (f64::NAN, Method::Welch, 1.0, 1.0),
+        let (diff, method, p_for, p_against, flip) = match d {
+            None => (f64::NAN, Method::Welch, 1.0, 1.0, None),
             Some((d, m)) => {
                 let (f, a) = match assert {
                     Assert::Greater | Assert::Rising | Assert::Linear => (d.p_greater(), d.p_less()),
                     Assert::AtLeast => (d.p_not_below(margin), d.p_inferior(margin)),
                     Assert::Same | Assert::Near(_) => (d.p_equivalent(margin), d.p_beyond(margin)),
                 };
-                (d.d, m, f, a)
+                let flip = match assert {
+                    Assert::AtLeast => Some((
+                        crossing(|m| d.p_not_below(m), d.d.abs() + 20.0 * d.se),
+                        against_below(|m| d.p_inferior(m), d.d.abs() + 20.0 * d.se),
+                    )),
+                    Assert::Same | Assert::Near(_) => Some((
+                        crossing(|m| d.p_equivalent(m), d.d.abs() + 20.0 * d.se),
+                        against_below(|m| d.p_beyond(m), d.d.abs() + 20.0 * d.se),
+                    )),
+                    _ => None,
+                };
+                (d.d, m, f, a, flip)
             }
         };
-        Test { context, label, assert, method, diff, margin, p_for, p_against, shown }
+        Test { context, label, assert, method, diff, margin, p_for, p_against, shown, flip }
     }
 
     fn p_text(&self) -> String {
         format!("{} · {}", p_fmt(self.p_for), p_fmt(self.p_against))
     }
+
+    fn flip_text(&self) -> String {
+        match self.flip {
+            None => "-".into(),
+            Some((holds, against)) => format!(
+                "{} · {} · {}",
+                num_fmt(self.margin),
+                holds.map_or("never".into(), num_fmt),
+                against.map_or("never".into(), num_fmt)
+            ),
+        }
+    }
+}
+
+/// The least margin in [0, hi] from which `p_for` (falling with the
+/// margin) is below α; None when not even `hi` passes.
+fn crossing(f: impl Fn(f64) -> f64, hi: f64) -> Option<f64> {
+    let pass = |m: f64| f(m) < ALPHA;
+    if !hi.is_finite() || !pass(hi) {
+        return None;
+    }
+    if pass(0.0) {
+        return Some(0.0);
+    }
+    let (mut lo, mut up) = (0.0, hi);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + up);
+        if pass(mid) {
+            up = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(up)
+}
+
+/// The margin below which `p_against` (rising with the margin) is below
+/// α: the test says "against" for every smaller margin; None when it does
+/// not even at 0.
+fn against_below(g: impl Fn(f64) -> f64, hi: f64) -> Option<f64> {
+    if !hi.is_finite() || g(0.0) >= ALPHA {
+        return None;
+    }
+    if g(hi) < ALPHA {
+        return Some(hi);
+    }
+    let (mut lo, mut up) = (0.0, hi);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + up);
+        if g(mid) < ALPHA {
+            lo = mid;
+        } else {
+            up = mid;
+        }
+    }
+    Some(lo)
 }
 
 fn p_fmt(p: f64) -> String {
@@ -227,6 +299,15 @@ impl Evaluated {
         (self.tests.iter().map(|t| t.p_against).fold(1.0, f64::min) * k).min(1.0)
     }
 
+    /// For a claim whose every part has a margin: the least margin from
+    /// which every part passes on its own (raw); None otherwise.
+    pub fn holds_from(&self) -> Option<f64> {
+        if self.tests.is_empty() || self.tests.iter().any(|t| t.flip.is_none()) {
+            return None;
+        }
+        self.tests.iter().map(|t| t.flip.and_then(|f| f.0)).try_fold(0.0f64, |m, x| x.map(|x| m.max(x)))
+    }
+
     /// Contradicted if significantly against (after Holm), holds if significantly for, else not shown.
     pub fn verdict(&self) -> Verdict {
         if self.tests.is_empty() {
@@ -254,6 +335,16 @@ pub fn adjust(family: &mut [Evaluated]) {
 
 const SPEED_TEXT: &str =
     "Speed: targets collected averaged over the ticks of the run (the area under the collection curve; higher is faster).";
+
+fn num_fmt(x: f64) -> String {
+    if x.abs() >= 100.0 {
+        format!("{x:.0}")
+    } else if x.abs() >= 1.0 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.3}")
+    }
+}
 
 fn e(x: Estimate) -> String {
     if x.mean.abs() >= 100.0 {
@@ -486,9 +577,33 @@ fn shares(c: &[f64]) -> String {
 /// a robot of `pa` is above one of `pb`, less 0.5 (0: the same distribution).
 fn level_test(r: &StudyResult, ctx: String, label: String, pa: usize, pb: usize, assert: Assert) -> Test {
     let (ca, cb) = (level_counts(r, pa), level_counts(r, pb));
-    let d = Diff::rank_sum_counts(&ca, &cb).map(|d| (d, Method::RankSumOnLevels));
+    let d = level_effects(r, pa, pb).and_then(|e| Diff::one_sample(&e, 0.0)).map(|d| (d, Method::RankSumPerSeed));
     let shown = format!("levels 0-4 {} · {}", shares(&ca), shares(&cb));
     Test::of_diff(ctx, label, assert, d, LEVEL_MARGIN, shown)
+}
+
+/// The robots of one trial are not independent draws: the unit is the
+/// trial. For each seed both points ran, the probability that a robot of
+/// `pa`'s trial ends above one of `pb`'s, less 0.5 (ties half); None with
+/// fewer than two such seeds.
+fn level_effects(r: &StudyResult, pa: usize, pb: usize) -> Option<Vec<f64>> {
+    let counts = |p: usize| -> Vec<(u64, Vec<f64>)> {
+        r.of_point(p)
+            .filter_map(|t| {
+                let c: Option<Vec<f64>> = (0..=4).map(|l| t.metrics.get(&format!("level{l}"))).collect();
+                c.map(|c| (t.seed, c))
+            })
+            .collect()
+    };
+    let b = counts(pb);
+    let e: Vec<f64> = counts(pa)
+        .into_iter()
+        .filter_map(|(seed, ca)| {
+            let (_, cb) = b.iter().find(|(s, _)| *s == seed)?;
+            Diff::rank_sum_counts(&ca, cb).map(|d| d.d)
+        })
+        .collect();
+    (e.len() >= 2).then_some(e)
 }
 
 /// Robots at each level, modality a against b, per context.
@@ -633,16 +748,18 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             "All updates against targets per colour. Holds: the slope over every trial significantly positive and no significant lack of fit; contradicted: a falling slope or a significant lack of fit (an F test of the means about the line against the spread at each x). Updates cannot exceed (robots without prior knowledge) × 4 colours, so saturation bends the line."
         }
         Claim::EuQueryShareHalf => {
+            // The sentence names EU(Q) and EBU(Q): both are tested.
             for (i, p) in r.points.iter().enumerate() {
-                if !is(p, MODALITY, "EU") || num(p, TARGETS_EACH).is_none_or(|n| n < 50.0) {
+                let m = p.get(MODALITY.name()).unwrap_or("");
+                if !(m == "EU" || m == "EBU") || num(p, TARGETS_EACH).is_none_or(|n| n < 50.0) {
                     continue;
                 }
                 let xs = r.values(i, SHARE_QUERY.name());
-                let shown = format!("EU(Q) share {}", e(estimate(&xs)));
+                let shown = format!("{m}(Q) share {}", e(estimate(&xs)));
                 let d = Diff::one_sample(&xs, 0.5).map(|d| (d, Method::OneSample));
                 t.push(Test::of_diff(ctx_name(p), "share_query ≈ 0.5".into(), Near(0.5), d, SHARE_MARGIN, shown));
             }
-            "EU: updates from queries over all updates, at 50 and more targets per colour; equivalent to 0.5 within ±0.1."
+            "EU and EBU: updates from queries over all updates, at 50 and more targets per colour; equivalent to 0.5 within ±0.1 (the sentence speaks of EU(Q) and EBU(Q))."
         }
         Claim::IndirectMoreUpdatesAtFewOpportunities => {
             let few = |p: &Point| num(p, TARGETS_EACH).is_some_and(|n| n <= 10.0);
@@ -761,7 +878,40 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             "All updates, and updates derived from eavesdropping (EU's eavesdrop updates, EBU's buffer updates)."
         }
     };
-    Evaluated::new(c, r.study.name.clone(), intro.to_string(), t)
+    let also = match c {
+        // The paper's figure is four bars: "linear" read on the bar index too.
+        Claim::UpdatesLinearInOpportunities => linear_on_index(r, TARGETS_EACH, UPDATES_TOTAL),
+        _ => String::new(),
+    };
+    Evaluated::new(c, r.study.name.clone(), format!("{intro}{also}"), t)
+}
+
+/// The slope and lack of fit of `m` against the index of `key`'s values
+/// (0, 1, 2, ... as a bar chart places them), per context: shown beside a
+/// linear claim, not part of its verdict.
+fn linear_on_index(r: &StudyResult, key: GridKey, m: Metric) -> String {
+    let mut parts = vec![];
+    for c in contexts(r, key) {
+        let pts = along(r, &c, key);
+        let (mut xs, mut ys) = (vec![], vec![]);
+        for (k, (_, i)) in pts.iter().enumerate() {
+            let v = r.values(*i, m.name());
+            xs.extend(std::iter::repeat_n(k as f64, v.len()));
+            ys.extend(v);
+        }
+        let lof = lack_of_fit(&xs, &ys);
+        let slope = slope_test(&xs, &ys);
+        parts.push(format!(
+            "{}: slope {} per bar, lack of fit F {}",
+            ctx_name(&c),
+            slope.map_or("-".into(), |s| format!("{:.2}", s.0)),
+            lof.map_or("-".into(), |l| format!("{:.2} (p {})", l.0, p_fmt(l.1)))
+        ));
+    }
+    if parts.is_empty() {
+        return String::new();
+    }
+    format!(" On the bar index instead of the count (not part of the verdict): {}.", parts.join("; "))
 }
 
 fn section(ev: &Evaluated) -> String {
@@ -770,23 +920,48 @@ fn section(ev: &Evaluated) -> String {
     if ev.tests.is_empty() {
         let _ = writeln!(s, "This study has no grid point this claim can be tested on.\n");
     } else {
+        let margins = ev.tests.iter().any(|t| t.flip.is_some());
+        let (head, rule) = if margins { (" margin: used · holds from · against below |", "---|") } else { ("", "") };
         let _ = writeln!(
             s,
-            "| context | comparison | values | test | p for · against (one-sided, raw) |\n|---|---|---|---|---|"
+            "| context | comparison | values | test | p for · against (one-sided, raw) |{head}\n|---|---|---|---|---|{rule}"
         );
         for t in &ev.tests {
-            let _ = writeln!(s, "| {} | {} | {} | {} | {} |", t.context, t.label, t.shown, t.method.text(), t.p_text());
+            let extra = if margins { format!(" {} |", t.flip_text()) } else { String::new() };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} |{extra}",
+                t.context,
+                t.label,
+                t.shown,
+                t.method.text(),
+                t.p_text()
+            );
         }
     }
+    let decider = ev
+        .tests
+        .iter()
+        .max_by(|a, b| a.p_for.total_cmp(&b.p_for))
+        .filter(|_| ev.tests.len() > 1)
+        .map_or(String::new(), |t| format!("; decided by {} · {}", t.context, t.label));
     let _ = writeln!(
         s,
-        "\nThe claim: p {} (the largest of its {} part(s)), {} after Holm; against: {} after Holm. Verdict: {}.",
+        "\nThe claim: p {} (the largest of its {} part(s){decider}), {} after Holm; against: {} after Holm. Verdict: {}.",
         p_fmt(ev.p_for()),
         ev.tests.len(),
         p_fmt(ev.adj_for),
         p_fmt(ev.adj_against),
         ev.verdict().text()
     );
+    if let Some(m) = ev.holds_from() {
+        let _ = writeln!(
+            s,
+            "\nEvery part passes on its own (raw p < {ALPHA}) from a margin of {} on; the margin used is {}.",
+            num_fmt(m),
+            ev.tests.iter().map(|t| num_fmt(t.margin)).collect::<Vec<_>>().join(", ")
+        );
+    }
     s
 }
 
@@ -1023,6 +1198,26 @@ mod tests {
         let d = Diff::welch(a, b).map(|d| (d, Method::Welch));
         let t = Test::of_diff("c".into(), "l".into(), assert, d, margin_of(a, b), String::new());
         Evaluated::new(Claim::EuAheadOfEbu, "s".into(), String::new(), vec![t])
+    }
+
+    #[test]
+    fn the_margin_at_which_a_verdict_changes_is_where_its_p_crosses_alpha() {
+        let (a, b) = ([10.0, 10.4, 9.6, 10.2, 9.8], [9.0, 9.4, 8.6, 9.2, 8.8]);
+        let d = Diff::welch(&a, &b).unwrap();
+        // a ≥ b holds at any margin (a is above); a ≈ b holds only past the difference.
+        let ge = claim_of(Assert::AtLeast, &a, &b);
+        assert_eq!(ge.tests[0].flip.map(|f| f.0), Some(Some(0.0)));
+        let same = claim_of(Assert::Same, &a, &b);
+        let (holds, against) = same.tests[0].flip.unwrap();
+        let (holds, against) = (holds.unwrap(), against.unwrap());
+        assert!(holds > 1.0 && against < 1.0, "{holds} {against}");
+        assert!(d.p_equivalent(holds + 1e-6) < ALPHA && d.p_equivalent(holds - 1e-3) >= ALPHA);
+        assert!(d.p_beyond(against - 1e-6) < ALPHA && d.p_beyond(against + 1e-3) >= ALPHA);
+        assert_eq!(same.holds_from(), Some(holds));
+        // b ≥ a by 10 %: inferior below a margin, never passes at a small one.
+        let (_, inferior) = claim_of(Assert::AtLeast, &b, &a).tests[0].flip.unwrap();
+        assert!(inferior.is_some_and(|m| m > 0.0 && m < 1.0));
+        assert!(claim_of(Assert::Greater, &a, &b).tests[0].flip.is_none(), "no margin, nothing to move");
     }
 
     fn part(p_for: f64, p_against: f64) -> Test {
