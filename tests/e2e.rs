@@ -682,3 +682,46 @@ fn the_documented_model_table_is_the_model() {
         assert!(row[4].starts_with(&format!("`{alt}`")), "{key}: alternative is {alt}: {row:?}");
     }
 }
+
+/// One source for every number: each decimal figure the study guides quote
+/// (docs/studies.md's findings, docs/trust.md) is in a committed report, so
+/// a rerun that changes a report fails here until the guide says the same.
+#[test]
+fn every_figure_the_study_guides_quote_is_in_a_committed_report() {
+    fn reports(dir: &std::path::Path, out: &mut String) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                reports(&p, out);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                out.push_str(&std::fs::read_to_string(&p).unwrap());
+            }
+        }
+    }
+    let mut all = String::new();
+    reports(&root().join("results"), &mut all);
+    let studies = std::fs::read_to_string(root().join("docs/studies.md")).unwrap();
+    let found = studies.split("## What the committed reproduction found").nth(1).expect("the findings section");
+    let trust = std::fs::read_to_string(root().join("docs/trust.md")).unwrap();
+    let found_trust = trust.split("### What it found").nth(1).expect("the trust study's findings");
+    for (doc, text) in [("docs/studies.md", found), ("docs/trust.md", found_trust)] {
+        let b = text.as_bytes();
+        let mut i = 0;
+        while i < b.len() {
+            let starts = b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'.'));
+            if !starts {
+                i += 1;
+                continue;
+            }
+            let mut j = i;
+            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
+                j += 1;
+            }
+            let n = text[i..j].trim_end_matches('.');
+            if n.contains('.') && !(j < b.len() && b[j].is_ascii_alphabetic()) {
+                assert!(all.contains(n), "{doc} quotes {n}, which no committed report under results/ has");
+            }
+            i = j.max(i + 1);
+        }
+    }
+}
