@@ -58,10 +58,46 @@ pub enum MotionRule {
     Sequential,
 }
 
+/// A named set of defaults for the choices above. A key the scenario sets
+/// itself wins over its preset's value.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// Today's defaults: the original release where the paper is silent.
+    #[default]
+    Release,
+    /// The paper's definitions read literally: Definition 2 ("intercepts an
+    /// ongoing query-response between u and v") and the proof of
+    /// Proposition 1 ("w connected with both u and v") are `eavesdrop =
+    /// "both"`; Definition 1's one responder v is `responders = "first"`
+    /// (every knower in range may answer, only the answer taken pays).
+    Paper,
+}
+
+impl Preset {
+    /// The `[model]` keys it sets, as TOML values.
+    pub fn keys(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Preset::Release => &[],
+            Preset::Paper => &[("eavesdrop", "both"), ("responders", "first")],
+        }
+    }
+
+    /// Its name in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Release => "release",
+            Preset::Paper => "paper",
+        }
+    }
+}
+
 /// Every switchable modelling choice of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Model {
+    /// The preset the other keys default to (a key set in the scenario wins).
+    pub preset: Preset,
     /// Who pays for answering.
     pub responders: Responders,
     /// How long a query can be answered.
@@ -89,6 +125,7 @@ pub struct Model {
 impl Default for Model {
     fn default() -> Model {
         Model {
+            preset: Preset::Release,
             responders: Responders::default(),
             query: QueryMode::default(),
             cancel_on_learn: false,

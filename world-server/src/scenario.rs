@@ -416,6 +416,21 @@ impl Targets {
     }
 }
 
+/// `[model] preset`: its keys, where the scenario does not set them itself.
+fn apply_preset(table: &mut toml::Table) -> Result<(), ScenarioError> {
+    let Some(toml::Value::Table(model)) = table.get_mut("model") else { return Ok(()) };
+    let Some(name) = model.get("preset") else { return Ok(()) };
+    let preset = match name.as_str() {
+        Some("paper") => ikt_wire::model::Preset::Paper,
+        Some("release") => ikt_wire::model::Preset::Release,
+        _ => return Err(err("model.preset", format!("{name}: a preset is \"paper\" or \"release\""))),
+    };
+    for (k, v) in preset.keys() {
+        model.entry(k.to_string()).or_insert_with(|| toml::Value::String(v.to_string()));
+    }
+    Ok(())
+}
+
 impl Scenario {
     /// Parse TOML text, apply `key=value` overrides, validate; a group's
     /// `tree` file is looked for from the current directory.
@@ -438,6 +453,7 @@ impl Scenario {
         for s in sets {
             apply_set(&mut table, s)?;
         }
+        apply_preset(&mut table)?;
         // Deserialize from text so that errors carry a position, hence a key.
         let merged = toml::to_string(&table).map_err(|e| err("", e.to_string()))?;
         let mut sc: Scenario = toml::from_str(&merged).map_err(|e| toml_error(e, &merged))?;
@@ -978,6 +994,22 @@ mod tests {
         .unwrap();
         assert_eq!((s.robots.total(), s.robots.of_types()[0].1), (4, 2));
         assert_eq!(s.groups().iter().map(|g| (g.first, g.count)).collect::<Vec<_>>(), [(0, 2), (2, 1), (3, 1), (4, 0)]);
+    }
+
+    #[test]
+    fn the_paper_preset_sets_its_keys_unless_the_scenario_does() {
+        use ikt_wire::model::{Eavesdrop, Preset, Responders};
+        let s = Scenario::from_toml("", &["model.preset=\"paper\"".into()]).unwrap();
+        assert_eq!(
+            (s.model.preset, s.model.eavesdrop, s.model.responders),
+            (Preset::Paper, Eavesdrop::Both, Responders::First)
+        );
+        let s = Scenario::from_toml("[model]\npreset = \"paper\"\nresponders = \"all\"\n", &[]).unwrap();
+        assert_eq!((s.model.eavesdrop, s.model.responders), (Eavesdrop::Both, Responders::All), "a key set wins");
+        // What a run writes reads back the same.
+        assert_eq!(Scenario::from_toml(&s.to_toml(), &[]).unwrap(), s);
+        assert_eq!(Scenario::from_toml("", &[]).unwrap().model, ikt_wire::model::Model::default());
+        assert_eq!(key_of("", &["model.preset=\"thesis\""]).key, "model.preset");
     }
 
     #[test]
