@@ -152,6 +152,10 @@ pub struct Test {
     /// from which its p for falls below α, and the one below which its p
     /// against does (raw, before Holm): where its verdict would change.
     pub flip: Option<(Option<f64>, Option<f64>)>,
+    /// The difference's standard error and the trials behind it (for power).
+    pub se: f64,
+    /// Trials (pairs, or trials a point for Welch) the test had.
+    pub n: f64,
 }
 
 impl Test {
@@ -164,6 +168,11 @@ impl Test {
         margin: f64,
         shown: String,
     ) -> Test {
+        // Trials a point: Welch's degrees of freedom count both groups.
+        let (se, n) = d.as_ref().map_or((f64::NAN, 0.0), |(d, m)| match m {
+            Method::Welch => (d.se, (d.df + 2.0) / 2.0),
+            _ => (d.se, d.df + 1.0),
+        });
         let (diff, method, p_for, p_against, flip) = match d {
             None => (f64::NAN, Method::Welch, 1.0, 1.0, None),
             Some((d, m)) => {
@@ -186,7 +195,24 @@ impl Test {
                 (d.d, m, f, a, flip)
             }
         };
-        Test { context, label, assert, method, diff, margin, p_for, p_against, shown, flip }
+        Test { context, label, assert, method, diff, margin, p_for, p_against, shown, flip, se, n }
+    }
+
+    /// Trials a point would need for this part to pass at `alpha` with
+    /// power 0.8 if the effect were what was observed; None when the
+    /// observed effect is against it (more trials would not help) or the
+    /// test is not a t-test.
+    pub fn trials_needed(&self, alpha: f64) -> Option<u64> {
+        if !matches!(self.method, Method::Paired | Method::Welch | Method::OneSample | Method::RankSumPerSeed) {
+            return None;
+        }
+        let effect = match self.assert {
+            Assert::Greater => self.diff,
+            Assert::AtLeast => self.diff + self.margin,
+            Assert::Same | Assert::Near(_) => self.margin - self.diff.abs(),
+            Assert::Rising | Assert::Linear => return None,
+        };
+        crate::stats::trials_for_power(effect, self.se, self.n, alpha, 0.8)
     }
 
     fn p_text(&self) -> String {
@@ -273,12 +299,14 @@ pub struct Evaluated {
     pub adj_for: f64,
     /// The claim's p against, after Holm over the family.
     pub adj_against: f64,
+    /// Claims in its Holm family.
+    pub family: usize,
 }
 
 impl Evaluated {
     /// A claim with these parts, not yet adjusted.
     pub fn new(claim: Claim, study: String, intro: String, tests: Vec<Test>) -> Evaluated {
-        let mut e = Evaluated { claim, study, intro, tests, adj_for: 1.0, adj_against: 1.0 };
+        let mut e = Evaluated { claim, study, intro, tests, adj_for: 1.0, adj_against: 1.0, family: 1 };
         e.adj_for = e.p_for();
         e.adj_against = e.p_against();
         e
@@ -327,9 +355,11 @@ impl Evaluated {
 pub fn adjust(family: &mut [Evaluated]) {
     let fors = holm(&family.iter().map(Evaluated::p_for).collect::<Vec<_>>());
     let againsts = holm(&family.iter().map(Evaluated::p_against).collect::<Vec<_>>());
+    let k = family.len();
     for ((e, f), a) in family.iter_mut().zip(fors).zip(againsts) {
         e.adj_for = f;
         e.adj_against = a;
+        e.family = k;
     }
 }
 
@@ -954,6 +984,9 @@ fn section(ev: &Evaluated) -> String {
         p_fmt(ev.adj_against),
         ev.verdict().text()
     );
+    if ev.verdict() == Verdict::NotShown {
+        let _ = writeln!(s, "\n{}", power_text(ev));
+    }
     if let Some(m) = ev.holds_from() {
         let _ = writeln!(
             s,
@@ -963,6 +996,32 @@ fn section(ev: &Evaluated) -> String {
         );
     }
     s
+}
+
+/// For a claim not shown: is it a matter of power? The trials a point its
+/// weakest part would need (power 0.8 at the observed effect, at Holm's
+/// strictest level α/k), or that the observed effect is against it.
+fn power_text(ev: &Evaluated) -> String {
+    let alpha = ALPHA / ev.family.max(1) as f64;
+    let Some(weak) = ev.tests.iter().max_by(|a, b| a.p_for.total_cmp(&b.p_for)) else {
+        return "Power: no part to test.".into();
+    };
+    let have = weak.n.round() as u64;
+    match weak.trials_needed(alpha) {
+        Some(n) if n <= have => format!(
+            "Power: at the observed effect its weakest part ({}) would need {n} trials a point at α = {alpha:.4} (α/{}); \
+it had {have}: what it lacks is the Holm adjustment or chance, not trials.",
+            weak.label, ev.family
+        ),
+        Some(n) => format!(
+            "Power: at the observed effect its weakest part ({}) would need about {n} trials a point (power 0.8, α = {alpha:.4}, Holm's strictest step over {} claims); it had {have}.",
+            weak.label, ev.family
+        ),
+        None => format!(
+            "Power: its weakest part ({}) has an observed effect of zero or against the claim (or a test without a power figure): more trials would not show it.",
+            weak.label
+        ),
+    }
 }
 
 const METHOD: &str = "Method: a claim is one test. Each comparison gives a one-sided p for the claimed direction and one against it; a claim of several parts holds only if every part does, so its p is the largest of its parts' (intersection-union), and its p against is the smallest of its parts' times their number. Holm–Bonferroni runs over the claims of each study (one family per study, the same here and in the study's own report), at α = 0.05. **holds**: the claim's adjusted p < α; **contradicted**: its adjusted p against < α (an effect significantly the other way; for \"no difference\", a difference significantly beyond the margin); **not shown** otherwise. Grid points share their seeds, so two points are compared by a paired t-test over their common seeds (Welch when they share fewer than two); \"at least\" is non-inferiority, \"no difference\" two one-sided tests (TOST); \"grows\" is Spearman's rank correlation over every trial; \"linear\" is the slope over every trial with a lack-of-fit F test. Margins: 10% of the mean of the two groups (±0.1 for a share). Each comparison's row says which test it used.";

@@ -78,6 +78,45 @@ fn upper(t: f64, df: f64) -> f64 {
     }
 }
 
+/// Trials needed for a one-sided t-test at level `alpha` to reach `power`
+/// when the true effect is `effect` and one trial's spread gives standard
+/// error `se` with `n` trials (so the spread of one is `se · √n`): the
+/// least n with P(T_{n-1} > t_{1-α} - effect/(s/√n)) ≥ power, searched up
+/// to 100 000. None when the effect is not in the tested direction.
+pub fn trials_for_power(effect: f64, se: f64, n: f64, alpha: f64, power: f64) -> Option<u64> {
+    if !(effect > 0.0) || !(se >= 0.0) || n < 2.0 {
+        return None;
+    }
+    if se == 0.0 {
+        return Some(2);
+    }
+    let sd = se * n.sqrt();
+    let reaches = |m: u64| {
+        let df = m as f64 - 1.0;
+        let Ok(t) = StudentsT::new(0.0, 1.0, df) else { return false };
+        let crit = t.inverse_cdf(1.0 - alpha);
+        // The power of the shifted (non-central, approximated) statistic.
+        1.0 - t.cdf(crit - effect / (sd / (m as f64).sqrt())) >= power
+    };
+    let (mut lo, mut hi) = (2u64, 2u64);
+    while !reaches(hi) {
+        if hi >= 100_000 {
+            return None;
+        }
+        lo = hi;
+        hi = (hi * 2).min(100_000);
+    }
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if reaches(mid) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    Some(hi)
+}
+
 fn mean_var(xs: &[f64]) -> (f64, f64) {
     let n = xs.len() as f64;
     let m = xs.iter().sum::<f64>() / n;
@@ -321,6 +360,19 @@ pub fn holm(ps: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trials_for_power_match_the_textbook_normal_figure() {
+        // d = 0.5 sd, one-sided α = 0.05, power 0.8: (1.645 + 0.842)² / 0.25 = 24.7 by the
+        // normal formula; the t distribution asks for a trial or two more.
+        let n: f64 = 10.0;
+        let se = 1.0 / n.sqrt();
+        let need = trials_for_power(0.5, se, n, 0.05, 0.8).unwrap();
+        assert!((25..=28).contains(&need), "{need}");
+        assert!(trials_for_power(0.25, se, n, 0.05, 0.8).unwrap() > 3 * need, "a quarter of the effect needs ~4x");
+        assert_eq!(trials_for_power(-0.5, se, n, 0.05, 0.8), None, "the effect the other way");
+        assert!(trials_for_power(0.5, se, n, 0.005, 0.8).unwrap() > need, "a stricter level needs more");
+    }
 
     #[test]
     fn lack_of_fit_rejects_a_curve_and_keeps_a_line() {
