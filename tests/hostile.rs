@@ -139,7 +139,7 @@ fn reply(
     // It announces more than it sent: the world expects only what arrived.
     // And it says it stopped believing 300 robots (itself, robots that do
     // not exist, each of them again every tick): kept at most once per real peer.
-    let distrusted = (0..300).map(RobotId).chain([RobotId(u16::MAX)]).collect();
+    let distrusted = Some((0..300).map(RobotId).chain([RobotId(u16::MAX)]).collect());
     t.publish(Key::Act(ME), encode(&Action { radio_sent: n + 7, distrusted, ..still.clone() }));
     let moving = Action { motion: Motion::Heading(1.0), pick: Some(0), place: true, ..still.clone() };
     t.publish(Key::Act(ME), encode(&moving));

@@ -337,8 +337,10 @@ pub fn action(u: &mut Unstructured, tick: u64, targets: u32) -> Action {
         }),
         // Now and then news of distrust: any ids, itself, repeats, too many.
         distrusted: match u.int_in_range(0..=7u8).unwrap_or(1) {
-            0 => (0..u.int_in_range(0..=200usize).unwrap_or(3)).map(|_| RobotId(u.arbitrary().unwrap_or(0))).collect(),
-            _ => Vec::new(),
+            0 => Some(
+                (0..u.int_in_range(0..=200usize).unwrap_or(3)).map(|_| RobotId(u.arbitrary().unwrap_or(0))).collect(),
+            ),
+            _ => None,
         },
     }
 }

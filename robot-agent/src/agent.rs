@@ -548,8 +548,8 @@ impl Agent {
         if bb.carrying.is_none() {
             bb.dest = None;
         }
-        let placed = (bb.placed_last_tick && bb.carrying.is_none()).then_some(carried).flatten();
-        if bb.placed_last_tick && was_carrying && bb.carrying.is_none() {
+        let placed = bb.placed_last_tick && was_carrying && bb.carrying.is_none();
+        if placed {
             // Delivered: wait, then do not look for targets for a while.
             bb.wait_until = s.tick + setup.delivery_wait;
             bb.no_look_until = bb.wait_until + setup.no_look;
@@ -557,7 +557,7 @@ impl Agent {
         bb.placed_last_tick = false;
         if setup.model.trust.verifies_outcomes() {
             let picked = if carried.is_none() { bb.carrying } else { None };
-            let seen = Seen { picked, placed: placed.map(|c| (c, s.zone)) };
+            let seen = Seen { picked, placed: carried.filter(|_| placed).map(|c| (c, s.zone)) };
             self.judge(&setup, seen);
         }
         let bb = &mut self.bb;
@@ -766,7 +766,7 @@ impl Agent {
     /// Sort what was heard into the blackboard: queries, the answer to our
     /// query (the lowest sender id wins), and responses to others.
     fn hear(&mut self, heard: Vec<Radio>, setup: &AgentSetup) {
-        let model = setup.model;
+        let model = &setup.model;
         let bb = &mut self.bb;
         bb.heard_queries.clear();
         bb.answer = None;
@@ -872,7 +872,7 @@ impl Agent {
     /// Model choices that act after the tree: repeat an open query, drop a
     /// query whose answer arrived by other means.
     fn after_tree(&mut self, setup: &AgentSetup) {
-        let model = setup.model;
+        let model = &setup.model;
         let Some(q) = &self.bb.query else { return };
         if model.cancel_on_learn {
             let learned = self.kn.as_ref().is_some_and(|k| k.knows(&q.s_q))
@@ -1212,7 +1212,7 @@ mod tests {
                 Effect::Publish(Key::Act(_), m) => m.payload().action().ok(),
                 _ => None,
             })
-            .flat_map(|a| a.distrusted)
+            .flat_map(|a| a.distrusted.map(|d| d.into_vec()).unwrap_or_default())
             .collect();
         assert_eq!(news, vec![RobotId(8)], "the world is told once");
     }

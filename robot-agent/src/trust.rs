@@ -201,9 +201,12 @@ impl Trust {
             && self.ledger.len() <= MAX_LEDGER
     }
 
-    /// Peers stopped being believed since last asked.
-    pub fn take_news(&mut self) -> Vec<RobotId> {
-        std::mem::take(&mut self.news)
+    /// Peers stopped being believed since last asked (None: no one).
+    pub fn take_news(&mut self) -> Option<Box<[RobotId]>> {
+        if self.news.is_empty() {
+            return None;
+        }
+        Some(std::mem::take(&mut self.news).into_boxed_slice())
     }
 
     /// Peers no longer believed (the first time each was), oldest first.
@@ -274,7 +277,7 @@ mod tests {
         let back = t.observe(&m, 50, Seen { picked: None, placed: Some((Colour::Red, Some(Colour::Green))) });
         assert_eq!(back, vec![ikt_bt::knowledge::s_q_for(Colour::Red)]);
         assert!(!t.believes(&m, liar) && t.believes(&m, honest));
-        assert_eq!(t.take_news(), vec![liar]);
+        assert_eq!(t.take_news().as_deref(), Some(&[liar][..]));
         assert_eq!(t.distrusted(), &[(liar, 50)]);
         // Blue delivered in blue: nothing taken back.
         assert!(t.observe(&m, 60, Seen { picked: None, placed: Some((Colour::Blue, Some(Colour::Blue))) }).is_empty());

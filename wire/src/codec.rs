@@ -236,7 +236,11 @@ mod tests {
             any::<u8>(),
             proptest::option::of(".{0,40}"),
             any::<bool>(),
-            (any::<u32>(), proptest::option::of(saved()), proptest::collection::vec(robot(), 0..3)),
+            (
+                any::<u32>(),
+                proptest::option::of(saved()),
+                proptest::option::of(proptest::collection::vec(robot(), 0..3).prop_map(Vec::into_boxed_slice)),
+            ),
         )
             .prop_map(
                 |(
@@ -409,14 +413,14 @@ mod tests {
             m in action(), at in any::<prop::sample::Index>(), byte in any::<u8>(), cut in any::<bool>(),
         ) {
             let body = mangle(postcard_body(&m), at, byte, cut);
-            agrees(&m, m.saved.is_none() && m.distrusted.is_empty(), &body)?;
+            agrees(&m, m.saved.is_none() && m.distrusted.is_none(), &body)?;
         }
         #[test]
         fn any_body_the_hand_written_reader_takes_postcard_reads_the_same(
             s in sample(), a in action(), bytes in proptest::collection::vec(any::<u8>(), 0..200),
         ) {
             agrees(&s, s.setup.is_none() && s.restore.is_none(), &bytes)?;
-            agrees(&a, a.saved.is_none() && a.distrusted.is_empty(), &bytes)?;
+            agrees(&a, a.saved.is_none() && a.distrusted.is_none(), &bytes)?;
         }
         #[test]
         fn sample_round_trip(m in sample()) { check(&m)?; }

@@ -232,7 +232,7 @@ impl Wire for SensorSample {
 
 impl Wire for Action {
     fn write_fast(&self, out: &mut Vec<u8>) -> bool {
-        if self.saved.is_some() || !self.distrusted.is_empty() {
+        if self.saved.is_some() || self.distrusted.is_some() {
             return false; // a checkpoint's, or news of distrust: postcard's
         }
         let mut w = Writer(out);
@@ -315,7 +315,7 @@ impl Wire for Action {
             tree,
             epoch,
             saved: None,
-            distrusted: Vec::new(),
+            distrusted: None,
         })
     }
 }

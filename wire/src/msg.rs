@@ -486,8 +486,10 @@ pub struct Action {
     /// This robot's state, when the sample asked for a checkpoint.
     pub saved: Option<Box<AgentCheckpoint>>,
     /// Peers this robot stopped believing in this tick (`model.trust`), at
-    /// most `trust::MAX_DISTRUSTED` over a run.
-    pub distrusted: Vec<RobotId>,
+    /// most `trust::MAX_DISTRUSTED` over a run. Boxed and optional (the
+    /// wire is an option): nearly every action has none, and an action is
+    /// moved and dropped several times a tick.
+    pub distrusted: Option<Box<[RobotId]>>,
 }
 
 impl Action {
@@ -505,7 +507,7 @@ impl Action {
             tree: None,
             epoch: 0,
             saved: None,
-            distrusted: Vec::new(),
+            distrusted: None,
         }
     }
 }

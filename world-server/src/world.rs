@@ -311,8 +311,8 @@ impl World {
                     self.take_report(i, **r);
                 }
                 self.slots[i].state = a.state;
-                if !a.distrusted.is_empty() {
-                    self.take_distrust(i, a.tick, &a.distrusted);
+                if let Some(d) = &a.distrusted {
+                    self.take_distrust(i, a.tick, d);
                 }
                 if alive {
                     if let Some(t) = a.pick {
