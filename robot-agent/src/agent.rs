@@ -805,7 +805,7 @@ impl Agent {
         for (sender, _, querier, s_q, subtree) in responses {
             match Item::from_wire(&s_q, &subtree) {
                 Ok(i) => {
-                    self.trust.heard(&model, sender, &i, tick);
+                    self.trust.heard(model, sender, &i, tick);
                     items.push((sender, querier, i));
                 }
                 Err(e) => {
@@ -819,7 +819,7 @@ impl Agent {
                 beaten.push((querier, item.s_q.clone()));
             }
             let mine = querier == self.id && bb.query.as_ref().is_some_and(|q| q.s_q == item.s_q);
-            if (mine || querier != self.id) && !self.trust.accepts(&model, sender, &item) {
+            if (mine || querier != self.id) && !self.trust.accepts(model, sender, &item) {
                 self.report.add(1, |c| &mut c.answers_disbelieved);
                 continue;
             }
@@ -830,7 +830,7 @@ impl Agent {
                 match modality::on_answer(setup.modality) {
                     OnAnswer::Hold => {
                         let until = (setup.qra_memory > 0).then(|| tick + setup.qra_memory);
-                        self.trust.learned(&model, Some(sender), &item);
+                        self.trust.learned(model, Some(sender), &item);
                         bb.held = Some(Box::new(Held::new(item, until, target)));
                     }
                     OnAnswer::Merge => {
