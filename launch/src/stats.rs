@@ -84,7 +84,7 @@ fn upper(t: f64, df: f64) -> f64 {
 /// least n with P(T_{n-1} > t_{1-α} - effect/(s/√n)) ≥ power, searched up
 /// to 100 000. None when the effect is not in the tested direction.
 pub fn trials_for_power(effect: f64, se: f64, n: f64, alpha: f64, power: f64) -> Option<u64> {
-    if !(effect > 0.0) || !(se >= 0.0) || n < 2.0 {
+    if effect.is_nan() || effect <= 0.0 || se.is_nan() || se < 0.0 || n < 2.0 {
         return None;
     }
     if se == 0.0 {
