@@ -463,6 +463,15 @@ pub fn compare(
     (d, xa, xb)
 }
 
+/// How a comparison's label writes what the claim asserts of a against b.
+fn op_of(assert: Assert) -> &'static str {
+    match assert {
+        Assert::Greater => ">",
+        Assert::AtLeast => "≥",
+        _ => "≈",
+    }
+}
+
 /// Compare a metric between modalities (a vs b) in every context that `keep` accepts.
 fn modalities(
     r: &StudyResult,
@@ -476,11 +485,7 @@ fn modalities(
             let (Some(pa), Some(pb)) = (at(r, &c, MODALITY, a), at(r, &c, MODALITY, b)) else { continue };
             let (d, xa, xb) = compare(r, pa, m, pb, m);
             let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
-            let op = match assert {
-                Assert::Greater => ">",
-                Assert::AtLeast => "≥",
-                _ => "≈",
-            };
+            let op = op_of(*assert);
             let margin = if *assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
             out.push(Test::of_diff(ctx_name(&c), format!("{m}: {a} {op} {b}"), *assert, d, margin, shown));
         }
@@ -698,11 +703,7 @@ fn versus(
         let (Some(pa), Some(pb)) = (find(a), find(b)) else { continue };
         let (d, xa, xb) = compare(r, pa, m, pb, m);
         let shown = format!("{} · {}", e(estimate(&xa)), e(estimate(&xb)));
-        let op = match assert {
-            Assert::Greater => ">",
-            Assert::AtLeast => "≥",
-            _ => "≈",
-        };
+        let op = op_of(assert);
         let margin = if assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
         let label = format!("{m}: {} {op} {}", desc(a), desc(b));
         out.push(Test::of_diff(format!("modality={mo}"), label, assert, d, margin, shown));

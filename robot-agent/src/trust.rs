@@ -8,7 +8,7 @@
 
 use ikt_bt::knowledge::{CondSeq, Item};
 use ikt_bt::stringbt;
-use ikt_bt::tree::{Act, Node};
+use ikt_bt::tree::{Act, Cond, Node};
 use ikt_wire::model::Model;
 use ikt_wire::trust::{TrustModel, MAX_DISTRUSTED};
 use ikt_wire::{Colour, RobotId};
@@ -230,8 +230,6 @@ pub fn wrong_subtree(seed: u64, id: RobotId, s_q: &[Cond]) -> String {
     let dest = others[(h % others.len() as u64) as usize];
     stringbt::print(&Node::Sequence(vec![Node::Action(Act::Pick), Node::Action(Act::SetDestination(dest))]))
 }
-
-use ikt_bt::tree::Cond;
 
 fn splitmix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);

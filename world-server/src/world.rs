@@ -483,10 +483,14 @@ impl World {
             .iter()
             .enumerate()
             .flat_map(|(i, s)| {
-                s.distrusted.iter().map(move |&(peer, tick)| Distrust { by: i as u16, peer, tick, misleading: false })
+                s.distrusted.iter().map(move |&(peer, tick)| Distrust {
+                    by: i as u16,
+                    peer,
+                    tick,
+                    misleading: misleads(peer),
+                })
             })
             .collect();
-        v.iter_mut().for_each(|d| d.misleading = misleads(d.peer));
         v.sort_by_key(|d| (d.by, d.peer));
         v
     }
