@@ -725,3 +725,20 @@ fn every_figure_the_study_guides_quote_is_in_a_committed_report() {
         }
     }
 }
+
+/// `ikt bt export --lie` prints the item a liar sends: well-formed, about
+/// the colour asked, and sending it to another zone; a bad colour is named.
+#[test]
+fn bt_export_shows_what_a_liar_sends() {
+    let text = ok(&["bt", "export", "--lie", "red", "--seed", "3", "--robot", "7"]);
+    let tree = ikt_bt::stringbt::parse(text.trim()).expect("stringBT");
+    let ikt_bt::tree::Node::Subtree { child, .. } = tree else { panic!("an item: {text}") };
+    let ikt_bt::tree::Node::Sequence(parts) = *child else { panic!("a sequence: {text}") };
+    let s_q = ikt_bt::stringbt::print(&ikt_bt::tree::Node::Sequence(parts[..2].to_vec()));
+    let item =
+        ikt_bt::knowledge::Item::from_wire(&s_q, &ikt_bt::stringbt::print(&parts[2])).expect("passes the checks");
+    assert_eq!(item.colour(), Some(ikt_wire::Colour::Red));
+    assert!(item.misdirects(), "{text}");
+    let bad = ikt(&["bt", "export", "--lie", "purple"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("\"purple\" is not a colour"));
+}
