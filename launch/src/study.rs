@@ -402,7 +402,7 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-const DERIVED: [Derived; 14] = [
+const DERIVED: [Derived; 15] = [
     // A trial that did not collect every target is counted at its cap.
     Derived {
         name: "collection_ticks",
@@ -431,6 +431,14 @@ const DERIVED: [Derived; 14] = [
         from: "`eq_percent` = 100 × effective_queries / queries",
         column: "",
         get: |s| s.eq_percent,
+    },
+    // How much of the swarm a message could reach, from where the robots were (0..1).
+    Derived {
+        name: "coverage",
+        label: "share of robot pairs within radio range",
+        from: "`coverage`: in-range pairs of live robots over all their pairs, mean of the rows",
+        column: "`in_range_pairs`",
+        get: |s| s.coverage,
     },
     Derived {
         name: "level0",

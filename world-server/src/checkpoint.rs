@@ -20,7 +20,7 @@ use std::path::Path;
 
 const MAGIC: &[u8; 7] = b"IKTCKPT";
 /// Bumped whenever the body's layout changes.
-pub const FORMAT: u8 = 2;
+pub const FORMAT: u8 = 3;
 const HEADER: usize = 7 + 1 + 1 + 8 + 4;
 /// The file's name in a trial folder.
 pub const FILE: &str = "checkpoint.bin";

@@ -33,6 +33,9 @@ pub struct Row {
     pub states: [u32; 7],
     /// Robots the world has declared dead.
     pub dead: u32,
+    /// Pairs of live robots within radio range of each other at this tick
+    /// (column `in_range_pairs`; `coverage` in the summary is its share of all pairs).
+    pub in_range: u64,
     /// Every counter so far (the layout-dependent ones are not written).
     pub counters: Counters,
 }
@@ -59,6 +62,7 @@ impl Row {
         h.extend(LEVELS);
         h.extend(RobotState::ALL.iter().map(|s| s.name()));
         h.push("dead");
+        h.push("in_range_pairs");
         h.extend(Row::written().map(|c| c.name));
         let mut h: Vec<String> = h.into_iter().map(str::to_string).collect();
         for g in groups {
@@ -75,6 +79,7 @@ impl Row {
         v.extend(self.levels.iter().map(u32::to_string));
         v.extend(self.states.iter().map(u32::to_string));
         v.push(self.dead.to_string());
+        v.push(self.in_range.to_string());
         v.extend(Row::written().map(|c| (c.get)(&self.counters).to_string()));
         v.extend(self.group_levels.iter().flatten().map(u32::to_string));
         v
@@ -87,6 +92,7 @@ impl Row {
             "tick" => self.tick as f64,
             "total" => self.total() as f64,
             "dead" => self.dead as f64,
+            "in_range_pairs" => self.in_range as f64,
             _ => {
                 if let Some(i) = pos(&COLOURS) {
                     self.collected[i] as f64
@@ -152,6 +158,7 @@ impl Row {
                     "tick" => row.tick = n,
                     "total" | "" => {}
                     "dead" => row.dead = small,
+                    "in_range_pairs" => row.in_range = n,
                     _ => {
                         if let Some(i) = pos(&COLOURS) {
                             row.collected[i] = small;
@@ -235,6 +242,11 @@ pub struct Summary {
     pub collected: Collected,
     /// Effective queries over queries, in percent (0 without queries).
     pub eq_percent: f64,
+    /// The share of pairs of live robots within radio range of each other,
+    /// averaged over the time-series rows (every 100 ticks): how much of the
+    /// swarm a message can reach, measured from where the robots were.
+    #[serde(default)]
+    pub coverage: f64,
     /// Robots knowing 0, 1, .. 4 colours at the end.
     pub knowledge_levels: [u32; 5],
     /// The run's groups (the built-in types with robots, then the scenario's own).
@@ -433,6 +445,7 @@ mod tests {
             group_levels: vec![[1, 2, 0, 0, 0], [0, 0, 0, 0, 4]],
             states: [1, 0, 2, 0, 3, 0, 4],
             dead: 1,
+            in_range: 12,
             counters: c,
         };
         let mut w = csv::Writer::from_writer(Vec::new());
@@ -476,6 +489,7 @@ mod tests {
             collected_over_time: 0.5,
             collected: Collected::of([1, 0, 0, 0]),
             eq_percent: 50.0,
+            coverage: 0.25,
             knowledge_levels: [1, 1, 0, 0, 0],
             groups: vec![GroupSummary {
                 name: "scouts".into(),

@@ -430,7 +430,52 @@ impl World {
             group_levels,
             states: state_counts(self.slots.iter().map(|s| s.state)),
             dead: self.dead_robots.len() as u32,
+            in_range: self.pairs_in_range(),
             counters: self.totals(),
+        }
+    }
+
+    /// Pairs of live robots within radio range of each other, from where the
+    /// bodies are now (the radio's own rule: distance ≤ range).
+    pub fn pairs_in_range(&self) -> u64 {
+        let range = self.scenario.comm_range;
+        let r2 = range * range;
+        let robots = &self.phys.robots;
+        let mut n = 0u64;
+        for (i, a) in robots.iter().enumerate() {
+            if !self.slots.get(i).is_some_and(|s| s.alive) {
+                continue;
+            }
+            self.phys.robots_near(a.x, a.y, range, &mut |j| {
+                let j = j as usize;
+                if j > i && self.slots.get(j).is_some_and(|s| s.alive) {
+                    let b = &robots[j];
+                    let (dx, dy) = (b.x - a.x, b.y - a.y);
+                    if dx * dx + dy * dy <= r2 {
+                        n += 1;
+                    }
+                }
+            });
+        }
+        n
+    }
+
+    /// The share of live robots' pairs within range, averaged over the rows.
+    pub fn coverage(&self) -> f64 {
+        let robots = self.slots.len() as u64;
+        let shares: Vec<f64> = self
+            .rows
+            .iter()
+            .filter_map(|r| {
+                let live = robots.saturating_sub(r.dead as u64);
+                let pairs = live * live.saturating_sub(1) / 2;
+                (pairs > 0).then(|| r.in_range as f64 / pairs as f64)
+            })
+            .collect();
+        if shares.is_empty() {
+            0.0
+        } else {
+            shares.iter().sum::<f64>() / shares.len() as f64
         }
     }
 
@@ -515,6 +560,7 @@ impl World {
             collected_over_time: self.collected_over_time(),
             collected: Collected::of(self.collected()),
             eq_percent: if t.queries == 0 { 0.0 } else { 100.0 * t.effective_queries as f64 / t.queries as f64 },
+            coverage: self.coverage(),
             knowledge_levels: sum_levels(&by_group),
             groups: self
                 .groups
@@ -624,6 +670,47 @@ mod tests {
     use super::*;
     use ikt_wire::codec::encode;
     use ikt_wire::RobotId;
+
+    /// Pairs in range agree with every pair measured by hand, a dead robot
+    /// takes its pairs with it, and coverage is their share of the live pairs.
+    #[test]
+    fn pairs_in_range_match_a_brute_force_count_and_coverage_their_share() {
+        for range in [1.0, 150.0, 700.0, 1e5] {
+            let mut s = Scenario::default();
+            s.robots.ignorant = 12;
+            s.comm_range = range;
+            // Cells must hold a hearing disc, whose margin outgrows a tiny range.
+            s.radio_cell = range.max(200.0);
+            s.validate().unwrap();
+            let mut w = World::new(s);
+            let brute = |w: &World| {
+                let r = &w.phys.robots;
+                let mut n = 0;
+                for i in 0..r.len() {
+                    for j in i + 1..r.len() {
+                        let live = w.slots[i].alive && w.slots[j].alive;
+                        let (dx, dy) = (r[j].x - r[i].x, r[j].y - r[i].y);
+                        n += u64::from(live && dx * dx + dy * dy <= range * range);
+                    }
+                }
+                n
+            };
+            let n = w.pairs_in_range();
+            assert_eq!(n, brute(&w), "range {range}");
+            w.record_row();
+            let robots = w.slots.len() as u64;
+            let all = robots * (robots - 1) / 2;
+            assert!((w.coverage() - n as f64 / all as f64).abs() < 1e-12);
+            if range >= 1e5 {
+                assert_eq!(n, all);
+                w.kill(3);
+                assert_eq!(w.pairs_in_range(), (robots - 1) * (robots - 2) / 2);
+            }
+            if range == 1.0 {
+                assert_eq!(w.coverage(), 0.0, "no two robots start a unit apart");
+            }
+        }
+    }
 
     /// The world's radio checks, one wrong field at a time: each is refused
     /// and counted, and only the right message is expected by anyone.
