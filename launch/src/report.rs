@@ -156,6 +156,9 @@ pub struct Test {
     pub se: f64,
     /// Trials (pairs, or trials a point for Welch) the test had.
     pub n: f64,
+    /// a - b on each seed both points share (for a comparison of two grid
+    /// points; empty otherwise): what an explanation test differences.
+    pub seeds: Vec<(u64, f64)>,
 }
 
 impl Test {
@@ -195,7 +198,13 @@ impl Test {
                 (d.d, m, f, a, flip)
             }
         };
-        Test { context, label, assert, method, diff, margin, p_for, p_against, shown, flip, se, n }
+        Test { context, label, assert, method, diff, margin, p_for, p_against, shown, flip, se, n, seeds: vec![] }
+    }
+
+    /// This comparison's per-seed differences (see [`Test::seeds`]).
+    fn seeded(mut self, seeds: Vec<(u64, f64)>) -> Test {
+        self.seeds = seeds;
+        self
     }
 
     /// Trials a point would need for this part to pass at `alpha` with
@@ -463,6 +472,15 @@ pub fn compare(
     (d, xa, xb)
 }
 
+/// Metric `ma` at `pa` less `mb` at `pb`, on each seed both points have.
+fn per_seed(r: &StudyResult, pa: usize, ma: Metric, pb: usize, mb: Metric) -> Vec<(u64, f64)> {
+    let b = r.seeded(pb, mb.name());
+    r.seeded(pa, ma.name())
+        .into_iter()
+        .filter_map(|(s, x)| b.iter().find(|(t, _)| *t == s).map(|(_, y)| (s, x - y)))
+        .collect()
+}
+
 /// How a comparison's label writes what the claim asserts of a against b.
 fn op_of(assert: Assert) -> &'static str {
     match assert {
@@ -487,7 +505,8 @@ fn modalities(
             let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
             let op = op_of(*assert);
             let margin = if *assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
-            out.push(Test::of_diff(ctx_name(&c), format!("{m}: {a} {op} {b}"), *assert, d, margin, shown));
+            let t = Test::of_diff(ctx_name(&c), format!("{m}: {a} {op} {b}"), *assert, d, margin, shown);
+            out.push(t.seeded(per_seed(r, pa, m, pb, m)));
         }
     }
 }
@@ -497,7 +516,8 @@ fn within(r: &StudyResult, a: Metric, b: Metric, keep: impl Fn(&Point) -> bool, 
     for (i, p) in r.points.iter().enumerate().filter(|(_, p)| keep(p)) {
         let (d, xa, xb) = compare(r, i, a, i, b);
         let shown = format!("{a} {} · {b} {}", e(estimate(&xa)), e(estimate(&xb)));
-        out.push(Test::of_diff(ctx_name(p), format!("{a} > {b}"), Assert::Greater, d, 0.0, shown));
+        let t = Test::of_diff(ctx_name(p), format!("{a} > {b}"), Assert::Greater, d, 0.0, shown);
+        out.push(t.seeded(per_seed(r, i, a, i, b)));
     }
 }
 
@@ -591,7 +611,8 @@ fn ends(r: &StudyResult, key: GridKey, m: Metric, assert: Assert, high_first: bo
             _ => ">",
         };
         let label = format!("{m}: {key}={na} {op} {key}={nb}");
-        out.push(Test::of_diff(ctx_name(&c), label, assert, d, margin_of(&xa, &xb), shown));
+        let t = Test::of_diff(ctx_name(&c), label, assert, d, margin_of(&xa, &xb), shown);
+        out.push(t.seeded(per_seed(r, a, m, b, m)));
     }
 }
 
@@ -706,7 +727,8 @@ fn versus(
         let op = op_of(assert);
         let margin = if assert == Assert::Same { same_margin(r, pa, m, &xa, &xb) } else { margin_of(&xa, &xb) };
         let label = format!("{m}: {} {op} {}", desc(a), desc(b));
-        out.push(Test::of_diff(format!("modality={mo}"), label, assert, d, margin, shown));
+        let t = Test::of_diff(format!("modality={mo}"), label, assert, d, margin, shown);
+        out.push(t.seeded(per_seed(r, pa, m, pb, m)));
     }
 }
 
@@ -904,7 +926,8 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
                 let (d, a, b) = compare(r, eu, UPDATES_EAVESDROP, ebu, UPDATES_BUFFER);
                 let shown = format!("EU eavesdrop {} · EBU buffer {}", e(estimate(&a)), e(estimate(&b)));
                 let label = "eavesdrop-derived updates: EU ≥ EBU".to_string();
-                t.push(Test::of_diff(ctx_name(&ctx), label, AtLeast, d, margin_of(&a, &b), shown));
+                let test = Test::of_diff(ctx_name(&ctx), label, AtLeast, d, margin_of(&a, &b), shown);
+                t.push(test.seeded(per_seed(r, eu, UPDATES_EAVESDROP, ebu, UPDATES_BUFFER)));
             }
             "All updates, and updates derived from eavesdropping (EU's eavesdrop updates, EBU's buffer updates)."
         }
@@ -1038,6 +1061,7 @@ pub const DIFFERENCES: &str = "\
 | how long a query can be answered | `query` | `once`: only in the tick after it is sent | `open`: repeated every tick for `query_wait` | the original release (the paper is silent) |
 | a pending query when its answer arrives otherwise | `cancel_on_learn` | `false`: the querier waits it out | `true`: dropped at once | this implementation (the paper and the original are silent) |
 | who can eavesdrop | `eavesdrop` | `responder`: anyone in range of the responder | `both`: only robots that also heard the query | the original release; the proof of Proposition 1 assumes `both` |
+| the defaults of the keys above | `preset` | `release` | `paper`: `responders = first` and `eavesdrop = both` (Definitions 1-2, Proposition 1 read literally); a key the scenario sets wins | the original release |
 
 Other differences:
 - A QRA answer serves the target asked about and is forgotten when the robot no longer faces it (the paper, definition 5: \"immediately executed\"). A switch that kept it until used once on any target of its colour was removed: a QRA robot stands still while it waits, so its target is still in front of it when the answer comes unless another robot takes it in those ticks, and no committed trial ever reached that case (every number was the default's).
@@ -1129,6 +1153,74 @@ pub fn combined(rs: &[StudyResult], command: &str) -> String {
     s
 }
 
+/// What the presets stand for, in the side-by-side report.
+const PRESETS_TEXT: &str = "`release`: the defaults of the `[model]` table (the original release's choices: every knower in range answers, anyone in range of the responder eavesdrops). `paper`: the paper's Definitions 1-2 and the proof of Proposition 1 read literally: one responder answers a query (`responders = first`) and only a robot in range of both the querier and the responder eavesdrops (`eavesdrop = both`). Everything else is the same, trial for trial (the same seeds).";
+
+/// `REPORT.md` of the same studies run under several presets: every claim's
+/// verdict under each side by side, and what changed between them. Each
+/// preset's own REPORT.md (in its folder) has the tests in full.
+pub fn presets(sides: &[(String, Vec<StudyResult>)], command: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Reproduction of the IKT-BT paper's section 5, under each preset\n");
+    let _ = writeln!(s, "Command: `{command}`\n");
+    let _ = writeln!(s, "{PRESETS_TEXT}\n");
+    let evaluated: Vec<(&str, Vec<Evaluated>)> = sides
+        .iter()
+        .map(|(name, rs)| {
+            let refs: Vec<&StudyResult> = rs.iter().filter(|r| r.study.variants.is_empty()).collect();
+            let _ = write!(s, "**{name}** ([its report]({name}/REPORT.md)): ");
+            s.push_str(&header(&refs));
+            (name.as_str(), evaluate_all(&refs))
+        })
+        .collect();
+    let _ = writeln!(s, "{METHOD}\n");
+    let names: Vec<&str> = evaluated.iter().map(|(n, _)| *n).collect();
+    let _ = writeln!(
+        s,
+        "| study | claim | where in the paper | {} | what changed |\n|---|---|---|{}---|",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    );
+    let Some((_, first)) = evaluated.first() else { return s };
+    for ev in first {
+        let same: Vec<Option<&Evaluated>> =
+            evaluated.iter().map(|(_, all)| all.iter().find(|e| e.study == ev.study && e.claim == ev.claim)).collect();
+        let verdicts: Vec<&str> = same.iter().map(|e| e.map_or("-", |e| e.verdict().text())).collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            ev.study,
+            ev.claim.title(),
+            ev.claim.place(),
+            verdicts.join(" | "),
+            changed(&names, &same)
+        );
+    }
+    s.push('\n');
+    s
+}
+
+/// Between presets: the verdict if it moved, and each side's adjusted p
+/// for · against and its deciding part's effect.
+fn changed(names: &[&str], evs: &[Option<&Evaluated>]) -> String {
+    let verdicts: Vec<Option<Verdict>> = evs.iter().map(|e| e.map(Evaluated::verdict)).collect();
+    let moved = verdicts.windows(2).any(|w| w[0] != w[1]);
+    let sides: Vec<String> = names
+        .iter()
+        .zip(evs)
+        .map(|(n, e)| match e {
+            None => format!("{n}: not run"),
+            Some(e) => {
+                let decider = e.tests.iter().max_by(|a, b| a.p_for.total_cmp(&b.p_for));
+                let effect = decider.map_or(String::new(), |t| format!(", effect {}", num_fmt(t.diff)));
+                format!("{n}: p {} · {}{effect}", p_fmt(e.adj_for), p_fmt(e.adj_against))
+            }
+        })
+        .collect();
+    let head = if moved { "**verdict moved**; " } else { "" };
+    format!("{head}{}", sides.join("; "))
+}
+
 /// The sentences of sections 5 and 6 about the results that no claim tests, each with the reason.
 fn untested() -> String {
     let mut s = String::from(
@@ -1197,6 +1289,143 @@ fn against_default(r: &StudyResult, variants: &[String]) -> String {
     s
 }
 
+/// One explanation tried: does a variant move a contradicted claim's own
+/// effect (its part most significantly against it) toward the claim?
+#[derive(Clone, Debug)]
+pub struct Explanation {
+    /// The claim contradicted under the default.
+    pub claim: Claim,
+    /// The part: context · comparison.
+    pub part: String,
+    /// The variant tried.
+    pub variant: String,
+    /// The part's effect (a − b) under the default and under the variant.
+    pub effect: (f64, f64),
+    /// Difference in differences over the shared seeds, signed so that
+    /// positive is toward the claim.
+    pub toward: Option<Diff>,
+    /// One-sided p of a move toward the claim, raw and after Holm over every explanation tried.
+    pub p: f64,
+    /// After Holm.
+    pub adj: f64,
+    /// The claim's verdict under the variant.
+    pub verdict: Verdict,
+}
+
+/// Every explanation of every claim contradicted under the first variant (the
+/// default): each other variant, difference in differences paired by seed,
+/// Holm over all of them.
+pub fn explanations(variants: &[String], all: &[Evaluated]) -> Vec<Explanation> {
+    let Some(default) = variants.first() else { return vec![] };
+    let mut out = vec![];
+    for base in all.iter().filter(|e| e.study == *default && e.verdict() == Verdict::Contradicted) {
+        // The claim's own effect: its part most significantly against it (with per-seed effects).
+        let Some(own) =
+            base.tests.iter().filter(|t| !t.seeds.is_empty()).min_by(|a, b| a.p_against.total_cmp(&b.p_against))
+        else {
+            continue;
+        };
+        let sign = match own.assert {
+            Assert::Same | Assert::Near(_) => -own.diff.signum(),
+            _ => 1.0,
+        };
+        for v in variants.iter().skip(1) {
+            let Some(ev) = all.iter().find(|e| e.study == *v && e.claim == base.claim) else { continue };
+            let Some(t) = ev.tests.iter().find(|t| t.context == own.context && t.label == own.label) else {
+                continue;
+            };
+            let (mut a, mut b) = (vec![], vec![]);
+            for (seed, x) in &t.seeds {
+                if let Some((_, y)) = own.seeds.iter().find(|(s, _)| s == seed) {
+                    a.push(sign * x);
+                    b.push(sign * y);
+                }
+            }
+            let toward = Diff::paired(&a, &b);
+            out.push(Explanation {
+                claim: base.claim,
+                part: format!("{} · {}", own.context, own.label),
+                variant: v.clone(),
+                effect: (own.diff, t.diff),
+                p: toward.as_ref().map_or(1.0, Diff::p_greater),
+                toward,
+                adj: 1.0,
+                verdict: ev.verdict(),
+            });
+        }
+    }
+    let adj = holm(&out.iter().map(|x| x.p).collect::<Vec<_>>());
+    for (x, a) in out.iter_mut().zip(adj) {
+        x.adj = a;
+    }
+    out
+}
+
+fn explanations_text(variants: &[String], all: &[Evaluated]) -> String {
+    let xs = explanations(variants, all);
+    let mut s = String::from("## Explanations: which variant moves a contradiction's own effect\n\n");
+    let _ = writeln!(
+        s,
+        "For each claim contradicted under the default, its own effect is its part most significantly against it. Each \
+         other variant is compared with the default on that effect seed by seed: (the variant's a − b) − (the default's \
+         a − b), the difference in differences, tested one-sided toward the claim by a paired t, Holm over every \
+         explanation tried ({}). A variant **drives** a contradiction only where that adjusted p is below {ALPHA}; \
+         otherwise the contradiction is **not explained** by it.\n",
+        xs.len()
+    );
+    if xs.is_empty() {
+        s.push_str("No claim is contradicted under the default: nothing to explain.\n\n");
+        return s;
+    }
+    let _ = writeln!(
+        s,
+        "| claim | its own effect | variant | a − b: default · variant | moved toward the claim | p · after Holm | verdict under the variant |\n|---|---|---|---|---|---|---|"
+    );
+    for x in &xs {
+        let moved = x.toward.as_ref().map_or("-".into(), |d| format!("{:+.3} ± {:.3}", d.d, d.se));
+        let drives = if x.adj < ALPHA { " **drives**" } else { "" };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {}{drives} | {} · {} | {moved} | {} · {} | {} |",
+            x.claim.title(),
+            x.part,
+            x.variant,
+            num_fmt(x.effect.0),
+            num_fmt(x.effect.1),
+            p_fmt(x.p),
+            p_fmt(x.adj),
+            x.verdict.text()
+        );
+    }
+    s.push('\n');
+    let mut claims: Vec<Claim> = xs.iter().map(|x| x.claim).collect();
+    claims.dedup();
+    for c in claims {
+        let of: Vec<&Explanation> = xs.iter().filter(|x| x.claim == c).collect();
+        let drivers: Vec<String> = of.iter().filter(|x| x.adj < ALPHA).map(|x| x.variant.clone()).collect();
+        let tried: Vec<String> = of.iter().map(|x| x.variant.clone()).collect();
+        let gone: Vec<String> = of
+            .iter()
+            .filter(|x| x.adj < ALPHA && x.verdict != Verdict::Contradicted)
+            .map(|x| x.variant.clone())
+            .collect();
+        if drivers.is_empty() {
+            let _ = writeln!(s, "- {}: **not explained** (tried: {}).", c.title(), tried.join(", "));
+        } else {
+            let gone = if gone.is_empty() { "none".to_string() } else { gone.join(", ") };
+            let _ = writeln!(
+                s,
+                "- {}: driven by {} (a significant move toward the claim, of {} tried); no longer contradicted under: {gone}.",
+                c.title(),
+                drivers.join(", "),
+                tried.len()
+            );
+        }
+    }
+    s.push('\n');
+    s
+}
+
 /// The sensitivity table: every claim of the study under every model variant
 /// (grid key `model`), one family of p-values for the whole table.
 pub fn sensitivity(r: &StudyResult) -> String {
@@ -1237,6 +1466,7 @@ pub fn sensitivity(r: &StudyResult) -> String {
         let _ = writeln!(s, "| {} | {} |", c.title(), cells.join(" | "));
     }
     s.push('\n');
+    s.push_str(&explanations_text(&variants, &all));
     s.push_str(&against_default(r, &variants));
     for v in &variants {
         let _ = writeln!(s, "## model: {v}\n");
@@ -1411,6 +1641,62 @@ mod tests {
         let ev = evaluate(&r, Claim::EuAheadOfEbu);
         assert_eq!(ev.tests[0].method, Method::Welch);
         assert_eq!(ev.verdict(), Verdict::NotShown);
+    }
+
+    /// A claim contradicted under the default, tried against two variants:
+    /// one moves its effect toward the claim on every seed, one does not.
+    #[test]
+    fn an_explanation_is_a_difference_in_differences_paired_by_seed_and_holm_adjusted() {
+        let seeds: Vec<u64> = (0..8).collect();
+        let wobble = [0.3, -0.2, 0.1, -0.4, 0.2, 0.0, -0.1, 0.3];
+        let part = |effects: &[f64]| {
+            let zero = vec![0.0; effects.len()];
+            let d = Diff::paired(effects, &zero).map(|d| (d, Method::Paired));
+            let t = Test::of_diff("all".into(), "eq_percent: EU > QRU".into(), Assert::Greater, d, 0.0, String::new());
+            t.seeded(seeds.iter().copied().zip(effects.iter().copied()).collect())
+        };
+        let default: Vec<f64> = wobble.iter().map(|w| -5.0 + w).collect();
+        let moved: Vec<f64> = default.iter().zip(wobble.iter().rev()).map(|(x, w)| x + 4.0 + w).collect();
+        let still: Vec<f64> = default.iter().zip(wobble.iter().rev()).map(|(x, w)| x + w).collect();
+        let ev =
+            |name: &str, xs: &[f64]| Evaluated::new(Claim::EqOrderEbuQruEu, name.into(), String::new(), vec![part(xs)]);
+        let all = vec![ev("default", &default), ev("x", &moved), ev("y", &still)];
+        assert_eq!(all[0].verdict(), Verdict::Contradicted);
+        let variants: Vec<String> = ["default", "x", "y"].iter().map(|s| s.to_string()).collect();
+        let xs = explanations(&variants, &all);
+        assert_eq!(xs.len(), 2, "one explanation per other variant");
+        let (x, y) = (&xs[0], &xs[1]);
+        let mean_wobble = wobble.iter().sum::<f64>() / 8.0;
+        assert!((x.toward.as_ref().unwrap().d - 4.0 - mean_wobble).abs() < 1e-9, "the mean move, seed by seed");
+        assert!(x.adj < ALPHA && x.adj >= x.p, "{x:?}");
+        assert!(y.adj >= ALPHA, "{y:?}");
+        let text = explanations_text(&variants, &all);
+        assert!(text.contains("driven by x (") && !text.contains("driven by x, y"), "{text}");
+        // Nothing contradicted: nothing explained, and the report says so.
+        let fine = vec![ev("default", &moved.iter().map(|x| x + 10.0).collect::<Vec<_>>()), ev("x", &moved)];
+        assert!(explanations(&variants[..2], &fine).is_empty());
+    }
+
+    #[test]
+    fn the_presets_report_sets_each_claims_verdicts_side_by_side_and_says_what_moved() {
+        let ebu = [10.0, 50.0, 90.0, 30.0, 70.0, 20.0];
+        let eu: Vec<f64> = ebu.iter().map(|x| x + 1.0 + x / 1000.0).collect();
+        let sides = vec![
+            ("release".to_string(), vec![paired_study(&eu, &ebu)]),
+            ("paper".to_string(), vec![paired_study(&ebu, &eu)]),
+        ];
+        let text = presets(&sides, "ikt sweep s.toml --presets release,paper");
+        let row = text.lines().find(|l| l.starts_with("| s | ")).expect("the claim's row");
+        let cells: Vec<&str> = row.split(" | ").collect();
+        assert_eq!((cells[3], cells[4]), ("**holds**", "**contradicted**"), "{row}");
+        assert!(cells[5].starts_with("**verdict moved**; release: p "), "{row}");
+        assert!(text.contains("(release/REPORT.md)") && text.contains("(paper/REPORT.md)"));
+        // The same data on both sides: nothing moved.
+        let same = vec![
+            ("release".to_string(), vec![paired_study(&eu, &ebu)]),
+            ("paper".to_string(), vec![paired_study(&eu, &ebu)]),
+        ];
+        assert!(!presets(&same, "c").contains("verdict moved"));
     }
 
     #[test]

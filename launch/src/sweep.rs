@@ -56,6 +56,11 @@ pub struct SweepArgs {
     /// tables, plots and report (missing trials are listed)
     #[arg(long, conflicts_with = "shard")]
     pub report_only: bool,
+    /// Run the studies once under each of these `model.preset`s (comma-separated,
+    /// e.g. release,paper), each into --out/PRESET, and write --out/REPORT.md
+    /// with every claim's verdict under each side by side
+    #[arg(long, value_delimiter = ',', value_parser = ["release", "paper"])]
+    pub presets: Vec<String>,
 }
 
 /// One slice of a sweep: trials whose index modulo `of` is `index - 1`.
@@ -131,6 +136,31 @@ pub struct Swept {
 
 /// Run the studies (`exe` is the `ikt` binary, needed only with `--layout processes`).
 pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
+    if a.presets.is_empty() {
+        return sweep_once(a, exe).map(|(swept, _)| swept);
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("sweeps/paper"));
+    let mut all = Swept { dirs: vec![], failed: 0 };
+    let mut sides = vec![];
+    for preset in &a.presets {
+        let mut one = a.clone();
+        one.presets.clear();
+        one.out = Some(out.join(preset));
+        // A study's own [set] could name a preset; the one asked for here wins.
+        one.sets.push(format!("model.preset=\"{preset}\""));
+        let (swept, results) = sweep_once(&one, exe)?;
+        all.failed += swept.failed;
+        all.dirs.extend(swept.dirs.into_iter().map(|(n, d)| (format!("{preset}/{n}"), d)));
+        sides.push((preset.clone(), results));
+    }
+    if a.shard.is_none() {
+        let text = report::presets(&sides, &command_line());
+        std::fs::write(out.join("REPORT.md"), text).map_err(|e| e.to_string())?;
+    }
+    Ok(all)
+}
+
+fn sweep_once(a: &SweepArgs, exe: &Path) -> Result<(Swept, Vec<StudyResult>), String> {
     let mut loaded = vec![];
     for p in &a.studies {
         loaded.push(load_study(p)?);
@@ -165,7 +195,8 @@ pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
                 sh.index, sh.of
             );
         }
-        return Ok(Swept { dirs: results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect(), failed });
+        let dirs = results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect();
+        return Ok((Swept { dirs, failed }, results));
     }
     if results.len() > 1 {
         let text = report::combined(&results, &command_line());
@@ -183,7 +214,8 @@ pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
             );
         }
     }
-    Ok(Swept { dirs: results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect(), failed })
+    let dirs = results.iter().map(|r| (r.study.name.clone(), r.dir.clone())).collect();
+    Ok((Swept { dirs, failed }, results))
 }
 
 fn command_line() -> String {
