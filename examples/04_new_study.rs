@@ -22,6 +22,7 @@ fn main() {
         quiet: true,
         shard: None,
         report_only: false,
+        presets: vec![],
     };
     let exe = std::env::current_exe().expect("this executable");
     assert_eq!(sweep::main(&args, &exe), 0, "the sweep ran every trial");

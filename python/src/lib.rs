@@ -136,6 +136,7 @@ fn sweep(
         quiet: !progress,
         shard: None,
         report_only: false,
+        presets: vec![],
     };
     // The `ikt` binary is only needed with --layout processes.
     let (r, interrupted) = interruptible(py, move || ikt_launch::sweep::sweep(&a, Path::new("ikt")))?;
