@@ -303,6 +303,22 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     println!("    per echo process: CPU {:.1} µs per process per tick", b.echo_cpu_us);
     println!("    the bare world: CPU {:.0} µs per tick", b.world_cpu_us);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
+    // Both CPU-bound on the same cores: ticks/s go as the inverse of the CPU a tick costs in all.
+    let n = f64::from(a.robots.max(1));
+    let predicted = (n * b.echo_cpu_us + b.world_cpu_us) / (n * cpu_per_robot_tick_us + world_cpu_us).max(1e-9);
+    let robot_over_echo = cpu_per_robot_tick_us / b.echo_cpu_us.max(1e-9);
+    let verdict = |ok: bool| if ok { "met" } else { "not met" };
+    println!("goals, against this run's own ceilings:");
+    println!(
+        "  (a)/(b) {:.2}; the CPU-sum prediction {predicted:.2}; goal >= 0.97 x prediction = {:.2}: {}",
+        sim_tps / bare,
+        0.97 * predicted,
+        verdict(sim_tps / bare >= 0.97 * predicted)
+    );
+    println!(
+        "  robot / echo process CPU per tick {robot_over_echo:.2}; goal <= 1.10: {}",
+        verdict(robot_over_echo <= 1.10)
+    );
     let mut tls_tps = None;
     let mut plain_best = sim_tps;
     if a.tls {
@@ -360,6 +376,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
         let j = serde_json::json!({
             "robots": a.robots, "ticks": a.ticks, "cores": cores,
             "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
+            "cpu_sum_prediction": predicted, "robot_over_echo_cpu": robot_over_echo,
             "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps, "simulator_mem_threads_tps": mem_threads_tps,
             "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,

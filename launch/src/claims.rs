@@ -43,6 +43,8 @@ pub enum Claim {
     BufferTotalUpdatesConstant,
     /// A longer t_m speeds EBU up.
     LongerTmSpeedsEbu,
+    /// A longer t_m means fewer direct queries.
+    LongerTmFewerQueries,
     /// t_m leaves knowledge levels unchanged.
     BufferLevelsUnchanged,
     /// EBU queries more than EU (its discarded messages are asked for again).
@@ -74,7 +76,7 @@ pub enum Claim {
 
 impl Claim {
     /// Every claim, in report order.
-    pub const ALL: [Claim; 30] = [
+    pub const ALL: [Claim; 31] = [
         Claim::QraSlowest,
         Claim::IndirectFasterThanQru,
         Claim::EuAheadOfEbu,
@@ -92,6 +94,7 @@ impl Claim {
         Claim::LongerTmMovesUpdatesToBuffer,
         Claim::BufferTotalUpdatesConstant,
         Claim::LongerTmSpeedsEbu,
+        Claim::LongerTmFewerQueries,
         Claim::BufferLevelsUnchanged,
         Claim::EbuQueriesAboveEu,
         Claim::SpeedGrowsWithRange,
@@ -145,6 +148,7 @@ impl Claim {
             Claim::LongerTmMovesUpdatesToBuffer
             | Claim::BufferTotalUpdatesConstant
             | Claim::LongerTmSpeedsEbu
+            | Claim::LongerTmFewerQueries
             | Claim::BufferLevelsUnchanged => &[BUFFER_TTL],
             Claim::LiarsSlowTheSwarm
             | Claim::EavesdroppingSpreadsWrongKnowledge
@@ -175,6 +179,7 @@ impl Claim {
             Claim::LongerTmMovesUpdatesToBuffer => "Longer t_m moves updates from queries to the buffer",
             Claim::BufferTotalUpdatesConstant => "t_m does not change the total updates",
             Claim::LongerTmSpeedsEbu => "Longer t_m speeds EBU up",
+            Claim::LongerTmFewerQueries => "Longer t_m means fewer direct queries",
             Claim::BufferLevelsUnchanged => "t_m does not change the knowledge levels",
             Claim::EbuQueriesAboveEu => "EBU queries more than EU",
             Claim::SpeedGrowsWithRange => "Every modality that updates collects faster with a longer range",
@@ -215,6 +220,7 @@ impl Claim {
             Claim::LongerTmMovesUpdatesToBuffer => "As the memory duration increased, the number of knowledge updates through buffer transfer (EBU Only) increased while the direct transfer (QRU) dropped.",
             Claim::BufferTotalUpdatesConstant => "However, there was no significant variation in the total number of updates observed",
             Claim::LongerTmSpeedsEbu => "Hence, a higher memory duration improves the performance of the EBU group.",
+            Claim::LongerTmFewerQueries => "The increase in EBU updates and reduction in direct queries proportionally enhanced the target collection performance in the EBU modality.",
             Claim::BufferLevelsUnchanged => "the counts of robots at different knowledge levels at the end of trials (averaged) remained unchanged with increasing memory duration",
             Claim::EbuQueriesAboveEu => "This process results in repeated queries for conditions beyond t_m for messages that were initially acquired through eavesdropping, as opposed to the EU modality, where updates are instantaneous.",
             Claim::SpeedGrowsWithRange => "The target retrieval rate analysis depicted in Fig. 6 clearly demonstrates a significant improvement in performance for all modalities incorporating the update process.",
@@ -237,9 +243,9 @@ impl Claim {
     pub fn place(self) -> &'static str {
         match self {
             Claim::QraSlowest => "§5.1 ¶2",
-            Claim::IndirectFasterThanQru => "§5.1 ¶3",
-            Claim::EuAheadOfEbu => "§5.1 ¶3",
-            Claim::EbuQueriesAboveEu => "§5.1 ¶4",
+            Claim::IndirectFasterThanQru => "§5.1 ¶2",
+            Claim::EuAheadOfEbu => "§5.1 ¶2",
+            Claim::EbuQueriesAboveEu => "§5.1 ¶3",
             Claim::SpeedGrowsWithRange => "§5.2 ¶2",
             Claim::EuAheadAtLowRangeSimilarAtHigh => "§5.2 ¶2",
             Claim::EqLowestForQra => "§5.2 ¶3",
@@ -257,8 +263,9 @@ impl Claim {
             Claim::LongerTmMovesUpdatesToBuffer => "§5.4 ¶2",
             Claim::BufferTotalUpdatesConstant => "§5.4 ¶2",
             Claim::LongerTmSpeedsEbu => "§5.4 ¶3",
+            Claim::LongerTmFewerQueries => "§5.4 ¶3",
             Claim::BufferLevelsUnchanged => "§5.4 ¶4",
-            Claim::Proposition1 => "Proposition 1 (§3), validated in §5.1 ¶3",
+            Claim::Proposition1 => "Proposition 1 (§3), validated in §5.1 ¶2",
             Claim::Proposition2 => "Proposition 2 (§3), validated in §5.2 ¶6; §6 ¶1-2",
             Claim::LiarsSlowTheSwarm
             | Claim::EavesdroppingSpreadsWrongKnowledge
@@ -277,14 +284,18 @@ impl Claim {
 pub const UNTESTED: &[(&str, &str, &str)] = &[
     ("§5 ¶1", "we did not introduce obstacles, as their presence did not significantly impact the relative performance of different modalities", "testable (scenarios take obstacles), but no study of the paper has obstacles, so none here does; a study of its own would be needed"),
     ("§5.1 ¶2", "This increased duration primarily stems from the repetition of queries when encountering identical condition sequences", "a cause; its measurable part, QRA querying more than QRU, is the first part of Proposition 1"),
-    ("§5.1 ¶3", "This can be attributed to the fact that robot groups following the QRU process often pause when querying about unknown targets", "a cause; pausing is not measured apart from its effect on speed"),
+    ("§5.1 ¶2", "This can be attributed to the fact that robot groups following the QRU process often pause when querying about unknown targets", "a cause; pausing is not measured apart from its effect on speed"),
     ("§5.2 ¶2", "This can be explained by the delays caused by repeated queries at lower communication ranges following the message discard in the EBU modality", "a cause; its measurable part is \"EBU queries more than EU\""),
     ("§5.2 ¶4", "With the addition of updates to the query-response strategy, the number of effective queries increased since more robots had access to the information being requested", "QRU's EQ% above QRA's is \"EQ% is lowest for QRA\"; the reason is not separable"),
     ("§5.2 ¶5", "A lower EQ% observed in EBU groups can be attributed to the fact that eavesdropped messages stored in the buffer are not immediately used", "a cause; the fact is tested by the EQ% order claim"),
-    ("§5.2 ¶5", "Nevertheless, updates remained relatively stable at higher communication ranges, as the majority of the configuration space and the robots are covered in this range (around 700 units).", "\"relatively stable\" names no margin; and in the paper's arena (2667 wide) a disc of 700 covers 22% of it: the sensitivity study's half-scale arena measures what covering most of it changes"),
+    ("§5.2 ¶5", "Nevertheless, updates remained relatively stable at higher communication ranges, as the majority of the configuration space and the robots are covered in this range (around 700 units).", "\"relatively stable\" names no margin; what a range covers is measured instead: the comm_range study's `coverage` (the share of robot pairs within range, from the positions the world knows) per range, and comm_range_half reruns the study in an arena of half the size"),
+    ("§5.2 ¶6", "On the contrary, the EU modality groups, compared to EBU groups, update the knowledge base faster in response to any immediate requests by other agents.", "\"faster\" is a rate over time; its measurable part, EU updating more than EBU at every range, is Proposition 2"),
+    ("§5.2 ¶6", "while the percentage of effective queries dropped, the updates remained significantly higher compared to the QRU alone", "ambiguous: EQ% dropping with the range, or EU's and EBU's EQ% below QRU's; the second is the opposite of the EQ% order claim (§5.2 ¶3), whose parts test it (QRU above EU from range 500 up); the updates are \"EU and EBU make more updates than QRU\""),
     ("§5.2 ¶6", "The number of effective queries increased till they saturated, similar to the number of knowledge updates by the exclusive EU process", "saturation is not defined; the rise with range is tested for QRA and QRU"),
     ("§5.3 ¶3", "Although the EU outperformed EBU, when memory constraints are imposed, EBU groups effectively convert information from messages into knowledge based on necessity", "no study imposes memory constraints; EBU's fewer updates are Proposition 2"),
     ("§5.4 ¶1", "it demonstrates advantages in the scenarios when the robots are imposed with memory constraints and dynamic environments", "no study has either"),
+    ("§5.4 ¶2", "which also validates the previous study on opportunities affecting the updates or the average number of cumulative updates being constant for a fixed number of opportunities", "a restatement of \"t_m does not change the total updates\", tested"),
+    ("§5.4 ¶3", "The increase in EBU updates and reduction in direct queries proportionally enhanced the target collection performance", "a cause (\"proportionally enhanced\"); its measurable parts are tested: fewer queries (\"Longer t_m means fewer direct queries\"), more buffer updates and a faster EBU"),
     ("§5.4 ¶3", "However, this may be significantly affected in dynamic environments with changing opportunities, target ratios, and compositions.", "a conjecture about environments no study has"),
     ("§5.4 ¶4", "This contrasts the knowledge level changes observed in the EU groups [...] This also supports the argument that the EBU groups adapt to the need for knowledge updates", "a comparison across two studies of different designs (t_m against opportunities) and an interpretation"),
     ("§6 ¶2", "This is primarily due to the fewer updates made to the knowledge represented in behavior trees.", "a cause, and ambiguous: against QRU it reverses \"EU and EBU make more updates than QRU\" (§5.2), against EU it is Proposition 2"),

@@ -840,6 +840,10 @@ pub fn evaluate(r: &StudyResult, c: Claim) -> Evaluated {
             ends(r, BUFFER_TTL, SPEED, Greater, true, &mut t);
             SPEED_TEXT
         }
+        Claim::LongerTmFewerQueries => {
+            ends(r, BUFFER_TTL, QUERIES, Greater, false, &mut t);
+            "Cumulative queries at the shortest t_m against the longest."
+        }
         Claim::BufferLevelsUnchanged => {
             level_ends(r, BUFFER_TTL, Same, &mut t);
             LEVELS_TEXT

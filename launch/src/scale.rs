@@ -158,6 +158,33 @@ fn proc_ticks(n: u32) -> u64 {
     (200_000 / n as u64).clamp(500, 5_000)
 }
 
+/// The speed goals of the fast layout, each beside the ceiling measured in
+/// this run: 2 threads / 1 at the largest size against 0.95 × the machine's
+/// own ceiling (arithmetic with no serial part), and robot-steps/s at the
+/// largest size against 0.6 × those at the smallest.
+fn print_fast_goals(one: &[FastPoint], many: &[FastPoint], ceiling: Option<&machine::Spread>) {
+    let (Some(small), Some(large)) = (one.first(), one.last()) else { return };
+    let verdict = |ok: bool| if ok { "met" } else { "not met" };
+    println!("goals, against this run's own ceilings:");
+    if let (Some(q), Some(c)) = (many.iter().find(|q| q.robots == large.robots), ceiling) {
+        let speedup = q.ticks_per_second / large.ticks_per_second;
+        let goal = 0.95 * c.median;
+        println!(
+            "  {} robots, threads / 1: {speedup:.2}; the machine's ceiling {:.2}; goal >= 0.95 x ceiling = {goal:.2}: {}",
+            large.robots,
+            c.median,
+            verdict(speedup >= goal)
+        );
+    }
+    let rel = large.robot_steps_per_second / small.robot_steps_per_second;
+    println!(
+        "  robot-steps/s at {} / at {} robots, one thread: {rel:.2}; goal >= 0.60: {}",
+        large.robots,
+        small.robots,
+        verdict(rel >= 0.6)
+    );
+}
+
 /// `ikt bench --scale`: measure every size, write the CSVs and the plot into
 /// `out`. Each fast-layout size runs `pairs` times on one thread and on every
 /// core, alternated; the pair with the median ratio is the one reported.
@@ -241,6 +268,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) ->
         fpn.extend(q);
     }
     write_csv(&out.join("fast.csv"), &fp.iter().chain(&fpn).cloned().collect::<Vec<_>>())?;
+    print_fast_goals(&fp, &fpn, m.compute_speedup.as_ref());
     let mut pp: Vec<ProcPoint> = Vec::new();
     if !procs.is_empty() {
         println!("robot processes over zenoh against a bare zenoh lockstep with as many processes (alternated)");

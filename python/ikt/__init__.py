@@ -27,6 +27,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
@@ -121,6 +122,14 @@ def _seeded(set: Optional[Mapping[str, Any]], seed: Optional[int]) -> List[str]:
     return s
 
 
+def _sweep_shard(paths, sets, out, trials, ticks, threads, index, of):
+    """One executor task: the index-th of `of` slices of a sweep's trials, one at a time."""
+    _, failed = _ikt.sweep(paths, sets, out, trials, ticks, 1, threads, False, (index, of), False)
+    if failed:
+        raise RuntimeError(f"{failed} trial(s) of shard {index}/{of} failed (kept on disk, run again next time)")
+    return index
+
+
 def scenario(path: PathLike, *, set: Optional[Mapping[str, Any]] = None, seed: Optional[int] = None) -> Dict[str, Any]:
     """The scenario file at ``path`` as a run sees it: every key with its
     value (defaults filled in, ``set`` applied, a group's ``tree`` file read
@@ -190,6 +199,8 @@ def sweep(
     jobs: Optional[int] = None,
     threads: Optional[int] = None,
     progress: bool = True,
+    executor: Any = None,
+    shards: Optional[int] = None,
 ) -> Union[Study, List[Study]]:
     """Run one study file (returns its :class:`Study`) or several (a list,
     and a combined ``REPORT.md`` in ``out``) as ``ikt sweep`` does.
@@ -198,14 +209,47 @@ def sweep(
     again. ``trials`` per grid point, a ``ticks`` cap and ``set`` overrides
     apply to every trial; ``jobs`` trials run at a time with ``threads``
     each (defaults fill the cores). Ctrl-C stops it, keeping finished trials.
+
+    ``executor`` spreads the trials over a cluster engine: anything with
+    ``submit(fn, *args)`` returning a future with ``result()`` (a
+    ``concurrent.futures`` executor, dask.distributed's ``Client``, Ray's
+    executor). The trials are cut into ``shards`` slices (default 16), each
+    slice a task that runs its trials one at a time into ``out`` (required,
+    and a folder every worker sees); then this process writes the tables,
+    plots and report from what they wrote: the same files as one ``ikt
+    sweep``. A failed task fails the sweep after every task has ended;
+    running it again runs only the trials still missing.
     """
     import pandas as pd
 
     one = isinstance(studies, (str, os.PathLike))
-    paths = [os.fspath(studies)] if one else [os.fspath(s) for s in studies]
-    dirs, failed = _ikt.sweep(
-        paths, _sets(set), None if out is None else os.fspath(out), trials, ticks, jobs, threads, progress
-    )
+    paths = [os.path.abspath(os.fspath(studies))] if one else [os.path.abspath(os.fspath(s)) for s in studies]
+    sets = _sets(set)
+    if executor is None:
+        dirs, failed = _ikt.sweep(
+            paths, sets, None if out is None else os.fspath(out), trials, ticks, jobs, threads, progress
+        )
+    else:
+        if out is None:
+            raise ValueError("a sweep on an executor needs out=: the folder every worker writes into")
+        target = os.path.abspath(os.fspath(out))
+        n = shards or 16
+        if n < 1:
+            raise ValueError(f"shards={n}: at least 1")
+        tasks = [executor.submit(_sweep_shard, paths, sets, target, trials, ticks, threads, i, n) for i in range(1, n + 1)]
+        errors = []
+        for k, t in enumerate(tasks, 1):
+            try:
+                t.result()
+            except BaseException as e:  # noqa: BLE001 - every task ends before the sweep reports
+                errors.append(f"shard {k}/{n}: {e!r}")
+            if progress:
+                print(f"\rikt.sweep: {k}/{n} shards done", end="", file=sys.stderr, flush=True)
+        if progress:
+            print(file=sys.stderr)
+        if errors:
+            raise RuntimeError("; ".join(errors))
+        dirs, failed = _ikt.sweep(paths, sets, target, trials, ticks, None, None, False, None, True)
     result = []
     for name, d in dirs:
         d = Path(d)

@@ -16,5 +16,7 @@ def sweep(
     jobs: Optional[int] = None,
     threads: Optional[int] = None,
     progress: bool = True,
+    shard: Optional[Tuple[int, int]] = None,
+    report_only: bool = False,
 ) -> Tuple[List[Tuple[str, str]], int]: ...
 def comparable(summary_json: str) -> str: ...

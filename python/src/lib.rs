@@ -110,8 +110,10 @@ fn run(
 }
 
 /// Run studies as `ikt sweep` does. Returns ((name, folder) of each study, failed trials).
+/// `shard` = (I, N) runs only the I-th of N slices of the trials (no report);
+/// `report_only` runs nothing and writes the report of what is in `out`.
 #[pyfunction]
-#[pyo3(signature = (studies, sets, out=None, trials=None, ticks=None, jobs=None, threads=None, progress=true))]
+#[pyo3(signature = (studies, sets, out=None, trials=None, ticks=None, jobs=None, threads=None, progress=true, shard=None, report_only=false))]
 #[allow(clippy::too_many_arguments)]
 fn sweep(
     py: Python<'_>,
@@ -123,7 +125,17 @@ fn sweep(
     jobs: Option<usize>,
     threads: Option<usize>,
     progress: bool,
+    shard: Option<(u32, u32)>,
+    report_only: bool,
 ) -> PyResult<(Vec<(String, String)>, usize)> {
+    let shard = match shard {
+        None => None,
+        Some((index, of)) if index >= 1 && index <= of => Some(ikt_launch::sweep::Shard { index, of }),
+        Some((index, of)) => return Err(PyValueError::new_err(format!("shard {index}/{of}: need 1 <= I <= N"))),
+    };
+    if shard.is_some() && report_only {
+        return Err(PyValueError::new_err("a shard writes no report: shard and report_only exclude each other"));
+    }
     let a = SweepArgs {
         studies,
         trials,
@@ -134,8 +146,8 @@ fn sweep(
         out,
         layout: runcmd::Layout::Tasks,
         quiet: !progress,
-        shard: None,
-        report_only: false,
+        shard,
+        report_only,
         presets: vec![],
     };
     // The `ikt` binary is only needed with --layout processes.

@@ -118,6 +118,36 @@ y = ["queries"]
     assert again[0].aggregate.equals(s.aggregate)
 
 
+def test_a_sweep_through_a_dask_cluster_equals_ikt_sweep(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    study = tmp_path / "range.toml"
+    study.write_text(f'''name = "range"
+scenario = "{SMOKE}"
+trials = 3
+first_seed = 7
+claims = ["speed_grows_with_range"]
+[set]
+ticks = 1200
+stop_when_collected = false
+[grid]
+comm_range = [150.0, 400.0]
+''')
+    cli("sweep", str(study), "--out", str(tmp_path / "cli"), "--quiet")
+    # Two worker processes on loopback, no dashboard: nothing listens beyond this machine.
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        s = ikt.sweep(study, out=tmp_path / "dask", executor=client, shards=4, progress=False)
+    assert s.failed == 0 and len(s.trials) == 6
+    for f in ["trials.csv", "aggregate.csv"]:
+        assert (tmp_path / "dask" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes(), f
+    mine, theirs = (tmp_path / "dask" / "report.md").read_text(), (tmp_path / "cli" / "report.md").read_text()
+    # The header counts trials run now and reused; the claims and numbers are the same.
+    assert mine.split("Method:", 1)[1] == theirs.split("Method:", 1)[1]
+    with pytest.raises(ValueError, match="out="):
+        ikt.sweep(study, executor=client)
+
+
 def test_ctrl_c_keeps_what_was_measured(tmp_path):
     timer = threading.Timer(1.0, lambda: signal.raise_signal(signal.SIGINT))
     timer.start()
