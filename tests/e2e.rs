@@ -726,6 +726,43 @@ fn every_figure_the_study_guides_quote_is_in_a_committed_report() {
     }
 }
 
+/// A verdict table in the study guide is a copy of a committed report's:
+/// each of its rows is the first cells of a row of some report under results/.
+#[test]
+fn every_verdict_row_the_study_guide_shows_is_a_committed_reports_row() {
+    fn rows(dir: &std::path::Path, out: &mut Vec<Vec<String>>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                rows(&p, out);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                out.extend(std::fs::read_to_string(&p).unwrap().lines().filter(|l| l.starts_with("| ")).map(cells));
+            }
+        }
+    }
+    fn cells(line: &str) -> Vec<String> {
+        line.trim().trim_matches('|').split(" | ").map(|c| c.trim().to_string()).collect()
+    }
+    let mut reported = vec![];
+    rows(&root().join("results"), &mut reported);
+    let studies = std::fs::read_to_string(root().join("docs/studies.md")).unwrap();
+    let found = studies.split("## What the committed reproduction found").nth(1).expect("the findings section");
+    let verdict = |c: &String| ["**holds**", "**contradicted**", "**not shown**"].contains(&c.as_str());
+    let mut checked = 0;
+    for line in found.lines().filter(|l| l.starts_with("| ")) {
+        let mine = cells(line);
+        if !mine.iter().any(verdict) {
+            continue;
+        }
+        checked += 1;
+        assert!(
+            reported.iter().any(|r| r.len() >= mine.len() && r[..mine.len()] == mine[..]),
+            "docs/studies.md shows a verdict row no committed report has: {line}"
+        );
+    }
+    assert!(checked >= 20, "the findings show the reproduction's verdicts ({checked} rows)");
+}
+
 /// `ikt bt export --lie` prints the item a liar sends: well-formed, about
 /// the colour asked, and sending it to another zone; a bad colour is named.
 #[test]

@@ -1108,6 +1108,45 @@ fn header(rs: &[&StudyResult]) -> String {
     s
 }
 
+/// For a study over the range: how much of the swarm each range reached,
+/// measured (the share of robot pairs within range, mean over the run), per
+/// range and per cell of the other keys. Empty for other studies, or for
+/// trials from before coverage was measured.
+fn coverage_table(r: &StudyResult) -> String {
+    let cols = contexts(r, COMM_RANGE);
+    let measured = r.trials.iter().any(|t| t.metrics.get(COVERAGE.name()).is_some_and(|c| c > 0.0));
+    if !measured || !r.points.iter().any(|p| p.get(COMM_RANGE.name()).is_some()) {
+        return String::new();
+    }
+    let mut s = String::from(
+        "**Coverage**: the share of pairs of live robots within radio range of each other, from where the robots \
+         were (every 100 ticks, averaged over the run; the mean over the trials):\n\n",
+    );
+    let names: Vec<String> = cols.iter().map(ctx_name).collect();
+    let _ = writeln!(s, "| comm_range | {} |\n|---|{}", names.join(" | "), "---|".repeat(cols.len()));
+    let mut ranges: Vec<(f64, String)> = vec![];
+    for p in &r.points {
+        if let (Some(x), Some(v)) = (num(p, COMM_RANGE), p.get(COMM_RANGE.name())) {
+            if !ranges.iter().any(|(_, w)| w == v) {
+                ranges.push((x, v.to_string()));
+            }
+        }
+    }
+    ranges.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, v) in &ranges {
+        let row: Vec<String> = cols
+            .iter()
+            .map(|c| {
+                at(r, c, COMM_RANGE, v)
+                    .map_or("-".into(), |p| format!("{:.3}", estimate(&r.values(p, COVERAGE.name())).mean))
+            })
+            .collect();
+        let _ = writeln!(s, "| {v} | {} |", row.join(" | "));
+    }
+    s.push('\n');
+    s
+}
+
 /// `report.md` of one study.
 pub fn study_report(r: &StudyResult) -> String {
     let mut s = String::new();
@@ -1118,6 +1157,7 @@ pub fn study_report(r: &StudyResult) -> String {
         s.push_str(&section(&ev));
         s.push('\n');
     }
+    s.push_str(&coverage_table(r));
     for p in &r.study.plot {
         let _ = writeln!(s, "![{}]({})\n", p.title, p.file);
     }
@@ -1149,6 +1189,7 @@ pub fn combined(rs: &[StudyResult], command: &str) -> String {
             s.push_str(&section(ev));
             s.push('\n');
         }
+        s.push_str(&coverage_table(r));
         for p in &r.study.plot {
             let _ = writeln!(s, "![{}]({}/{})\n", p.title, r.study.name, p.file);
         }
@@ -1377,8 +1418,30 @@ fn explanations_text(variants: &[String], all: &[Evaluated]) -> String {
          otherwise the contradiction is **not explained** by it.\n",
         xs.len()
     );
+    let untried: Vec<&Evaluated> = variants
+        .first()
+        .map(|d| {
+            all.iter()
+                .filter(|e| e.study == *d && e.verdict() == Verdict::Contradicted)
+                .filter(|e| !xs.iter().any(|x| x.claim == e.claim))
+                .collect()
+        })
+        .unwrap_or_default();
+    for e in &untried {
+        let _ = writeln!(
+            s,
+            "- {}: **not explained**: no part of it compares two grid points seed by seed (a trend over every \
+             trial), so there is no per-seed effect to difference; the verdicts per variant above are all there is.",
+            e.claim.title()
+        );
+    }
+    if !untried.is_empty() {
+        s.push('\n');
+    }
     if xs.is_empty() {
-        s.push_str("No claim is contradicted under the default: nothing to explain.\n\n");
+        if untried.is_empty() {
+            s.push_str("No claim is contradicted under the default: nothing to explain.\n\n");
+        }
         return s;
     }
     let _ = writeln!(

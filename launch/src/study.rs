@@ -165,6 +165,8 @@ pub mod metric {
     pub const SPEED: Metric = Metric("collected_over_time");
     /// Effective queries, %.
     pub const EQ_PERCENT: Metric = Metric("eq_percent");
+    /// The share of robot pairs within radio range.
+    pub const COVERAGE: Metric = Metric("coverage");
     /// Every update.
     pub const UPDATES_TOTAL: Metric = Metric("updates_total");
     /// Updates from answers to one's own queries.

@@ -126,7 +126,6 @@ def test_a_sweep_through_a_dask_cluster_equals_ikt_sweep(tmp_path):
 scenario = "{SMOKE}"
 trials = 3
 first_seed = 7
-claims = ["speed_grows_with_range"]
 [set]
 ticks = 1200
 stop_when_collected = false
