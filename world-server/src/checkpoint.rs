@@ -400,7 +400,10 @@ mod tests {
         assert_eq!(Checkpoint::from_bytes(&b, &s), Err(Refused::Protocol(b[8])));
         let mut b = bytes.clone();
         b[7] = FORMAT + 1;
-        assert!(Checkpoint::from_bytes(&b, &s).unwrap_err().to_string().contains("format 2"));
+        assert!(
+            Checkpoint::from_bytes(&b, &s).unwrap_err().to_string().contains(&format!("format {FORMAT}")),
+            "the file's format named"
+        );
         assert_eq!(Checkpoint::from_bytes(b"not a checkpoint at all....", &s), Err(Refused::BadMagic));
         // Another seed's: named by the line that differs.
         let e = Checkpoint::from_bytes(&bytes, &scenario(4)).unwrap_err();
