@@ -6,12 +6,6 @@
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// Two-sided 97.5% quantiles of Student's t for 1..=30 degrees of freedom.
-const T975: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
-    2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-];
-
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 /// A mean with its 95% confidence interval.
 pub struct Estimate {
@@ -45,7 +39,9 @@ pub fn estimate(xs: &[f64]) -> Estimate {
         return Estimate { n, mean, ci: 0.0 };
     }
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    let t = if n - 1 <= 30 { T975[n - 2] } else { 1.96 };
+    // The exact quantile: a table rounded to three places, or 1.96 past 30
+    // degrees of freedom, misses SciPy's by up to 3 % (stats_reference.json).
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map_or(f64::NAN, |d| d.inverse_cdf(0.975));
     Estimate { n, mean, ci: t * (var / n as f64).sqrt() }
 }
 
@@ -199,8 +195,8 @@ impl Diff {
         let n = na + nb;
         let ties: f64 = a.iter().zip(b).map(|(x, y)| (x + y).powi(3) - (x + y)).sum();
         let var = na * nb / 12.0 * ((n + 1.0) - ties / (n * (n - 1.0)));
-        // Normal: as many degrees of freedom as robots.
-        Some(Diff { d: auc / (na * nb) - 0.5, se: var.max(0.0).sqrt() / (na * nb), df: n - 2.0 })
+        // The normal approximation (infinite degrees of freedom), as SciPy's asymptotic test.
+        Some(Diff { d: auc / (na * nb) - 0.5, se: var.max(0.0).sqrt() / (na * nb), df: f64::INFINITY })
     }
 
     /// Two-sided p of "no difference".
@@ -360,6 +356,122 @@ pub fn holm(ps: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::Value;
+
+    /// Relative (or, near zero, absolute) closeness.
+    fn close(got: f64, want: f64, tol: f64) -> bool {
+        (got - want).abs() <= tol * want.abs().max(1e-12) || (got - want).abs() < 1e-15
+    }
+
+    fn floats(v: &Value) -> Vec<f64> {
+        v.as_array().into_iter().flatten().filter_map(Value::as_f64).collect()
+    }
+
+    fn num(v: &Value, key: &str) -> f64 {
+        v[key].as_f64().unwrap_or(f64::NAN)
+    }
+
+    /// Every case of `stats_reference.json`, computed by SciPy and statsmodels
+    /// (`scripts/stats-reference.py` says how), against this module.
+    #[test]
+    fn every_test_matches_its_scipy_or_statsmodels_reference() {
+        let doc: Value = serde_json::from_str(include_str!("stats_reference.json")).unwrap();
+        let mut seen = std::collections::BTreeSet::new();
+        for c in doc["cases"].as_array().unwrap() {
+            let (test, i, e) = (c["test"].as_str().unwrap(), &c["inputs"], &c["expect"]);
+            let check = |what: &str, got: f64, tol: f64| {
+                let want = num(e, what);
+                assert!(close(got, want, tol), "{test} {what}: {got} against the reference {want} ({})", c["how"]);
+            };
+            seen.insert(test);
+            match test {
+                "estimate" => {
+                    let est = estimate(&floats(&i["xs"]));
+                    check("mean", est.mean, 1e-12);
+                    check("ci", est.ci, 1e-9);
+                }
+                "welch" => {
+                    let d = Diff::welch(&floats(&i["a"]), &floats(&i["b"])).unwrap();
+                    let m = num(i, "margin");
+                    check("t", d.d / d.se, 1e-9);
+                    check("df", d.df, 1e-9);
+                    check("p", d.p_two_sided(), 1e-7);
+                    check("p_greater", d.p_greater(), 1e-7);
+                    check("p_not_below", d.p_not_below(m), 1e-7);
+                    check("p_equivalent", d.p_equivalent(m), 1e-7);
+                }
+                "paired" => {
+                    let d = Diff::paired(&floats(&i["a"]), &floats(&i["b"])).unwrap();
+                    check("t", d.d / d.se, 1e-9);
+                    check("df", d.df, 1e-12);
+                    check("p", d.p_two_sided(), 1e-7);
+                    check("p_less", d.p_less(), 1e-7);
+                }
+                "one_sample" => {
+                    let d = Diff::one_sample(&floats(&i["xs"]), num(i, "mu")).unwrap();
+                    check("t", d.d / d.se, 1e-9);
+                    check("df", d.df, 1e-12);
+                    check("p", d.p_two_sided(), 1e-7);
+                }
+                "rank_sum_counts" => {
+                    let d = Diff::rank_sum_counts(&floats(&i["a"]), &floats(&i["b"])).unwrap();
+                    check("d", d.d, 1e-12);
+                    // The standard error with its tie correction, through z.
+                    check("z", d.d / d.se, 1e-7);
+                    check("p", d.p_two_sided(), 1e-7);
+                }
+                "spearman" => {
+                    let (rho, up, down) = spearman(&floats(&i["x"]), &floats(&i["y"])).unwrap();
+                    check("rho", rho, 1e-12);
+                    check("p_rising", up, 1e-7);
+                    check("p_falling", down, 1e-7);
+                }
+                "slope_test" => {
+                    let (b, p) = slope_test(&floats(&i["x"]), &floats(&i["y"])).unwrap();
+                    check("slope", b, 1e-12);
+                    check("p", p, 1e-7);
+                }
+                "lack_of_fit" => {
+                    let (f, p) = lack_of_fit(&floats(&i["x"]), &floats(&i["y"])).unwrap();
+                    check("f", f, 1e-9);
+                    check("p", p, 1e-7);
+                }
+                "holm" => {
+                    let (got, want) = (holm(&floats(&i["ps"])), floats(&e["adjusted"]));
+                    assert_eq!(got.len(), want.len());
+                    for (g, w) in got.iter().zip(&want) {
+                        assert!(close(*g, *w, 1e-12), "holm: {got:?} against the reference {want:?}");
+                    }
+                }
+                "trials_for_power" => {
+                    let n: f64 = 10.0;
+                    let se = num(i, "sd") / n.sqrt();
+                    let got = trials_for_power(num(i, "effect"), se, n, num(i, "alpha"), num(i, "power")).unwrap();
+                    // A shifted central t stands in for the non-central one:
+                    // it may ask for a trial more than the exact answer, never fewer.
+                    let want = e["trials"].as_u64().unwrap();
+                    assert!(got == want || got == want + 1, "{test}: {got} trials against the reference {want}");
+                }
+                other => panic!("a reference case for a test stats.rs does not offer: {other}"),
+            }
+        }
+        let offered = [
+            "estimate",
+            "welch",
+            "paired",
+            "one_sample",
+            "rank_sum_counts",
+            "spearman",
+            "slope_test",
+            "lack_of_fit",
+            "holm",
+            "trials_for_power",
+        ];
+        for t in offered {
+            assert!(seen.contains(t), "no reference case for {t}");
+        }
+    }
+
 
     #[test]
     fn trials_for_power_match_the_textbook_normal_figure() {
@@ -429,8 +541,8 @@ mod tests {
     fn known_values() {
         let e = estimate(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(e.mean, 2.5);
-        // sd = 1.29099, se = 0.645497, t(3) = 3.182
-        assert!((e.ci - 3.182 * 0.645_497).abs() < 1e-4);
+        // sd = 1.29099, se = 0.645497, t(3) = 3.182446
+        assert!((e.ci - 3.182_446 * 0.645_497).abs() < 1e-5);
         assert_eq!(estimate(&[5.0]).ci, 0.0);
         let (a, b, r2) = linear_fit(&[1.0, 2.0, 3.0], &[3.0, 5.0, 7.0]);
         assert!((a - 1.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
