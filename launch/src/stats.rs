@@ -472,7 +472,6 @@ mod tests {
         }
     }
 
-
     #[test]
     fn trials_for_power_match_the_textbook_normal_figure() {
         // d = 0.5 sd, one-sided α = 0.05, power 0.8: (1.645 + 0.842)² / 0.25 = 24.7 by the
