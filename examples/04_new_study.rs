@@ -6,7 +6,8 @@
 //! (the same as: ikt sweep examples/04_study.toml --out DIR)
 
 use ikt_examples::root;
-use ikt_launch::sweep::{self, SweepArgs};
+use ikt_launch::trials::Trials;
+use ikt_study::sweep::{self, SweepArgs};
 
 fn main() {
     let out = tempfile::tempdir().expect("a temp dir");
@@ -18,14 +19,13 @@ fn main() {
         jobs: None,
         threads: None,
         out: Some(out.path().to_path_buf()),
-        layout: ikt_launch::runcmd::Layout::Tasks,
         quiet: true,
         shard: None,
         report_only: false,
         presets: vec![],
     };
-    let exe = std::env::current_exe().expect("this executable");
-    assert_eq!(sweep::main(&args, &exe), 0, "the sweep ran every trial");
+    // Every trial in this process on the in-memory bus, as `ikt sweep` runs them by default.
+    assert_eq!(sweep::main(&args, &Trials::in_memory()), 0, "the sweep ran every trial");
     let report = std::fs::read_to_string(out.path().join("report.md")).expect("report.md");
     for line in
         report.lines().filter(|l| l.starts_with("The claim:") || l.starts_with("### ") || l.contains(" trials ("))

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Reference values for every test launch/src/stats.rs offers, computed by
+"""Reference values for every test study/src/stats.rs offers, computed by
 SciPy and statsmodels (independent implementations), written to
-launch/src/stats_reference.json; the unit test
+study/src/stats_reference.json; the unit test
 `every_test_matches_its_scipy_or_statsmodels_reference` reads that file.
 
 Regenerate (needs PyPI once):
@@ -126,7 +126,7 @@ for effect, sd in ((0.5, 1.0), (2.0, 3.0), (1.0, 4.0)):
     case("trials_for_power", {"effect": effect, "sd": sd, "alpha": 0.05, "power": 0.8}, {"trials": math.ceil(n)},
          "statsmodels TTestPower().solve_power(effect/sd, alpha, power, alternative='larger'), rounded up")
 
-out = pathlib.Path(__file__).resolve().parent.parent / "launch" / "src" / "stats_reference.json"
+out = pathlib.Path(__file__).resolve().parent.parent / "study" / "src" / "stats_reference.json"
 doc = {
     "generated_by": "scripts/stats-reference.py",
     "scipy": scipy.__version__,

@@ -50,10 +50,11 @@ fn crates_depend_only_as_the_dependency_rule_says() {
         ("ikt-net", &["ikt-wire"][..]),
         ("ikt-world", &["ikt-wire", "ikt-bt", "ikt-net"][..]),
         ("ikt-agent", &["ikt-wire", "ikt-bt", "ikt-net"][..]),
-        ("ikt-launch", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent"][..]),
+        ("ikt-study", &["ikt-wire", "ikt-net", "ikt-world"][..]),
+        ("ikt-launch", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent", "ikt-study"][..]),
         ("ikt-fuzz", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent"][..]),
-        ("ikt-examples", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent", "ikt-launch"][..]),
-        ("ikt-python", &["ikt-net", "ikt-world", "ikt-launch"][..]),
+        ("ikt-examples", &["ikt-wire", "ikt-bt", "ikt-net", "ikt-world", "ikt-agent", "ikt-study", "ikt-launch"][..]),
+        ("ikt-python", &["ikt-net", "ikt-world", "ikt-study", "ikt-launch"][..]),
     ]);
     for member in &members {
         let rule = allowed.get(member.as_str()).unwrap_or_else(|| panic!("{member} is not in the dependency rule"));
@@ -75,5 +76,82 @@ fn crates_depend_only_as_the_dependency_rule_says() {
         let net: Vec<&String> = seen.iter().filter(|p| p.starts_with("zenoh") || p.starts_with("tokio")).collect();
         assert!(net.is_empty(), "{base} pulls in {net:?}");
         assert!(!seen.contains("ikt-net"), "{base} depends on the network crate");
+    }
+}
+
+/// The top-level modules of a crate's `src/` (a file, or a folder with its
+/// `mod.rs`) and which others each names through `crate::`.
+fn module_uses(src: &std::path::Path) -> BTreeMap<String, BTreeSet<String>> {
+    fn files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()) {
+            if e.is_dir() {
+                files(&e, out);
+            } else if e.extension().is_some_and(|x| x == "rs") {
+                out.push(e);
+            }
+        }
+    }
+    let mut all = vec![];
+    files(src, &mut all);
+    let top = |f: &std::path::Path| {
+        let rel = f.strip_prefix(src).unwrap();
+        let first = rel.components().next().unwrap().as_os_str().to_string_lossy().into_owned();
+        first.trim_end_matches(".rs").to_string()
+    };
+    let modules: BTreeSet<String> = all.iter().map(|f| top(f)).collect();
+    let mut uses: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for f in &all {
+        let me = top(f);
+        let text = std::fs::read_to_string(f).unwrap();
+        let entry = uses.entry(me.clone()).or_default();
+        for (i, _) in text.match_indices("crate::") {
+            let name: String =
+                text[i + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+            if name != me && modules.contains(&name) {
+                entry.insert(name);
+            }
+        }
+    }
+    uses
+}
+
+/// No two modules of the launcher or the study crate import each other,
+/// directly or round a longer circle: each concept has one home and the
+/// modules can be read bottom-up.
+#[test]
+fn no_module_of_the_launcher_or_the_study_crate_is_in_an_import_circle() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for krate in ["launch/src", "study/src"] {
+        let uses = module_uses(&root.join(krate));
+        assert!(uses.len() > 5, "{krate}: the modules were not found");
+        // Depth-first search for a back edge, naming the circle found.
+        fn visit<'a>(
+            m: &'a str,
+            uses: &'a BTreeMap<String, BTreeSet<String>>,
+            path: &mut Vec<&'a str>,
+            done: &mut BTreeSet<&'a str>,
+        ) -> Option<String> {
+            if let Some(at) = path.iter().position(|p| *p == m) {
+                return Some(format!("{} -> {m}", path[at..].join(" -> ")));
+            }
+            if done.contains(m) {
+                return None;
+            }
+            path.push(m);
+            for n in uses.get(m).into_iter().flatten() {
+                if let Some(circle) = visit(n, uses, path, done) {
+                    return Some(circle);
+                }
+            }
+            path.pop();
+            done.insert(m);
+            None
+        }
+        let mut done = BTreeSet::new();
+        for m in uses.keys() {
+            if let Some(circle) = visit(m, &uses, &mut vec![], &mut done) {
+                panic!("{krate}: an import circle: {circle}");
+            }
+        }
     }
 }

@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
 // for alignment only when malloc's own does not do (see there).
 #[global_allocator]
 static GLOBAL: ikt_launch::alloc::Alloc = ikt_launch::alloc::Alloc;
-use ikt_launch::{bench, btexport, runcmd, snapshot, sweep, view};
+use ikt_launch::{bench, btexport, runcmd, snapshot, trials, view};
 
 #[derive(Parser)]
 #[command(version, about = "IKT-BT swarm: multi-robot knowledge transfer through behavior trees and eavesdropping")]
@@ -24,7 +24,7 @@ enum Cmd {
     /// Run one trial of a scenario
     Run(runcmd::RunArgs),
     /// Run a study (a grid of parameters times trials): CSV, plots, report
-    Sweep(sweep::SweepArgs),
+    Sweep(trials::SweepCmd),
     /// Watch a run live in a browser, or replay a recording
     View(view::ViewArgs),
     /// Check that two runs have the same results (all but the layout-dependent fields)
@@ -57,7 +57,7 @@ enum Cmd {
     Echo(bench::EchoArgs),
     /// One fast-layout measurement of `ikt bench --scale` (internal)
     #[command(hide = true)]
-    ScalePoint(ikt_launch::scale::PointArgs),
+    ScalePoint(ikt_launch::bench::scale::PointArgs),
 }
 
 #[derive(clap::Args)]
@@ -129,10 +129,10 @@ fn main() {
             0
         }
         Cmd::Metrics => {
-            print!("{}", ikt_launch::study::metrics_markdown());
+            print!("{}", ikt_study::study::metrics_markdown());
             0
         }
-        Cmd::Sweep(a) => sweep::main(&a, &exe),
+        Cmd::Sweep(a) => trials::main(&a, &exe),
         Cmd::Same(a) => ikt_launch::same::main(&a),
         Cmd::Snapshot(a) => snapshot::main(&a),
         Cmd::View(a) => view::main(&a),
@@ -143,7 +143,7 @@ fn main() {
         Cmd::World(a) => ikt_world::cli::main(&a),
         Cmd::Agent(a) => ikt_agent::cli::main(&a),
         Cmd::Echo(a) => bench::echo(&a),
-        Cmd::ScalePoint(a) => ikt_launch::scale::point(&a),
+        Cmd::ScalePoint(a) => ikt_launch::bench::scale::point(&a),
     };
     std::process::exit(code);
 }

@@ -8,8 +8,9 @@
 //! with what it measured, and is raised once the results are kept.
 
 use ikt_launch::runcmd::{self, TransportKind};
-use ikt_launch::sweep::SweepArgs;
+use ikt_launch::trials::Trials;
 use ikt_net::parallel::Pool;
+use ikt_study::sweep::SweepArgs;
 use ikt_world::scenario::{Scenario, ScenarioError};
 use ikt_world::signals;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
@@ -130,7 +131,7 @@ fn sweep(
 ) -> PyResult<(Vec<(String, String)>, usize)> {
     let shard = match shard {
         None => None,
-        Some((index, of)) if index >= 1 && index <= of => Some(ikt_launch::sweep::Shard { index, of }),
+        Some((index, of)) if index >= 1 && index <= of => Some(ikt_study::sweep::Shard { index, of }),
         Some((index, of)) => return Err(PyValueError::new_err(format!("shard {index}/{of}: need 1 <= I <= N"))),
     };
     if shard.is_some() && report_only {
@@ -144,14 +145,12 @@ fn sweep(
         jobs,
         threads,
         out,
-        layout: runcmd::Layout::Tasks,
         quiet: !progress,
         shard,
         report_only,
         presets: vec![],
     };
-    // The `ikt` binary is only needed with --layout processes.
-    let (r, interrupted) = interruptible(py, move || ikt_launch::sweep::sweep(&a, Path::new("ikt")))?;
+    let (r, interrupted) = interruptible(py, move || ikt_study::sweep::sweep(&a, &Trials::in_memory()))?;
     let done = r.map_err(PyRuntimeError::new_err)?;
     if interrupted {
         return Err(PyKeyboardInterrupt::new_err(format!(

@@ -339,7 +339,7 @@ fn plot(path: &Path, fast: &[FastPoint], fast_n: &[FastPoint], procs: &[ProcPoin
         .y_label_area_size(70)
         .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin * 0.5..ymax * 2.0).log_scale())
         .map_err(|e| e.to_string())?;
-    crate::plots::log_log_mesh(&mut chart, "robots", "per second")?;
+    ikt_study::plots::log_log_mesh(&mut chart, "robots", "per second")?;
     let threads = fast_n.first().map_or(1, |p| p.threads);
     let series: [Series; 5] = [
         (

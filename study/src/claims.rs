@@ -3,7 +3,7 @@
 
 use serde::Deserialize;
 
-use crate::study::GridKey;
+use crate::grid::GridKey;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -125,7 +125,7 @@ impl Claim {
 
     /// The grid keys its test reads (a study that lists it must vary them).
     pub fn needs(self) -> &'static [GridKey] {
-        use crate::study::key::*;
+        use crate::grid::key::*;
         match self {
             Claim::QraSlowest
             | Claim::IndirectFasterThanQru

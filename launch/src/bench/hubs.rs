@@ -4,8 +4,8 @@
 //! world's messages and CPU per tick, the ticks per second and the seconds
 //! until tick 0, as ratios of the same minute. CSV and PNG into --out.
 
+use super::scale::scaled_scenario;
 use crate::runcmd::{self, RunArgs};
-use crate::scale::scaled_scenario;
 use indicatif::ProgressBar;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -149,7 +149,7 @@ fn plot(path: &Path, pts: &[HubPoint]) -> Result<(), String> {
         .y_label_area_size(70)
         .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin.min(ymax) * 0.5..ymax * 2.0).log_scale())
         .map_err(|e| e.to_string())?;
-    crate::plots::log_log_mesh(&mut chart, "robot processes", "per tick")?;
+    ikt_study::plots::log_log_mesh(&mut chart, "robot processes", "per tick")?;
     type Line = (&'static str, RGBColor, fn(&HubPoint) -> f64);
     let lines: [Line; 4] = [
         ("direct: world messages", RED, |p| p.direct_messages_per_tick),

@@ -4,6 +4,10 @@
 //! one ~100-byte sample per robot and waits for every reply), their ratio,
 //! and the single-process layouts.
 
+pub mod checkpoint;
+pub mod hubs;
+pub mod scale;
+
 use crate::inproc::MemOptions;
 use crate::procs::{self, Group, Proc};
 use crate::runcmd::{self, Layout, RunArgs, TransportKind};
@@ -265,13 +269,13 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     // The same zenoh runtime as the child processes get (before any session opens).
     ikt_net::config::default_zenoh_runtime();
     if a.scale {
-        return crate::scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes, a.pairs);
+        return scale::run(exe, &a.out, &a.fast_sizes, &a.process_sizes, a.pairs);
     }
     if a.hubs {
-        return crate::hubbench::run(exe, &a.out, &a.hub_sizes, a.hub_count);
+        return hubs::run(exe, &a.out, &a.hub_sizes, a.hub_count);
     }
     if a.checkpoint {
-        return crate::ckbench::run(exe, a.robots, a.pairs.max(1), a.recoveries, a.json.as_deref());
+        return checkpoint::run(exe, a.robots, a.pairs.max(1), a.recoveries, a.json.as_deref());
     }
     let dir = std::env::temp_dir().join(format!("ikt-bench-{}", std::process::id()));
     let scen = bench_scenario(&dir, a.robots, a.ticks)?;

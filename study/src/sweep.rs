@@ -7,7 +7,6 @@
 
 use crate::plots;
 use crate::report;
-use crate::runcmd::{self, Layout, RunArgs};
 use crate::study::{column, metrics, points, value_text, PlotKind, Study, StudyResult, Trial, TrialMetrics};
 use ikt_net::parallel::Pool;
 use ikt_world::metrics::{Row, Summary};
@@ -42,9 +41,6 @@ pub struct SweepArgs {
     /// Result folder (default: sweeps/STUDY, or sweeps/paper for several)
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// `processes` runs every trial the fully distributed way
-    #[arg(long, value_enum, default_value = "tasks")]
-    pub layout: Layout,
     #[arg(long)]
     /// No progress bar
     pub quiet: bool,
@@ -98,7 +94,24 @@ fn load_study(path: &Path) -> Result<(Study, Scenario, Base), String> {
     Ok((study, sc, Base { text: base_text, dir }))
 }
 
-fn read_trial(dir: &Path) -> Option<(Summary, Vec<Row>)> {
+/// How a sweep runs one trial: the `ikt` launcher's runners run it in this
+/// process on the in-memory bus or as a world-server and robot processes.
+/// Whatever the runner, a trial of one scenario and seed has the same results.
+pub trait Runner: Sync {
+    /// Run `scenario` with its files in `dir` (a finished trial's
+    /// `summary.json` and `timeseries.csv`; a checkpoint to resume from may
+    /// be there), as run `run`, on `pool`'s threads where it runs in process.
+    /// An incomplete run is an error: kept on disk, run again next time.
+    fn run(&self, scenario: &Scenario, dir: &Path, run: &str, pool: &Pool) -> Result<(Summary, Vec<Row>), String>;
+
+    /// Whether trials share this process's cores (then the sweep says how
+    /// many run at a time and with how many threads each).
+    fn in_process(&self) -> bool;
+}
+
+/// A finished trial's summary and time series, read from its folder (None
+/// when it is absent, damaged or stopped early).
+pub fn read_trial(dir: &Path) -> Option<(Summary, Vec<Row>)> {
     let s: Summary = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
     if !s.complete {
         return None; // stopped early (Ctrl-C): run again, never counted
@@ -115,8 +128,8 @@ struct Job {
 }
 
 /// `ikt sweep`: exit status 0 when every trial finished and the report was written.
-pub fn main(a: &SweepArgs, exe: &Path) -> i32 {
-    match sweep(a, exe) {
+pub fn main(a: &SweepArgs, runner: &dyn Runner) -> i32 {
+    match sweep(a, runner) {
         Ok(done) => i32::from(done.failed > 0),
         Err(e) => {
             eprintln!("ikt sweep: {e}");
@@ -134,10 +147,10 @@ pub struct Swept {
     pub failed: usize,
 }
 
-/// Run the studies (`exe` is the `ikt` binary, needed only with `--layout processes`).
-pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
+/// Run the studies, each trial through `runner`.
+pub fn sweep(a: &SweepArgs, runner: &dyn Runner) -> Result<Swept, String> {
     if a.presets.is_empty() {
-        return sweep_once(a, exe).map(|(swept, _)| swept);
+        return sweep_once(a, runner).map(|(swept, _)| swept);
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("sweeps/paper"));
     let mut all = Swept { dirs: vec![], failed: 0 };
@@ -148,7 +161,7 @@ pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
         one.out = Some(out.join(preset));
         // A study's own [set] could name a preset; the one asked for here wins.
         one.sets.push(format!("model.preset=\"{preset}\""));
-        let (swept, results) = sweep_once(&one, exe)?;
+        let (swept, results) = sweep_once(&one, runner)?;
         all.failed += swept.failed;
         all.dirs.extend(swept.dirs.into_iter().map(|(n, d)| (format!("{preset}/{n}"), d)));
         sides.push((preset.clone(), results));
@@ -160,7 +173,7 @@ pub fn sweep(a: &SweepArgs, exe: &Path) -> Result<Swept, String> {
     Ok(all)
 }
 
-fn sweep_once(a: &SweepArgs, exe: &Path) -> Result<(Swept, Vec<StudyResult>), String> {
+fn sweep_once(a: &SweepArgs, runner: &dyn Runner) -> Result<(Swept, Vec<StudyResult>), String> {
     let mut loaded = vec![];
     for p in &a.studies {
         loaded.push(load_study(p)?);
@@ -176,7 +189,7 @@ fn sweep_once(a: &SweepArgs, exe: &Path) -> Result<(Swept, Vec<StudyResult>), St
     let mut failed = 0;
     for (study, _, base) in loaded {
         let dir = if a.studies.len() == 1 { out.clone() } else { out.join(&study.name) };
-        let r = run_study(a, exe, study, &base, &dir)?;
+        let r = run_study(a, runner, study, &base, &dir)?;
         failed += r.failures.len();
         if a.shard.is_none() {
             plots::draw_all(&r)?;
@@ -222,7 +235,7 @@ fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
 
-fn run_study(a: &SweepArgs, exe: &Path, study: Study, base: &Base, dir: &Path) -> Result<StudyResult, String> {
+fn run_study(a: &SweepArgs, runner: &dyn Runner, study: Study, base: &Base, dir: &Path) -> Result<StudyResult, String> {
     let started = Instant::now();
     let points = points(&study.grid, &study.variants)?;
     let trials = a.trials.unwrap_or(study.trials);
@@ -285,7 +298,7 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base: &Base, dir: &Path) -
     let results = Arc::new(Mutex::new(done));
     let failures = Arc::new(Mutex::new(Vec::<String>::new()));
     let (n_jobs, threads) = share_cores(Pool::cores(), total, a.jobs, a.threads);
-    if !a.quiet && total > 0 && a.layout == Layout::Tasks {
+    if !a.quiet && total > 0 && runner.in_process() {
         let msg = format!("{n_jobs} trial(s) at a time, {threads} thread(s) each");
         // A bar that is not drawn (stderr not a terminal) would swallow it.
         if pb.is_hidden() {
@@ -304,7 +317,7 @@ fn run_study(a: &SweepArgs, exe: &Path, study: Study, base: &Base, dir: &Path) -
                 let label = format!("{name} point {} seed {}", job.point, job.seed);
                 let run = format!("sw{}-{w}-{}-{}", std::process::id(), job.point, job.seed);
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run_trial(&job, &run, a.layout, &pool, exe)
+                    runner.run(&job.scenario, &job.dir, &run, &pool)
                 }));
                 match r {
                     Ok(Ok((summary, rows))) => results.lock().unwrap_or_else(|e| e.into_inner()).push(Trial {
@@ -409,48 +422,6 @@ pub fn share_cores(cores: usize, trials: usize, jobs: Option<usize>, threads: Op
     let jobs = jobs.unwrap_or(cores.min(trials.max(1))).max(1);
     let threads = threads.unwrap_or((cores / jobs).max(1)).max(1);
     (jobs, threads)
-}
-
-fn run_trial(job: &Job, run: &str, layout: Layout, pool: &Pool, exe: &Path) -> Result<(Summary, Vec<Row>), String> {
-    match layout {
-        Layout::Tasks => {
-            // An interrupted trial goes on from its last checkpoint (one of
-            // another scenario or damaged is refused: the trial starts over).
-            let resume = match ikt_world::checkpoint::Checkpoint::load(&job.dir, &job.scenario) {
-                Ok(c) => Some(Box::new(c)),
-                Err(ikt_world::checkpoint::Refused::Io(_)) => None,
-                Err(e) => {
-                    tracing::warn!("{}: {e}; running the trial from its start", job.dir.display());
-                    None
-                }
-            };
-            std::fs::create_dir_all(&job.dir).map_err(|e| e.to_string())?;
-            let mo = crate::inproc::MemOptions {
-                record: None,
-                pool: pool.clone(),
-                hosts: 0,
-                checkpoints: Some(job.dir.clone()),
-                resume,
-            };
-            let r = crate::inproc::run_mem_with(job.scenario.clone(), run, mo, |_| {})?;
-            ikt_world::results::write_trial(&job.dir, &r).map_err(|e| e.to_string())?;
-            if !r.summary.complete {
-                return Err(format!("stopped at tick {}: kept on disk, rerun next time", r.summary.ticks_run));
-            }
-            Ok((r.summary, r.rows))
-        }
-        Layout::Processes => {
-            std::fs::create_dir_all(&job.dir).map_err(|e| e.to_string())?;
-            let f = job.dir.join("input.toml");
-            std::fs::write(&f, job.scenario.to_toml()).map_err(|e| e.to_string())?;
-            let mut args = RunArgs::quiet(f, job.dir.clone(), run.to_string());
-            if ikt_world::checkpoint::Checkpoint::load(&job.dir, &job.scenario).is_ok() {
-                args = RunArgs { resume: Some(job.dir.clone()), ..args };
-            }
-            runcmd::run_processes(&args, exe, &ProgressBar::hidden())?;
-            read_trial(&job.dir).ok_or_else(|| "no results".into())
-        }
-    }
 }
 
 fn write_tables(r: &StudyResult) -> Result<(), String> {

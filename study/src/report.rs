@@ -28,10 +28,11 @@
 //! absolute ±0.1 for a share).
 
 pub use crate::claims::Claim;
+use crate::grid::key::{BUFFER_TTL, COMM_RANGE, LIARS, MODALITY, MODEL, TARGETS_EACH, TRUST};
+use crate::grid::GridKey;
 use crate::stats::{estimate, holm, lack_of_fit, slope_test, spearman, Diff, Estimate};
-use crate::study::key::{BUFFER_TTL, COMM_RANGE, LIARS, MODALITY, MODEL, TARGETS_EACH, TRUST};
 use crate::study::metric::*;
-use crate::study::{GridKey, Metric};
+use crate::study::Metric;
 use crate::study::{Point, StudyResult};
 use std::fmt::Write;
 
@@ -1657,14 +1658,10 @@ mod tests {
     fn paired_study(eu: &[f64], ebu: &[f64]) -> StudyResult {
         let text = "name = \"s\"\nscenario = \"x.toml\"\nclaims = [\"eu_ahead_of_ebu\"]\n[grid]\nmodality = [\"EU\", \"EBU\"]\n";
         let study: Study = toml::from_str(text).expect("a study");
-        let base = crate::inproc::run_mem(
-            ikt_world::scenario::Scenario::from_toml(include_str!("../../scenarios/smoke.toml"), &["ticks=5".into()])
-                .unwrap(),
-            "report-test",
-            |_| {},
-        )
-        .unwrap()
-        .summary;
+        // A 5-tick run of the smoke scenario (`ikt run scenarios/smoke.toml --set ticks=5
+        // --layout tasks --transport mem`): every field real, the one metric set below.
+        let base: ikt_world::metrics::Summary =
+            serde_json::from_str(include_str!("testdata/smoke_summary.json")).expect("a summary");
         let mut trials = vec![];
         for (point, xs) in [eu, ebu].into_iter().enumerate() {
             for (i, x) in xs.iter().enumerate() {
