@@ -4,7 +4,12 @@
 # writes, errors name the key, Ctrl-C keeps what was measured.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p ikt-launch
+# $IKT: an `ikt` built already (CI passes the one its release tests built:
+# building `-p ikt-launch` alone unifies other features and rebuilds it).
+if [ -z "${IKT:-}" ]; then
+  cargo build --release -q -p ikt-launch
+  IKT="$PWD/target/release/ikt"
+fi
 . scripts/python-env.sh
 # From the repository root, so `import ikt` is the installed package, not ./python/ikt.
-IKT="$PWD/target/release/ikt" "$PYVENV/bin/pytest" -q python/tests
+IKT="$IKT" "$PYVENV/bin/pytest" -q python/tests
