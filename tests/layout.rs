@@ -105,8 +105,7 @@ fn module_uses(src: &std::path::Path) -> BTreeMap<String, BTreeSet<String>> {
         let text = std::fs::read_to_string(f).unwrap();
         let entry = uses.entry(me.clone()).or_default();
         for (i, _) in text.match_indices("crate::") {
-            let name: String =
-                text[i + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+            let name: String = text[i + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
             if name != me && modules.contains(&name) {
                 entry.insert(name);
             }
