@@ -43,6 +43,23 @@ pub trait Role: Send + 'static {
     fn on_owned(&mut self, key: Key, msg: Message, transport: &dyn Transport, out: &mut Vec<Effect>) {
         self.on_message(key, msg.payload(), transport, out)
     }
+    /// A run of messages (the in-memory bus's, for a role that subscribed
+    /// with runs): taken in order under one lock, returning how many were
+    /// taken (at least one of a run that is not empty). By default one by
+    /// one through `on_owned`, stopping after a message whose effects must
+    /// happen before the next one is taken ([`must_apply_now`]) or after
+    /// which the role is done; the rest come again, one by one.
+    fn on_run(&mut self, run: &mut [(Key, Message)], transport: &dyn Transport, out: &mut Vec<Effect>) -> usize {
+        let mut n = 0;
+        for (k, m) in run {
+            self.on_owned(*k, std::mem::take(m), transport, out);
+            n += 1;
+            if must_apply_now(out) || self.done() {
+                break;
+            }
+        }
+        n
+    }
     /// A presence it watches appeared or went.
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>);
     /// The timer, every `Spec::timer` while `timer_wanted`.
@@ -54,6 +71,14 @@ pub trait Role: Send + 'static {
     }
     /// The role is over: `Driver::wait` returns.
     fn done(&self) -> bool;
+}
+
+/// Whether these effects must be carried out before the role takes its
+/// next message of a run: a subscription to change, or its presence to go
+/// (`Transport::subscribe_run`).
+#[inline]
+pub fn must_apply_now(out: &[Effect]) -> bool {
+    out.iter().any(|e| matches!(e, Effect::Listen(_) | Effect::Unlisten(_) | Effect::Leave))
 }
 
 /// Whose presence a role watches.
@@ -121,20 +146,7 @@ impl<R: Role> RunReceiver for RunOf<R> {
     }
 
     fn take_run(&self, run: &mut [(Key, Message)]) -> usize {
-        self.0.event(|r, t, out| {
-            let mut n = 0;
-            for (k, m) in run {
-                r.on_owned(*k, std::mem::take(m), t, out);
-                n += 1;
-                // What must happen before the next message: the rest goes
-                // one by one, after it (`Transport::subscribe_run`).
-                let changes = out.iter().any(|e| matches!(e, Effect::Listen(_) | Effect::Unlisten(_) | Effect::Leave));
-                if changes || r.done() {
-                    break;
-                }
-            }
-            n
-        })
+        self.0.event(|r, t, out| r.on_run(run, t, out))
     }
 }
 

@@ -89,6 +89,34 @@ impl Pool {
         }
     }
 
+    /// `f` of every item and its index, in place, its results in item
+    /// order, on the pool's threads when there is more than one.
+    pub fn map_mut<T: Send, R: Send>(&self, items: &mut [T], f: impl Fn(usize, &mut T) -> R + Sync + Send) -> Vec<R> {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => {
+                p.install(|| items.par_iter_mut().enumerate().map(|(i, t)| f(i, t)).collect())
+            }
+            _ => items.iter_mut().enumerate().map(|(i, t)| f(i, t)).collect(),
+        }
+    }
+
+    /// [`Pool::map_mut`], each result handed to `g` in item order on the
+    /// caller's thread; without sharing out, no list of results is made.
+    #[inline]
+    pub fn map_mut_into<T: Send, R: Send>(
+        &self,
+        items: &mut [T],
+        f: impl Fn(usize, &mut T) -> R + Sync + Send,
+        mut g: impl FnMut(usize, R),
+    ) {
+        match &self.pool {
+            Some(_) if self.shares(items.len()) => {
+                self.map_mut(items, f).into_iter().enumerate().for_each(|(i, r)| g(i, r))
+            }
+            _ => items.iter_mut().enumerate().for_each(|(i, t)| g(i, f(i, t))),
+        }
+    }
+
     /// `f` on every item in place, on the pool's threads when there is more
     /// than one (what `f` drops is freed there too).
     pub fn each_mut<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
@@ -116,6 +144,19 @@ mod tests {
             let mut squared = items.clone();
             p.each_mut(&mut squared, |x| *x *= *x);
             assert_eq!(squared, one, "{n} threads, in place");
+            let mut indexed = items.clone();
+            let doubled = p.map_mut(&mut indexed, |i, x| {
+                *x *= *x;
+                2 * i as u64
+            });
+            assert_eq!(indexed, one, "{n} threads, in place with the index");
+            assert_eq!(doubled, (0..10_000).map(|i| 2 * i).collect::<Vec<u64>>(), "{n} threads, the index");
+            let mut seen = Vec::new();
+            p.map_mut_into(&mut indexed, |i, x| (i, *x), |i, r| seen.push((i, r)));
+            assert!(
+                seen.iter().enumerate().all(|(k, &(i, (j, x)))| k == i && i == j && x == one[i]),
+                "{n} threads, handed on"
+            );
         }
         assert_eq!(Pool::new(1).unwrap().threads(), 1);
     }

@@ -218,6 +218,44 @@ enum Phase {
     Done,
 }
 
+/// What [`Barrier::check`] found an action to be.
+#[derive(Debug)]
+pub struct Checked(Verdict);
+
+/// What a check depends on that taking an action can change: a run's
+/// actions checked together are taken as checked only while it holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stamp {
+    tick: u64,
+    epoch: u32,
+    phase: Phase,
+}
+
+#[derive(Debug)]
+enum Verdict {
+    /// This tick's, from a live robot: taken unless it is a duplicate;
+    /// with its part of the checkpoint being taken, if it fits.
+    Take(RobotId, Box<Action>, Option<Box<AgentCheckpoint>>),
+    /// Refused (kept, in case it must be checked again).
+    Refuse(Refusal, RobotId, Box<Action>),
+    /// Not decodable.
+    Garbled(RobotId, DecodeError),
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Refusal {
+    /// Its tree too large for any honest robot's.
+    Oversized,
+    /// From a tick not yet sampled.
+    Future,
+    /// Of an epoch before the last rollback.
+    Stale,
+    /// From a robot recorded dead.
+    Rejoin,
+    /// Late, or while no tick is open.
+    Ignored,
+}
+
 /// The barrier as a state machine; the driver feeds it events.
 pub struct Barrier {
     world: World,
@@ -452,46 +490,113 @@ impl Barrier {
     /// An action arrived from robot `id`, decoded or handed over (checked
     /// here the same either way).
     pub fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, now: Clock, out: &mut Out) {
+        let checked = self.check(id, action);
+        self.take(checked, now, out);
+    }
+
+    /// What the barrier would do with this action now, reading its state
+    /// only: so a run of actions can be checked on the pool, each read on
+    /// whichever thread (they were written on the agents'), then taken in
+    /// order by [`Barrier::take`].
+    pub fn check(&self, id: RobotId, action: Result<Box<Action>, DecodeError>) -> Checked {
         let a = match action {
             Ok(a) => a,
-            Err(e) => {
+            Err(e) => return Checked(Verdict::Garbled(id, e)),
+        };
+        let i = id.0 as usize;
+        let why = if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() {
+            Refusal::Ignored
+        } else if a.epoch != self.world.epoch {
+            Refusal::Stale // answers a sample from before the run rolled back
+        } else if !self.world.slots[i].alive {
+            Refusal::Rejoin
+        } else if a.tree.as_ref().is_some_and(|t| t.len() > ikt_bt::stringbt::MAX_BYTES) {
+            Refusal::Oversized // no honest tree is that large
+        } else if a.tick > self.world.tick {
+            Refusal::Future // from a tick not yet sampled
+        } else if a.tick < self.world.tick {
+            Refusal::Ignored // late
+        } else {
+            return self.take_verdict(id, a);
+        };
+        Checked(Verdict::Refuse(why, id, a))
+    }
+
+    /// The verdict on an action that passed every check.
+    fn take_verdict(&self, id: RobotId, mut a: Box<Action>) -> Checked {
+        // A checkpoint's part is kept only if it is this robot's, of the
+        // tick being taken, and not too large.
+        let fits = |s: &AgentCheckpoint, t: &WorldState| {
+            s.robot == id && s.tick == t.tick() && s.state.len() <= MAX_AGENT_STATE
+        };
+        // Taken out here, so that taking the action does not read it again.
+        let saved = a.saved.take().filter(|s| self.taking.as_ref().is_some_and(|(t, _)| fits(s, t)));
+        Checked(Verdict::Take(id, a, saved))
+    }
+
+    /// [`Barrier::check`] every action of a run, on the pool when it is
+    /// long (a tick's actions at once): each is taken out of the run
+    /// (`None` for a message that is not an action, left where it is).
+    /// Take them with [`Barrier::take_checked_at`] and the stamp.
+    pub fn check_run(&self, run: &mut [(Key, Message)]) -> (Stamp, Vec<Option<Checked>>) {
+        let checked = self.opts.pool.map_mut(run, |_, (k, m)| match *k {
+            Key::Act(id) => Some(self.check(id, std::mem::take(m).into_action())),
+            _ => None,
+        });
+        (self.stamp(), checked)
+    }
+
+    /// Take an action checked at `stamp`: as checked while the barrier is
+    /// as it was then, else checked again (taking the run's earlier actions
+    /// may have ended the tick).
+    #[inline]
+    pub fn take_checked_at(&mut self, stamp: Stamp, checked: Checked, now: Clock, out: &mut Out) {
+        match checked.0 {
+            Verdict::Take(id, mut a, saved) if stamp != self.stamp() => {
+                a.saved = saved;
+                let again = self.check(id, Ok(a));
+                self.take(again, now, out)
+            }
+            Verdict::Refuse(_, id, a) if stamp != self.stamp() => {
+                let again = self.check(id, Ok(a));
+                self.take(again, now, out)
+            }
+            v => self.take(Checked(v), now, out),
+        }
+    }
+
+    /// Take an action just [`Barrier::check`]ed, in the order they
+    /// arrived: only here does the barrier change.
+    pub fn take(&mut self, checked: Checked, now: Clock, out: &mut Out) {
+        match checked.0 {
+            Verdict::Take(id, a, saved) => {
+                let i = id.0 as usize;
+                if self.actions[i].is_some() {
+                    return; // a duplicate
+                }
+                if let (Some(saved), Some((_, parts))) = (saved, self.taking.as_mut()) {
+                    parts[i] = Some(*saved);
+                }
+                self.actions[i] = Some(a);
+                self.strikes[i] = 0;
+                self.pending -= 1;
+                self.maybe_advance(out, now);
+            }
+            Verdict::Garbled(id, e) => {
                 self.world.own.decode_errors += 1;
                 tracing::warn!(robot = %id, "bad action: {e}");
-                return;
             }
-        };
-        let mut a = a;
-        let i = id.0 as usize;
-        if !matches!(self.phase, Phase::Running | Phase::Finishing) || i >= self.actions.len() {
-            return;
+            Verdict::Refuse(why, ..) => match why {
+                Refusal::Oversized | Refusal::Future => self.world.own.decode_errors += 1,
+                Refusal::Stale => self.world.stale += 1,
+                Refusal::Rejoin => self.world.own.rejoins_refused += 1,
+                Refusal::Ignored => {}
+            },
         }
-        if a.epoch != self.world.epoch {
-            self.world.stale += 1;
-            return; // answers a sample from before the run rolled back
-        }
-        if !self.world.slots[i].alive {
-            self.world.own.rejoins_refused += 1;
-            return;
-        }
-        if a.tree.as_ref().is_some_and(|t| t.len() > ikt_bt::stringbt::MAX_BYTES) {
-            self.world.own.decode_errors += 1;
-            return; // no honest tree is that large
-        }
-        if a.tick != self.world.tick || self.actions[i].is_some() {
-            if a.tick > self.world.tick {
-                self.world.own.decode_errors += 1;
-            }
-            return; // late, duplicate, or from the future
-        }
-        if let (Some(saved), Some((state, parts))) = (a.saved.take(), self.taking.as_mut()) {
-            if saved.robot == id && saved.tick == state.tick() && saved.state.len() <= MAX_AGENT_STATE {
-                parts[i] = Some(*saved);
-            }
-        }
-        self.actions[i] = Some(a);
-        self.strikes[i] = 0;
-        self.pending -= 1;
-        self.maybe_advance(out, now);
+    }
+
+    fn stamp(&self) -> Stamp {
+        Stamp { tick: self.world.tick, epoch: self.world.epoch, phase: self.phase }
     }
 
     /// Deadlines (faults only): a robot silent past the deadline does nothing
@@ -628,7 +733,9 @@ impl Barrier {
         self.tick_started = now();
         // Freed on the pool: the actions were boxed on the agents' threads.
         self.opts.pool.each_mut(&mut self.actions, |a| *a = None);
-        let alive: Vec<usize> = (0..self.actions.len()).filter(|i| self.world.slots[*i].alive).collect();
+        // Read on the pool: each slot is a cache line of its own.
+        let alive = self.opts.pool.map(&self.world.slots, |s| s.alive);
+        let alive: Vec<usize> = (0..self.actions.len()).filter(|&i| alive.get(i).copied().unwrap_or(false)).collect();
         self.pending = alive.len();
         let tick = self.world.tick;
         let every = self.world.scenario.checkpoint.every;
@@ -861,6 +968,51 @@ mod tests {
         let s = samples(&out);
         assert_eq!(s.len(), N);
         assert!(s.iter().all(|(_, x)| x.tick == 1 && x.setup.is_none()));
+    }
+
+    /// A run of actions checked at once (on the pool, every batch shared out)
+    /// and then taken leaves the barrier as taking them one by one does: a
+    /// duplicate, one from the future, one of a dead tick after the run's
+    /// earlier actions ended it, and garbage among them.
+    #[test]
+    fn a_run_checked_at_once_is_taken_as_one_by_one() {
+        let moving =
+            |tick| Action { motion: ikt_wire::msg::Motion::Heading(1.0), ..Action::idle(tick, RobotState::Carrying) };
+        let run = || -> Vec<(Key, Message)> {
+            let a = |r: u16, act: Action| (Key::Act(RobotId(r)), Message::Action(Box::new(act)));
+            vec![
+                a(0, Action::idle(0, RobotState::Waiting)),
+                a(0, moving(0)), // a duplicate
+                a(1, moving(7)), // from the future
+                (Key::Act(RobotId(1)), Message::Bytes(b"garbage".to_vec())),
+                a(1, Action::idle(0, RobotState::Waiting)),
+                a(2, Action::idle(0, RobotState::Waiting)), // the tick ends here
+                a(2, moving(0)),                            // late: checked before the tick ended
+                a(0, Action::idle(1, RobotState::Waiting)), // checked against tick 0: from the future then
+            ]
+        };
+        let (mut one, _) = started();
+        let mut out_one = Out::new();
+        for (k, m) in run() {
+            let Key::Act(id) = k else { unreachable!() };
+            one.on_action(id, m.into_action(), &Instant::now, &mut out_one);
+        }
+        let (mut at_once, _) = started();
+        at_once.opts.pool = ikt_net::parallel::Pool::new(2).unwrap().min_batch(2);
+        let mut out_at_once = Out::new();
+        let mut r = run();
+        let (stamp, checked) = at_once.check_run(&mut r);
+        for c in checked {
+            at_once.take_checked_at(stamp, c.expect("every message is an action"), &Instant::now, &mut out_at_once);
+        }
+        for b in [&one, &at_once] {
+            assert_eq!(b.world().tick, 1);
+            assert_eq!(b.world().own.decode_errors, 2, "the future and the garbage");
+            assert_eq!(b.world().slots[0].state, RobotState::Waiting, "the duplicate was not applied");
+            assert_eq!(b.pending, N - 1, "robot 0's tick-1 action is in");
+        }
+        assert_eq!(samples(&out_one).len(), samples(&out_at_once).len());
+        assert_eq!(one.world().sample(2, false).pose, at_once.world().sample(2, false).pose);
     }
 
     #[test]

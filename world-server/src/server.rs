@@ -9,7 +9,7 @@ pub use crate::barrier::{Barrier, Output, Progress, RunError, RunResult, ServerO
 use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
-use ikt_net::driver::{Driver, Effect, Role, Spec, Watch};
+use ikt_net::driver::{must_apply_now, Driver, Effect, Role, Spec, Watch};
 use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::Transport;
 use ikt_wire::codec::DecodeError;
@@ -80,6 +80,11 @@ impl WorldRole {
 
     /// An action from robot `id`, decoded or handed over.
     fn on_action(&mut self, id: RobotId, action: Result<Box<Action>, DecodeError>, t: &dyn Transport) {
+        self.before_action(t);
+        self.barrier.on_action(id, action, &Instant::now, &mut self.out);
+    }
+
+    fn before_action(&mut self, t: &dyn Transport) {
         // The transport's count as of this action, so the final
         // tick's summary holds every foreign message before it.
         self.transport_counts(t);
@@ -88,7 +93,6 @@ impl WorldRole {
             // no thread of its own (the in-memory bus) stops as well.
             self.barrier.stop("interrupted", Instant::now());
         }
-        self.barrier.on_action(id, action, &Instant::now, &mut self.out);
     }
 }
 
@@ -113,6 +117,28 @@ impl Role for WorldRole {
             }
             k => self.on_message(k, msg.payload(), t, out),
         }
+    }
+
+    /// A run of actions (a tick's, from the in-memory bus): checked on the
+    /// pool, then taken in order, as one by one.
+    fn on_run(&mut self, run: &mut [(Key, Message)], t: &dyn Transport, out: &mut Vec<Effect>) -> usize {
+        let (stamp, checked) = self.barrier.check_run(run);
+        let mut n = 0;
+        for (c, (k, m)) in checked.into_iter().zip(run.iter_mut()) {
+            match c {
+                Some(c) => {
+                    self.before_action(t);
+                    self.barrier.take_checked_at(stamp, c, &Instant::now, &mut self.out);
+                    self.emit(out);
+                }
+                None => self.on_owned(*k, std::mem::take(m), t, out),
+            }
+            n += 1;
+            if must_apply_now(out) || self.done() {
+                break;
+            }
+        }
+        n
     }
 
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>) {

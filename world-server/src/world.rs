@@ -54,6 +54,40 @@ pub struct Slot {
     pub distrusted: Vec<(u16, u64)>,
 }
 
+impl Slot {
+    /// Keep this robot's latest report; what only the world measures is not
+    /// the robot's to report, so those fields are zeroed.
+    pub fn take_report(&mut self, r: Report) {
+        self.report = Report { counters: r.counters.counted_by_agent(), known: r.known };
+    }
+
+    /// Robot `me` of `robots` says it stopped believing these peers at
+    /// `tick`: the first time for each real peer is kept, at most
+    /// `MAX_DISTRUSTED` of them.
+    fn take_distrust(&mut self, me: usize, robots: usize, tick: u64, peers: &[ikt_wire::RobotId]) {
+        let list = &mut self.distrusted;
+        for p in peers.iter().take(MAX_DISTRUSTED) {
+            let ok = (p.0 as usize) < robots && p.0 as usize != me && !list.iter().any(|(q, _)| *q == p.0);
+            if ok && list.len() < MAX_DISTRUSTED {
+                list.push((p.0, tick));
+            }
+        }
+    }
+}
+
+/// What the first pass of a tick's apply found for one robot.
+struct Taken {
+    pos: (f64, f64),
+    alive: bool,
+    sent: u16,
+    /// Its action carried a tree.
+    tree: bool,
+    /// It acted, alive: what it asked for.
+    asked: Option<(Option<u32>, bool, Motion)>,
+    /// Alive, and no action came.
+    missed: bool,
+}
+
 /// The arena and every robot's record, advanced one tick at a time.
 pub struct World {
     /// The scenario.
@@ -252,23 +286,9 @@ impl World {
         }
     }
 
-    /// Robot `i` says it stopped believing these peers at `tick`: the first
-    /// time for each real peer is kept, at most `MAX_DISTRUSTED` of them.
-    fn take_distrust(&mut self, i: usize, tick: u64, peers: &[ikt_wire::RobotId]) {
-        let n = self.slots.len();
-        let list = &mut self.slots[i].distrusted;
-        for p in peers.iter().take(MAX_DISTRUSTED) {
-            let ok = (p.0 as usize) < n && p.0 as usize != i && !list.iter().any(|(q, _)| *q == p.0);
-            if ok && list.len() < MAX_DISTRUSTED {
-                list.push((p.0, tick));
-            }
-        }
-    }
-
-    /// Keep robot `i`'s latest report; what only the world measures is not
-    /// the robot's to report, so those fields are zeroed.
+    /// Keep robot `i`'s latest report (see [`Slot::take_report`]).
     pub fn take_report(&mut self, i: usize, r: Report) {
-        self.slots[i].report = Report { counters: r.counters.counted_by_agent(), known: r.known };
+        self.slots[i].take_report(r);
     }
 
     /// Record robot `i` dead; what it carried drops where it is.
@@ -288,47 +308,64 @@ impl World {
 
     /// `apply`, the moves planned on `pool`'s threads (the same world for
     /// any pool); the actions as they are held (the barrier keeps them boxed).
-    pub fn apply_on<A: Borrow<Action>>(&mut self, actions: &[Option<A>], pool: &Pool) {
-        // One pass over the actions (with 10 000 robots, each pass is a
-        // cache miss per robot); picks, places and moves kept, in id order.
+    pub fn apply_on<A: Borrow<Action> + Sync>(&mut self, actions: &[Option<A>], pool: &Pool) {
+        // One pass over the actions, on the pool: each robot's record is its
+        // own, and with 10 000 robots each pass is a cache miss per robot
+        // (read here, the actions were written on the agents' threads). The
+        // rest of the tick reads what it found, in id order.
+        let (robots, arrived, phys) = (self.slots.len(), &self.arrived, &self.phys);
         let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::new());
-        for (i, action) in actions.iter().enumerate() {
-            let r = &self.phys.robots[i];
-            self.pos[i] = (r.x, r.y);
-            let alive = self.slots[i].alive;
-            self.alive[i] = alive;
-            self.sent[i] = 0;
-            if let Some(a) = action.as_ref().map(Borrow::borrow) {
-                if let Some(t) = &a.tree {
-                    self.slots[i].tree = Some(t.clone());
-                    self.trees_changed.push(i as u16);
-                }
-                // What arrived, in an unbroken run from seq 0, and no more than
-                // announced: an over-announcing or crashed sender delays nobody.
-                let arrived = (!self.arrived[i]).trailing_zeros() as u16;
-                self.sent[i] = arrived.min(a.radio_sent);
-                if let Some(r) = &a.report {
-                    self.take_report(i, **r);
-                }
-                self.slots[i].state = a.state;
-                if let Some(d) = &a.distrusted {
-                    self.take_distrust(i, a.tick, d);
-                }
-                if alive {
-                    if let Some(t) = a.pick {
-                        picks.push((i, t));
-                    }
-                    if a.place {
-                        places.push(i);
-                    }
-                    if a.motion != Motion::Stop {
-                        moving.push((i, a.motion));
-                    }
-                }
-            } else if alive {
-                self.own.deadline_misses += 1;
+        let (pos, alive, sent) = (&mut self.pos, &mut self.alive, &mut self.sent);
+        let (trees_changed, own) = (&mut self.trees_changed, &mut self.own);
+        let take = |i: usize, slot: &mut Slot| {
+            let r = &phys.robots[i];
+            let mut t = Taken { pos: (r.x, r.y), alive: slot.alive, sent: 0, tree: false, asked: None, missed: false };
+            let Some(a) = actions.get(i).and_then(Option::as_ref).map(Borrow::borrow) else {
+                t.missed = slot.alive;
+                return t;
+            };
+            if let Some(tree) = &a.tree {
+                slot.tree = Some(tree.clone());
+                t.tree = true;
             }
-        }
+            // What arrived, in an unbroken run from seq 0, and no more than
+            // announced: an over-announcing or crashed sender delays nobody.
+            let got = (!arrived.get(i).copied().unwrap_or(0)).trailing_zeros() as u16;
+            t.sent = got.min(a.radio_sent);
+            if let Some(r) = &a.report {
+                slot.take_report(**r);
+            }
+            slot.state = a.state;
+            if let Some(d) = &a.distrusted {
+                slot.take_distrust(i, robots, a.tick, d);
+            }
+            if slot.alive {
+                t.asked = Some((a.pick, a.place, a.motion));
+            }
+            t
+        };
+        pool.map_mut_into(&mut self.slots, take, |i, t: Taken| {
+            pos[i] = t.pos;
+            alive[i] = t.alive;
+            sent[i] = t.sent;
+            if t.tree {
+                trees_changed.push(i as u16);
+            }
+            if t.missed {
+                own.deadline_misses += 1;
+            }
+            if let Some((pick, place, motion)) = t.asked {
+                if let Some(t) = pick {
+                    picks.push((i, t));
+                }
+                if place {
+                    places.push(i);
+                }
+                if motion != Motion::Stop {
+                    moving.push((i, motion));
+                }
+            }
+        });
         self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
         // The bodies have not moved yet: the physics grid holds every robot at `pos`.
