@@ -15,10 +15,14 @@
 //! front of the queue (one tick's, all published by the world at once) is
 //! delivered in parallel: each agent steps on a worker, and what each
 //! delivery publishes or (un)subscribes is captured and appended in the
-//! samples' order, which is exactly where the single-threaded bus would have
-//! put it. (A sample's delivery cannot depend on another agent's output of
-//! the same tick: radio is heard the tick after, and sample subscriptions do
-//! not change in callbacks.) So every thread count gives the same run.
+//! samples' order, which is where the single-threaded bus would have put
+//! it, but for the actions: they go behind the rest, so that the world takes
+//! a tick's actions as one run. (A sample's delivery cannot depend on another
+//! agent's output of the same tick: radio is heard the tick after, and sample
+//! subscriptions do not change in callbacks. Only the world listens to both
+//! actions and radio, and a tick's radio counts until its last action, which
+//! comes after all of it either way.) So every thread count gives the same
+//! run.
 
 use crate::parallel::Pool;
 use crate::payload::{Message, Payload};
@@ -490,15 +494,25 @@ impl MemBus {
             })
         };
         self.capturing.store(false, Ordering::Relaxed);
+        // The actions go behind everything else the batch published, each
+        // kind in the samples' order: then the world takes a tick's actions
+        // as one run (checked on the pool), not as many short runs between
+        // the radio messages each agent sends before its action.
+        let mut acts = Vec::with_capacity(caps.len());
         let mut q = self.queue();
         for c in caps {
-            q.events.extend(c.first);
-            q.events.extend(c.more);
+            for e in c.first.into_iter().chain(c.more) {
+                match e {
+                    Event::Msg(Key::Act(_), _) => acts.push(e),
+                    e => q.events.push_back(e),
+                }
+            }
             if !c.changes.is_empty() {
                 q.changes.extend(c.changes);
                 self.changed.store(true, Ordering::Release);
             }
         }
+        q.events.extend(acts);
     }
 
     fn next_id(&self) -> u64 {
