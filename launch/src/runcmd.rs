@@ -170,7 +170,8 @@ pub fn bar(total: u64, quiet: bool) -> ProgressBar {
         ProgressStyle::with_template(
             "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} ticks · {tps} {msg}",
         )
-        .expect("template")
+        // A constant template: the plain bar stands in should it ever be refused.
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
         .with_key("tps", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
             let _ = write!(w, "{:.0} ticks/s", s.per_sec());
         })

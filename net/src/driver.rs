@@ -50,15 +50,7 @@ pub trait Role: Send + 'static {
     /// happen before the next one is taken ([`must_apply_now`]) or after
     /// which the role is done; the rest come again, one by one.
     fn on_run(&mut self, run: &mut [(Key, Message)], transport: &dyn Transport, out: &mut Vec<Effect>) -> usize {
-        let mut n = 0;
-        for (k, m) in run {
-            self.on_owned(*k, std::mem::take(m), transport, out);
-            n += 1;
-            if must_apply_now(out) || self.done() {
-                break;
-            }
-        }
-        n
+        take_in_order(self, run.iter_mut(), out, |r, (k, m), out| r.on_owned(*k, std::mem::take(m), transport, out))
     }
     /// A presence it watches appeared or went.
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>);
@@ -79,6 +71,26 @@ pub trait Role: Send + 'static {
 #[inline]
 pub fn must_apply_now(out: &[Effect]) -> bool {
     out.iter().any(|e| matches!(e, Effect::Listen(_) | Effect::Unlisten(_) | Effect::Leave))
+}
+
+/// A run's messages taken in order by `step`, stopping as `Role::on_run`
+/// says (after one whose effects must happen now, or once the role is done);
+/// how many were taken.
+pub fn take_in_order<R: Role + ?Sized, I>(
+    role: &mut R,
+    run: impl IntoIterator<Item = I>,
+    out: &mut Vec<Effect>,
+    mut step: impl FnMut(&mut R, I, &mut Vec<Effect>),
+) -> usize {
+    let mut n = 0;
+    for item in run {
+        step(role, item, out);
+        n += 1;
+        if must_apply_now(out) || role.done() {
+            break;
+        }
+    }
+    n
 }
 
 /// Whose presence a role watches.

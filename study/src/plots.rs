@@ -44,9 +44,57 @@ pub fn log_tick_label(v: &f64) -> String {
 /// A log-log chart of the benches.
 pub type LogLog<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
 
-/// The grid and axis names of a bench's log-log chart, its x ticks labelled by `log_tick_label`.
-pub fn log_log_mesh(chart: &mut LogLog<'_, '_>, x: &str, y: &str) -> Result<(), E> {
-    chart.configure_mesh().x_desc(x).y_desc(y).x_label_formatter(&log_tick_label).draw().map_err(err)
+/// A bench's log-log chart over `xs` by `ys` (each a (min, max) with some room added), its
+/// grid drawn and its x ticks labelled by `log_tick_label`.
+pub fn log_log_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    xs: (f64, f64),
+    ys: (f64, f64),
+    desc: (&str, &str),
+) -> Result<LogLog<'a, 'b>, E> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((xs.0 * 0.8..xs.1 * 1.25).log_scale(), (ys.0 * 0.5..ys.1 * 2.0).log_scale())
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(desc.0).y_desc(desc.1).x_label_formatter(&log_tick_label).draw().map_err(err)?;
+    Ok(chart)
+}
+
+/// One measured series of a log-log chart: a line through its points, each point marked.
+pub fn log_log_series(
+    chart: &mut LogLog<'_, '_>,
+    label: &str,
+    colour: RGBColor,
+    pts: Vec<(f64, f64)>,
+) -> Result<(), E> {
+    chart
+        .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled()))).map_err(err)?;
+    Ok(())
+}
+
+/// Draw a chart's legend at `position` and write the picture out.
+pub fn finish<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    mut chart: ChartContext<'a, DB, CT>,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    position: SeriesLabelPosition,
+) -> Result<(), E> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
 }
 
 /// Draw every plot of the study's `[[plot]]` list into its folder.
@@ -101,15 +149,7 @@ fn timeseries(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Resul
             .label(name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)
+    finish(chart, &root, SeriesLabelPosition::LowerRight)
 }
 
 /// Every plot's frame: title, margins, label areas.
@@ -205,14 +245,7 @@ fn lines(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(),
             )
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)
+    finish(chart, &root, SeriesLabelPosition::MiddleRight)
 }
 
 fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(), E> {
@@ -272,15 +305,7 @@ fn stacked(r: &StudyResult, spec: &PlotSpec, path: &std::path::Path) -> Result<(
             }))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)
+    finish(chart, &root, SeriesLabelPosition::UpperLeft)
 }
 
 /// The numbers behind a lines/stacked plot: one row per point, mean and CI of each y.

@@ -291,7 +291,8 @@ fn run_study(a: &SweepArgs, runner: &dyn Runner, study: Study, base: &Base, dir:
         ProgressStyle::with_template(
             "{spinner} {msg} [{elapsed_precise}] {bar:30.cyan/blue} {pos}/{len} trials, about {eta} left",
         )
-        .expect("template"),
+        // A constant template: the plain bar stands in should it ever be refused.
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     pb.set_message(format!("{} ({} already done)", study.name, done.len()));
     let queue = Arc::new(Mutex::new(jobs));

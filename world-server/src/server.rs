@@ -9,7 +9,7 @@ pub use crate::barrier::{Barrier, Output, Progress, RunError, RunResult, ServerO
 use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
-use ikt_net::driver::{must_apply_now, Driver, Effect, Role, Spec, Watch};
+use ikt_net::driver::{take_in_order, Driver, Effect, Role, Spec, Watch};
 use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::Transport;
 use ikt_wire::codec::DecodeError;
@@ -123,22 +123,14 @@ impl Role for WorldRole {
     /// pool, then taken in order, as one by one.
     fn on_run(&mut self, run: &mut [(Key, Message)], t: &dyn Transport, out: &mut Vec<Effect>) -> usize {
         let (stamp, checked) = self.barrier.check_run(run);
-        let mut n = 0;
-        for (c, (k, m)) in checked.into_iter().zip(run.iter_mut()) {
-            match c {
-                Some(c) => {
-                    self.before_action(t);
-                    self.barrier.take_checked_at(stamp, c, &Instant::now, &mut self.out);
-                    self.emit(out);
-                }
-                None => self.on_owned(*k, std::mem::take(m), t, out),
+        take_in_order(self, checked.into_iter().zip(run.iter_mut()), out, |w, (c, (k, m)), out| match c {
+            Some(c) => {
+                w.before_action(t);
+                w.barrier.take_checked_at(stamp, c, &Instant::now, &mut w.out);
+                w.emit(out);
             }
-            n += 1;
-            if must_apply_now(out) || self.done() {
-                break;
-            }
-        }
-        n
+            None => w.on_owned(*k, std::mem::take(m), t, out),
+        })
     }
 
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>) {

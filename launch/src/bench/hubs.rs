@@ -139,17 +139,13 @@ fn plot(path: &Path, pts: &[HubPoint]) -> Result<(), String> {
     });
     let (ymin, ymax) = ys.filter(|y| *y > 0.0).fold((f64::MAX, 1f64), |(a, b), y| (a.min(y), b.max(y)));
     let hubs = pts.first().map_or(0, |p| p.hubs);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("The world's load per tick, direct and through {hubs} host hubs (log-log)"),
-            ("sans-serif", 22),
-        )
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin.min(ymax) * 0.5..ymax * 2.0).log_scale())
-        .map_err(|e| e.to_string())?;
-    ikt_study::plots::log_log_mesh(&mut chart, "robot processes", "per tick")?;
+    let mut chart = ikt_study::plots::log_log_chart(
+        &root,
+        &format!("The world's load per tick, direct and through {hubs} host hubs (log-log)"),
+        (xmin, xmax),
+        (ymin.min(ymax), ymax),
+        ("robot processes", "per tick"),
+    )?;
     type Line = (&'static str, RGBColor, fn(&HubPoint) -> f64);
     let lines: [Line; 4] = [
         ("direct: world messages", RED, |p| p.direct_messages_per_tick),
@@ -159,19 +155,7 @@ fn plot(path: &Path, pts: &[HubPoint]) -> Result<(), String> {
     ];
     for (label, colour, f) in lines {
         let v: Vec<(f64, f64)> = pts.iter().map(|p| (p.robots as f64, f(p))).filter(|(_, y)| *y > 0.0).collect();
-        chart
-            .draw_series(LineSeries::new(v.clone(), colour.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        chart.draw_series(v.into_iter().map(|p| Circle::new(p, 4, colour.filled()))).map_err(|e| e.to_string())?;
+        ikt_study::plots::log_log_series(&mut chart, label, colour, v)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+    ikt_study::plots::finish(chart, &root, SeriesLabelPosition::UpperLeft)
 }

@@ -332,14 +332,13 @@ fn plot(path: &Path, fast: &[FastPoint], fast_n: &[FastPoint], procs: &[ProcPoin
         .flat_map(|p| [p.ticks_per_second, p.robot_steps_per_second])
         .chain(procs.iter().flat_map(|p| [p.simulator_ticks_per_second, p.bare_ticks_per_second]));
     let (ymin, ymax) = ys.fold((f64::MAX, 1f64), |(a, b), y| (a.min(y), b.max(y)));
-    let mut chart = ChartBuilder::on(&root)
-        .caption("IKT-BT scaling (log-log): same run, same machine", ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), (ymin * 0.5..ymax * 2.0).log_scale())
-        .map_err(|e| e.to_string())?;
-    ikt_study::plots::log_log_mesh(&mut chart, "robots", "per second")?;
+    let mut chart = ikt_study::plots::log_log_chart(
+        &root,
+        "IKT-BT scaling (log-log): same run, same machine",
+        (xmin, xmax),
+        (ymin, ymax),
+        ("robots", "per second"),
+    )?;
     let threads = fast_n.first().map_or(1, |p| p.threads);
     let series: [Series; 5] = [
         (
@@ -369,23 +368,10 @@ fn plot(path: &Path, fast: &[FastPoint], fast_n: &[FastPoint], procs: &[ProcPoin
         ),
     ];
     for (label, colour, pts) in series {
-        if pts.is_empty() {
-            continue;
+        if !pts.is_empty() {
+            ikt_study::plots::log_log_series(&mut chart, &label, colour, pts)?;
         }
-        chart
-            .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled()))).map_err(|e| e.to_string())?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        // Between the ticks/s and the robot-steps/s on the right: nothing is drawn there.
-        .position(SeriesLabelPosition::MiddleRight)
-        .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+    // Between the ticks/s and the robot-steps/s on the right: nothing is drawn there.
+    ikt_study::plots::finish(chart, &root, SeriesLabelPosition::MiddleRight)
 }
