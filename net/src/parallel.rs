@@ -89,6 +89,15 @@ impl Pool {
         }
     }
 
+    /// `f` of every index below `n`, its results in index order, on the
+    /// pool's threads when there is more than one.
+    pub fn map_range<R: Send>(&self, n: usize, f: impl Fn(usize) -> R + Sync + Send) -> Vec<R> {
+        match &self.pool {
+            Some(p) if self.shares(n) => p.install(|| (0..n).into_par_iter().map(f).collect()),
+            _ => (0..n).map(f).collect(),
+        }
+    }
+
     /// `f` of every item and its index, in place, its results in item
     /// order, on the pool's threads when there is more than one.
     pub fn map_mut<T: Send, R: Send>(&self, items: &mut [T], f: impl Fn(usize, &mut T) -> R + Sync + Send) -> Vec<R> {
@@ -117,6 +126,27 @@ impl Pool {
         }
     }
 
+    /// [`Pool::map_mut_into`] over two lists item by item (`f` of the i-th
+    /// of each; as far as the shorter goes).
+    #[inline]
+    pub fn zip_mut_into<T: Send, U: Send, R: Send>(
+        &self,
+        a: &mut [T],
+        b: &mut [U],
+        f: impl Fn(usize, &mut T, &mut U) -> R + Sync + Send,
+        mut g: impl FnMut(usize, R),
+    ) {
+        match &self.pool {
+            Some(p) if self.shares(a.len().min(b.len())) => {
+                let rs: Vec<R> = p.install(|| {
+                    a.par_iter_mut().zip(b.par_iter_mut()).enumerate().map(|(i, (t, u))| f(i, t, u)).collect()
+                });
+                rs.into_iter().enumerate().for_each(|(i, r)| g(i, r))
+            }
+            _ => a.iter_mut().zip(b.iter_mut()).enumerate().for_each(|(i, (t, u))| g(i, f(i, t, u))),
+        }
+    }
+
     /// `f` on every item in place, on the pool's threads when there is more
     /// than one (what `f` drops is freed there too).
     pub fn each_mut<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
@@ -141,6 +171,7 @@ mod tests {
             // Each item on whichever thread: the order is still the input's.
             assert_eq!(p.map(&items, |x| x * x), one, "{n} threads");
             assert_eq!(p.map_owned(items.clone(), |x| x * x), one, "{n} threads, owned");
+            assert_eq!(p.map_range(items.len(), |i| items[i] * items[i]), one, "{n} threads, by index");
             let mut squared = items.clone();
             p.each_mut(&mut squared, |x| *x *= *x);
             assert_eq!(squared, one, "{n} threads, in place");
@@ -157,6 +188,19 @@ mod tests {
                 seen.iter().enumerate().all(|(k, &(i, (j, x)))| k == i && i == j && x == one[i]),
                 "{n} threads, handed on"
             );
+            let (mut xs, mut ys) = (items.clone(), vec![0u64; items.len() + 3]);
+            let mut order = Vec::new();
+            p.zip_mut_into(
+                &mut xs,
+                &mut ys,
+                |i, x, y| {
+                    *y = *x * *x;
+                    i
+                },
+                |i, r| order.push((i, r)),
+            );
+            assert!(ys[..items.len()] == one[..] && ys[items.len()..] == [0; 3], "{n} threads, two lists");
+            assert!(order.iter().enumerate().all(|(k, &(i, r))| k == i && i == r), "{n} threads, two lists in order");
         }
         assert_eq!(Pool::new(1).unwrap().threads(), 1);
     }

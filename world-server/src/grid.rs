@@ -51,11 +51,16 @@ impl Grid {
         self.head[i] = id;
     }
 
+    /// Whether two points are in one cell.
+    pub fn same_cell(&self, (ax, ay): (f64, f64), (bx, by): (f64, f64)) -> bool {
+        self.index(ax, ay) == self.index(bx, by)
+    }
+
     /// `id` moved from (ox, oy) to (nx, ny): in another cell, it changes
     /// lists; in the same cell (nearly every move, a robot going a few units
     /// a tick) nothing changes.
     pub fn moved(&mut self, id: u32, (ox, oy): (f64, f64), (nx, ny): (f64, f64)) {
-        if self.index(ox, oy) != self.index(nx, ny) {
+        if !self.same_cell((ox, oy), (nx, ny)) {
             self.remove(id, ox, oy);
             self.insert(id, nx, ny);
         }

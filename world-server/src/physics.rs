@@ -446,14 +446,19 @@ impl Physics {
         }
         let this = &*self;
         let d = &*dests;
+        // Whether each goes, and whether it leaves its grid cell: decided on
+        // the pool, so the commit in id order only writes (at 10 000 robots
+        // the two cell indices of each move were half of this serial loop).
         let go = pool.map(plans, |(i, p)| {
-            let Some((nx, ny)) = p.to else { return false };
-            p.clear || !(this.robot_in_the_way(*i, nx, ny) || this.destination_taken(*i, nx, ny, d))
+            let (nx, ny) = p.to?;
+            let goes = p.clear || !(this.robot_in_the_way(*i, nx, ny) || this.destination_taken(*i, nx, ny, d));
+            let r = &this.robots[*i];
+            goes.then(|| !this.robot_grid.same_cell((r.x, r.y), (nx, ny)))
         });
         for ((i, p), go) in plans.iter().zip(go) {
             self.robots[*i].heading = p.heading;
-            if let (true, Some((nx, ny))) = (go, p.to) {
-                self.move_to(*i, nx, ny);
+            if let (Some(leaves_cell), Some((nx, ny))) = (go, p.to) {
+                self.put(*i, nx, ny, leaves_cell);
             }
         }
     }
@@ -479,7 +484,18 @@ impl Physics {
 
     fn move_to(&mut self, i: usize, nx: f64, ny: f64) {
         let (ox, oy) = (self.robots[i].x, self.robots[i].y);
-        self.robot_grid.moved(i as u32, (ox, oy), (nx, ny));
+        let leaves_cell = !self.robot_grid.same_cell((ox, oy), (nx, ny));
+        self.put(i, nx, ny, leaves_cell);
+    }
+
+    /// Robot `i` (and what it carries) to (nx, ny); `leaves_cell` as
+    /// [`Grid::same_cell`] says of where it stood and (nx, ny).
+    fn put(&mut self, i: usize, nx: f64, ny: f64, leaves_cell: bool) {
+        if leaves_cell {
+            let (ox, oy) = (self.robots[i].x, self.robots[i].y);
+            self.robot_grid.remove(i as u32, ox, oy);
+            self.robot_grid.insert(i as u32, nx, ny);
+        }
         self.robots[i].x = nx;
         self.robots[i].y = ny;
         if let Some(t) = self.robots[i].carrying {

@@ -3,7 +3,7 @@
 
 use crate::metrics::{mean_level, state_counts, Collected, Distrust, GroupSummary, Row, Summary};
 use crate::physics::{Physics, Plan};
-use crate::radio::RadioModel;
+use crate::radio::{RadioModel, Station};
 use crate::scenario::GroupPlan;
 use crate::scenario::Scenario;
 use ikt_net::parallel::Pool;
@@ -77,9 +77,6 @@ impl Slot {
 
 /// What the first pass of a tick's apply found for one robot.
 struct Taken {
-    pos: (f64, f64),
-    alive: bool,
-    sent: u16,
     /// Its action carried a tree.
     tree: bool,
     /// It acted, alive: what it asked for.
@@ -102,9 +99,8 @@ pub struct World {
     /// One per robot, by id.
     pub slots: Vec<Slot>,
     expect: Vec<Vec<Expect>>,
-    pos: Vec<(f64, f64)>,
-    alive: Vec<bool>,
-    sent: Vec<u16>,
+    /// Each robot as the radio model sees it this tick.
+    stations: Vec<Station>,
     /// Per robot, the sequence numbers of its radio messages of this tick that
     /// reached the world (bit i = seq i): only what arrived is ever expected.
     arrived: Vec<u64>,
@@ -169,9 +165,7 @@ impl World {
             tick: 0,
             slots,
             expect: vec![Vec::new(); n],
-            pos: vec![(0.0, 0.0); n],
-            alive: vec![true; n],
-            sent: vec![0; n],
+            stations: vec![Station { alive: true, ..Station::default() }; n],
             arrived: vec![0; n],
             grid: CellGrid::new(scenario_cell),
             own: Counters::default(),
@@ -184,7 +178,7 @@ impl World {
             epoch: 0,
             stale: 0,
         };
-        w.record_row();
+        w.record_row(&Pool::one());
         w
     }
 
@@ -315,11 +309,11 @@ impl World {
         // rest of the tick reads what it found, in id order.
         let (robots, arrived, phys) = (self.slots.len(), &self.arrived, &self.phys);
         let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::new());
-        let (pos, alive, sent) = (&mut self.pos, &mut self.alive, &mut self.sent);
         let (trees_changed, own) = (&mut self.trees_changed, &mut self.own);
-        let take = |i: usize, slot: &mut Slot| {
+        let take = |i: usize, slot: &mut Slot, st: &mut Station| {
             let r = &phys.robots[i];
-            let mut t = Taken { pos: (r.x, r.y), alive: slot.alive, sent: 0, tree: false, asked: None, missed: false };
+            *st = Station { pos: (r.x, r.y), alive: slot.alive, sent: 0 };
+            let mut t = Taken { tree: false, asked: None, missed: false };
             let Some(a) = actions.get(i).and_then(Option::as_ref).map(Borrow::borrow) else {
                 t.missed = slot.alive;
                 return t;
@@ -331,7 +325,7 @@ impl World {
             // What arrived, in an unbroken run from seq 0, and no more than
             // announced: an over-announcing or crashed sender delays nobody.
             let got = (!arrived.get(i).copied().unwrap_or(0)).trailing_zeros() as u16;
-            t.sent = got.min(a.radio_sent);
+            st.sent = got.min(a.radio_sent);
             if let Some(r) = &a.report {
                 slot.take_report(**r);
             }
@@ -344,10 +338,7 @@ impl World {
             }
             t
         };
-        pool.map_mut_into(&mut self.slots, take, |i, t: Taken| {
-            pos[i] = t.pos;
-            alive[i] = t.alive;
-            sent[i] = t.sent;
+        pool.zip_mut_into(&mut self.slots, &mut self.stations, take, |i, t: Taken| {
             if t.tree {
                 trees_changed.push(i as u16);
             }
@@ -370,8 +361,7 @@ impl World {
         // Heard in the next tick, from where everyone was in this one.
         // The bodies have not moved yet: the physics grid holds every robot at `pos`.
         let phys = &self.phys;
-        self.radio
-            .hear_near(&self.pos, &self.alive, &self.sent, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
+        self.radio.hear_near(&self.stations, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
         for (i, t) in picks {
             self.phys.pick(i, t);
         }
@@ -410,7 +400,7 @@ impl World {
             self.completed_tick = Some(self.tick);
         }
         if self.tick.is_multiple_of(ROW_EVERY) {
-            self.record_row();
+            self.record_row(pool);
         }
     }
 
@@ -458,7 +448,7 @@ impl World {
         v
     }
 
-    fn row(&self) -> Row {
+    fn row(&self, pool: &Pool) -> Row {
         let group_levels = self.group_levels();
         Row {
             tick: self.tick,
@@ -467,7 +457,7 @@ impl World {
             group_levels,
             states: state_counts(self.slots.iter().map(|s| s.state)),
             dead: self.dead_robots.len() as u32,
-            in_range: self.pairs_in_range(),
+            in_range: self.pairs_in_range_on(pool),
             counters: self.totals(),
         }
     }
@@ -475,26 +465,34 @@ impl World {
     /// Pairs of live robots within radio range of each other, from where the
     /// bodies are now (the radio's own rule: distance ≤ range).
     pub fn pairs_in_range(&self) -> u64 {
+        self.pairs_in_range_on(&Pool::one())
+    }
+
+    /// [`World::pairs_in_range`], each robot's pairs counted on `pool` (at
+    /// 10 000 robots a grid look-up of the radio range each, every row).
+    pub fn pairs_in_range_on(&self, pool: &Pool) -> u64 {
         let range = self.scenario.comm_range;
         let r2 = range * range;
         let robots = &self.phys.robots;
-        let mut n = 0u64;
-        for (i, a) in robots.iter().enumerate() {
-            if !self.slots.get(i).is_some_and(|s| s.alive) {
-                continue;
-            }
-            self.phys.robots_near(a.x, a.y, range, &mut |j| {
-                let j = j as usize;
-                if j > i && self.slots.get(j).is_some_and(|s| s.alive) {
-                    let b = &robots[j];
-                    let (dx, dy) = (b.x - a.x, b.y - a.y);
-                    if dx * dx + dy * dy <= r2 {
-                        n += 1;
+        let live = |i: usize| self.slots.get(i).is_some_and(|s| s.alive);
+        let pairs_of = |i: usize| {
+            let mut n = 0u64;
+            let a = &robots[i];
+            if live(i) {
+                self.phys.robots_near(a.x, a.y, range, &mut |j| {
+                    let j = j as usize;
+                    if j > i && live(j) {
+                        let b = &robots[j];
+                        let (dx, dy) = (b.x - a.x, b.y - a.y);
+                        if dx * dx + dy * dy <= r2 {
+                            n += 1;
+                        }
                     }
-                }
-            });
-        }
-        n
+                });
+            }
+            n
+        };
+        pool.map_range(robots.len(), pairs_of).into_iter().sum()
     }
 
     /// The share of live robots' pairs within range, averaged over the rows.
@@ -516,14 +514,14 @@ impl World {
         }
     }
 
-    fn record_row(&mut self) {
-        let r = self.row();
+    fn record_row(&mut self, pool: &Pool) {
+        let r = self.row(pool);
         self.rows.push(r);
     }
 
     /// The last row, recorded at the end of the run if the tick is not a multiple of 100.
     pub fn finish_rows(&mut self) {
-        let r = self.row();
+        let r = self.row(&Pool::one());
         match self.rows.last_mut() {
             Some(last) if last.tick == r.tick => *last = r,
             _ => self.rows.push(r),
@@ -734,7 +732,8 @@ mod tests {
             };
             let n = w.pairs_in_range();
             assert_eq!(n, brute(&w), "range {range}");
-            w.record_row();
+            assert_eq!(w.pairs_in_range_on(&Pool::new(2).unwrap().min_batch(2)), n, "range {range}, 2 threads");
+            w.record_row(&Pool::one());
             let robots = w.slots.len() as u64;
             let all = robots * (robots - 1) / 2;
             assert!((w.coverage() - n as f64 / all as f64).abs() < 1e-12);
