@@ -32,6 +32,7 @@ use crate::transport::{
 };
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
+use ikt_wire::types::RobotId;
 use std::cell::RefCell;
 // A fixed, cheap hash: these tables are looked up for every radio message and
 // subscription change (SipHash was 6% of a tick's serial part at 10 000
@@ -129,6 +130,11 @@ struct Subs {
     /// Per robot, the receiver of runs of its actions, if its one
     /// subscriber takes runs (the world): by subscription id.
     act_run: Vec<Option<(u64, Run)>>,
+    /// Per robot, the id of the receiver of runs that is its actions' only
+    /// subscriber (`NO_RUN` if none): what `run_of` finds, kept compact so
+    /// that checking a tick's 10 000 actions reads 80 KB in order instead of
+    /// two tables a cache miss apart per robot.
+    act_solo: Vec<usize>,
     all_radio: Vec<(u64, PayloadCallback)>,
     all_hub_up: Vec<(u64, PayloadCallback)>,
     cells: HashMap<Cell, Vec<(u64, PayloadCallback)>>,
@@ -136,6 +142,9 @@ struct Subs {
     /// Watchers of one token each, by the token.
     watch_one: HashMap<Presence, Vec<(u64, PresenceCallback)>>,
 }
+
+/// No receiver of runs (see `Subs::act_solo`).
+const NO_RUN: usize = usize::MAX;
 
 fn slot(v: &mut Vec<Vec<(u64, PayloadCallback)>>, r: usize) -> &mut Vec<(u64, PayloadCallback)> {
     if v.len() <= r {
@@ -190,6 +199,24 @@ impl Subs {
             }
         };
         self.routes.insert(id, route);
+        if let Route::Act(r) = route {
+            self.refresh_solo(r);
+        }
+    }
+
+    /// Robot `r`'s entry of `act_solo`, after a change to its subscribers.
+    fn refresh_solo(&mut self, r: usize) {
+        let solo = self.run_of(Key::Act(RobotId(r as u16))).map_or(NO_RUN, |(run, _)| run.id());
+        if self.act_solo.len() <= r {
+            self.act_solo.resize(r + 1, NO_RUN);
+        }
+        self.act_solo[r] = solo;
+    }
+
+    /// The id of the receiver of runs that alone hears `k` (an action), if any.
+    fn solo_run(&self, k: Key) -> Option<usize> {
+        let Key::Act(r) = k else { return None };
+        self.act_solo.get(r.0 as usize).copied().filter(|&id| id != NO_RUN)
     }
 
     fn remove(&mut self, id: u64) {
@@ -204,6 +231,7 @@ impl Subs {
                         *slot = None;
                     }
                 }
+                self.refresh_solo(r);
             }
             Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
             Route::AllRadio => drop_id(&mut self.all_radio),
@@ -431,7 +459,7 @@ impl MemBus {
                         };
                         run_buf.push((k, p));
                         while let Some(Event::Msg(k2 @ Key::Act(_), _)) = events.front() {
-                            if sg.run_of(*k2).is_none_or(|(r2, _)| r2.id() != run.id()) {
+                            if sg.solo_run(*k2) != Some(run.id()) {
                                 break;
                             }
                             if let Some(Event::Msg(k2, p2)) = events.pop_front() {
@@ -450,7 +478,34 @@ impl MemBus {
                         run_buf.clear();
                         continue;
                     }
-                    Event::Batch(items) => {
+                    Event::Batch(mut items) => {
+                        // A tick's actions (queued together by the parallel
+                        // delivery) for one receiver of runs: handed over as
+                        // they are, not moved one by one into a run first.
+                        let sg = subs.get_or_insert_with(|| self.read());
+                        if let Some((run, traffic)) = items.first().and_then(|(k, _)| sg.run_of(*k)).cloned() {
+                            let same = items
+                                .iter()
+                                .position(|(k, _)| sg.solo_run(*k) != Some(run.id()))
+                                .unwrap_or(items.len());
+                            // The rest (another receiver's) goes first to the
+                            // front, then what the run does not take before it.
+                            for (k, p) in items.split_off(same).into_iter().rev() {
+                                events.push_front(Event::Msg(k, p));
+                            }
+                            let taken = run.take_run(&mut items).clamp(1, items.len());
+                            if let Some(t) = traffic {
+                                t.received_n(taken as u64);
+                            }
+                            for (k, p) in items.drain(taken..).rev() {
+                                events.push_front(Event::Msg(k, p));
+                            }
+                            // What the receiver took out is left empty: freed
+                            // on the pool (read on the driving thread, the
+                            // 10 000 of a tick were cache misses in a row).
+                            self.pool.map_owned(items, drop);
+                            continue;
+                        }
                         for (k, p) in items {
                             if self.changed.load(Ordering::Acquire) {
                                 drop(subs.take());
@@ -503,7 +558,7 @@ impl MemBus {
         for c in caps {
             for e in c.first.into_iter().chain(c.more) {
                 match e {
-                    Event::Msg(Key::Act(_), _) => acts.push(e),
+                    Event::Msg(k @ Key::Act(_), m) => acts.push((k, m)),
                     e => q.events.push_back(e),
                 }
             }
@@ -512,7 +567,11 @@ impl MemBus {
                 self.changed.store(true, Ordering::Release);
             }
         }
-        q.events.extend(acts);
+        // One event: a batch is delivered as its messages one by one, and a
+        // receiver of runs takes it whole.
+        if !acts.is_empty() {
+            q.events.push_back(Event::Batch(acts));
+        }
     }
 
     fn next_id(&self) -> u64 {
@@ -684,7 +743,6 @@ impl Transport for MemTransport {
 mod tests {
     use super::*;
     use ikt_wire::keys::RadioKind;
-    use ikt_wire::types::RobotId;
     use std::sync::atomic::AtomicUsize;
 
     #[test]
@@ -832,6 +890,52 @@ mod tests {
         // their subscriptions must not change in their own callbacks.
         let pool = Pool::new(2).unwrap().min_batch(2);
         assert_eq!(run(true, pool, false), run(false, Pool::one(), false));
+    }
+
+    /// A tick's actions reach a receiver of runs (the world's intake) in
+    /// the samples' order, whether the samples were delivered on one thread
+    /// or on a pool; what a run does not take is handed over again, in order.
+    #[test]
+    fn a_ticks_actions_reach_a_receiver_of_runs_in_order_on_any_pool() {
+        struct Intake {
+            log: Mutex<Vec<Vec<u16>>>,
+            /// At most this many a call (as a role that must stop early).
+            most: usize,
+        }
+        impl RunReceiver for Intake {
+            fn id(&self) -> usize {
+                7
+            }
+            fn take_run(&self, run: &mut [(Key, Message)]) -> usize {
+                let n = run.len().min(self.most);
+                let ids = run[..n].iter().map(|(k, _)| if let Key::Act(r) = k { r.0 } else { u16::MAX }).collect();
+                self.log.lock().unwrap().push(ids);
+                n
+            }
+        }
+        fn run(pool: Pool, most: usize) -> (Vec<u16>, usize) {
+            let bus = MemBus::with_pool(pool);
+            let t = Arc::new(MemTransport::new(&bus));
+            let intake = Arc::new(Intake { log: Mutex::new(Vec::new()), most });
+            let mut keep = Vec::new();
+            for r in 0..6u16 {
+                let t2 = t.clone();
+                let sense = Pattern::Exact(Key::Sense(RobotId(r)));
+                let act = Box::new(move |_: Key, _: &[u8]| t2.publish(Key::Act(RobotId(r)), vec![r as u8]));
+                keep.push(t.subscribe(sense, act).unwrap());
+                let cb: PayloadCallback = Box::new(|_, _| panic!("a receiver of runs takes its actions as a run"));
+                keep.push(t.subscribe_run(Pattern::Exact(Key::Act(RobotId(r))), cb, intake.clone()).unwrap());
+            }
+            t.publish_all((0..6u16).map(|r| (Key::Sense(RobotId(r)), Message::Bytes(vec![1]))).collect());
+            let calls = intake.log.lock().unwrap().clone();
+            (calls.iter().flatten().copied().collect(), calls.len())
+        }
+        let order: Vec<u16> = (0..6).collect();
+        assert_eq!(run(Pool::one(), usize::MAX), (order.clone(), 1), "one run on one thread");
+        let pool = || Pool::new(2).unwrap().min_batch(2);
+        assert_eq!(run(pool(), usize::MAX), (order.clone(), 1), "one run from the parallel delivery");
+        assert_eq!(run(pool(), 4), (order.clone(), 2), "the rest handed over after");
+        assert_eq!(run(Pool::one(), 4), (order, 2));
     }
 
     #[test]

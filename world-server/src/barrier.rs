@@ -735,7 +735,9 @@ impl Barrier {
         self.opts.pool.each_mut(&mut self.actions, |a| *a = None);
         // Read on the pool: each slot is a cache line of its own.
         let alive = self.opts.pool.map(&self.world.slots, |s| s.alive);
-        let alive: Vec<usize> = (0..self.actions.len()).filter(|&i| alive.get(i).copied().unwrap_or(false)).collect();
+        let mut ids = Vec::with_capacity(alive.len());
+        ids.extend((0..self.actions.len()).filter(|&i| alive.get(i).copied().unwrap_or(false)));
+        let alive = ids;
         self.pending = alive.len();
         let tick = self.world.tick;
         let every = self.world.scenario.checkpoint.every;

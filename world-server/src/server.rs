@@ -35,7 +35,9 @@ impl WorldRole {
     /// handed to the driver (then a flush, for a transport that batches).
     fn emit(&mut self, effects: &mut Vec<Effect>) {
         let mut sent = false;
-        for o in self.out.drain(..) {
+        // Most actions of a tick emit nothing: no drain for them.
+        let outs = if self.out.is_empty() { None } else { Some(self.out.drain(..)) };
+        for o in outs.into_iter().flatten() {
             match o {
                 Output::Publish(k, p) => {
                     effects.push(Effect::Publish(k, p));

@@ -308,7 +308,9 @@ impl World {
         // (read here, the actions were written on the agents' threads). The
         // rest of the tick reads what it found, in id order.
         let (robots, arrived, phys) = (self.slots.len(), &self.arrived, &self.phys);
-        let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::new());
+        // Sized once: grown from empty, the list of movers was copied a dozen
+        // times a tick at 10 000 robots, on the driving thread.
+        let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::with_capacity(robots));
         let (trees_changed, own) = (&mut self.trees_changed, &mut self.own);
         let take = |i: usize, slot: &mut Slot, st: &mut Station| {
             let r = &phys.robots[i];
@@ -359,7 +361,7 @@ impl World {
         });
         self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
-        // The bodies have not moved yet: the physics grid holds every robot at `pos`.
+        // The bodies have not moved yet: the physics grid and the stations hold every robot where it stood this tick.
         let phys = &self.phys;
         self.radio.hear_near(&self.stations, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
         for (i, t) in picks {
@@ -382,8 +384,9 @@ impl World {
         match self.scenario.model.motion {
             // Decided in parallel too, each from the positions before the tick.
             MotionRule::Simultaneous => {
-                let plans: Vec<(usize, Plan)> =
-                    moving.iter().zip(plans).filter_map(|(&(i, _), p)| p.map(|p| (i, p))).collect();
+                let mut planned: Vec<(usize, Plan)> = Vec::with_capacity(plans.len());
+                planned.extend(moving.iter().zip(plans).filter_map(|(&(i, _), p)| p.map(|p| (i, p))));
+                let plans = planned;
                 self.phys.commit_at_once(&plans, &mut self.dests, pool);
             }
             // Committed in id order: the same moves as driving each in turn.
