@@ -34,10 +34,12 @@ impl WorldRole {
     /// Carry the barrier's outputs over: frames recorded now, publications
     /// handed to the driver (then a flush, for a transport that batches).
     fn emit(&mut self, effects: &mut Vec<Effect>) {
+        // Most of a tick's actions emit nothing (only its last ends the tick).
+        if self.out.is_empty() && !self.barrier.done() {
+            return;
+        }
         let mut sent = false;
-        // Most actions of a tick emit nothing: no drain for them.
-        let outs = if self.out.is_empty() { None } else { Some(self.out.drain(..)) };
-        for o in outs.into_iter().flatten() {
+        for o in self.out.drain(..) {
             match o {
                 Output::Publish(k, p) => {
                     effects.push(Effect::Publish(k, p));
