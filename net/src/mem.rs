@@ -45,8 +45,10 @@ use std::sync::{Arc, Mutex, RwLock};
 enum Event {
     /// Carried as published: a sample or an action is handed over unencoded.
     Msg(Key, Message),
-    /// Publications in order, delivered as if each were its own `Msg` (a
-    /// tick's samples, published together by the world).
+    /// Publications in order, delivered as if each were its own `Msg`: a
+    /// tick's samples, published together by the world, or a tick's actions,
+    /// queued together by a parallel delivery (a receiver of runs takes them
+    /// as one run).
     Batch(Vec<(Key, Message)>),
     Presence(Presence, bool),
 }
