@@ -109,25 +109,10 @@ impl Pool {
         }
     }
 
-    /// [`Pool::map_mut`], each result handed to `g` in item order on the
-    /// caller's thread; without sharing out, no list of results is made.
-    #[inline]
-    pub fn map_mut_into<T: Send, R: Send>(
-        &self,
-        items: &mut [T],
-        f: impl Fn(usize, &mut T) -> R + Sync + Send,
-        mut g: impl FnMut(usize, R),
-    ) {
-        match &self.pool {
-            Some(_) if self.shares(items.len()) => {
-                self.map_mut(items, f).into_iter().enumerate().for_each(|(i, r)| g(i, r))
-            }
-            _ => items.iter_mut().enumerate().for_each(|(i, t)| g(i, f(i, t))),
-        }
-    }
-
-    /// [`Pool::map_mut_into`] over two lists item by item (`f` of the i-th
-    /// of each; as far as the shorter goes).
+    /// `f` of the i-th item of each list in place (as far as the shorter
+    /// goes), on the pool's threads when there is more than one; each result
+    /// handed to `g` in item order on the caller's thread (without sharing
+    /// out, no list of results is made).
     #[inline]
     pub fn zip_mut_into<T: Send, U: Send, R: Send>(
         &self,
@@ -182,12 +167,6 @@ mod tests {
             });
             assert_eq!(indexed, one, "{n} threads, in place with the index");
             assert_eq!(doubled, (0..10_000).map(|i| 2 * i).collect::<Vec<u64>>(), "{n} threads, the index");
-            let mut seen = Vec::new();
-            p.map_mut_into(&mut indexed, |i, x| (i, *x), |i, r| seen.push((i, r)));
-            assert!(
-                seen.iter().enumerate().all(|(k, &(i, (j, x)))| k == i && i == j && x == one[i]),
-                "{n} threads, handed on"
-            );
             let (mut xs, mut ys) = (items.clone(), vec![0u64; items.len() + 3]);
             let mut order = Vec::new();
             p.zip_mut_into(

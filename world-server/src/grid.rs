@@ -56,16 +56,6 @@ impl Grid {
         self.index(ax, ay) == self.index(bx, by)
     }
 
-    /// `id` moved from (ox, oy) to (nx, ny): in another cell, it changes
-    /// lists; in the same cell (nearly every move, a robot going a few units
-    /// a tick) nothing changes.
-    pub fn moved(&mut self, id: u32, (ox, oy): (f64, f64), (nx, ny): (f64, f64)) {
-        if !self.same_cell((ox, oy), (nx, ny)) {
-            self.remove(id, ox, oy);
-            self.insert(id, nx, ny);
-        }
-    }
-
     /// Take `id` out of the cell of (x, y).
     pub fn remove(&mut self, id: u32, x: f64, y: f64) {
         let i = self.index(x, y);
@@ -108,6 +98,15 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A move as the physics makes it: another cell's list only when the
+    /// move leaves its cell.
+    fn move_to(g: &mut Grid, id: u32, old: (f64, f64), new: (f64, f64)) {
+        if !g.same_cell(old, new) {
+            g.remove(id, old.0, old.1);
+            g.insert(id, new.0, new.1);
+        }
+    }
+
     proptest! {
         /// Whatever the inserts and removes, a look-up finds exactly the ids
         /// whose cells the disc's bounding box covers (each once).
@@ -121,7 +120,7 @@ mod tests {
             for (id, x, y, add) in ops {
                 // Present and kept: moved (within its cell or to another); else taken out and maybe put back.
                 match (at.remove(&id), add) {
-                    (Some(old), true) => g.moved(id, old, (x, y)),
+                    (Some(old), true) => move_to(&mut g, id, old, (x, y)),
                     (Some((ox, oy)), false) => g.remove(id, ox, oy),
                     (None, true) => g.insert(id, x, y),
                     (None, false) => {}
@@ -154,9 +153,9 @@ mod tests {
         };
         g.insert(1, 5.0, 5.0);
         g.insert(2, 5.5, 5.5);
-        g.moved(1, (5.0, 5.0), (6.0, 6.0));
+        move_to(&mut g, 1, (5.0, 5.0), (6.0, 6.0));
         assert_eq!(found(&g, 6.0, 6.0).len(), 2, "same cell: both still there");
-        g.moved(1, (6.0, 6.0), (15.0, 5.0));
+        move_to(&mut g, 1, (6.0, 6.0), (15.0, 5.0));
         assert_eq!(found(&g, 15.0, 5.0), [1]);
         assert_eq!(found(&g, 5.0, 5.0), [2], "left its old cell");
     }

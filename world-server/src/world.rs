@@ -361,7 +361,8 @@ impl World {
         });
         self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
-        // The bodies have not moved yet: the physics grid and the stations hold every robot where it stood this tick.
+        // The bodies have not moved yet: the physics grid and the stations
+        // hold every robot where it stood this tick.
         let phys = &self.phys;
         self.radio.hear_near(&self.stations, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
         for (i, t) in picks {
