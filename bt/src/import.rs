@@ -180,9 +180,10 @@ impl<'a, 'i> Importer<'a, 'i> {
                 let success = count("success_count")?.unwrap_or(-1);
                 // BehaviorTree.CPP reads -1 as "all children".
                 let success = if success < 0 { k + 1 + success } else { success };
-                // Over the children is allowed (it never succeeds), as in stringBT.
-                if success < 1 {
-                    return Err(self.at(n, format!("success_count {success}: must be at least 1")));
+                // Over the children is allowed (it never succeeds), and 0 (it always
+                // does), as in stringBT: every tree it can hold comes back.
+                if success < 0 {
+                    return Err(self.at(n, format!("success_count {success}: -1 is all children, below that is none")));
                 }
                 let want_fail = (k + 1 - success).max(1);
                 let fail = count("failure_count")?.unwrap_or(1);

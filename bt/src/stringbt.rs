@@ -52,7 +52,7 @@ pub enum Reason {
     UnknownCondition(String),
     /// An action name not in the registry.
     UnknownAction(String),
-    /// A Parallel threshold that is not a number from 1 to the number of children.
+    /// A Parallel threshold that is not a number 0..=65535.
     BadThreshold,
     /// Inverter and sub-tree take exactly one child.
     Arity {
@@ -380,7 +380,8 @@ pub(crate) mod tests {
             prop_oneof![
                 proptest::collection::vec(inner.clone(), 0..6).prop_map(Node::Selector),
                 proptest::collection::vec(inner.clone(), 0..6).prop_map(Node::Sequence),
-                (any::<u16>(), proptest::collection::vec(inner.clone(), 0..6))
+                // Mostly thresholds a Parallel's children can meet or miss, so its status depends on theirs.
+                (prop_oneof![3 => 0u16..7, 1 => any::<u16>()], proptest::collection::vec(inner.clone(), 0..6))
                     .prop_map(|(threshold, children)| Node::Parallel { threshold, children }),
                 inner.clone().prop_map(|c| Node::Inverter(Box::new(c))),
                 (proptest::sample::select(Label::ALL.to_vec()), inner).prop_map(|(label, c)| Node::subtree(label, c)),

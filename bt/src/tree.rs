@@ -214,6 +214,14 @@ pub enum Node {
 /// contiguous cache lines instead of a heap allocation per node, which is what
 /// keeps a tick flat in cost with 10 000 robots. The only engine that ticks.
 ///
+/// A tick is threaded code: each leaf names the node to go to on Success and
+/// on Failure (the next sibling's first leaf, an ancestor's, or the end), and
+/// Running ends the tick, as it does through any Selector, Sequence or
+/// Inverter. So a tick is one loop over the leaves it calls, with no walk
+/// through the composites between them. A Parallel, which ticks every child
+/// whatever each returns, is one step of that loop, and each of its children
+/// is threaded the same way on its own (its Running ends only that child).
+///
 /// The nodes are shared: equal trees compiled in one process are one array
 /// (see [`Flat::new`]).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -226,16 +234,25 @@ struct FlatNode {
     op: Op,
     /// Index just past this node's sub-tree (its next sibling, if any).
     end: u32,
+    /// Where a tick of this node starts: its first leaf (or Parallel), or an
+    /// end when it calls none (an empty Selector). Read for the root and for
+    /// a Parallel's children.
+    start: u32,
+    /// For a leaf and a Parallel: the step after it on Success and on Failure
+    /// (a leaf or Parallel, [`END_SUCCESS`] or [`END_FAILURE`]). Always a
+    /// later node, so a tick calls each leaf at most once and ends.
+    ok: u32,
+    fail: u32,
 }
+
+/// A threaded run ends with Success (Failure): past every node index.
+const END_SUCCESS: u32 = u32::MAX;
+const END_FAILURE: u32 = u32::MAX - 1;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Op {
     Selector,
     Sequence,
-    /// A Selector (Sequence) whose children are all leaves: ticked in one
-    /// loop, with no call per child. Most of the IKT-BT layout's nodes are.
-    LeafSelector,
-    LeafSequence,
     Parallel(u16),
     Inverter,
     Condition(Cond),
@@ -298,6 +315,9 @@ impl Flat {
     pub fn new(root: &Node) -> Flat {
         let mut c = Compiler { nodes: Vec::with_capacity(root.size()) };
         c.push(root);
+        if !c.nodes.is_empty() {
+            c.thread(0, END_SUCCESS, END_FAILURE);
+        }
         Flat { nodes: shared(c.nodes) }
     }
 
@@ -321,16 +341,53 @@ impl Compiler {
             // away, it costs a tick nothing (the slots nest up to four deep).
             Node::Subtree { child, .. } => return self.push(child),
         };
-        self.nodes.push(FlatNode { op, end: 0 });
+        self.nodes.push(FlatNode { op, end: 0, start: END_FAILURE, ok: END_SUCCESS, fail: END_FAILURE });
         self.push_children(op, n);
-        let end = self.nodes.len() as u32;
-        let all_leaves = self.nodes[at + 1..].iter().all(|c| matches!(c.op, Op::Condition(_) | Op::Action(_)));
-        let op = match op {
-            Op::Selector if all_leaves => Op::LeafSelector,
-            Op::Sequence if all_leaves => Op::LeafSequence,
-            op => op,
+        self.nodes[at].end = self.nodes.len() as u32;
+    }
+
+    /// The children of node `i` (their indices).
+    fn children(&self, i: usize) -> Vec<usize> {
+        let end = self.nodes[i].end as usize;
+        let mut kids = Vec::new();
+        let mut c = i + 1;
+        while c < end {
+            kids.push(c);
+            c = self.nodes[c].end as usize;
+        }
+        kids
+    }
+
+    /// Thread node `i`, which a run leaves for `ok` on Success and for `fail`
+    /// on Failure: set its leaves' continuations and its start, and return
+    /// the start. Children are threaded last first, as each one goes on to
+    /// where its next sibling starts.
+    fn thread(&mut self, i: usize, ok: u32, fail: u32) -> u32 {
+        let start = match self.nodes[i].op {
+            Op::Condition(_) | Op::Action(_) => {
+                self.nodes[i].ok = ok;
+                self.nodes[i].fail = fail;
+                i as u32
+            }
+            Op::Parallel(_) => {
+                // Each child a run of its own.
+                for c in self.children(i) {
+                    self.thread(c, END_SUCCESS, END_FAILURE);
+                }
+                self.nodes[i].ok = ok;
+                self.nodes[i].fail = fail;
+                i as u32
+            }
+            Op::Selector => self.children(i).into_iter().rev().fold(fail, |next, c| self.thread(c, ok, next)),
+            Op::Sequence => self.children(i).into_iter().rev().fold(ok, |next, c| self.thread(c, next, fail)),
+            // Always one child (the tree's type says so); none would tick to Failure.
+            Op::Inverter => match self.children(i).first() {
+                Some(&c) => self.thread(c, fail, ok),
+                None => fail,
+            },
         };
-        self.nodes[at] = FlatNode { op, end };
+        self.nodes[i].start = start;
+        start
     }
 
     /// The children of `n`, compiled under a node of kind `op`. A Selector
@@ -368,106 +425,66 @@ impl Flat {
 
     /// Tick the tree once from its root.
     pub fn tick<L: Leaves + ?Sized>(&self, leaves: &mut L) -> Status {
-        if self.nodes.is_empty() {
-            return Status::Failure;
-        }
-        self.tick_at(0, leaves)
-    }
-
-    /// A child: a leaf answered here, anything else ticked by a call. Most
-    /// children are leaves, and a call per leaf was a tenth of a tick.
-    #[inline(always)]
-    fn child<L: Leaves + ?Sized>(&self, c: usize, leaves: &mut L) -> Status {
-        match self.nodes.get(c).map(|n| n.op) {
-            Some(op @ (Op::Condition(_) | Op::Action(_))) => leaf(op, leaves).unwrap_or(Status::Failure),
-            Some(Op::LeafSequence) => self.leaf_run(c, Status::Success, leaves),
-            Some(Op::LeafSelector) => self.leaf_run(c, Status::Failure, leaves),
-            _ => self.tick_at(c, leaves),
+        match self.nodes.first() {
+            Some(root) => self.run(root.start, leaves),
+            None => Status::Failure,
         }
     }
 
-    /// The node at `i`, whose children are all leaves: tick them in order
-    /// while they return `go_on` (Success for a Sequence, Failure for a
-    /// Selector), and return the first other status, or `go_on` after the last.
+    /// A threaded run from `at` to its end (or to a Running).
     #[inline(always)]
-    fn leaf_run<L: Leaves + ?Sized>(&self, i: usize, go_on: Status, leaves: &mut L) -> Status {
+    fn run<L: Leaves + ?Sized>(&self, mut at: u32, leaves: &mut L) -> Status {
+        // Each step goes to a later node or an end (see `FlatNode::ok`).
+        while let Some(n) = self.nodes.get(at as usize) {
+            let s = match n.op {
+                Op::Condition(c) => status(leaves.condition(c)),
+                Op::Action(a) => leaves.action(a),
+                Op::Parallel(threshold) => self.parallel(at as usize, threshold, leaves),
+                // Never a step: the compiler threads through composites.
+                Op::Selector | Op::Sequence | Op::Inverter => Status::Failure,
+            };
+            at = match s {
+                Status::Success => n.ok,
+                Status::Failure => n.fail,
+                Status::Running => return Status::Running,
+            };
+        }
+        status(at == END_SUCCESS)
+    }
+
+    /// The Parallel at `i`: every child run, and its successes counted.
+    #[inline(never)]
+    fn parallel<L: Leaves + ?Sized>(&self, i: usize, threshold: u16, leaves: &mut L) -> Status {
         let end = self.nodes.get(i).map_or(i, |n| n.end as usize);
-        for n in self.nodes.get(i + 1..end).unwrap_or_default() {
-            // Compiled only over leaves.
-            let s = leaf(n.op, leaves).unwrap_or(Status::Failure);
-            if s != go_on {
-                return s;
+        let (mut ok, mut failed, mut count) = (0usize, 0usize, 0usize);
+        let mut c = i + 1;
+        while let Some(child) = self.nodes.get(c).filter(|_| c < end) {
+            match self.run(child.start, leaves) {
+                Status::Success => ok += 1,
+                Status::Failure => failed += 1,
+                Status::Running => {}
             }
+            count += 1;
+            c = child.end as usize;
         }
-        go_on
-    }
-
-    fn tick_at<L: Leaves + ?Sized>(&self, i: usize, leaves: &mut L) -> Status {
-        // Indices come from `push`, so they are in bounds; `get` keeps it total.
-        let Some(n) = self.nodes.get(i).copied() else { return Status::Failure };
-        let end = n.end as usize;
-        let next = |c: usize| self.nodes.get(c).map_or(end, |x| x.end as usize);
-        match n.op {
-            Op::Selector => {
-                let mut c = i + 1;
-                while c < end {
-                    match self.child(c, leaves) {
-                        Status::Failure => c = next(c),
-                        s => return s,
-                    }
-                }
-                Status::Failure
-            }
-            Op::Sequence => {
-                let mut c = i + 1;
-                while c < end {
-                    match self.child(c, leaves) {
-                        Status::Success => c = next(c),
-                        s => return s,
-                    }
-                }
-                Status::Success
-            }
-            Op::Parallel(threshold) => {
-                let (mut ok, mut failed, mut count) = (0usize, 0usize, 0usize);
-                let mut c = i + 1;
-                while c < end {
-                    match self.child(c, leaves) {
-                        Status::Success => ok += 1,
-                        Status::Failure => failed += 1,
-                        Status::Running => {}
-                    }
-                    count += 1;
-                    c = next(c);
-                }
-                let need = threshold as usize;
-                if ok >= need {
-                    Status::Success
-                } else if count - failed < need {
-                    Status::Failure
-                } else {
-                    Status::Running
-                }
-            }
-            Op::Inverter => match self.child(i + 1, leaves) {
-                Status::Success => Status::Failure,
-                Status::Failure => Status::Success,
-                Status::Running => Status::Running,
-            },
-            Op::LeafSequence => self.leaf_run(i, Status::Success, leaves),
-            Op::LeafSelector => self.leaf_run(i, Status::Failure, leaves),
-            op @ (Op::Condition(_) | Op::Action(_)) => leaf(op, leaves).unwrap_or(Status::Failure),
+        let need = threshold as usize;
+        if ok >= need {
+            Status::Success
+        } else if count - failed < need {
+            Status::Failure
+        } else {
+            Status::Running
         }
     }
 }
 
-/// A leaf's status (`None` for any other node).
+/// Success for true.
 #[inline(always)]
-fn leaf<L: Leaves + ?Sized>(op: Op, leaves: &mut L) -> Option<Status> {
-    match op {
-        Op::Condition(c) => Some(if leaves.condition(c) { Status::Success } else { Status::Failure }),
-        Op::Action(a) => Some(leaves.action(a)),
-        _ => None,
+fn status(ok: bool) -> Status {
+    if ok {
+        Status::Success
+    } else {
+        Status::Failure
     }
 }
 
@@ -868,6 +885,29 @@ mod flat_tests {
         }
     }
 
+    /// Every step's continuations are later steps or ends, and the root and
+    /// each Parallel's children start at a step or an end: a tick calls each
+    /// leaf at most once and always ends.
+    fn goes_forward(f: &Flat) -> bool {
+        let is_step = |n: &FlatNode| matches!(n.op, Op::Condition(_) | Op::Action(_) | Op::Parallel(_));
+        let lands = |to: u32| to >= END_FAILURE || f.nodes.get(to as usize).is_some_and(is_step);
+        let mut starts = vec![0];
+        for (i, n) in f.nodes.iter().enumerate().filter(|(_, n)| matches!(n.op, Op::Parallel(_))) {
+            let mut c = i + 1;
+            while c < n.end as usize {
+                starts.push(c);
+                c = f.nodes[c].end as usize;
+            }
+        }
+        f.nodes.is_empty()
+            || starts.iter().all(|&c| lands(f.nodes[c].start))
+                && f.nodes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, n)| is_step(n))
+                    .all(|(i, n)| lands(n.ok) && lands(n.fail) && n.ok as usize > i && n.fail as usize > i)
+    }
+
     #[test]
     fn nested_selectors_and_sequences_are_spliced_and_tick_the_same() {
         use Node::{Action as A, Condition as C, Selector as Sl, Sequence as Sq};
@@ -884,9 +924,9 @@ mod flat_tests {
         let f = Flat::new(&t);
         // Selector, Sequence(waiting, wait), Sequence(4 leaves), Inverter(Selector(query)), random_walk.
         assert_eq!(f.len(), 1 + 3 + 5 + 3 + 1, "{f:?}");
-        // The two Sequences and the Inverter's Selector hold only leaves: each one loop.
-        let leaf_runs = f.nodes.iter().filter(|n| matches!(n.op, Op::LeafSequence | Op::LeafSelector)).count();
-        assert_eq!(leaf_runs, 3, "{f:?}");
+        // Threaded: a tick starts at the first leaf, and every leaf goes on forward.
+        assert_eq!(f.nodes[f.nodes[0].start as usize].op, Op::Condition(Cond::Waiting));
+        assert!(goes_forward(&f), "{f:?}");
         for seed in 0..200 {
             let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
             for _ in 0..3 {
@@ -927,6 +967,7 @@ mod flat_tests {
             let (mut a, mut b) = (Noisy { state: seed, log: vec![] }, Noisy { state: seed, log: vec![] });
             let f = Flat::new(&t);
             prop_assert!(f.len() <= t.size() - t.subtrees());
+            prop_assert!(goes_forward(&f));
             for _ in 0..3 {
                 prop_assert_eq!(t.tick(&mut a), f.tick(&mut b));
             }
