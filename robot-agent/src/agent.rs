@@ -25,6 +25,7 @@ use ikt_wire::trust::TrustModel;
 use ikt_wire::RobotId;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -281,24 +282,30 @@ impl Agent {
         if self.fault.is_some() {
             return;
         }
-        let mut sample: SensorSample = match payload.sample() {
-            Ok(s) if s.tick <= MAX_TICK => s,
-            Ok(s) => {
-                self.report.add(1, |c| &mut c.decode_errors);
-                tracing::warn!(robot = %self.id, "sensor sample for tick {} (at most {MAX_TICK})", s.tick);
-                return;
-            }
-            Err(e) => {
-                self.report.add(1, |c| &mut c.decode_errors);
-                tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
-                return;
-            }
+        // Read where it lies when handed over in-process (a copy of it and
+        // its drop were ~140 instructions a step); copied only to be kept.
+        let sample: Cow<'_, SensorSample> = match payload {
+            Payload::Sample(s) => Cow::Borrowed(s),
+            other => match other.sample() {
+                Ok(s) => Cow::Owned(s),
+                Err(e) => {
+                    self.report.add(1, |c| &mut c.decode_errors);
+                    tracing::warn!(robot = %self.id, "bad sensor sample: {e}");
+                    return;
+                }
+            },
         };
+        if sample.tick > MAX_TICK {
+            self.report.add(1, |c| &mut c.decode_errors);
+            tracing::warn!(robot = %self.id, "sensor sample for tick {} (at most {MAX_TICK})", sample.tick);
+            return;
+        }
         if sample.epoch < self.epoch {
             return; // sent before the run rolled back
         }
-        if let Some(r) = sample.restore.take() {
-            if sample.epoch > self.epoch {
+        if sample.restore.is_some() {
+            let mut sample = sample.into_owned();
+            if let Some(r) = sample.restore.take().filter(|_| sample.epoch > self.epoch) {
                 self.restore(*r, sample, out);
             }
             return;
@@ -306,9 +313,13 @@ impl Agent {
         if sample.epoch > self.epoch {
             return; // a later epoch begins with its restore, not seen yet
         }
-        if let Some(setup) = sample.setup.take() {
-            if self.setup.is_none() {
-                self.init(setup);
+        let mut sample = sample;
+        if sample.setup.is_some() {
+            // Once a run: the copy is the sample without its setup.
+            if let Some(setup) = sample.to_mut().setup.take() {
+                if self.setup.is_none() {
+                    self.init(setup);
+                }
             }
         }
         if self.setup.is_none() || self.last_done.is_some_and(|d| sample.tick <= d) {
@@ -326,10 +337,10 @@ impl Agent {
             // at once, without parking the sample in the agent (at 10 000
             // robots, lines of agent state that a step need not touch). An
             // empty inbox has no bytes: only `try_process` empties it.
-            self.step(sample, Vec::new(), out);
+            self.step(&sample, Vec::new(), out);
             return;
         }
-        self.pending = Some(Box::new((sample, None)));
+        self.pending = Some(Box::new((sample.into_owned(), None)));
         self.try_process(out, false);
     }
 
@@ -454,7 +465,7 @@ impl Agent {
         let sample = &p.0;
         let Some(heard_tick) = sample.tick.checked_sub(1) else {
             if let Some(p) = self.pending.take() {
-                self.step(p.0, Vec::new(), out);
+                self.step(&p.0, Vec::new(), out);
             }
             return;
         };
@@ -496,7 +507,7 @@ impl Agent {
                 heard.push(m);
             }
         }
-        self.step(sample, heard, out);
+        self.step(&sample, heard, out);
     }
 
     /// Listen to exactly the cells that the hearing disc (comm range plus the
@@ -526,7 +537,7 @@ impl Agent {
         std::mem::swap(&mut self.cells, &mut self.want);
     }
 
-    fn step(&mut self, s: SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
+    fn step(&mut self, s: &SensorSample, heard: Vec<Radio>, out: &mut Outbox) {
         // Before anything of this tick changes the state: what a checkpoint keeps.
         let saved = if s.checkpoint { self.save(s.tick, &heard) } else { None };
         // Taken out for the tick (and put back below) instead of cloned.
@@ -752,7 +763,7 @@ impl Agent {
                 self.trust = s.trust;
                 // What it heard for this tick, as it heard it (this epoch's now).
                 let heard = s.heard.into_iter().map(|m| Radio { epoch, ..m }).collect();
-                self.step(sample, heard, out);
+                self.step(&sample, heard, out);
             }
         }
     }
