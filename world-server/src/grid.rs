@@ -29,10 +29,15 @@ impl Grid {
         Grid { cell, cols, rows, head: vec![NONE; cols * rows], next: Vec::new() }
     }
 
+    /// The column (row, with `rows`) of coordinate `v`, clamped to the grid:
+    /// `as` saturates, so below 0 (and NaN) is 0.
+    #[inline(always)]
+    fn slot(&self, v: f64, n: usize) -> usize {
+        ((v / self.cell) as usize).min(n - 1)
+    }
+
     fn index(&self, x: f64, y: f64) -> usize {
-        let c = ((x / self.cell).max(0.0) as usize).min(self.cols - 1);
-        let r = ((y / self.cell).max(0.0) as usize).min(self.rows - 1);
-        r * self.cols + c
+        self.slot(y, self.rows) * self.cols + self.slot(x, self.cols)
     }
 
     /// Empty every cell.
@@ -77,10 +82,8 @@ impl Grid {
     /// Calls `f` for every id in the cells that the disc (x, y, r) touches;
     /// the caller checks the exact distance.
     pub fn for_each_near(&self, x: f64, y: f64, r: f64, mut f: impl FnMut(u32)) {
-        let c0 = (((x - r) / self.cell).max(0.0) as usize).min(self.cols - 1);
-        let c1 = (((x + r) / self.cell).max(0.0) as usize).min(self.cols - 1);
-        let r0 = (((y - r) / self.cell).max(0.0) as usize).min(self.rows - 1);
-        let r1 = (((y + r) / self.cell).max(0.0) as usize).min(self.rows - 1);
+        let (c0, c1) = (self.slot(x - r, self.cols), self.slot(x + r, self.cols));
+        let (r0, r1) = (self.slot(y - r, self.rows), self.slot(y + r, self.rows));
         for row in r0..=r1 {
             for &h in &self.head[row * self.cols + c0..=row * self.cols + c1] {
                 let mut j = h;

@@ -131,7 +131,9 @@ impl Leaves for ControlOnly<'_, '_> {
 
 impl Leaves for Ctx<'_> {
     // One arm per leaf of the registry, no fall-through: a leaf added to the
-    // registry does not compile until it has a meaning here.
+    // registry does not compile until it has a meaning here. A condition is
+    // a few loads: inlined into the tree's loop, its call was half its cost.
+    #[inline(always)]
     fn condition(&mut self, c: Cond) -> bool {
         self.calls += 1;
         match c {
