@@ -29,11 +29,12 @@ impl Grid {
         Grid { cell, cols, rows, head: vec![NONE; cols * rows], next: Vec::new() }
     }
 
-    /// The column (row, with `rows`) of coordinate `v`, clamped to the grid:
-    /// `as` saturates, so below 0 (and NaN) is 0.
+    /// The column (row, with `rows`) of coordinate `v`, clamped to the grid
+    /// (`as` saturates; NaN is 0). Through i64: x86's conversion is signed,
+    /// and one to usize takes twice the instructions.
     #[inline(always)]
     fn slot(&self, v: f64, n: usize) -> usize {
-        ((v / self.cell) as usize).min(n - 1)
+        ((v / self.cell) as i64).clamp(0, n as i64 - 1) as usize
     }
 
     fn index(&self, x: f64, y: f64) -> usize {
