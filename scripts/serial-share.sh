@@ -5,9 +5,12 @@
 # outside the pool's work (the world taking actions and applying them, the
 # bus's queue, subscription changes) against all samples inside it, on
 # either thread. Amdahl's bound for two threads follows: 1 / (s + (1 - s) / 2).
-# Timings move with the machine; the share moves far less.
+# Timings move with the machine; the share moves far less. The serial
+# samples are then shared out by what they were doing.
 #   bash scripts/serial-share.sh [ROBOTS] [TICKS]   (needs perf; ~1 min)
-#   IKT=path/to/ikt bash scripts/serial-share.sh   (another build, e.g. the one before a change)
+#   IKT=path/to/ikt bash scripts/serial-share.sh   (another build, e.g. the one before a change;
+#     without the profiling build's debug info, inlined frames go unnamed and
+#     the breakdown puts them under "the rest")
 #   SETS="model.motion=sequential" bash scripts/serial-share.sh   (scenario keys, as `--set`)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -51,4 +54,22 @@ driving = max((c for c in n if c != "pool"), key=lambda c: n[c])
 s = n[driving] / (n[driving] + n["pool"])
 print(f"samples: {dict(n)}")
 print(f"serial share {s:.3f} (the driving thread outside the pool); two threads at best {1 / (s + (1 - s) / 2):.2f}x")
+# What the driving thread does alone, by the first of these its frames hold
+# (the next tick's start and the apply run inside the barrier's take).
+parts = [
+    ("starting the next tick", ("Barrier::start_tick",)),
+    ("applying the actions", ("World::apply_on",)),
+    ("taking the actions in order", ("Barrier::take", "take_in_order")),
+    ("subscription changes", ("MemBus::apply_changes",)),
+    ("radio to the cells' subscribers", ("Subs::deliver",)),
+]
+by = collections.Counter()
+for comm, t, fr in samples:
+    if lo < t < hi and comm == driving and not any(
+        "deliver_parallel" in f or "MapFolder" in f or "bridge_producer_consumer" in f for f in fr
+    ):
+        by[next((name for name, marks in parts if any(m in f for f in fr for m in marks)), "the bus's loop, the rest")] += 1
+total = sum(by.values())
+for name, k in by.most_common():
+    print(f"  {name}: {k / total:.0%} ({k} samples)")
 EOF
