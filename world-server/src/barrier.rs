@@ -565,22 +565,55 @@ impl Barrier {
         }
     }
 
+    /// Take from the front of a run checked at `stamp` the actions that are
+    /// taken as checked, as [`Barrier::take_checked_at`] would one by one,
+    /// but with nothing done between them: it stops before a message that
+    /// is not such an action (`None`, refused, garbled, or the barrier no
+    /// longer as checked), and after the one that ends the tick. How many
+    /// it took (each left `None`); the driver takes the next one its own way.
+    pub fn take_run(&mut self, stamp: Stamp, run: &mut [Option<Checked>], now: Clock, out: &mut Out) -> usize {
+        if stamp != self.stamp() {
+            return 0;
+        }
+        for (n, c) in run.iter_mut().enumerate() {
+            if !matches!(c, Some(Checked(Verdict::Take(..)))) {
+                return n;
+            }
+            if let Some(Checked(Verdict::Take(id, a, saved))) = c.take() {
+                if self.take_action(id, a, saved) {
+                    self.maybe_advance(out, now);
+                    return n + 1;
+                }
+            }
+        }
+        run.len()
+    }
+
+    /// Take an action that passed every check (unless it is a duplicate):
+    /// whether it was the tick's last.
+    #[inline]
+    fn take_action(&mut self, id: RobotId, a: Box<Action>, saved: Option<Box<AgentCheckpoint>>) -> bool {
+        let i = id.0 as usize;
+        if self.actions[i].is_some() {
+            return false; // a duplicate
+        }
+        if let (Some(saved), Some((_, parts))) = (saved, self.taking.as_mut()) {
+            parts[i] = Some(*saved);
+        }
+        self.actions[i] = Some(a);
+        self.strikes[i] = 0;
+        self.pending -= 1;
+        self.pending == 0
+    }
+
     /// Take an action just [`Barrier::check`]ed, in the order they
     /// arrived: only here does the barrier change.
     pub fn take(&mut self, checked: Checked, now: Clock, out: &mut Out) {
         match checked.0 {
             Verdict::Take(id, a, saved) => {
-                let i = id.0 as usize;
-                if self.actions[i].is_some() {
-                    return; // a duplicate
+                if self.take_action(id, a, saved) {
+                    self.maybe_advance(out, now);
                 }
-                if let (Some(saved), Some((_, parts))) = (saved, self.taking.as_mut()) {
-                    parts[i] = Some(*saved);
-                }
-                self.actions[i] = Some(a);
-                self.strikes[i] = 0;
-                self.pending -= 1;
-                self.maybe_advance(out, now);
             }
             Verdict::Garbled(id, e) => {
                 self.world.own.decode_errors += 1;
@@ -1003,10 +1036,20 @@ mod tests {
         at_once.opts.pool = ikt_net::parallel::Pool::new(2).unwrap().min_batch(2);
         let mut out_at_once = Out::new();
         let mut r = run();
-        let (stamp, checked) = at_once.check_run(&mut r);
-        for c in checked {
-            at_once.take_checked_at(stamp, c.expect("every message is an action"), &Instant::now, &mut out_at_once);
+        let (stamp, mut checked) = at_once.check_run(&mut r);
+        // As the world's driver does: stretches taken as checked, the rest one by one.
+        let (mut n, mut quick) = (0, 0);
+        while n < checked.len() {
+            let k = at_once.take_run(stamp, &mut checked[n..], &Instant::now, &mut out_at_once);
+            quick += k;
+            n += k;
+            if k == 0 {
+                let c = checked[n].take().expect("every message is an action");
+                at_once.take_checked_at(stamp, c, &Instant::now, &mut out_at_once);
+                n += 1;
+            }
         }
+        assert_eq!(quick, 4, "the first and its duplicate; robot 1's and robot 2's, which ended the tick");
         for b in [&one, &at_once] {
             assert_eq!(b.world().tick, 1);
             assert_eq!(b.world().own.decode_errors, 2, "the future and the garbage");

@@ -9,7 +9,7 @@ pub use crate::barrier::{Barrier, Output, Progress, RunError, RunResult, ServerO
 use crate::record::Recorder;
 use crate::scenario::Scenario;
 use crate::world::World;
-use ikt_net::driver::{take_in_order, Driver, Effect, Role, Spec, Watch};
+use ikt_net::driver::{must_apply_now, Driver, Effect, Role, Spec, Watch};
 use ikt_net::payload::{Message, Payload};
 use ikt_net::transport::Transport;
 use ikt_wire::codec::DecodeError;
@@ -125,16 +125,38 @@ impl Role for WorldRole {
 
     /// A run of actions (a tick's, from the in-memory bus): checked on the
     /// pool, then taken in order, as one by one.
+    ///
+    /// The stretches of actions taken as checked go in one call with nothing
+    /// between them (the per-action steps of the general path were most of
+    /// the driving thread's part of taking a tick's actions); whatever
+    /// breaks a stretch is taken the general way, one message.
     fn on_run(&mut self, run: &mut [(Key, Message)], t: &dyn Transport, out: &mut Vec<Effect>) -> usize {
-        let (stamp, checked) = self.barrier.check_run(run);
-        take_in_order(self, checked.into_iter().zip(run.iter_mut()), out, |w, (c, (k, m)), out| match c {
-            Some(c) => {
-                w.before_action(t);
-                w.barrier.take_checked_at(stamp, c, &Instant::now, &mut w.out);
-                w.emit(out);
+        let (stamp, mut checked) = self.barrier.check_run(run);
+        let mut n = 0;
+        while n < run.len() {
+            self.before_action(t);
+            let quick = self.barrier.take_run(stamp, &mut checked[n..], &Instant::now, &mut self.out);
+            if quick > 0 {
+                n += quick;
+                self.emit(out);
+            } else {
+                match checked[n].take() {
+                    Some(c) => {
+                        self.barrier.take_checked_at(stamp, c, &Instant::now, &mut self.out);
+                        self.emit(out);
+                    }
+                    None => {
+                        let (k, m) = &mut run[n];
+                        self.on_owned(*k, std::mem::take(m), t, out);
+                    }
+                }
+                n += 1;
             }
-            None => w.on_owned(*k, std::mem::take(m), t, out),
-        })
+            if must_apply_now(out) || self.done() {
+                break;
+            }
+        }
+        n
     }
 
     fn on_presence(&mut self, who: Presence, alive: bool, out: &mut Vec<Effect>) {
