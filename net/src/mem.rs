@@ -95,12 +95,14 @@ type Run = (Arc<dyn RunReceiver>, Option<Arc<TrafficCounter>>);
 
 enum Change {
     Subscribe(u64, Pattern, PayloadCallback, Option<Run>),
-    Unsubscribe(u64),
+    /// The subscription's id and where it sits (known when it was made:
+    /// no index of every subscription to look it up in).
+    Unsubscribe(u64, Route),
 }
 
 /// Where a subscription sits, so that dropping it touches one bucket only
 /// (agents move their radio subscriptions as they move).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Route {
     Sense(usize),
     Act(usize),
@@ -124,7 +126,6 @@ struct Queue {
 
 #[derive(Default)]
 struct Subs {
-    routes: HashMap<u64, Route>,
     exact: HashMap<Key, Vec<(u64, PayloadCallback)>>,
     /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
     sense: Vec<Vec<(u64, PayloadCallback)>>,
@@ -155,6 +156,21 @@ fn slot(v: &mut Vec<Vec<(u64, PayloadCallback)>>, r: usize) -> &mut Vec<(u64, Pa
     &mut v[r]
 }
 
+impl Route {
+    /// Where a subscription to `pattern` sits.
+    fn of(pattern: Pattern) -> Route {
+        match pattern {
+            Pattern::Exact(Key::Sense(r)) => Route::Sense(r.0 as usize),
+            Pattern::Exact(Key::Act(r)) => Route::Act(r.0 as usize),
+            // An exact radio key: kept with its cell, filtered on delivery.
+            Pattern::Exact(Key::Radio { cell, .. }) | Pattern::RadioCell(cell) => Route::Cell(cell),
+            Pattern::Exact(k) => Route::Exact(k),
+            Pattern::AllRadio => Route::AllRadio,
+            Pattern::AllHubUp => Route::AllHubUp,
+        }
+    }
+}
+
 impl Subs {
     fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback, run: Option<Run>) {
         if let (Pattern::Exact(Key::Act(r)), Some(run)) = (pattern, run) {
@@ -164,45 +180,25 @@ impl Subs {
             }
             self.act_run[r] = Some((id, run));
         }
-        let route = match pattern {
-            Pattern::Exact(Key::Sense(r)) => {
-                slot(&mut self.sense, r.0 as usize).push((id, cb));
-                Route::Sense(r.0 as usize)
-            }
-            Pattern::Exact(Key::Act(r)) => {
-                slot(&mut self.act, r.0 as usize).push((id, cb));
-                Route::Act(r.0 as usize)
-            }
-            Pattern::Exact(k @ Key::Radio { cell, .. }) => {
-                // An exact radio key: kept with its cell, filtered on delivery.
-                let f: PayloadCallback = Box::new(move |key: Key, p: Payload<'_>| {
-                    if key == k {
-                        cb(key, p)
-                    }
-                });
-                self.cells.entry(cell).or_default().push((id, f));
-                Route::Cell(cell)
-            }
-            Pattern::Exact(k) => {
-                self.exact.entry(k).or_default().push((id, cb));
-                Route::Exact(k)
-            }
-            Pattern::AllRadio => {
-                self.all_radio.push((id, cb));
-                Route::AllRadio
-            }
-            Pattern::RadioCell(c) => {
-                self.cells.entry(c).or_default().push((id, cb));
-                Route::Cell(c)
-            }
-            Pattern::AllHubUp => {
-                self.all_hub_up.push((id, cb));
-                Route::AllHubUp
-            }
+        let cb = match pattern {
+            Pattern::Exact(k @ Key::Radio { .. }) => Box::new(move |key: Key, p: Payload<'_>| {
+                if key == k {
+                    cb(key, p)
+                }
+            }),
+            _ => cb,
         };
-        self.routes.insert(id, route);
-        if let Route::Act(r) = route {
-            self.refresh_solo(r);
+        match Route::of(pattern) {
+            Route::Sense(r) => slot(&mut self.sense, r).push((id, cb)),
+            Route::Act(r) => {
+                slot(&mut self.act, r).push((id, cb));
+                self.refresh_solo(r);
+            }
+            Route::Cell(c) => self.cells.entry(c).or_default().push((id, cb)),
+            Route::Exact(k) => self.exact.entry(k).or_default().push((id, cb)),
+            Route::AllRadio => self.all_radio.push((id, cb)),
+            Route::AllHubUp => self.all_hub_up.push((id, cb)),
+            Route::Watch | Route::WatchOne(_) => {} // not of a pattern
         }
     }
 
@@ -221,36 +217,43 @@ impl Subs {
         self.act_solo.get(r.0 as usize).copied().filter(|&id| id != NO_RUN)
     }
 
-    fn remove(&mut self, id: u64) {
-        let Some(route) = self.routes.remove(&id) else { return };
-        let drop_id = |v: &mut Vec<(u64, PayloadCallback)>| v.retain(|x| x.0 != id);
+    /// Take subscription `id` out of the table; its callback, if it had one
+    /// (the caller decides where it is dropped).
+    fn remove(&mut self, id: u64, route: Route) -> Option<PayloadCallback> {
+        // Ids are unique: the first found is the only one.
+        let take = |v: &mut Vec<(u64, PayloadCallback)>| v.iter().position(|x| x.0 == id).map(|i| v.remove(i).1);
         match route {
-            Route::Sense(r) => self.sense.get_mut(r).into_iter().for_each(drop_id),
+            Route::Sense(r) => self.sense.get_mut(r).and_then(take),
             Route::Act(r) => {
-                self.act.get_mut(r).into_iter().for_each(drop_id);
+                let cb = self.act.get_mut(r).and_then(take);
                 if let Some(slot) = self.act_run.get_mut(r) {
                     if slot.as_ref().is_some_and(|(rid, _)| *rid == id) {
                         *slot = None;
                     }
                 }
                 self.refresh_solo(r);
+                cb
             }
-            Route::Exact(k) => self.exact.get_mut(&k).into_iter().for_each(drop_id),
-            Route::AllRadio => drop_id(&mut self.all_radio),
-            Route::AllHubUp => drop_id(&mut self.all_hub_up),
-            Route::Watch => self.watchers.retain(|x| x.0 != id),
+            Route::Exact(k) => self.exact.get_mut(&k).and_then(take),
+            Route::AllRadio => take(&mut self.all_radio),
+            Route::AllHubUp => take(&mut self.all_hub_up),
+            Route::Watch => {
+                self.watchers.retain(|x| x.0 != id);
+                None
+            }
             Route::WatchOne(p) => {
                 if let Some(v) = self.watch_one.get_mut(&p) {
                     v.retain(|x| x.0 != id);
                 }
+                None
             }
             Route::Cell(c) => {
-                if let Some(v) = self.cells.get_mut(&c) {
-                    drop_id(v);
-                    if v.is_empty() {
-                        self.cells.remove(&c);
-                    }
+                let v = self.cells.get_mut(&c)?;
+                let cb = take(v);
+                if v.is_empty() {
+                    self.cells.remove(&c);
                 }
+                cb
             }
         }
     }
@@ -300,7 +303,13 @@ pub struct MemBus {
     capturing: AtomicBool,
     /// The threads a tick's samples are delivered on.
     pool: Pool,
+    /// Callbacks taken out of the table, to be dropped on the pool.
+    removed: Mutex<Vec<PayloadCallback>>,
 }
+
+/// At most this many removed callbacks wait for a parallel delivery (a run
+/// too small to share its deliveries out drops them in place past this).
+const MAX_REMOVED: usize = 4096;
 
 type Guard<'a> = std::sync::RwLockReadGuard<'a, Subs>;
 
@@ -406,10 +415,21 @@ impl MemBus {
             return;
         }
         let mut subs = self.subs.write().unwrap_or_else(|e| e.into_inner());
+        // With threads to deliver on, a removed callback is dropped beside the
+        // next tick's deliveries (`deliver_parallel`), not here: each drop lets
+        // go of its agent's driver, a cache miss on a line the other thread
+        // wrote, and with 10 000 robots these were a tenth of the serial part.
+        let mut removed = self.removed.lock().unwrap_or_else(|e| e.into_inner());
         for c in changes {
             match c {
                 Change::Subscribe(id, p, cb, run) => subs.add(id, p, cb, run),
-                Change::Unsubscribe(id) => subs.remove(id),
+                Change::Unsubscribe(id, route) => {
+                    if let Some(cb) = subs.remove(id, route) {
+                        if self.pool.threads() > 1 && removed.len() < MAX_REMOVED {
+                            removed.push(cb);
+                        }
+                    }
+                }
             }
         }
     }
@@ -538,17 +558,22 @@ impl MemBus {
     /// freed on the driving thread were an eighth of its serial part.
     fn deliver_parallel(&self, batch: Vec<(Key, Message)>) {
         self.capturing.store(true, Ordering::Relaxed);
+        let removed = std::mem::take(&mut *self.removed.lock().unwrap_or_else(|e| e.into_inner()));
         let caps = {
             let subs = self.read();
             let subs: &Subs = &subs;
-            self.pool.map_owned(batch, |(k, p)| {
-                // Saved and restored, not just set: a worker waiting inside a
-                // delivery may run another item of the batch on this stack.
-                let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
-                subs.deliver(k, p.payload());
-                drop(p);
-                CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
-            })
+            self.pool.map_owned_beside(
+                batch,
+                move || drop(removed),
+                |(k, p)| {
+                    // Saved and restored, not just set: a worker waiting inside a
+                    // delivery may run another item of the batch on this stack.
+                    let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
+                    subs.deliver(k, p.payload());
+                    drop(p);
+                    CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
+                },
+            )
         };
         self.capturing.store(false, Ordering::Relaxed);
         // The actions go behind everything else the batch published, each
@@ -617,18 +642,19 @@ impl MemTransport {
         let id = self.bus.next_id();
         let run = run.map(|r| (r, self.traffic.clone()));
         self.bus.change(Change::Subscribe(id, pattern, cb, run));
-        Subscription(Box::new(Unsub { bus: self.bus.clone(), id }))
+        Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::of(pattern) }))
     }
 }
 
 struct Unsub {
     bus: Arc<MemBus>,
     id: u64,
+    route: Route,
 }
 
 impl Drop for Unsub {
     fn drop(&mut self) {
-        self.bus.change(Change::Unsubscribe(self.id));
+        self.bus.change(Change::Unsubscribe(self.id, self.route));
     }
 }
 
@@ -723,8 +749,7 @@ impl Transport for MemTransport {
         }
         let mut subs = self.bus.subs.write().unwrap_or_else(|e| e.into_inner());
         subs.watchers.push((id, cb));
-        subs.routes.insert(id, Route::Watch);
-        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::Watch })))
     }
 
     fn watch_presence_of(&self, who: Presence, cb: PresenceCallback) -> Result<Subscription, TransportError> {
@@ -736,8 +761,7 @@ impl Transport for MemTransport {
         }
         let mut subs = self.bus.subs.write().unwrap_or_else(|e| e.into_inner());
         subs.watch_one.entry(who).or_default().push((id, cb));
-        subs.routes.insert(id, Route::WatchOne(who));
-        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id })))
+        Ok(Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::WatchOne(who) })))
     }
 }
 
@@ -890,8 +914,13 @@ mod tests {
         assert_eq!(run(true, Pool::one(), true), one_by_one);
         // On threads, samples are delivered side by side: as the module says,
         // their subscriptions must not change in their own callbacks.
+        // Their callbacks run at once, so they log in any order; what they
+        // publish is queued in the samples' order.
         let pool = Pool::new(2).unwrap().min_batch(2);
-        assert_eq!(run(true, pool, false), run(false, Pool::one(), false));
+        let (mut threaded, mut one) = (run(true, pool, false), run(false, Pool::one(), false));
+        threaded[..3].sort();
+        one[..3].sort();
+        assert_eq!(threaded, one);
     }
 
     /// A tick's actions reach a receiver of runs (the world's intake) in
@@ -997,7 +1026,41 @@ mod tests {
         t.publish(key(a), vec![]);
         t.publish(key(b), vec![]);
         assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
-        assert_eq!(bus.subs.read().unwrap().routes.len(), 1, "the dropped subscription is gone from the index");
+        assert_eq!(bus.subs.read().unwrap().cells.len(), 1, "the dropped subscription's cell is gone from the table");
+        assert_eq!(Arc::strong_count(&n), 2, "and its callback is dropped (one thread: at once)");
+    }
+
+    /// With threads, a removed callback waits for the next parallel delivery
+    /// and is dropped there; a run that never shares its deliveries out
+    /// keeps at most `MAX_REMOVED` of them waiting.
+    #[test]
+    fn a_removed_callback_is_dropped_beside_the_next_parallel_delivery_and_no_more_wait() {
+        let bus = MemBus::with_pool(Pool::new(2).unwrap().min_batch(2));
+        let t = MemTransport::new(&bus);
+        let n = Arc::new(());
+        let sub = |c: Cell| {
+            let n = n.clone();
+            t.subscribe(
+                Pattern::RadioCell(c),
+                Box::new(move |_, _| {
+                    let _ = &n;
+                }),
+            )
+            .unwrap()
+        };
+        let key = |c: Cell| Key::Radio { kind: RadioKind::Query, cell: c, sender: RobotId(0) };
+        let a = Cell { x: 1, y: 1 };
+        drop(sub(a));
+        t.publish(key(a), vec![]);
+        assert_eq!(Arc::strong_count(&n), 2, "out of the table, not yet dropped");
+        let samples = (0..2).map(|i| (Key::Sense(RobotId(i)), Message::Bytes(vec![1]))).collect();
+        t.publish_all(samples);
+        assert_eq!(Arc::strong_count(&n), 1, "dropped beside the samples' delivery");
+        for _ in 0..MAX_REMOVED + 10 {
+            drop(sub(a));
+        }
+        t.publish(key(a), vec![]);
+        assert_eq!(Arc::strong_count(&n), 1 + MAX_REMOVED, "the rest dropped in place");
     }
 
     #[test]

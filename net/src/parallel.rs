@@ -89,6 +89,26 @@ impl Pool {
         }
     }
 
+    /// `map_owned`, with `beside` run meanwhile as one more piece of the
+    /// work (on the caller's thread while the others start on the items);
+    /// without sharing out, `beside` first.
+    pub fn map_owned_beside<T: Send, R: Send>(
+        &self,
+        items: Vec<T>,
+        beside: impl FnOnce() + Send,
+        f: impl Fn(T) -> R + Sync + Send,
+    ) -> Vec<R> {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => {
+                p.install(|| rayon::join(beside, || items.into_par_iter().map(f).collect()).1)
+            }
+            _ => {
+                beside();
+                items.into_iter().map(f).collect()
+            }
+        }
+    }
+
     /// `f` of every index below `n`, its results in index order, on the
     /// pool's threads when there is more than one.
     pub fn map_range<R: Send>(&self, n: usize, f: impl Fn(usize) -> R + Sync + Send) -> Vec<R> {
