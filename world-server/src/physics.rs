@@ -439,8 +439,10 @@ impl Physics {
     /// and the plans, so it is the same on any thread and in any order
     /// (decided on `pool`, committed after), and symmetric in the two robots.
     pub fn commit_at_once(&mut self, plans: &[(usize, Plan)], dests: &mut Vec<Option<(f64, f64)>>, pool: &Pool) {
-        dests.clear();
+        // Emptied on the pool: on the driving thread, refilling 10 000 was a
+        // fifth of this function's serial part.
         dests.resize(self.robots.len(), None);
+        pool.each_mut(dests, |d| *d = None);
         for (i, p) in plans {
             dests[*i] = p.to;
         }

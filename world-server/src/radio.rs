@@ -3,6 +3,7 @@
 //! the seeded loss draw drops it. Loss is drawn once per (sender, hearer) and
 //! tick, in (sender, hearer) id order, so a run is a function of its seed.
 
+use ikt_net::parallel::Pool;
 use ikt_wire::msg::Expect;
 use ikt_wire::RobotId;
 use rand::Rng;
@@ -51,22 +52,22 @@ impl RadioModel {
     /// the world finds the robots near a sender in its grid (`hear_near`).
     pub fn hear(&mut self, robots: &[Station], out: &mut [Vec<Expect>]) {
         let n = robots.len() as u32;
-        self.hear_near(robots, out, |_, _, _, f| (0..n).for_each(&mut *f));
+        self.hear_near(robots, out, &Pool::one(), |_, _, _, f| (0..n).for_each(&mut *f));
     }
 
     /// `hear`, with the robots near a point found by `near` (x, y, radius,
     /// then every id in cells the disc touches, each once, any order): the
     /// world passes its physics grid, which holds every robot where
-    /// `robots` says.
+    /// `robots` says. `out` is emptied on `pool` (at 10 000 robots, emptying
+    /// it on the driving thread was a tenth of the world's serial apply).
     pub fn hear_near(
         &mut self,
         robots: &[Station],
         out: &mut [Vec<Expect>],
+        pool: &Pool,
         near: impl Fn(f64, f64, f64, &mut dyn FnMut(u32)),
     ) {
-        for e in out.iter_mut() {
-            e.clear();
-        }
+        pool.each_mut(out, Vec::clear);
         let r2 = self.range * self.range;
         for (s, st) in robots.iter().enumerate() {
             let n = st.sent;
@@ -185,7 +186,7 @@ mod tests {
             model(range, 0.3).hear(&st(&pos, &alive, &sent), &mut a);
             let mut grid = crate::grid::Grid::new(2667.0, 2667.0, 94.0);
             pos.iter().enumerate().for_each(|(i, (x, y))| grid.insert(i as u32, *x, *y));
-            model(range, 0.3).hear_near(&st(&pos, &alive, &sent), &mut b, |x, y, r, f| grid.for_each_near(x, y, r, f));
+            model(range, 0.3).hear_near(&st(&pos, &alive, &sent), &mut b, &Pool::one(), |x, y, r, f| grid.for_each_near(x, y, r, f));
             prop_assert_eq!(a, b);
         }
 

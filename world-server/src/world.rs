@@ -364,7 +364,7 @@ impl World {
         // The bodies have not moved yet: the physics grid and the stations
         // hold every robot where it stood this tick.
         let phys = &self.phys;
-        self.radio.hear_near(&self.stations, &mut self.expect, |x, y, r, f| phys.robots_near(x, y, r, f));
+        self.radio.hear_near(&self.stations, &mut self.expect, pool, |x, y, r, f| phys.robots_near(x, y, r, f));
         for (i, t) in picks {
             self.phys.pick(i, t);
         }
