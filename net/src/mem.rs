@@ -506,10 +506,8 @@ impl MemBus {
                         // they are, not moved one by one into a run first.
                         let sg = subs.get_or_insert_with(|| self.read());
                         if let Some((run, traffic)) = items.first().and_then(|(k, _)| sg.run_of(*k)).cloned() {
-                            let same = items
-                                .iter()
-                                .position(|(k, _)| sg.solo_run(*k) != Some(run.id()))
-                                .unwrap_or(items.len());
+                            let rid = Some(run.id()); // once, not a virtual call per action
+                            let same = items.iter().position(|(k, _)| sg.solo_run(*k) != rid).unwrap_or(items.len());
                             // The rest (another receiver's) goes first to the
                             // front, then what the run does not take before it.
                             for (k, p) in items.split_off(same).into_iter().rev() {
@@ -640,7 +638,11 @@ impl MemTransport {
             None => cb,
         };
         let id = self.bus.next_id();
-        let run = run.map(|r| (r, self.traffic.clone()));
+        // Only a robot's actions come in runs (`Subs::run_of`): any other
+        // receiver of runs is let go of here, on the subscriber's thread, not
+        // by the table on the driving one (a cold line of the subscriber's
+        // per radio-cell subscription at 10 000 robots).
+        let run = run.filter(|_| matches!(pattern, Pattern::Exact(Key::Act(_)))).map(|r| (r, self.traffic.clone()));
         self.bus.change(Change::Subscribe(id, pattern, cb, run));
         Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::of(pattern) }))
     }
