@@ -43,13 +43,14 @@ ticking = [t for _, t, fr in samples if any("Barrier::start_tick" in f for f in 
 if not ticking:
     sys.exit("serial-share: no tick in the profile (is the profiling build's symbol table there?)")
 lo, hi = min(ticking) + 0.3, max(ticking)
+# Any parallel iterator's work is the pool's (its maps, and the frees it
+# does in place), on whichever thread runs it.
+def pooled(fr):
+    return any("deliver_parallel" in f or "MapFolder" in f or "bridge_producer_consumer" in f for f in fr)
 n = collections.Counter()
 for comm, t, fr in samples:
     if lo < t < hi and comm.startswith("ikt-step"):
-        # Any parallel iterator's work is the pool's (its maps, and the
-        # frees it does in place), on whichever thread runs it.
-        pooled = any("deliver_parallel" in f or "MapFolder" in f or "bridge_producer_consumer" in f for f in fr)
-        n["pool" if pooled else comm] += 1
+        n["pool" if pooled(fr) else comm] += 1
 driving = max((c for c in n if c != "pool"), key=lambda c: n[c])
 s = n[driving] / (n[driving] + n["pool"])
 print(f"samples: {dict(n)}")
@@ -65,9 +66,7 @@ parts = [
 ]
 by = collections.Counter()
 for comm, t, fr in samples:
-    if lo < t < hi and comm == driving and not any(
-        "deliver_parallel" in f or "MapFolder" in f or "bridge_producer_consumer" in f for f in fr
-    ):
+    if lo < t < hi and comm == driving and not pooled(fr):
         by[next((name for name, marks in parts if any(m in f for f in fr for m in marks)), "the bus's loop, the rest")] += 1
 total = sum(by.values())
 for name, k in by.most_common():

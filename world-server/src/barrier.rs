@@ -576,14 +576,12 @@ impl Barrier {
             return 0;
         }
         for (n, c) in run.iter_mut().enumerate() {
-            if !matches!(c, Some(Checked(Verdict::Take(..)))) {
+            let Some(Checked(Verdict::Take(id, a, saved))) = c.take_if(|c| matches!(c.0, Verdict::Take(..))) else {
                 return n;
-            }
-            if let Some(Checked(Verdict::Take(id, a, saved))) = c.take() {
-                if self.take_action(id, a, saved) {
-                    self.maybe_advance(out, now);
-                    return n + 1;
-                }
+            };
+            if self.take_action(id, a, saved) {
+                self.maybe_advance(out, now);
+                return n + 1;
             }
         }
         run.len()
