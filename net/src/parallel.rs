@@ -130,25 +130,31 @@ impl Pool {
     }
 
     /// `f` of the i-th item of each list in place (as far as the shorter
-    /// goes), on the pool's threads when there is more than one; each result
-    /// handed to `g` in item order on the caller's thread (without sharing
-    /// out, no list of results is made).
-    #[inline]
-    pub fn zip_mut_into<T: Send, U: Send, R: Send>(
+    /// goes), on the pool's threads when there is more than one; the two
+    /// halves of each result in two lists, in item order.
+    pub fn zip_mut_unzip<T: Send, U: Send, R: Send, S: Send>(
         &self,
         a: &mut [T],
         b: &mut [U],
-        f: impl Fn(usize, &mut T, &mut U) -> R + Sync + Send,
-        mut g: impl FnMut(usize, R),
-    ) {
+        f: impl Fn(usize, &mut T, &mut U) -> (R, S) + Sync + Send,
+    ) -> (Vec<R>, Vec<S>) {
         match &self.pool {
             Some(p) if self.shares(a.len().min(b.len())) => {
-                let rs: Vec<R> = p.install(|| {
-                    a.par_iter_mut().zip(b.par_iter_mut()).enumerate().map(|(i, (t, u))| f(i, t, u)).collect()
-                });
-                rs.into_iter().enumerate().for_each(|(i, r)| g(i, r))
+                p.install(|| a.par_iter_mut().zip(b.par_iter_mut()).enumerate().map(|(i, (t, u))| f(i, t, u)).unzip())
             }
-            _ => a.iter_mut().zip(b.iter_mut()).enumerate().for_each(|(i, (t, u))| g(i, f(i, t, u))),
+            _ => a.iter_mut().zip(b.iter_mut()).enumerate().map(|(i, (t, u))| f(i, t, u)).unzip(),
+        }
+    }
+
+    /// The indices of the items `f` picks, in order, found on the pool's
+    /// threads when there is more than one (a serial pass over every item
+    /// for the few that need one is then a pass over the few).
+    pub fn positions<T: Sync>(&self, items: &[T], f: impl Fn(usize, &T) -> bool + Sync + Send) -> Vec<usize> {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => {
+                p.install(|| items.par_iter().enumerate().filter(|(i, t)| f(*i, t)).map(|(i, _)| i).collect())
+            }
+            _ => items.iter().enumerate().filter(|(i, t)| f(*i, t)).map(|(i, _)| i).collect(),
         }
     }
 
@@ -188,18 +194,15 @@ mod tests {
             assert_eq!(indexed, one, "{n} threads, in place with the index");
             assert_eq!(doubled, (0..10_000).map(|i| 2 * i).collect::<Vec<u64>>(), "{n} threads, the index");
             let (mut xs, mut ys) = (items.clone(), vec![0u64; items.len() + 3]);
-            let mut order = Vec::new();
-            p.zip_mut_into(
-                &mut xs,
-                &mut ys,
-                |i, x, y| {
-                    *y = *x * *x;
-                    i
-                },
-                |i, r| order.push((i, r)),
-            );
+            let (idx, odd) = p.zip_mut_unzip(&mut xs, &mut ys, |i, x, y| {
+                *y = *x * *x;
+                (i, *x % 2 == 1)
+            });
             assert!(ys[..items.len()] == one[..] && ys[items.len()..] == [0; 3], "{n} threads, two lists");
-            assert!(order.iter().enumerate().all(|(k, &(i, r))| k == i && i == r), "{n} threads, two lists in order");
+            assert!(idx.iter().enumerate().all(|(k, &i)| k == i), "{n} threads, two lists in order");
+            assert!(odd.iter().enumerate().all(|(k, &o)| o == (k % 2 == 1)), "{n} threads, the second halves");
+            let picked = p.positions(&items, |i, x| i % 3 == 0 && x % 2 == 0);
+            assert_eq!(picked, (0..10_000).filter(|i| i % 6 == 0).collect::<Vec<usize>>(), "{n} threads, positions");
         }
         assert_eq!(Pool::new(1).unwrap().threads(), 1);
     }

@@ -4,7 +4,7 @@
 /// No id: the end of a cell's list.
 const NONE: u32 = u32::MAX;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 /// A uniform grid of ids by cell, for neighbour look-ups in O(1).
 ///
 /// Each cell is the head of a list threaded through `next` (by id): four

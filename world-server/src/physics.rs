@@ -435,46 +435,57 @@ impl Physics {
     /// "simultaneous"`): every plan turns its robot; a move is made unless
     /// the body at its destination would overlap another robot where it
     /// stands now or where its own plan takes it, in which case neither of
-    /// the two moves. Each decision reads only the positions before the tick
-    /// and the plans, so it is the same on any thread and in any order
+    /// the two moves. `plans` holds one per robot, by id (None: it neither
+    /// turns nor moves). Each decision reads only the positions before the
+    /// tick and the plans, so it is the same on any thread and in any order
     /// (decided on `pool`, committed after), and symmetric in the two robots.
-    pub fn commit_at_once(&mut self, plans: &[(usize, Plan)], dests: &mut Vec<Option<(f64, f64)>>, pool: &Pool) {
-        // Emptied on the pool: on the driving thread, refilling 10 000 was a
-        // fifth of this function's serial part.
-        dests.resize(self.robots.len(), None);
-        pool.each_mut(dests, |d| *d = None);
-        for (i, p) in plans {
-            dests[*i] = p.to;
-        }
+    pub fn commit_at_once(&mut self, plans: &[Option<Plan>], pool: &Pool) {
+        let n = plans.len().min(self.robots.len());
         let this = &*self;
-        let d = &*dests;
-        // Whether each goes, and whether it leaves its grid cell: decided on
-        // the pool, so the commit in id order only writes (at 10 000 robots
-        // the two cell indices of each move were half of this serial loop).
-        let go = pool.map(plans, |(i, p)| {
+        // Whether each goes, and whether it leaves its grid cell.
+        let go = pool.map_range(n, |i| {
+            let p = plans[i].as_ref()?;
             let (nx, ny) = p.to?;
-            let goes = p.clear || !(this.robot_in_the_way(*i, nx, ny) || this.destination_taken(*i, nx, ny, d));
-            let r = &this.robots[*i];
+            let goes = p.clear || !(this.robot_in_the_way(i, nx, ny) || this.destination_taken(i, nx, ny, plans));
+            let r = &this.robots[i];
             goes.then(|| !this.robot_grid.same_cell((r.x, r.y), (nx, ny)))
         });
-        for ((i, p), go) in plans.iter().zip(go) {
-            self.robots[*i].heading = p.heading;
-            if let (Some(leaves_cell), Some((nx, ny))) = (go, p.to) {
-                self.put(*i, nx, ny, leaves_cell);
+        // The grid's cell lists, and what robots carry, for those that need
+        // it (found on the pool), in id order: the grid's lists come out as
+        // committing every move in turn leaves them.
+        let shared = pool.positions(&go, |i, g| *g == Some(true) || (g.is_some() && this.robots[i].carrying.is_some()));
+        for i in shared {
+            let Some((nx, ny)) = plans[i].and_then(|p| p.to) else { continue };
+            let r = &self.robots[i];
+            if go[i] == Some(true) {
+                self.robot_grid.remove(i as u32, r.x, r.y);
+                self.robot_grid.insert(i as u32, nx, ny);
+            }
+            if let Some(t) = r.carrying {
+                self.targets[t as usize].x = nx;
+                self.targets[t as usize].y = ny;
             }
         }
+        // Each robot's own heading and position, on the pool.
+        pool.map_mut(&mut self.robots[..n], |i, r| {
+            let Some(p) = &plans[i] else { return };
+            r.heading = p.heading;
+            if let (Some(_), Some((nx, ny))) = (go[i], p.to) {
+                (r.x, r.y) = (nx, ny);
+            }
+        });
     }
 
     /// Another robot's planned destination overlaps robot `i`'s body at (x,
     /// y). Only robots within two moves of touching `i` now can plan a spot
     /// that near, so the grid is asked about those alone.
-    fn destination_taken(&self, i: usize, x: f64, y: f64, dests: &[Option<(f64, f64)>]) -> bool {
+    fn destination_taken(&self, i: usize, x: f64, y: f64, plans: &[Option<Plan>]) -> bool {
         let rad = self.p.radius;
         let (ox, oy) = (self.robots[i].x, self.robots[i].y);
         let mut hit = false;
         self.robot_grid.for_each_near(ox, oy, 2.0 * rad + 2.0 * self.p.speed, |j| {
             if j as usize != i {
-                if let Some(Some((dx, dy))) = dests.get(j as usize) {
+                if let Some(Some(Plan { to: Some((dx, dy)), .. })) = plans.get(j as usize) {
                     if (dx - x).hypot(dy - y) < 2.0 * rad {
                         hit = true;
                     }
@@ -584,37 +595,42 @@ mod tests {
     use super::*;
 
     proptest::proptest! {
-        /// Moves at once: the same result whatever the order of the plans
-        /// and the number of threads, and no two bodies that were apart
-        /// overlap after the tick.
+        /// Moves at once: the same result whatever the number of threads,
+        /// the grid's cell lists as committing the moves in turn leaves
+        /// them, and no two bodies that were apart overlap after the tick.
         #[test]
-        fn moves_at_once_ignore_order_and_threads_and_never_overlap(
+        fn moves_at_once_ignore_threads_keep_the_grid_in_id_order_and_never_overlap(
             spacing in 22.5..40.0f64,
             cells in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -3.2..3.2f64), 36),
             turns in proptest::collection::vec(proptest::collection::vec(-0.3..0.3f64, 36), 1..10),
         ) {
             let bodies = crowd(spacing, &cells);
-            let (mut a, mut b) = (world(bodies.clone(), vec![], vec![]), world(bodies, vec![], vec![]));
+            let (mut a, mut b) = (world(bodies.clone(), vec![], vec![]), world(bodies.clone(), vec![], vec![]));
+            // Each robot moved in turn to where `a`'s moves took it.
+            let mut turn = world(bodies, vec![], vec![]);
             let one = Pool::one();
             let seven = Pool::new(7).unwrap().min_batch(2);
-            let mut dests = Vec::new();
             for round in turns {
                 let motions: Vec<Motion> = round.iter().enumerate().map(|(i, d)| {
                     if i % 7 == 3 { Motion::Stop } else { Motion::Heading(a.robots[i].heading + d) }
                 }).collect();
                 let before: Vec<(f64, f64)> = a.robots.iter().map(|r| (r.x, r.y)).collect();
-                let plans = |w: &Physics| -> Vec<(usize, Plan)> {
-                    motions.iter().enumerate().filter_map(|(i, m)| w.plan(i, *m).map(|p| (i, p))).collect()
+                let plans = |w: &Physics| -> Vec<Option<Plan>> {
+                    motions.iter().enumerate().map(|(i, m)| w.plan(i, *m)).collect()
                 };
-                let pa = plans(&a);
-                let mut pb = plans(&b);
-                pb.reverse();
-                a.commit_at_once(&pa, &mut dests, &one);
-                b.commit_at_once(&pb, &mut dests, &seven);
+                let (pa, pb) = (plans(&a), plans(&b));
+                a.commit_at_once(&pa, &one);
+                b.commit_at_once(&pb, &seven);
                 let bits = |w: &Physics| -> Vec<[u64; 3]> {
                     w.robots.iter().map(|r| [r.x.to_bits(), r.y.to_bits(), r.heading.to_bits()]).collect()
                 };
                 proptest::prop_assert_eq!(bits(&a), bits(&b));
+                // The grid's lists as moving each robot in id order leaves them.
+                for (i, r) in a.robots.iter().enumerate() {
+                    turn.move_to(i, r.x, r.y);
+                }
+                proptest::prop_assert_eq!(&a.robot_grid, &turn.robot_grid);
+                proptest::prop_assert_eq!(&b.robot_grid, &turn.robot_grid);
                 let d = 2.0 * a.p.radius;
                 for i in 0..a.robots.len() {
                     for j in i + 1..a.robots.len() {
@@ -638,9 +654,8 @@ mod tests {
             let bodies = if flip { vec![west, east] } else { vec![east, west] };
             let go = |b: &[(f64, f64, f64)]| [Motion::Heading(b[0].2), Motion::Heading(b[1].2)];
             let mut at_once = world(bodies.clone(), vec![], vec![]);
-            let plans: Vec<(usize, Plan)> =
-                go(&bodies).iter().enumerate().map(|(i, m)| (i, at_once.plan(i, *m).unwrap())).collect();
-            at_once.commit_at_once(&plans, &mut Vec::new(), &Pool::one());
+            let plans: Vec<Option<Plan>> = go(&bodies).iter().enumerate().map(|(i, m)| at_once.plan(i, *m)).collect();
+            at_once.commit_at_once(&plans, &Pool::one());
             let stood = |w: &Physics, i: usize| (w.robots[i].x, w.robots[i].y) == (bodies[i].0, bodies[i].1);
             assert!(stood(&at_once, 0) && stood(&at_once, 1), "flip {flip}: both stop");
             let mut in_order = world(bodies.clone(), vec![], vec![]);
@@ -653,8 +668,8 @@ mod tests {
         let far = 2.0 * params().radius + 2.0 * params().speed + 0.5;
         let bodies = vec![(1000.0, 1000.0, 0.0), (1000.0 + far, 1000.0, PI)];
         let mut w = world(bodies.clone(), vec![], vec![]);
-        let plans = vec![(0, w.plan(0, Motion::Heading(0.0)).unwrap()), (1, w.plan(1, Motion::Heading(PI)).unwrap())];
-        w.commit_at_once(&plans, &mut Vec::new(), &Pool::one());
+        let plans = vec![w.plan(0, Motion::Heading(0.0)), w.plan(1, Motion::Heading(PI))];
+        w.commit_at_once(&plans, &Pool::one());
         assert!(w.robots[0].x > 1000.0 && w.robots[1].x < 1000.0 + far);
     }
 

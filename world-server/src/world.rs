@@ -2,7 +2,7 @@
 //! the robots' actions. Pure: no I/O, no clock.
 
 use crate::metrics::{mean_level, state_counts, Collected, Distrust, GroupSummary, Row, Summary};
-use crate::physics::{Physics, Plan};
+use crate::physics::Physics;
 use crate::radio::{RadioModel, Station};
 use crate::scenario::GroupPlan;
 use crate::scenario::Scenario;
@@ -14,8 +14,8 @@ use ikt_wire::keys::{Key, RadioKind};
 use ikt_wire::model::MotionRule;
 use ikt_wire::msg::Prior;
 use ikt_wire::msg::{
-    Action, AgentSetup, Expect, Motion, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView,
-    Telemetry, MAX_RADIO_PER_TICK,
+    Action, AgentSetup, Expect, Radio, RadioBody, Report, RobotState, RobotView, SensorSample, TargetView, Telemetry,
+    MAX_RADIO_PER_TICK,
 };
 use ikt_wire::trust::{Conduct, MAX_DISTRUSTED};
 use rand::SeedableRng;
@@ -75,12 +75,14 @@ impl Slot {
     }
 }
 
-/// What the first pass of a tick's apply found for one robot.
+/// What the first pass of a tick's apply found for one robot, besides its move.
 struct Taken {
     /// Its action carried a tree.
     tree: bool,
-    /// It acted, alive: what it asked for.
-    asked: Option<(Option<u32>, bool, Motion)>,
+    /// It acted, alive, and asked to pick this target up.
+    pick: Option<u32>,
+    /// It acted, alive, and asked to put its target down.
+    place: bool,
     /// Alive, and no action came.
     missed: bool,
 }
@@ -118,8 +120,6 @@ pub struct World {
     pub stopped: Option<String>,
     /// Robots whose tree changed since the last telemetry frame.
     trees_changed: Vec<u16>,
-    /// Each robot's planned destination this tick (scratch for simultaneous moves, kept between ticks).
-    dests: Vec<Option<(f64, f64)>>,
     /// How many times the run rolled back to a checkpoint (or resumed): what
     /// samples, actions and radio carry, so that older messages are stale.
     pub epoch: u32,
@@ -174,7 +174,6 @@ impl World {
             dead_robots: Vec::new(),
             stopped: None,
             trees_changed: Vec::new(),
-            dests: Vec::new(),
             epoch: 0,
             stale: 0,
         };
@@ -305,20 +304,19 @@ impl World {
     pub fn apply_on<A: Borrow<Action> + Sync>(&mut self, actions: &[Option<A>], pool: &Pool) {
         // One pass over the actions, on the pool: each robot's record is its
         // own, and with 10 000 robots each pass is a cache miss per robot
-        // (read here, the actions were written on the agents' threads). The
-        // rest of the tick reads what it found, in id order.
+        // (read here, the actions were written on the agents' threads). Each
+        // move is planned there too, from where everyone stood before the
+        // tick (what a plan reads: picks and places move no robot). The
+        // rest of the tick goes over the few robots with more to do, found
+        // on the pool, in id order.
         let (robots, arrived, phys) = (self.slots.len(), &self.arrived, &self.phys);
-        // Sized once: grown from empty, the list of movers was copied a dozen
-        // times a tick at 10 000 robots, on the driving thread.
-        let (mut picks, mut places, mut moving) = (Vec::new(), Vec::new(), Vec::with_capacity(robots));
-        let (trees_changed, own) = (&mut self.trees_changed, &mut self.own);
         let take = |i: usize, slot: &mut Slot, st: &mut Station| {
             let r = &phys.robots[i];
             *st = Station { pos: (r.x, r.y), alive: slot.alive, sent: 0 };
-            let mut t = Taken { tree: false, asked: None, missed: false };
+            let mut t = Taken { tree: false, pick: None, place: false, missed: false };
             let Some(a) = actions.get(i).and_then(Option::as_ref).map(Borrow::borrow) else {
                 t.missed = slot.alive;
-                return t;
+                return (None, t);
             };
             if let Some(tree) = &a.tree {
                 slot.tree = Some(tree.clone());
@@ -335,40 +333,37 @@ impl World {
             if let Some(d) = &a.distrusted {
                 slot.take_distrust(i, robots, a.tick, d);
             }
-            if slot.alive {
-                t.asked = Some((a.pick, a.place, a.motion));
+            if !slot.alive {
+                return (None, t);
             }
-            t
+            (t.pick, t.place) = (a.pick, a.place);
+            (phys.plan(i, a.motion), t)
         };
-        pool.zip_mut_into(&mut self.slots, &mut self.stations, take, |i, t: Taken| {
-            if t.tree {
-                trees_changed.push(i as u16);
+        let (plans, taken) = pool.zip_mut_unzip(&mut self.slots, &mut self.stations, take);
+        let more = pool.positions(&taken, |_, t| t.tree || t.missed || t.pick.is_some() || t.place);
+        for &i in &more {
+            if taken[i].tree {
+                self.trees_changed.push(i as u16);
             }
-            if t.missed {
-                own.deadline_misses += 1;
+            if taken[i].missed {
+                self.own.deadline_misses += 1;
             }
-            if let Some((pick, place, motion)) = t.asked {
-                if let Some(t) = pick {
-                    picks.push((i, t));
-                }
-                if place {
-                    places.push(i);
-                }
-                if motion != Motion::Stop {
-                    moving.push((i, motion));
-                }
-            }
-        });
+        }
         self.arrived.iter_mut().for_each(|a| *a = 0);
         // Heard in the next tick, from where everyone was in this one.
         // The bodies have not moved yet: the physics grid and the stations
         // hold every robot where it stood this tick.
         let phys = &self.phys;
         self.radio.hear_near(&self.stations, &mut self.expect, pool, |x, y, r, f| phys.robots_near(x, y, r, f));
-        for (i, t) in picks {
-            self.phys.pick(i, t);
+        for &i in &more {
+            if let Some(t) = taken[i].pick {
+                self.phys.pick(i, t);
+            }
         }
-        for i in places {
+        for &i in &more {
+            if !taken[i].place {
+                continue;
+            }
             let carried = self.phys.carried_colour(i);
             let r = &self.phys.robots[i];
             let zone = self.phys.zone_at(r.x, r.y);
@@ -379,20 +374,12 @@ impl World {
                 self.own.wrong_deliveries += 1;
             }
         }
-        // Planned in parallel from where everyone stands.
-        let phys = &self.phys;
-        let plans = pool.map(&moving, |&(i, m)| phys.plan(i, m));
         match self.scenario.model.motion {
-            // Decided in parallel too, each from the positions before the tick.
-            MotionRule::Simultaneous => {
-                let mut planned: Vec<(usize, Plan)> = Vec::with_capacity(plans.len());
-                planned.extend(moving.iter().zip(plans).filter_map(|(&(i, _), p)| p.map(|p| (i, p))));
-                let plans = planned;
-                self.phys.commit_at_once(&plans, &mut self.dests, pool);
-            }
+            // Decided on the pool too, each from the positions before the tick.
+            MotionRule::Simultaneous => self.phys.commit_at_once(&plans, pool),
             // Committed in id order: the same moves as driving each in turn.
             MotionRule::Sequential => {
-                for (&(i, _), plan) in moving.iter().zip(plans) {
+                for (i, plan) in plans.into_iter().enumerate() {
                     if let Some(plan) = plan {
                         self.phys.commit(i, plan);
                     }
