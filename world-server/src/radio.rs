@@ -69,11 +69,11 @@ impl RadioModel {
     ) {
         pool.each_mut(out, Vec::clear);
         let r2 = self.range * self.range;
-        for (s, st) in robots.iter().enumerate() {
+        // A tick's senders are few (some 150 messages a tick at 10 000
+        // robots): found on the pool, they are all the serial loop visits.
+        for s in pool.positions(robots, |_, st| st.sent > 0 && st.alive) {
+            let st = &robots[s];
             let n = st.sent;
-            if n == 0 || !st.alive {
-                continue;
-            }
             let (sx, sy) = st.pos;
             self.scratch.clear();
             let scratch = &mut self.scratch;
