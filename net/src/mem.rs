@@ -4,8 +4,8 @@
 //! token, a subscription change) also delivers the queue until it is empty,
 //! unless a delivery is already under way further up the stack or on another
 //! thread (then that one delivers it). Inside a callback, publishing only
-//! enqueues. Subscribing and unsubscribing take effect as soon as the callback
-//! that asked for them returns (before the next event), which is never later
+//! enqueues. Subscribing and unsubscribing take effect as soon as the event
+//! whose callback asked for them is delivered (before the next), which is never later
 //! than a zenoh declaration on its link would. Delivery order is the
 //! publication order, so a run is a pure function of its inputs, like a zenoh
 //! run in which no robot died. Callbacks run under a read lock of the
@@ -23,6 +23,14 @@
 //! actions and radio, and a tick's radio counts until its last action, which
 //! comes after all of it either way.) So every thread count gives the same
 //! run.
+//!
+//! A run of radio messages at the front of the queue (a tick's, queued by
+//! the agents' steps) is one event too, on any pool: every delivery reads
+//! the table as the run found it, so a subscription change asked for inside
+//! the run takes effect after it. With threads, each owner's deliveries (a
+//! driver's, through any of its subscriptions) go in turn on one worker, the
+//! owners side by side, and what they publish or (un)subscribe is queued in
+//! the order one by one gives.
 
 use crate::parallel::Pool;
 use crate::payload::{Message, Payload};
@@ -94,7 +102,9 @@ fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
 type Run = (Arc<dyn RunReceiver>, Option<Arc<TrafficCounter>>);
 
 enum Change {
-    Subscribe(u64, Pattern, PayloadCallback, Option<Run>),
+    /// Its id, pattern, callback, receiver of runs (kept for actions only)
+    /// and owner (see `RadioSub`).
+    Subscribe(u64, Pattern, PayloadCallback, Option<Run>, usize),
     /// The subscription's id and where it sits (known when it was made:
     /// no index of every subscription to look it up in).
     Unsubscribe(u64, Route),
@@ -138,16 +148,29 @@ struct Subs {
     /// that checking a tick's 10 000 actions reads 80 KB in order instead of
     /// two tables a cache miss apart per robot.
     act_solo: Vec<usize>,
-    all_radio: Vec<(u64, PayloadCallback)>,
+    all_radio: Vec<RadioSub>,
     all_hub_up: Vec<(u64, PayloadCallback)>,
-    cells: HashMap<Cell, Vec<(u64, PayloadCallback)>>,
+    cells: HashMap<Cell, Vec<RadioSub>>,
     watchers: Vec<(u64, PresenceCallback)>,
     /// Watchers of one token each, by the token.
     watch_one: HashMap<Presence, Vec<(u64, PresenceCallback)>>,
 }
 
-/// No receiver of runs (see `Subs::act_solo`).
+/// No receiver of runs (see `Subs::act_solo`), or no owner known (`RadioSub`).
 const NO_RUN: usize = usize::MAX;
+
+/// A subscription to radio: its id, its owner and its callback. The owner
+/// is the id of the receiver of runs it came with (the driver it feeds:
+/// every delivery to one owner goes through that one role), `NO_RUN` if it
+/// came with none. A run of radio is delivered on the pool by owner
+/// (`MemBus::deliver_radio`); subscriptions of no known owner count as one.
+type RadioSub = (u64, usize, PayloadCallback);
+
+/// A run of radio with at least this many deliveries is shared out on the
+/// pool (fewer are delivered in turn on the driving thread). Each delivery
+/// is a role's lock and step, a cache line or more the other thread wrote:
+/// some 160 of them a tick at 10 000 robots were a third of the serial part.
+const RADIO_SHARE: usize = 16;
 
 fn slot(v: &mut Vec<Vec<(u64, PayloadCallback)>>, r: usize) -> &mut Vec<(u64, PayloadCallback)> {
     if v.len() <= r {
@@ -172,7 +195,7 @@ impl Route {
 }
 
 impl Subs {
-    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback, run: Option<Run>) {
+    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback, run: Option<Run>, owner: usize) {
         if let (Pattern::Exact(Key::Act(r)), Some(run)) = (pattern, run) {
             let r = r.0 as usize;
             if self.act_run.len() <= r {
@@ -194,9 +217,9 @@ impl Subs {
                 slot(&mut self.act, r).push((id, cb));
                 self.refresh_solo(r);
             }
-            Route::Cell(c) => self.cells.entry(c).or_default().push((id, cb)),
+            Route::Cell(c) => self.cells.entry(c).or_default().push((id, owner, cb)),
             Route::Exact(k) => self.exact.entry(k).or_default().push((id, cb)),
-            Route::AllRadio => self.all_radio.push((id, cb)),
+            Route::AllRadio => self.all_radio.push((id, owner, cb)),
             Route::AllHubUp => self.all_hub_up.push((id, cb)),
             Route::Watch | Route::WatchOne(_) => {} // not of a pattern
         }
@@ -222,6 +245,7 @@ impl Subs {
     fn remove(&mut self, id: u64, route: Route) -> Option<PayloadCallback> {
         // Ids are unique: the first found is the only one.
         let take = |v: &mut Vec<(u64, PayloadCallback)>| v.iter().position(|x| x.0 == id).map(|i| v.remove(i).1);
+        let take_radio = |v: &mut Vec<RadioSub>| v.iter().position(|x| x.0 == id).map(|i| v.remove(i).2);
         match route {
             Route::Sense(r) => self.sense.get_mut(r).and_then(take),
             Route::Act(r) => {
@@ -235,7 +259,7 @@ impl Subs {
                 cb
             }
             Route::Exact(k) => self.exact.get_mut(&k).and_then(take),
-            Route::AllRadio => take(&mut self.all_radio),
+            Route::AllRadio => take_radio(&mut self.all_radio),
             Route::AllHubUp => take(&mut self.all_hub_up),
             Route::Watch => {
                 self.watchers.retain(|x| x.0 != id);
@@ -249,13 +273,22 @@ impl Subs {
             }
             Route::Cell(c) => {
                 let v = self.cells.get_mut(&c)?;
-                let cb = take(v);
+                let cb = take_radio(v);
                 if v.is_empty() {
                     self.cells.remove(&c);
                 }
                 cb
             }
         }
+    }
+
+    /// The subscribers of radio message `k`, in the order it is delivered to them.
+    fn radio_subs(&self, k: Key) -> impl Iterator<Item = &RadioSub> {
+        let cell = match k {
+            Key::Radio { cell, .. } => self.cells.get(&cell),
+            _ => None,
+        };
+        self.all_radio.iter().chain(cell.into_iter().flatten())
     }
 
     /// The receiver of runs that is the only subscriber of `k`, if any.
@@ -271,12 +304,7 @@ impl Subs {
     fn deliver(&self, k: Key, p: Payload<'_>) {
         let call = |v: &[(u64, PayloadCallback)]| v.iter().for_each(|(_, cb)| cb(k, p));
         match k {
-            Key::Radio { cell, .. } => {
-                call(&self.all_radio);
-                if let Some(v) = self.cells.get(&cell) {
-                    call(v);
-                }
-            }
+            Key::Radio { .. } => self.radio_subs(k).for_each(|(_, _, cb)| cb(k, p)),
             Key::Sense(r) => self.sense.get(r.0 as usize).into_iter().for_each(|v| call(v)),
             Key::Act(r) => self.act.get(r.0 as usize).into_iter().for_each(|v| call(v)),
             Key::HubUp(_) => {
@@ -361,8 +389,11 @@ impl MemBus {
     fn take_samples(&self, first: Event, events: &mut VecDeque<Event>) -> Result<Vec<(Key, Message)>, Event> {
         match first {
             // A batch too small to share out goes the one-thread way: no capture, no merge.
+            // Its keys checked on the pool too: 10 000 of them read in turn
+            // were a twentieth of the driving thread's serial part.
             Event::Batch(items)
-                if self.pool.shares(items.len()) && items.iter().all(|(k, _)| matches!(k, Key::Sense(_))) =>
+                if self.pool.shares(items.len())
+                    && self.pool.position(&items, |(k, _)| !matches!(k, Key::Sense(_))).is_none() =>
             {
                 Ok(items)
             }
@@ -422,7 +453,7 @@ impl MemBus {
         let mut removed = self.removed.lock().unwrap_or_else(|e| e.into_inner());
         for c in changes {
             match c {
-                Change::Subscribe(id, p, cb, run) => subs.add(id, p, cb, run),
+                Change::Subscribe(id, p, cb, run, owner) => subs.add(id, p, cb, run, owner),
                 Change::Unsubscribe(id, route) => {
                     if let Some(cb) = subs.remove(id, route) {
                         if self.pool.threads() > 1 && removed.len() < MAX_REMOVED {
@@ -446,6 +477,7 @@ impl MemBus {
         // allocation per batch).
         let mut events = VecDeque::new();
         let mut run_buf: Vec<(Key, Message)> = Vec::new();
+        let mut radio_buf: Vec<(Key, Message)> = Vec::new();
         loop {
             self.apply_changes();
             std::mem::swap(&mut self.queue().events, &mut events);
@@ -469,6 +501,21 @@ impl MemBus {
                         continue;
                     }
                     Err(ev) => ev,
+                };
+                // A run of radio (a tick's, queued by the agents' steps):
+                // one event, delivered by owner.
+                let ev = match ev {
+                    Event::Msg(k @ Key::Radio { .. }, p) => {
+                        radio_buf.push((k, p));
+                        while let Some(Event::Msg(Key::Radio { .. }, _)) = events.front() {
+                            if let Some(Event::Msg(k, p)) = events.pop_front() {
+                                radio_buf.push((k, p));
+                            }
+                        }
+                        self.deliver_radio(subs.get_or_insert_with(|| self.read()), &mut radio_buf);
+                        continue;
+                    }
+                    ev => ev,
                 };
                 // A run of actions for one receiver of runs (the world's
                 // intake): handed over together, under its one lock.
@@ -507,7 +554,9 @@ impl MemBus {
                         let sg = subs.get_or_insert_with(|| self.read());
                         if let Some((run, traffic)) = items.first().and_then(|(k, _)| sg.run_of(*k)).cloned() {
                             let rid = Some(run.id()); // once, not a virtual call per action
-                            let same = items.iter().position(|(k, _)| sg.solo_run(*k) != rid).unwrap_or(items.len());
+                            let sg: &Subs = sg;
+                            let same =
+                                self.pool.position(&items, |(k, _)| sg.solo_run(*k) != rid).unwrap_or(items.len());
                             // The rest (another receiver's) goes first to the
                             // front, then what the run does not take before it.
                             for (k, p) in items.split_off(same).into_iter().rev() {
@@ -548,6 +597,64 @@ impl MemBus {
                 }
             }
         }
+    }
+
+    /// A run of radio messages, delivered as one event: every delivery reads
+    /// the table as the run found it (a subscription change asked for in one
+    /// takes effect after the run, on one thread as on many). With threads
+    /// and enough deliveries, each owner's deliveries go in turn on one
+    /// worker, and what they publish or (un)subscribe is captured and queued
+    /// in the order one by one gives; else they go one by one here.
+    fn deliver_radio(&self, subs: &Subs, run: &mut Vec<(Key, Message)>) {
+        // Each delivery, in the order one by one makes them: its owner and message.
+        let mut calls: Vec<(usize, usize, &PayloadCallback)> = Vec::new();
+        for (m, (k, _)) in run.iter().enumerate() {
+            calls.extend(subs.radio_subs(*k).map(|(_, owner, cb)| (*owner, m, cb)));
+        }
+        let msgs = &run[..];
+        let call = |&(_, m, cb): &(usize, usize, &PayloadCallback)| {
+            if let Some((k, p)) = msgs.get(m) {
+                cb(*k, p.payload());
+            }
+        };
+        if self.pool.threads() < 2 || calls.len() < RADIO_SHARE {
+            calls.iter().for_each(call);
+            run.clear();
+            return;
+        }
+        // By owner, each owner's in delivery order.
+        let mut order: Vec<(usize, usize)> = calls.iter().enumerate().map(|(c, call)| (call.0, c)).collect();
+        order.sort_unstable();
+        let groups: Vec<&[(usize, usize)]> = order.chunk_by(|a, b| a.0 == b.0).collect();
+        self.capturing.store(true, Ordering::Relaxed);
+        let caps = self.pool.map_shared(&groups, |g| {
+            g.iter()
+                .map(|&(_, c)| {
+                    // Saved and restored, as in `deliver_parallel`.
+                    let outer = CAPTURE.with(|x| x.borrow_mut().replace(Captured::default()));
+                    call(&calls[c]);
+                    CAPTURE.with(|x| std::mem::replace(&mut *x.borrow_mut(), outer)).unwrap_or_default()
+                })
+                .collect::<Vec<Captured>>()
+        });
+        self.capturing.store(false, Ordering::Relaxed);
+        let mut in_order: Vec<Option<Captured>> = Vec::new();
+        in_order.resize_with(calls.len(), || None);
+        for (g, cs) in groups.iter().zip(caps) {
+            for (&(_, c), cap) in g.iter().zip(cs) {
+                in_order[c] = Some(cap);
+            }
+        }
+        let mut q = self.queue();
+        for c in in_order.into_iter().flatten() {
+            q.events.extend(c.first.into_iter().chain(c.more));
+            if !c.changes.is_empty() {
+                q.changes.extend(c.changes);
+                self.changed.store(true, Ordering::Release);
+            }
+        }
+        drop(q);
+        run.clear();
     }
 
     /// Deliver a tick's samples on the pool, then queue what each delivery
@@ -638,12 +745,13 @@ impl MemTransport {
             None => cb,
         };
         let id = self.bus.next_id();
+        let owner = run.as_ref().map_or(NO_RUN, |r| r.id());
         // Only a robot's actions come in runs (`Subs::run_of`): any other
         // receiver of runs is let go of here, on the subscriber's thread, not
         // by the table on the driving one (a cold line of the subscriber's
         // per radio-cell subscription at 10 000 robots).
         let run = run.filter(|_| matches!(pattern, Pattern::Exact(Key::Act(_)))).map(|r| (r, self.traffic.clone()));
-        self.bus.change(Change::Subscribe(id, pattern, cb, run));
+        self.bus.change(Change::Subscribe(id, pattern, cb, run, owner));
         Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::of(pattern) }))
     }
 }
@@ -1030,6 +1138,106 @@ mod tests {
         assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
         assert_eq!(bus.subs.read().unwrap().cells.len(), 1, "the dropped subscription's cell is gone from the table");
         assert_eq!(Arc::strong_count(&n), 2, "and its callback is dropped (one thread: at once)");
+    }
+
+    /// A run of radio is one event, on one thread and on a pool alike: each
+    /// owner hears its messages in the order published (through either of
+    /// its subscriptions), what the callbacks publish is queued in the order
+    /// one by one gives, and a subscription made inside the run hears the
+    /// messages after the run only.
+    #[test]
+    fn a_run_of_radio_is_delivered_by_owner_in_order_on_any_pool() {
+        struct Owner(usize);
+        impl RunReceiver for Owner {
+            fn id(&self) -> usize {
+                self.0
+            }
+            fn take_run(&self, _: &mut [(Key, Message)]) -> usize {
+                0
+            }
+        }
+        type Log = Arc<Mutex<Vec<Vec<u8>>>>;
+        /// What each owner heard, the replies in order, what the late listener heard.
+        type Heard = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<Vec<u8>>);
+        fn run(pool: Pool) -> Heard {
+            let bus = MemBus::with_pool(pool);
+            let t = Arc::new(MemTransport::new(&bus));
+            fn cell(x: u32) -> Cell {
+                Cell { x, y: 0 }
+            }
+            fn key(m: u8) -> Key {
+                Key::Radio { kind: RadioKind::Query, cell: cell(m as u32 % 5), sender: RobotId(0) }
+            }
+            let (replies, late): (Log, Log) = Default::default();
+            let heard: Vec<Log> = (0..40).map(|_| Log::default()).collect();
+            let mut keep = Vec::new();
+            for (o, h) in heard.iter().enumerate() {
+                for c in [o % 5, (o + 1) % 5] {
+                    let (h, t2) = (h.clone(), t.clone());
+                    let cb: PayloadCallback = Box::new(move |_, p| {
+                        let m = p.to_bytes()[0];
+                        h.lock().unwrap().push(vec![m]);
+                        if m as usize % 3 == o % 3 {
+                            t2.publish(Key::Act(RobotId(0)), vec![o as u8, m]);
+                        }
+                    });
+                    keep.push(
+                        t.subscribe_run(Pattern::RadioCell(cell(c as u32)), cb, Arc::new(Owner(100 + o))).unwrap(),
+                    );
+                }
+            }
+            let r = replies.clone();
+            keep.push(
+                t.subscribe(
+                    Pattern::Exact(Key::Act(RobotId(0))),
+                    Box::new(move |_, p| r.lock().unwrap().push(p.to_vec())),
+                )
+                .unwrap(),
+            );
+            // Of no owner: on its sixth message it starts another listener.
+            let (t2, l, n) = (t.clone(), late.clone(), Arc::new(AtomicUsize::new(0)));
+            let later = Arc::new(Mutex::new(Vec::new()));
+            let later2 = later.clone();
+            keep.push(
+                t.subscribe(
+                    Pattern::AllRadio,
+                    Box::new(move |_, _| {
+                        if n.fetch_add(1, Ordering::SeqCst) == 5 {
+                            let l = l.clone();
+                            let s = t2
+                                .subscribe(Pattern::AllRadio, Box::new(move |_, p| l.lock().unwrap().push(p.to_vec())));
+                            later2.lock().unwrap().push(s.unwrap());
+                        }
+                    }),
+                )
+                .unwrap(),
+            );
+            // The run: published together from inside one callback.
+            let t3 = t.clone();
+            keep.push(
+                t.subscribe(
+                    Pattern::Exact(Key::Telemetry),
+                    Box::new(move |_, _| (0..30u8).for_each(|m| t3.publish(key(m), vec![m]))),
+                )
+                .unwrap(),
+            );
+            t.publish(Key::Telemetry, vec![]);
+            t.publish(key(30), vec![30]);
+            let heard = heard.iter().map(|h| h.lock().unwrap().concat()).collect();
+            let (replies, late) = (replies.lock().unwrap().clone(), late.lock().unwrap().clone());
+            drop(later);
+            (heard, replies, late)
+        }
+        let one = run(Pool::one());
+        for (o, h) in one.0.iter().enumerate() {
+            let mine: Vec<u8> = (0..31u8).filter(|m| [o % 5, (o + 1) % 5].contains(&(*m as usize % 5))).collect();
+            assert_eq!(h, &mine, "owner {o} hears its cells' messages in order");
+        }
+        assert!(one.1.len() > 100, "{} replies", one.1.len());
+        assert_eq!(one.2, vec![vec![30]], "the listener made inside the run hears what comes after it");
+        for threads in [2, 7] {
+            assert_eq!(run(Pool::new(threads).unwrap()), one, "{threads} threads");
+        }
     }
 
     /// With threads, a removed callback waits for the next parallel delivery

@@ -80,6 +80,15 @@ impl Pool {
         }
     }
 
+    /// `map`, shared out whenever there are threads and two items or more:
+    /// for few items that are each much work.
+    pub fn map_shared<T: Sync, R: Send>(&self, items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
+        match &self.pool {
+            Some(p) if items.len() > 1 => p.install(|| items.par_iter().with_max_len(1).map(f).collect()),
+            _ => items.iter().map(f).collect(),
+        }
+    }
+
     /// `map`, each item handed to `f` by value (and so dropped on the
     /// thread that took it, not on the caller's).
     pub fn map_owned<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
@@ -146,6 +155,15 @@ impl Pool {
         }
     }
 
+    /// The index of the first item `f` picks, if any, looked for on the
+    /// pool's threads when there is more than one.
+    pub fn position<T: Sync>(&self, items: &[T], f: impl Fn(&T) -> bool + Sync + Send) -> Option<usize> {
+        match &self.pool {
+            Some(p) if self.shares(items.len()) => p.install(|| items.par_iter().position_first(f)),
+            _ => items.iter().position(f),
+        }
+    }
+
     /// The indices of the items `f` picks, in order, found on the pool's
     /// threads when there is more than one (a serial pass over every item
     /// for the few that need one is then a pass over the few).
@@ -201,6 +219,8 @@ mod tests {
             assert!(ys[..items.len()] == one[..] && ys[items.len()..] == [0; 3], "{n} threads, two lists");
             assert!(idx.iter().enumerate().all(|(k, &i)| k == i), "{n} threads, two lists in order");
             assert!(odd.iter().enumerate().all(|(k, &o)| o == (k % 2 == 1)), "{n} threads, the second halves");
+            assert_eq!(p.position(&items, |x| *x > 6_000 && x % 7 == 0), Some(6_006), "{n} threads, position");
+            assert_eq!(p.position(&items, |x| *x > 10_000), None, "{n} threads, no position");
             let picked = p.positions(&items, |i, x| i % 3 == 0 && x % 2 == 0);
             assert_eq!(picked, (0..10_000).filter(|i| i % 6 == 0).collect::<Vec<usize>>(), "{n} threads, positions");
         }

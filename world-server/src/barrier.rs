@@ -546,6 +546,13 @@ impl Barrier {
         (self.stamp(), checked)
     }
 
+    /// What is left of a checked run, let go of on the pool: written there
+    /// by `check_run`, 10 000 entries read again on the driving thread to be
+    /// dropped were a tenth of its serial part.
+    pub fn let_go(&self, checked: Vec<Option<Checked>>) {
+        self.opts.pool.map_owned(checked, drop);
+    }
+
     /// Take an action checked at `stamp`: as checked while the barrier is
     /// as it was then, else checked again (taking the run's earlier actions
     /// may have ended the tick).

@@ -156,6 +156,7 @@ impl Role for WorldRole {
                 break;
             }
         }
+        self.barrier.let_go(checked);
         n
     }
 
