@@ -86,6 +86,15 @@ thread_local! {
     static CAPTURE: RefCell<Option<Captured>> = const { RefCell::new(None) };
 }
 
+/// What `f` publishes and (un)subscribes on this thread, captured. The
+/// outer capture is saved and restored, not just replaced: a worker waiting
+/// inside a delivery may run another item of the batch on this stack.
+fn capture(f: impl FnOnce()) -> Captured {
+    let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
+    f();
+    CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
+}
+
 /// Keep `x` in the batch this thread delivers (`keep`), if it delivers one;
 /// else hand it back.
 fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
@@ -606,6 +615,10 @@ impl MemBus {
     /// worker, and what they publish or (un)subscribe is captured and queued
     /// in the order one by one gives; else they go one by one here.
     fn deliver_radio(&self, subs: &Subs, run: &mut Vec<(Key, Message)>) {
+        if self.pool.threads() < 2 {
+            run.drain(..).for_each(|(k, p)| subs.deliver(k, p.payload()));
+            return;
+        }
         // Each delivery, in the order one by one makes them: its owner and message.
         let mut calls: Vec<(usize, usize, &PayloadCallback)> = Vec::new();
         for (m, (k, _)) in run.iter().enumerate() {
@@ -617,7 +630,7 @@ impl MemBus {
                 cb(*k, p.payload());
             }
         };
-        if self.pool.threads() < 2 || calls.len() < RADIO_SHARE {
+        if calls.len() < RADIO_SHARE {
             calls.iter().for_each(call);
             run.clear();
             return;
@@ -627,16 +640,9 @@ impl MemBus {
         order.sort_unstable();
         let groups: Vec<&[(usize, usize)]> = order.chunk_by(|a, b| a.0 == b.0).collect();
         self.capturing.store(true, Ordering::Relaxed);
-        let caps = self.pool.map_shared(&groups, |g| {
-            g.iter()
-                .map(|&(_, c)| {
-                    // Saved and restored, as in `deliver_parallel`.
-                    let outer = CAPTURE.with(|x| x.borrow_mut().replace(Captured::default()));
-                    call(&calls[c]);
-                    CAPTURE.with(|x| std::mem::replace(&mut *x.borrow_mut(), outer)).unwrap_or_default()
-                })
-                .collect::<Vec<Captured>>()
-        });
+        let caps = self
+            .pool
+            .map_shared(&groups, |g| g.iter().map(|&(_, c)| capture(|| call(&calls[c]))).collect::<Vec<Captured>>());
         self.capturing.store(false, Ordering::Relaxed);
         let mut in_order: Vec<Option<Captured>> = Vec::new();
         in_order.resize_with(calls.len(), || None);
@@ -671,12 +677,10 @@ impl MemBus {
                 batch,
                 move || drop(removed),
                 |(k, p)| {
-                    // Saved and restored, not just set: a worker waiting inside a
-                    // delivery may run another item of the batch on this stack.
-                    let outer = CAPTURE.with(|c| c.borrow_mut().replace(Captured::default()));
-                    subs.deliver(k, p.payload());
-                    drop(p);
-                    CAPTURE.with(|c| std::mem::replace(&mut *c.borrow_mut(), outer)).unwrap_or_default()
+                    capture(|| {
+                        subs.deliver(k, p.payload());
+                        drop(p);
+                    })
                 },
             )
         };
