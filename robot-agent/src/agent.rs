@@ -32,7 +32,10 @@ use std::time::{Duration, Instant};
 /// Angle in (-pi, pi].
 pub(crate) fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
-    let a = a.rem_euclid(t);
+    // `rem_euclid` without its `fmod` where that is `a` itself (|a| < TAU):
+    // the call was 1% of a robot-step.
+    let r = if a.abs() < t { a } else { a % t };
+    let a = if r < 0.0 { r + t } else { r };
     if a > std::f64::consts::PI {
         a - t
     } else {
@@ -284,7 +287,7 @@ impl Agent {
         }
         // Read where it lies when handed over in-process (a copy of it and
         // its drop were ~140 instructions a step); copied only to be kept.
-        let sample: Cow<'_, SensorSample> = match payload {
+        let mut sample: Cow<'_, SensorSample> = match payload {
             Payload::Sample(s) => Cow::Borrowed(s),
             other => match other.sample() {
                 Ok(s) => Cow::Owned(s),
@@ -313,7 +316,6 @@ impl Agent {
         if sample.epoch > self.epoch {
             return; // a later epoch begins with its restore, not seen yet
         }
-        let mut sample = sample;
         if sample.setup.is_some() {
             // Once a run: the copy is the sample without its setup.
             if let Some(setup) = sample.to_mut().setup.take() {
@@ -1546,6 +1548,19 @@ mod tests {
         let c = b.agent.report().counters;
         assert_eq!((c.decode_errors, c.radio_dropped), (2, 2));
         b.step(None);
+    }
+
+    proptest::proptest! {
+        /// `wrap` without `fmod` is `wrap` with it, bit for bit.
+        #[test]
+        fn wrap_is_the_library_rem_euclid(a in -40.0..40.0f64, b in proptest::num::f64::ANY) {
+            let t = std::f64::consts::TAU;
+            for a in [a, b, t, -t, 2.0 * t, -0.0] {
+                let r = a.rem_euclid(t);
+                let want = if r > std::f64::consts::PI { r - t } else { r };
+                proptest::prop_assert_eq!(super::wrap(a).to_bits(), want.to_bits(), "{}", a);
+            }
+        }
     }
 
     proptest::proptest! {
