@@ -120,24 +120,29 @@ pub struct Spec {
     pub timer: Option<Duration>,
 }
 
+// Laid out in the order an event reads it (`repr(C)`): the flags and the
+// outlet, then the role (its lock's word beside the start of the role's own
+// state); the rest is read when a subscription or the timer changes. With
+// 10 000 robots every line an event touches is a cache miss.
+#[repr(C)]
 struct Shared<R> {
-    role: Mutex<R>,
-    done: Condvar,
-    outlet: Outlet,
-    subs: Mutex<HashMap<Pattern, Subscription>>,
-    token: Mutex<Option<Token>>,
-    /// The timer has something to time (`Role::timer_wanted`); it sleeps on
-    /// `wake` otherwise.
-    armed: Mutex<bool>,
+    /// Whether a timer thread exists (no lock taken per event without one).
+    timed: bool,
     /// `armed`'s value, read without its lock: written only with `armed`
     /// and under the role's lock, so an event (which holds the role's lock)
     /// reads it exactly. The world's timer is wanted all run long: taking
     /// `armed`'s lock on every event was a second lock per action.
     armed_now: AtomicBool,
-    wake: Condvar,
-    /// Whether a timer thread exists (no lock taken per event without one).
-    timed: bool,
     stop: AtomicBool,
+    outlet: Outlet,
+    role: Mutex<R>,
+    done: Condvar,
+    subs: Mutex<HashMap<Pattern, Subscription>>,
+    token: Mutex<Option<Token>>,
+    /// The timer has something to time (`Role::timer_wanted`); it sleeps on
+    /// `wake` otherwise.
+    armed: Mutex<bool>,
+    wake: Condvar,
 }
 
 thread_local! {

@@ -205,31 +205,65 @@ pub struct Outlet {
     other: Vec<(Key, Publisher)>,
 }
 
-/// Publishers by robot id, stored from the lowest id declared: an agent's one
-/// action key is one slot, whatever its id; the world's sense keys are dense.
+/// Publishers by robot id: an agent's one action key inline (with 10 000
+/// robots a separate list was a cache miss a robot and tick), the world's
+/// sense keys dense from the lowest id declared.
 #[derive(Default)]
-struct ById {
-    first: usize,
-    slots: Vec<Option<Publisher>>,
+enum ById {
+    #[default]
+    Empty,
+    One(usize, Publisher),
+    Dense {
+        first: usize,
+        slots: Vec<Option<Publisher>>,
+    },
 }
 
 impl ById {
     fn insert(&mut self, r: usize, p: Publisher) {
-        if self.slots.is_empty() {
-            self.first = r;
-        } else if r < self.first {
-            self.slots.splice(0..0, (r..self.first).map(|_| None));
-            self.first = r;
+        match std::mem::take(self) {
+            ById::Empty => *self = ById::One(r, p),
+            ById::One(r0, _) if r0 == r => *self = ById::One(r, p),
+            ById::One(r0, p0) => {
+                let first = r0.min(r);
+                let mut slots = Vec::new();
+                slots.resize_with(r0.max(r) - first + 1, || None);
+                slots[r0 - first] = Some(p0);
+                slots[r - first] = Some(p);
+                *self = ById::Dense { first, slots };
+            }
+            ById::Dense { mut first, mut slots } => {
+                if r < first {
+                    slots.splice(0..0, (r..first).map(|_| None));
+                    first = r;
+                }
+                let i = r - first;
+                if slots.len() <= i {
+                    slots.resize_with(i + 1, || None);
+                }
+                slots[i] = Some(p);
+                *self = ById::Dense { first, slots };
+            }
         }
-        let i = r - self.first;
-        if self.slots.len() <= i {
-            self.slots.resize_with(i + 1, || None);
-        }
-        self.slots[i] = Some(p);
     }
 
+    #[inline]
     fn get(&self, r: usize) -> Option<&Publisher> {
-        self.slots.get(r.checked_sub(self.first)?)?.as_ref()
+        match self {
+            ById::One(r0, p) => (*r0 == r).then_some(p),
+            ById::Dense { first, slots } => slots.get(r.checked_sub(*first)?)?.as_ref(),
+            ById::Empty => None,
+        }
+    }
+
+    /// Ids it has room for (test: an agent's one key is one slot).
+    #[cfg(test)]
+    fn span(&self) -> (usize, usize) {
+        match self {
+            ById::Empty => (0, 0),
+            ById::One(r, _) => (*r, 1),
+            ById::Dense { first, slots } => (*first, slots.len()),
+        }
     }
 }
 
@@ -328,10 +362,16 @@ mod tests {
         assert_eq!(ways, ["declared", "one-off", "one-off", "declared", "declared", "one-off"]);
         // An agent's one action key takes one slot, whatever its id; ids below the first come in front.
         let o = Outlet::new(Arc::new(Log::default()), [Key::Act(RobotId(9999))]).unwrap();
-        assert_eq!(o.act.slots.len(), 1);
+        assert_eq!(o.act.span(), (9999, 1));
         let o = Outlet::new(Arc::new(Log::default()), [Key::Sense(RobotId(7)), Key::Sense(RobotId(4))]).unwrap();
-        assert_eq!((o.sense.first, o.sense.slots.len()), (4, 4));
+        assert_eq!(o.sense.span(), (4, 4));
         assert!(o.declared(Key::Sense(RobotId(4))).is_some() && o.declared(Key::Sense(RobotId(7))).is_some());
         assert!(o.declared(Key::Sense(RobotId(5))).is_none() && o.declared(Key::Sense(RobotId(3))).is_none());
+        // One, then dense below and above it.
+        let keys = [7, 4, 9, 2].map(|r| Key::Sense(RobotId(r)));
+        let o = Outlet::new(Arc::new(Log::default()), keys).unwrap();
+        assert_eq!(o.sense.span(), (2, 8));
+        assert!(keys.iter().all(|k| o.declared(*k).is_some()));
+        assert!([1, 3, 5, 8, 10].iter().all(|r| o.declared(Key::Sense(RobotId(*r))).is_none()));
     }
 }

@@ -124,30 +124,25 @@ pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
 /// together (at 10 000 robots each line of it is a cache miss a step), the
 /// random generator, which a step seldom touches, last.
 #[repr(C)]
+// Laid out in the order a step reads it (`repr(C)`): with 10 000 robots every
+// line of an agent a step touches is a cache miss, and the compiler's order
+// (by alignment) spread the step's fields over more lines than they fill.
+#[repr(C)]
 pub struct Agent {
+    /// The setup was refused: the agent does nothing more.
+    fault: Option<SetupError>,
+    /// The epoch of the run this agent steps in (see `SensorSample::epoch`).
+    epoch: u32,
     id: RobotId,
     listening_all: bool,
     finished: bool,
-    /// Leaves evaluated in the last tick of the tree.
-    leaf_calls: u32,
     /// Boxed: taken out and put back every step (a pointer, not the whole setup).
     setup: Option<Box<AgentSetup>>,
     /// The sample waiting for its radio messages, and since when (set by the
     /// timer). Boxed: most ticks have none, and the agent's state stays smaller.
     pending: Option<Box<(SensorSample, Option<Instant>)>>,
     last_done: Option<u64>,
-    /// The knowledge version whose tree was sent last.
-    tree_sent: Option<u64>,
-    /// The setup was refused: the agent does nothing more.
-    fault: Option<SetupError>,
     inbox: Vec<Radio>,
-    inbox_bytes: usize,
-    outgoing: Vec<RadioBody>,
-    /// The radio cells listened to now (sorted), and whether every radio
-    /// message still is (until the first tick).
-    cells: Vec<Cell>,
-    /// The cells wanted this tick (kept between ticks: no allocation per step).
-    want: Vec<Cell>,
     /// Where `cells` was computed, and how far from there they stay the
     /// same (`CellGrid::cells_near_with_slack`): a robot within that distance
     /// (one standing, turning, or crossing the middle of a cell) keeps its
@@ -155,14 +150,24 @@ pub struct Agent {
     cells_at: Option<(f64, f64)>,
     cells_slack: f64,
     buffer: Buffer,
+    outgoing: Vec<RadioBody>,
+    /// The knowledge version whose tree was sent last.
+    tree_sent: Option<u64>,
+    /// Leaves evaluated in the last tick of the tree.
+    leaf_calls: u32,
+    kn: Option<Knowledge>,
     bb: Blackboard,
     /// Sent again only when it changed.
     report: Tracked,
-    kn: Option<Knowledge>,
-    /// The epoch of the run this agent steps in (see `SensorSample::epoch`).
-    epoch: u32,
     /// Whom it believes (`model.trust`; empty under `none`).
     trust: Trust,
+    // Rarely touched by a step from here on.
+    inbox_bytes: usize,
+    /// The radio cells listened to now (sorted), and whether every radio
+    /// message still is (until the first tick).
+    cells: Vec<Cell>,
+    /// The cells wanted this tick (kept between ticks: no allocation per step).
+    want: Vec<Cell>,
     rng: ChaCha8Rng,
 }
 
