@@ -623,8 +623,7 @@ impl Agent {
             return;
         };
         self.report.set_known(kn.known_colours());
-        self.report.set(self.buffer.len() as u64, |c| &mut c.buffer_messages);
-        self.report.set(self.buffer.bytes() as u64, |c| &mut c.buffer_bytes);
+        self.report.set_buffer(self.buffer.len() as u64, self.buffer.bytes() as u64);
         let bb = &self.bb;
         let state = if bb.query.is_some() {
             RobotState::Querying
