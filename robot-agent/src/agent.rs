@@ -124,10 +124,6 @@ pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
 /// together (at 10 000 robots each line of it is a cache miss a step), the
 /// random generator, which a step seldom touches, last.
 #[repr(C)]
-// Laid out in the order a step reads it (`repr(C)`): with 10 000 robots every
-// line of an agent a step touches is a cache miss, and the compiler's order
-// (by alignment) spread the step's fields over more lines than they fill.
-#[repr(C)]
 pub struct Agent {
     /// The setup was refused: the agent does nothing more.
     fault: Option<SetupError>,
