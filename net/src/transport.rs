@@ -225,12 +225,8 @@ impl ById {
             ById::Empty => *self = ById::One(r, p),
             ById::One(r0, _) if r0 == r => *self = ById::One(r, p),
             ById::One(r0, p0) => {
-                let first = r0.min(r);
-                let mut slots = Vec::new();
-                slots.resize_with(r0.max(r) - first + 1, || None);
-                slots[r0 - first] = Some(p0);
-                slots[r - first] = Some(p);
-                *self = ById::Dense { first, slots };
+                *self = ById::Dense { first: r0, slots: vec![Some(p0)] };
+                self.insert(r, p);
             }
             ById::Dense { mut first, mut slots } => {
                 if r < first {
