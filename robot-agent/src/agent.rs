@@ -31,13 +31,9 @@ use std::time::{Duration, Instant};
 
 /// Angle in (-pi, pi].
 pub(crate) fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    // `rem_euclid` without its `fmod` where that is `a` itself (|a| < TAU):
-    // the call was 1% of a robot-step.
-    let r = if a.abs() < t { a } else { a % t };
-    let a = if r < 0.0 { r + t } else { r };
+    let a = ikt_wire::angle::rem_euclid_tau(a);
     if a > std::f64::consts::PI {
-        a - t
+        a - std::f64::consts::TAU
     } else {
         a
     }

@@ -1,7 +1,8 @@
 //! The IKT-BT wire: identifiers, key expressions, radio cells, message
-//! types, the counters, the model choices and the codec. What the world and
-//! the robots say to each other, and nothing else: no behavior trees, no
-//! network, no physics or agent logic.
+//! types, the counters, the model choices, the codec, and the remainder of a
+//! turn that both sides take of a heading. What the world and the robots say
+//! to each other, and nothing else: no behavior trees, no network, no
+//! physics or agent logic.
 
 //!
 //! ```
@@ -22,6 +23,7 @@
 
 #![warn(missing_docs)]
 
+pub mod angle;
 pub mod cells;
 pub mod codec;
 pub mod counters;

@@ -6,6 +6,7 @@
 use crate::grid::Grid;
 use crate::scenario::{Obstacle, Scenario};
 use ikt_net::parallel::Pool;
+use ikt_wire::angle::{rem_euclid_tau, rem_tau};
 use ikt_wire::msg::{Motion, SeenTarget, Zone, COLLISION_SENSORS};
 use ikt_wire::Colour;
 use rand::Rng;
@@ -124,28 +125,6 @@ pub struct Physics {
     target_grid: Grid,
     /// Targets delivered per colour.
     pub delivered: [u32; 4],
-}
-
-/// `a % TAU`, without the library's `fmod` where it is `a` itself (|a| <
-/// TAU, nearly every angle here): the call was 1% of a robot-step.
-#[inline(always)]
-fn rem_tau(a: f64) -> f64 {
-    if a.abs() < TAU {
-        a
-    } else {
-        a % TAU
-    }
-}
-
-/// `a.rem_euclid(TAU)`, bit for bit, by `rem_tau`.
-#[inline(always)]
-fn rem_euclid_tau(a: f64) -> f64 {
-    let r = rem_tau(a);
-    if r < 0.0 {
-        r + TAU
-    } else {
-        r
-    }
 }
 
 /// Angle in (-pi, pi].
@@ -567,30 +546,6 @@ pub fn rect_gap(o: &Obstacle, x: f64, y: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    /// The angle shortcuts against the library's `%` and `rem_euclid`, bit for bit.
-    fn same_as_fmod(a: f64) -> Result<(), proptest::test_runner::TestCaseError> {
-        proptest::prop_assert_eq!(super::rem_tau(a).to_bits(), (a % TAU).to_bits(), "{}", a);
-        proptest::prop_assert_eq!(super::rem_euclid_tau(a).to_bits(), a.rem_euclid(TAU).to_bits(), "{}", a);
-        Ok(())
-    }
-
-    #[test]
-    fn angle_shortcuts_are_fmod_at_the_edges() {
-        for a in [0.0, -0.0, PI, -PI, TAU, -TAU, 2.0 * TAU, f64::INFINITY, f64::NAN, f64::MIN_POSITIVE] {
-            for a in [a, -a, f64::from_bits(a.to_bits().wrapping_sub(1)), f64::from_bits(a.to_bits() + 1)] {
-                same_as_fmod(a).unwrap();
-            }
-        }
-    }
-
-    proptest::proptest! {
-        #[test]
-        fn angle_shortcuts_are_fmod(a in -40.0..40.0f64, b in proptest::num::f64::ANY) {
-            same_as_fmod(a)?;
-            same_as_fmod(b)?;
-        }
-    }
-
     proptest::proptest! {
         /// The shortcut never skips a point that `hypot` puts within the bound.
         #[test]
