@@ -8,6 +8,7 @@
 
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Barrier, Mutex};
 use std::time::{Duration, Instant};
 
 /// What was measured.
@@ -23,6 +24,10 @@ pub struct Machine {
     /// Every core against one on a job with no serial part, each core on its
     /// own share of 20 MiB (the working set of 10 000 robots); none on one core.
     pub private_speedup: Option<Spread>,
+    /// As `private_speedup`, but each sweep takes the share another core
+    /// swept last, as a robot's lines are read on one core after the other
+    /// wrote them (a sample, an action); none on one core.
+    pub handoff_speedup: Option<Spread>,
 }
 
 /// A ratio over alternated pairs.
@@ -54,17 +59,24 @@ impl std::fmt::Display for Spread {
     }
 }
 
-/// Measure all three (a few seconds).
+/// Measure all four (a few seconds).
 pub fn measure() -> Machine {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     if cores < 2 {
-        return Machine { cores, line_one_way_ns: None, compute_speedup: None, private_speedup: None };
+        return Machine {
+            cores,
+            line_one_way_ns: None,
+            compute_speedup: None,
+            private_speedup: None,
+            handoff_speedup: None,
+        };
     }
     Machine {
         cores,
         line_one_way_ns: line_one_way_ns(200_000, Duration::from_secs(3)),
         compute_speedup: compute_speedup(cores, 21),
         private_speedup: private_speedup(cores, 21),
+        handoff_speedup: handoff_speedup(cores, 21),
     }
 }
 
@@ -199,6 +211,39 @@ pub fn private_speedup(threads: usize, pairs: usize) -> Option<Spread> {
     })
 }
 
+/// `private_speedup` with every share handed on: in sweep k thread t sweeps
+/// share (t + k) mod threads, all threads waiting for each other between
+/// sweeps, so each line was last written on another core. One thread
+/// sweeps the same shares in turn.
+pub fn handoff_speedup(threads: usize, pairs: usize) -> Option<Spread> {
+    let share = RECORDS.div_ceil(threads) * WORDS;
+    let parts: Vec<Mutex<Vec<u64>>> = (0..threads).map(|_| Mutex::new(vec![1u64; share])).collect();
+    let sweep_part = |p: &Mutex<Vec<u64>>| {
+        let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+        std::hint::black_box(sweep(&mut p));
+    };
+    let between = Barrier::new(threads);
+    alternated(pairs, |threaded| {
+        if threaded {
+            std::thread::scope(|s| {
+                for t in 0..threads {
+                    let (parts, between) = (&parts, &between);
+                    s.spawn(move || {
+                        for k in 0..SWEEPS {
+                            sweep_part(&parts[(t + k) % threads]);
+                            between.wait();
+                        }
+                    });
+                }
+            });
+        } else {
+            for _ in 0..SWEEPS {
+                parts.iter().for_each(sweep_part);
+            }
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +264,14 @@ mod tests {
             assert!(ns > 0.0 && ns.is_finite(), "{ns}");
         }
         assert!(t0.elapsed() < Duration::from_secs(10));
+    }
+
+    #[test]
+    fn a_handed_on_sweep_gives_a_ratio_on_any_core_count() {
+        for threads in [1, 2, 3] {
+            let s = handoff_speedup(threads, 1).expect("a finite ratio");
+            assert!(s.median > 0.0 && s.pairs == 1, "{threads} threads: {s}");
+        }
     }
 
     #[test]

@@ -194,11 +194,12 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) ->
     let m = machine::measure();
     let cores = m.cores;
     println!("ikt bench --scale: {cores} cores; this machine's own limits first (launch/src/machine.rs)");
-    match (&m.line_one_way_ns, &m.compute_speedup, &m.private_speedup) {
-        (Some(ns), Some(c), Some(p)) => {
+    match (&m.line_one_way_ns, &m.compute_speedup, &m.private_speedup, &m.handoff_speedup) {
+        (Some(ns), Some(c), Some(p), Some(h)) => {
             println!("  a cache line from one core to another: {ns:.0} ns");
             println!("  {cores} threads / 1, no serial part, nothing shared: arithmetic {c}");
             println!("  {cores} threads / 1, no serial part, nothing shared: sweeping 20 MiB {p}");
+            println!("  {cores} threads / 1, no serial part, each share to another core every sweep: {h}");
         }
         _ => println!("  one core: no thread figures"),
     }
