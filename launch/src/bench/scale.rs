@@ -162,11 +162,11 @@ fn proc_ticks(n: u32) -> u64 {
 /// this run: 2 threads / 1 at the largest size against 0.95 × the machine's
 /// own ceiling (arithmetic with no serial part), and robot-steps/s at the
 /// largest size against 0.6 × those at the smallest.
-fn print_fast_goals(one: &[FastPoint], many: &[FastPoint], ceiling: Option<&machine::Spread>) {
+fn print_fast_goals(one: &[FastPoint], many: &[FastPoint], m: &machine::Machine) {
     let (Some(small), Some(large)) = (one.first(), one.last()) else { return };
     let verdict = |ok: bool| if ok { "met" } else { "not met" };
     println!("goals, against this run's own ceilings:");
-    if let (Some(q), Some(c)) = (many.iter().find(|q| q.robots == large.robots), ceiling) {
+    if let (Some(q), Some(c)) = (many.iter().find(|q| q.robots == large.robots), &m.compute_speedup) {
         let speedup = q.ticks_per_second / large.ticks_per_second;
         let goal = 0.95 * c.median;
         println!(
@@ -175,6 +175,17 @@ fn print_fast_goals(one: &[FastPoint], many: &[FastPoint], ceiling: Option<&mach
             c.median,
             verdict(speedup >= goal)
         );
+        // The run is bound by memory: where it stands between the two
+        // memory ceilings says more than arithmetic's ceiling does.
+        if let (Some(p), Some(h)) = (&m.private_speedup, &m.handoff_speedup) {
+            println!(
+                "    of the memory ceilings: {:.2} x the private sweep's {:.2}, {:.2} x the handed-on sweep's {:.2}",
+                speedup / p.median,
+                p.median,
+                speedup / h.median,
+                h.median
+            );
+        }
     }
     let rel = large.robot_steps_per_second / small.robot_steps_per_second;
     println!(
@@ -269,7 +280,7 @@ pub fn run(exe: &Path, out: &Path, fast: &[u32], procs: &[u32], pairs: usize) ->
         fpn.extend(q);
     }
     write_csv(&out.join("fast.csv"), &fp.iter().chain(&fpn).cloned().collect::<Vec<_>>())?;
-    print_fast_goals(&fp, &fpn, m.compute_speedup.as_ref());
+    print_fast_goals(&fp, &fpn, &m);
     let mut pp: Vec<ProcPoint> = Vec::new();
     if !procs.is_empty() {
         println!("robot processes over zenoh against a bare zenoh lockstep with as many processes (alternated)");
