@@ -186,29 +186,11 @@ fn sweep(recs: &mut [u64]) -> u64 {
     h
 }
 
-/// `threads` threads each sweeping their own contiguous share, against one
-/// thread sweeping all, alternated `pairs` times (four sweeps a side: short
-/// enough that the VM's swings in speed, which last seconds, seldom split a pair).
+/// `threads` threads each sweeping their own share, against one thread
+/// sweeping all, alternated `pairs` times (four sweeps a side: short enough
+/// that the VM's swings in speed, which last seconds, seldom split a pair).
 pub fn private_speedup(threads: usize, pairs: usize) -> Option<Spread> {
-    let mut data = vec![1u64; RECORDS * WORDS];
-    let share = RECORDS.div_ceil(threads) * WORDS;
-    alternated(pairs, |threaded| {
-        if threaded {
-            std::thread::scope(|s| {
-                for part in data.chunks_mut(share) {
-                    s.spawn(move || {
-                        for _ in 0..SWEEPS {
-                            std::hint::black_box(sweep(part));
-                        }
-                    });
-                }
-            });
-        } else {
-            for _ in 0..SWEEPS {
-                std::hint::black_box(sweep(&mut data));
-            }
-        }
-    })
+    sweep_speedup(threads, pairs, false)
 }
 
 /// `private_speedup` with every share handed on: in sweep k thread t sweeps
@@ -216,6 +198,13 @@ pub fn private_speedup(threads: usize, pairs: usize) -> Option<Spread> {
 /// sweeps, so each line was last written on another core. One thread
 /// sweeps the same shares in turn.
 pub fn handoff_speedup(threads: usize, pairs: usize) -> Option<Spread> {
+    sweep_speedup(threads, pairs, true)
+}
+
+/// The two sweeps' measurement: 20 MiB in `threads` shares, each thread
+/// sweeping one (`hand_on`: the next one every sweep), against one thread
+/// sweeping them all in turn.
+fn sweep_speedup(threads: usize, pairs: usize, hand_on: bool) -> Option<Spread> {
     let share = RECORDS.div_ceil(threads) * WORDS;
     let parts: Vec<Mutex<Vec<u64>>> = (0..threads).map(|_| Mutex::new(vec![1u64; share])).collect();
     let sweep_part = |p: &Mutex<Vec<u64>>| {
@@ -230,8 +219,12 @@ pub fn handoff_speedup(threads: usize, pairs: usize) -> Option<Spread> {
                     let (parts, between) = (&parts, &between);
                     s.spawn(move || {
                         for k in 0..SWEEPS {
-                            sweep_part(&parts[(t + k) % threads]);
-                            between.wait();
+                            if hand_on {
+                                sweep_part(&parts[(t + k) % threads]);
+                                between.wait();
+                            } else {
+                                sweep_part(&parts[t]);
+                            }
                         }
                     });
                 }
