@@ -15,6 +15,7 @@ else
   cargo build --release -p ikt-launch -q
   ikt=target/release/ikt
 fi
+[ -x "$ikt" ] || { echo "cache-misses: $ikt is not an executable ikt" >&2; exit 2; }
 robots=10000
 l3=/sys/devices/system/cpu/cpu0/cache/index3
 own=""
@@ -42,10 +43,16 @@ count() {
   pids=()
   for ticks in 40 80; do
     valgrind --tool=cachegrind --cache-sim=yes --LL="$ll" --cachegrind-out-file="$dir/$tag-$ticks.out" \
-      "$ikt" scale-point --robots "$robots" --ticks "$ticks" --threads 1 > /dev/null 2>&1 &
+      "$ikt" scale-point --robots "$robots" --ticks "$ticks" --threads 1 > "$dir/$tag-$ticks.log" 2>&1 &
     pids+=($!)
   done
-  for p in "${pids[@]}"; do wait "$p"; done
+  for i in "${!pids[@]}"; do
+    if ! wait "${pids[$i]}"; then
+      echo "cache-misses: the run under --LL=$ll failed; its last lines:" >&2
+      tail -5 "$dir/$tag-$(( (i + 1) * 40 )).log" >&2
+      exit 1
+    fi
+  done
   pids=()
   python3 - "$dir/$tag-40.out" "$dir/$tag-80.out" "$robots" "$ll" <<'EOF'
 import sys
