@@ -10,11 +10,10 @@
 //! again next tick through its ancestors, so no per-node memory is needed and
 //! rebuilding the live tree after a merge loses nothing.
 
+use ikt_wire::interned::{hash_of, Interner};
 use ikt_wire::types::Colour;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use std::hash::{Hash, Hasher};
-use std::sync::{Arc, Mutex, Weak};
+use std::sync::Arc;
 
 /// Result of ticking a node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -263,45 +262,11 @@ enum Op {
 /// Robots that know the same things tick the same tree: with 10 000 robots in
 /// one process (about a hundred distinct trees) one shared copy of each stays
 /// in cache where 10 000 copies were a few cache misses per robot and tick.
-/// Weak: a tree no robot holds any more is freed, and its entry goes at the
-/// next sweep.
-struct Shared {
-    by_hash: HashMap<u64, Vec<Weak<[FlatNode]>>>,
-    entries: usize,
-    /// Sweep the dead entries when `entries` reaches this.
-    sweep_at: usize,
-}
-
-static SHARED: Mutex<Option<Shared>> = Mutex::new(None);
+static SHARED: Interner<[FlatNode]> = Interner::new();
 
 /// The one shared array equal to `nodes`, made from it if none is alive.
 fn shared(nodes: Vec<FlatNode>) -> Arc<[FlatNode]> {
-    let mut h = std::hash::DefaultHasher::new();
-    nodes.hash(&mut h);
-    let key = h.finish();
-    // A poisoned table still holds valid entries (each is checked before use).
-    let mut guard = SHARED.lock().unwrap_or_else(|e| e.into_inner());
-    let t = guard.get_or_insert_with(|| Shared { by_hash: HashMap::new(), entries: 0, sweep_at: 1024 });
-    let bucket = t.by_hash.entry(key).or_default();
-    let before = bucket.len();
-    bucket.retain(|w| w.strong_count() > 0);
-    let found = bucket.iter().find_map(|w| w.upgrade().filter(|a| **a == nodes[..]));
-    let arc = found.unwrap_or_else(|| {
-        let a: Arc<[FlatNode]> = nodes.into();
-        bucket.push(Arc::downgrade(&a));
-        a
-    });
-    t.entries = t.entries + bucket.len() - before;
-    if t.entries >= t.sweep_at {
-        // Bounded by twice the live trees: each sweep leaves only live ones.
-        t.by_hash.retain(|_, b| {
-            b.retain(|w| w.strong_count() > 0);
-            !b.is_empty()
-        });
-        t.entries = t.by_hash.values().map(Vec::len).sum();
-        t.sweep_at = (2 * t.entries).max(1024);
-    }
-    arc
+    SHARED.share(hash_of(&nodes), nodes)
 }
 
 /// Builds a [`Flat`]'s nodes.
@@ -956,7 +921,7 @@ mod flat_tests {
         }
         // Dead entries are swept: the table holds at most twice the live trees
         // (a few, here and in the tests running beside) or the sweep's floor.
-        let entries = SHARED.lock().unwrap().as_ref().map_or(0, |t| t.entries);
+        let entries = SHARED.entries();
         assert!(entries <= 2048, "{entries} entries for 8 192 trees compiled and dropped");
     }
 

@@ -15,6 +15,7 @@ use ikt_bt::knowledge::{self, Buffer, Item, Knowledge};
 use ikt_net::payload::{Message, Payload};
 use ikt_wire::cells::{Cell, CellGrid};
 use ikt_wire::codec::{decode, encode};
+use ikt_wire::interned::{hash_of, Interner};
 use ikt_wire::keys::{Key, Pattern, RadioKind};
 use ikt_wire::model::{Eavesdrop, QueryMode};
 use ikt_wire::msg::{
@@ -27,6 +28,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Angle in (-pi, pi].
@@ -105,6 +107,20 @@ pub fn knowledge_for(setup: &AgentSetup) -> Result<Knowledge, SetupError> {
         .map_err(|e| refused(format!("the tree with these items: {e:?}")))
 }
 
+/// The setups alive in this process (see [`shared_setup`]).
+static SETUPS: Interner<AgentSetup> = Interner::new();
+
+/// The one copy of this setup that the agents of this process share. Every
+/// step reads it in a dozen places; at 10 000 robots, with one copy each,
+/// those reads were cache misses, and one shared copy stays in cache.
+fn shared_setup(setup: Box<AgentSetup>) -> Arc<AgentSetup> {
+    // Its encoding's hash (it holds floats, which have no `Hash`): equal
+    // setups encode alike (one that could not be encoded goes under key 0,
+    // told apart by equality like any other).
+    let key = postcard::to_allocvec(&*setup).map_or(0, |bytes| hash_of(&bytes));
+    SETUPS.share(key, setup)
+}
+
 /// The per-robot generator: ChaCha8 seeded from (seed, robot id).
 pub fn robot_rng(seed: u64, id: RobotId) -> ChaCha8Rng {
     let mut s = [0u8; 32];
@@ -128,8 +144,9 @@ pub struct Agent {
     id: RobotId,
     listening_all: bool,
     finished: bool,
-    /// Boxed: taken out and put back every step (a pointer, not the whole setup).
-    setup: Option<Box<AgentSetup>>,
+    /// Shared with every agent of this process that has an equal setup (see
+    /// [`shared_setup`]); taken out and put back every step (a pointer).
+    setup: Option<Arc<AgentSetup>>,
     /// The sample waiting for its radio messages, and since when (set by the
     /// timer). Boxed: most ticks have none, and the agent's state stays smaller.
     pending: Option<Box<(SensorSample, Option<Instant>)>>,
@@ -268,7 +285,7 @@ impl Agent {
             }
         }
         self.rng = robot_rng(setup.seed, self.id);
-        self.setup = Some(setup);
+        self.setup = Some(shared_setup(setup));
     }
 
     /// A sensor sample arrived on `world/sense/<id>` (any bytes).
@@ -749,7 +766,7 @@ impl Agent {
                             .refuse_restore(crate::checkpoint::Refused::Bound(format!("its tree: {e}")), sample.tick)
                     }
                 };
-                self.setup = Some(Box::new(s.setup));
+                self.setup = Some(shared_setup(Box::new(s.setup)));
                 self.kn = Some(kn);
                 self.last_done = s.last_done;
                 self.tree_sent = s.tree_sent;
@@ -1073,6 +1090,23 @@ mod tests {
             b.hear(6, red_answer(b.agent.id().0));
         }
         b.step((t % 5 == 1).then_some(RED))
+    }
+
+    #[test]
+    fn robots_with_equal_setups_share_one_and_a_different_one_is_its_own() {
+        let s = setup(RobotType::Ignorant, Modality::Eu, Model::default());
+        let other = AgentSetup { conduct: ikt_wire::trust::Conduct::Liar, ..s.clone() };
+        let (mut a, mut b, mut c) = (Bench::new(1, s.clone()), Bench::new(2, s), Bench::new(3, other));
+        for bench in [&mut a, &mut b, &mut c] {
+            bench.step(None);
+        }
+        let held = |b: &Bench| b.agent.setup.clone().expect("a setup after tick 0");
+        assert!(Arc::ptr_eq(&held(&a), &held(&b)), "equal setups are one copy");
+        assert!(!Arc::ptr_eq(&held(&a), &held(&c)));
+        assert_eq!(held(&c).conduct, ikt_wire::trust::Conduct::Liar);
+        // Stepping on, each keeps its own generator (seeded by its id): shared setup, own runs.
+        let (oa, ob) = (a.step(None), b.step(None));
+        assert_ne!(oa.action.map(|x| x.motion), ob.action.map(|x| x.motion));
     }
 
     #[test]

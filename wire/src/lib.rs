@@ -29,6 +29,7 @@ pub mod codec;
 pub mod counters;
 mod fastpath;
 pub mod hub;
+pub mod interned;
 pub mod keys;
 pub mod model;
 pub mod msg;
