@@ -94,7 +94,8 @@ impl Tracked {
         );
         let send = always || self.changed;
         self.changed = false;
-        send.then_some(self.report)
+        // Lazily: `then_some` would copy the report (and read its lines) every step.
+        send.then(|| self.report)
     }
 }
 
