@@ -8,6 +8,7 @@
 
 use crate::payload::{Message, Payload};
 use crate::transport::{Outlet, RunReceiver, Subscription, Token, Transport, TransportError};
+use crate::warm::Warm;
 use ikt_wire::keys::{Key, Pattern, Presence};
 use rustc_hash::FxHashMap as HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -164,6 +165,11 @@ impl<R: Role> RunReceiver for RunOf<R> {
 
     fn take_run(&self, run: &mut [(Key, Message)]) -> usize {
         self.0.event(|r, t, out| r.on_run(run, t, out))
+    }
+
+    fn warm(&self) -> Option<Warm> {
+        // The driver with its role inline: the lock, the role's state, the outlet.
+        Some(Warm::of(&*self.0))
     }
 }
 

@@ -2,7 +2,8 @@
 //! written against (`transport`: publish, subscribe, presence; `payload`: what a publication carries), the
 //! in-memory bus for fast sweeps (`mem`) and its threads (`parallel`), zenoh (`config`, the one builder
 //! of every session's configuration; `zenoh_transport`) and the TLS access
-//! rules (`tls`); host hubs: the world's side (`hublink`) and the hub's relay (`relay`).
+//! rules (`tls`); host hubs: the world's side (`hublink`) and the hub's relay (`relay`); prefetching the next
+//! receiver's state (`warm`).
 
 //!
 //! ```
@@ -35,4 +36,5 @@ pub mod payload;
 pub mod relay;
 pub mod tls;
 pub mod transport;
+pub mod warm;
 pub mod zenoh_transport;

@@ -38,6 +38,7 @@ use crate::transport::{
     Callback, PayloadCallback, PresenceCallback, Publisher, RunReceiver, Subscription, Token, Traffic, TrafficCounter,
     Transport, TransportError,
 };
+use crate::warm::Warm;
 use ikt_wire::cells::Cell;
 use ikt_wire::keys::{Key, Pattern, Presence};
 use ikt_wire::types::RobotId;
@@ -111,9 +112,9 @@ fn captured<T>(x: T, keep: fn(&mut Captured, T)) -> Option<T> {
 type Run = (Arc<dyn RunReceiver>, Option<Arc<TrafficCounter>>);
 
 enum Change {
-    /// Its id, pattern, callback, receiver of runs (kept for actions only)
-    /// and owner (see `RadioSub`).
-    Subscribe(u64, Pattern, PayloadCallback, Option<Run>, usize),
+    /// Its id, pattern, callback, receiver of runs (kept for actions only),
+    /// owner (see `RadioSub`) and where the receiver's state lies.
+    Subscribe(u64, Pattern, PayloadCallback, Option<Run>, usize, Option<Warm>),
     /// The subscription's id and where it sits (known when it was made:
     /// no index of every subscription to look it up in).
     Unsubscribe(u64, Route),
@@ -148,6 +149,13 @@ struct Subs {
     exact: HashMap<Key, Vec<(u64, PayloadCallback)>>,
     /// Sense and act subscriptions by robot id: the bulk of the traffic, without hashing.
     sense: Vec<Vec<(u64, PayloadCallback)>>,
+    /// Per robot, where the state its samples are handled with lies (its
+    /// driver's), prefetched while the robot before it steps (`deliver`)
+    /// when all of them together overflow the cache (`warm::worth_it`).
+    sense_warm: Vec<Option<Warm>>,
+    /// The bytes `sense_warm` names, and whether that is worth prefetching.
+    warm_bytes: usize,
+    warm_on: bool,
     act: Vec<Vec<(u64, PayloadCallback)>>,
     /// Per robot, the receiver of runs of its actions, if its one
     /// subscriber takes runs (the world): by subscription id.
@@ -204,7 +212,15 @@ impl Route {
 }
 
 impl Subs {
-    fn add(&mut self, id: u64, pattern: Pattern, cb: PayloadCallback, run: Option<Run>, owner: usize) {
+    fn add(
+        &mut self,
+        id: u64,
+        pattern: Pattern,
+        cb: PayloadCallback,
+        run: Option<Run>,
+        owner: usize,
+        warm: Option<Warm>,
+    ) {
         if let (Pattern::Exact(Key::Act(r)), Some(run)) = (pattern, run) {
             let r = r.0 as usize;
             if self.act_run.len() <= r {
@@ -221,7 +237,15 @@ impl Subs {
             _ => cb,
         };
         match Route::of(pattern) {
-            Route::Sense(r) => slot(&mut self.sense, r).push((id, cb)),
+            Route::Sense(r) => {
+                slot(&mut self.sense, r).push((id, cb));
+                if let Some(w) = warm {
+                    if self.sense_warm.len() <= r {
+                        self.sense_warm.resize(r + 1, None);
+                    }
+                    self.set_warm(r, Some(w));
+                }
+            }
             Route::Act(r) => {
                 slot(&mut self.act, r).push((id, cb));
                 self.refresh_solo(r);
@@ -232,6 +256,13 @@ impl Subs {
             Route::AllHubUp => self.all_hub_up.push((id, cb)),
             Route::Watch | Route::WatchOne(_) => {} // not of a pattern
         }
+    }
+
+    /// Robot `r`'s entry of `sense_warm` (which exists), and the total.
+    fn set_warm(&mut self, r: usize, w: Option<Warm>) {
+        let old = std::mem::replace(&mut self.sense_warm[r], w);
+        self.warm_bytes = self.warm_bytes - old.map_or(0, Warm::len) + w.map_or(0, Warm::len);
+        self.warm_on = crate::warm::worth_it(self.warm_bytes);
     }
 
     /// Robot `r`'s entry of `act_solo`, after a change to its subscribers.
@@ -256,7 +287,13 @@ impl Subs {
         let take = |v: &mut Vec<(u64, PayloadCallback)>| v.iter().position(|x| x.0 == id).map(|i| v.remove(i).1);
         let take_radio = |v: &mut Vec<RadioSub>| v.iter().position(|x| x.0 == id).map(|i| v.remove(i).2);
         match route {
-            Route::Sense(r) => self.sense.get_mut(r).and_then(take),
+            Route::Sense(r) => {
+                let cb = self.sense.get_mut(r).and_then(take);
+                if self.sense.get(r).is_some_and(Vec::is_empty) && r < self.sense_warm.len() {
+                    self.set_warm(r, None);
+                }
+                cb
+            }
             Route::Act(r) => {
                 let cb = self.act.get_mut(r).and_then(take);
                 if let Some(slot) = self.act_run.get_mut(r) {
@@ -314,7 +351,16 @@ impl Subs {
         let call = |v: &[(u64, PayloadCallback)]| v.iter().for_each(|(_, cb)| cb(k, p));
         match k {
             Key::Radio { .. } => self.radio_subs(k).for_each(|(_, _, cb)| cb(k, p)),
-            Key::Sense(r) => self.sense.get(r.0 as usize).into_iter().for_each(|v| call(v)),
+            Key::Sense(r) => {
+                // Samples go out in robot order: the next robot's state is
+                // on its way while this one steps.
+                if self.warm_on {
+                    if let Some(w) = self.sense_warm.get(r.0 as usize + 1).copied().flatten() {
+                        w.prefetch();
+                    }
+                }
+                self.sense.get(r.0 as usize).into_iter().for_each(|v| call(v))
+            }
             Key::Act(r) => self.act.get(r.0 as usize).into_iter().for_each(|v| call(v)),
             Key::HubUp(_) => {
                 call(&self.all_hub_up);
@@ -462,7 +508,7 @@ impl MemBus {
         let mut removed = self.removed.lock().unwrap_or_else(|e| e.into_inner());
         for c in changes {
             match c {
-                Change::Subscribe(id, p, cb, run, owner) => subs.add(id, p, cb, run, owner),
+                Change::Subscribe(id, p, cb, run, owner, warm) => subs.add(id, p, cb, run, owner, warm),
                 Change::Unsubscribe(id, route) => {
                     if let Some(cb) = subs.remove(id, route) {
                         if self.pool.threads() > 1 && removed.len() < MAX_REMOVED {
@@ -750,12 +796,13 @@ impl MemTransport {
         };
         let id = self.bus.next_id();
         let owner = run.as_ref().map_or(NO_RUN, |r| r.id());
+        let warm = run.as_ref().and_then(|r| r.warm());
         // Only a robot's actions come in runs (`Subs::run_of`): any other
         // receiver of runs is let go of here, on the subscriber's thread, not
         // by the table on the driving one (a cold line of the subscriber's
         // per radio-cell subscription at 10 000 robots).
         let run = run.filter(|_| matches!(pattern, Pattern::Exact(Key::Act(_)))).map(|r| (r, self.traffic.clone()));
-        self.bus.change(Change::Subscribe(id, pattern, cb, run, owner));
+        self.bus.change(Change::Subscribe(id, pattern, cb, run, owner, warm));
         Subscription(Box::new(Unsub { bus: self.bus.clone(), id, route: Route::of(pattern) }))
     }
 }
@@ -1142,6 +1189,52 @@ mod tests {
         assert_eq!(n.load(Ordering::SeqCst), 2, "moved from a to b");
         assert_eq!(bus.subs.read().unwrap().cells.len(), 1, "the dropped subscription's cell is gone from the table");
         assert_eq!(Arc::strong_count(&n), 2, "and its callback is dropped (one thread: at once)");
+    }
+
+    /// A sample's receiver that says where its state lies is prefetched
+    /// while the robot before it steps: the table keeps where, counts it,
+    /// and forgets it with the last subscription; delivery is as before.
+    #[test]
+    fn sense_receivers_state_is_kept_for_prefetching_and_forgotten_when_unsubscribed() {
+        struct Stateful(Box<[u8; 2048]>);
+        impl RunReceiver for Stateful {
+            fn id(&self) -> usize {
+                self.0.as_ptr() as usize
+            }
+            fn take_run(&self, _: &mut [(Key, Message)]) -> usize {
+                0
+            }
+            fn warm(&self) -> Option<Warm> {
+                Some(Warm::of(&*self.0))
+            }
+        }
+        let bus = MemBus::new();
+        let t = MemTransport::new(&bus);
+        let heard = Arc::new(AtomicUsize::new(0));
+        let subs: Vec<_> = (0..3u16)
+            .map(|r| {
+                let h = heard.clone();
+                let cb: PayloadCallback = Box::new(move |_, _| {
+                    h.fetch_add(1, Ordering::SeqCst);
+                });
+                t.subscribe_run(Pattern::Exact(Key::Sense(RobotId(r))), cb, Arc::new(Stateful(Box::new([0; 2048]))))
+                    .unwrap()
+            })
+            .collect();
+        for r in 0..3 {
+            t.publish(Key::Sense(RobotId(r)), vec![1]);
+        }
+        assert_eq!(heard.load(Ordering::SeqCst), 3);
+        {
+            let table = bus.read();
+            assert_eq!(table.sense_warm.iter().flatten().count(), 3);
+            assert_eq!(table.warm_bytes, 3 * 2048);
+            assert!(!table.warm_on, "three robots fit in any cache");
+        }
+        drop(subs);
+        t.publish(Key::Sense(RobotId(1)), vec![1]); // the unsubscriptions take effect
+        let table = bus.read();
+        assert_eq!((table.sense_warm.iter().flatten().count(), table.warm_bytes), (0, 0));
     }
 
     /// A run of radio is one event, on one thread and on a pool alike: each

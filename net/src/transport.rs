@@ -26,6 +26,11 @@ pub trait RunReceiver: Send + Sync {
     /// A handled message may be taken out (left as `Message::default()`), so
     /// that the receiver keeps it without a copy.
     fn take_run(&self, run: &mut [(Key, Message)]) -> usize;
+    /// Where the state its messages are handled with lies, for a transport
+    /// that knows which receiver comes next to prefetch (see [`crate::warm`]).
+    fn warm(&self) -> Option<crate::warm::Warm> {
+        None
+    }
 }
 /// Called when a presence token appears (`true`) or goes (`false`).
 pub type PresenceCallback = Box<dyn Fn(Presence, bool) + Send + Sync>;

@@ -94,8 +94,13 @@ impl Tracked {
         );
         let send = always || self.changed;
         self.changed = false;
-        // Lazily: `then_some` would copy the report (and read its lines) every step.
-        send.then(|| self.report)
+        // Not `send.then_some(self.report)`: that copies the report (and
+        // reads its cold lines) every step, sent or not.
+        if send {
+            Some(self.report)
+        } else {
+            None
+        }
     }
 }
 
