@@ -30,13 +30,8 @@ impl Warm {
     }
 
     /// How many bytes it names.
-    pub fn len(self) -> usize {
+    pub(crate) fn len(self) -> usize {
         self.len
-    }
-
-    /// Whether it names nothing.
-    pub fn is_empty(self) -> bool {
-        self.len == 0
     }
 
     /// Ask for every line of it, without waiting for any.
