@@ -373,6 +373,75 @@ pub struct ProcStats {
     pub mean_rss_kib: u64,
     /// CPU time (user + system) of all children, the world-server included, s.
     pub cpu_seconds_all: f64,
+    /// CPU seconds a second that the robot processes took together while the
+    /// ticks ran, their start-up (a zenoh session each) and their exit left
+    /// out. None where `/proc` cannot say, or where a robot process was started again.
+    pub robots_cpu_per_second: Option<f64>,
+}
+
+/// CPU time (user + system) a process has had so far, all its threads, the
+/// ended ones too, s: `/proc/<pid>/stat`, in clock ticks (a hundredth of a
+/// second: summed over many processes and a run of seconds, well under 1%).
+pub fn cpu_seconds_of(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    cpu_seconds_in_stat(&s)
+}
+
+/// utime + stime of a `/proc/<pid>/stat` line, s. The name in it (field 2,
+/// in parentheses) may hold spaces and parentheses: fields are counted after its last `)`.
+fn cpu_seconds_in_stat(stat: &str) -> Option<f64> {
+    let mut after = stat.get(stat.rfind(')')? + 1..)?.split_whitespace();
+    // Fields 14 and 15 of the line; the first after the name is field 3.
+    let utime: u64 = after.nth(11)?.parse().ok()?;
+    let stime: u64 = after.next()?.parse().ok()?;
+    // SAFETY: sysconf only reads a constant of the system.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (hz > 0).then(|| (utime + stime) as f64 / hz as f64)
+}
+
+/// The CPU time of all these processes so far; None unless every one can say.
+pub fn cpu_seconds_of_all(pids: &[u32]) -> Option<f64> {
+    pids.iter().map(|&p| cpu_seconds_of(p)).sum()
+}
+
+/// Samples of the robot processes' summed CPU time while the ticks run:
+/// the first, and the last two (the last may already hold a robot's exit).
+#[derive(Debug)]
+struct CpuWindow {
+    pids: Vec<u32>,
+    first: (Instant, f64),
+    before_last: Option<(Instant, f64)>,
+    last: (Instant, f64),
+}
+
+impl CpuWindow {
+    /// Take a sample of `pids`; false once no more can be taken: one could
+    /// not be read (a robot has ended: the window ends at the samples before),
+    /// or they are not the first sample's processes (one was started again,
+    /// which the caller sees in its counts of restarts).
+    fn sample(window: &mut Option<CpuWindow>, pids: Vec<u32>) -> bool {
+        let Some(cpu) = cpu_seconds_of_all(&pids) else { return false };
+        let now = (Instant::now(), cpu);
+        match window {
+            None => {
+                *window = Some(CpuWindow { pids, first: now, before_last: None, last: now });
+                true
+            }
+            Some(w) if w.pids == pids => {
+                w.before_last = Some(w.last);
+                w.last = now;
+                true
+            }
+            Some(_) => false,
+        }
+    }
+
+    /// CPU seconds a second from the first sample to the one before the last.
+    fn per_second(&self) -> Option<f64> {
+        let (t1, c1) = self.before_last?;
+        let secs = (t1 - self.first.0).as_secs_f64();
+        (secs > 0.0).then(|| (c1 - self.first.1) / secs)
+    }
 }
 
 fn rss_kib(pid: u32) -> Option<u64> {
@@ -423,6 +492,9 @@ pub struct Running {
     /// Times each robot process was started again, and the world's.
     respawns: Vec<u32>,
     restarts: u32,
+    /// The robots' CPU while the ticks run, and whether it takes no more samples.
+    cpu_window: Option<CpuWindow>,
+    cpu_closed: bool,
 }
 
 /// Start the world-server (and wait for its READY line), the host hubs if
@@ -543,6 +615,8 @@ pub fn spawn_run(args: &RunArgs, exe: &Path, sc: &Scenario, pb: &ProgressBar) ->
         robot_ep,
         respawns,
         restarts: 0,
+        cpu_window: None,
+        cpu_closed: false,
     })
 }
 
@@ -589,6 +663,14 @@ pub fn watch(
         if polls.is_multiple_of(10) {
             for (i, p) in r.group.procs.iter().enumerate().skip(r.first_robot) {
                 r.max_rss[i] = r.max_rss[i].max(rss_kib(p.pid()).unwrap_or(0));
+            }
+            // From tick 1 (every robot past its start-up) until the world's
+            // progress says the last tick (the line may be 250 ms old: the
+            // window ends a sample earlier, before any robot's exit).
+            let tick = r.progress.tick.load(Ordering::Relaxed);
+            if !r.cpu_closed && tick >= 1 && tick < sc.ticks {
+                let pids = r.group.procs[r.first_robot..].iter().map(Proc::pid).collect();
+                r.cpu_closed = !CpuWindow::sample(&mut r.cpu_window, pids);
             }
         }
         polls += 1;
@@ -721,6 +803,11 @@ pub fn collect(
         max_rss_kib: r.max_rss[r.first_robot..].iter().copied().max().unwrap_or(0),
         mean_rss_kib: r.max_rss[r.first_robot..].iter().sum::<u64>() / robots.max(1) as u64,
         cpu_seconds_all: children_cpu_seconds() - cpu_before,
+        robots_cpu_per_second: if r.restarts > 0 || r.respawns.iter().any(|&k| k > 0) {
+            None
+        } else {
+            r.cpu_window.as_ref().and_then(CpuWindow::per_second)
+        },
     };
     Ok((serde_json::from_str(&text).map_err(|e| e.to_string())?, stats))
 }
@@ -824,4 +911,59 @@ pub fn print_summary(s: &Summary, layout: &str, out: &Path, wall: f64) {
         s.world.messages_per_tick, s.world.cpu_ms_per_tick
     );
     println!("  results           {}/", out.display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stat_line_gives_user_and_system_time_whatever_the_name() {
+        // SAFETY: sysconf only reads a constant of the system.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+        // Fields 14 and 15 (utime, stime) are 250 and 50; the name holds a space and a ")".
+        let line = "4242 (ikt (a) b) S 1 4242 4242 0 -1 4194560 100 0 0 0 250 50 0 0 20 0 9 0 100 1000 200";
+        assert_eq!(cpu_seconds_in_stat(line), Some(300.0 / hz));
+        assert_eq!(cpu_seconds_in_stat("4242 (short) S 1 2"), None, "too few fields");
+        assert_eq!(cpu_seconds_in_stat("no name at all"), None);
+        assert_eq!(cpu_seconds_in_stat(""), None);
+    }
+
+    #[test]
+    fn a_process_cpu_time_is_read_and_every_pid_must_answer() {
+        let me = std::process::id();
+        let t0 = cpu_seconds_of(me).expect("this process's stat");
+        // Spin until it counts 50 ms more (however busy the machine), for at most 20 s.
+        let until = Instant::now() + Duration::from_secs(20);
+        let mut x = 0u64;
+        while cpu_seconds_of(me).expect("again") < t0 + 0.05 && Instant::now() < until {
+            for _ in 0..100_000 {
+                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+            }
+        }
+        assert!(cpu_seconds_of(me).expect("again") >= t0 + 0.05, "spinning counted");
+        // A pid that is not there (the kernel's limit is below u32::MAX) makes the sum unknown.
+        assert_eq!(cpu_seconds_of_all(&[me, u32::MAX]), None);
+        assert!(cpu_seconds_of_all(&[me, me]).is_some());
+    }
+
+    #[test]
+    fn the_cpu_window_runs_from_the_first_sample_to_the_one_before_the_last() {
+        let t = Instant::now();
+        let at = |ms: u64, cpu: f64| (t + Duration::from_millis(ms), cpu);
+        let mut w = CpuWindow { pids: vec![1], first: at(0, 1.0), before_last: None, last: at(0, 1.0) };
+        assert_eq!(w.per_second(), None, "one sample: no window");
+        w.before_last = Some(at(0, 1.0));
+        assert_eq!(w.per_second(), None, "no time between them");
+        w.before_last = Some(at(2000, 4.0));
+        w.last = at(2500, 100.0); // may hold an exit: left out
+        assert!((w.per_second().unwrap() - 1.5).abs() < 1e-9);
+        // Other processes than the first sample's: no more samples.
+        let mut some = Some(w);
+        assert!(!CpuWindow::sample(&mut some, vec![std::process::id()]));
+        let mut none = None;
+        assert!(CpuWindow::sample(&mut none, vec![std::process::id()]));
+        assert!(CpuWindow::sample(&mut none, vec![std::process::id()]));
+        assert!(none.unwrap().before_last.is_some());
+    }
 }

@@ -143,8 +143,11 @@ pub fn echo(a: &EchoArgs) -> i32 {
 pub struct Bare {
     /// Ticks per second.
     pub ticks_per_second: f64,
-    /// CPU time of an echo process per tick, µs (start-up included).
+    /// CPU time of an echo process per tick, µs, from the first sample to the
+    /// last reply (start-up included where `/proc` cannot say: `echo_cpu_in_ticks`).
     pub echo_cpu_us: f64,
+    /// Whether `echo_cpu_us` is of the ticks alone.
+    pub echo_cpu_in_ticks: bool,
     /// CPU time of the bare world (this process) per tick, µs, from the first
     /// sample to the last reply.
     pub world_cpu_us: f64,
@@ -219,6 +222,8 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<Bare, String> {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+    let pids: Vec<u32> = group.procs.iter().map(Proc::pid).collect();
+    let echo_cpu_at_start = runcmd::cpu_seconds_of_all(&pids);
     let start = Instant::now();
     let world_cpu_before = ikt_world::metrics::process_cpu_seconds();
     for p in sense.iter() {
@@ -234,13 +239,20 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<Bare, String> {
     }
     let secs = (g.expect("set") - start).as_secs_f64();
     let world_cpu = ikt_world::metrics::process_cpu_seconds() - world_cpu_before;
+    // Every echo is still there (waiting for a next sample): their CPU of the ticks alone.
+    let echo_cpu_in_ticks = echo_cpu_at_start.zip(runcmd::cpu_seconds_of_all(&pids)).map(|(a, b)| b - a);
     drop(g);
     drop(subs);
     drop(_tok);
     group.wait_all(Duration::from_secs(5));
     t.close();
-    let echo_cpu_us = (runcmd::children_cpu_seconds() - cpu_before) / n as f64 / ticks as f64 * 1e6;
-    Ok(Bare { ticks_per_second: ticks as f64 / secs, echo_cpu_us, world_cpu_us: world_cpu / ticks as f64 * 1e6 })
+    let echo_cpu = echo_cpu_in_ticks.unwrap_or_else(|| runcmd::children_cpu_seconds() - cpu_before);
+    Ok(Bare {
+        ticks_per_second: ticks as f64 / secs,
+        echo_cpu_us: echo_cpu / n as f64 / ticks as f64 * 1e6,
+        echo_cpu_in_ticks: echo_cpu_in_ticks.is_some(),
+        world_cpu_us: world_cpu / ticks as f64 * 1e6,
+    })
 }
 
 fn bench_scenario(dir: &Path, robots: u16, ticks: u64) -> Result<PathBuf, String> {
@@ -289,22 +301,29 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let (sim, st) = runcmd::run_processes(&args(Layout::Processes, TransportKind::Zenoh), exe, &ProgressBar::hidden())?;
     let sim_tps = sim.ticks_per_second;
     println!("(a) simulator, {} robot processes over zenoh      {:>9.0} ticks/s", a.robots, sim_tps);
-    // The world's CPU from tick 0 on (its summary); its start-up stays with the robots'.
+    // The world's CPU from tick 0 on (its summary). The robots' while the
+    // ticks ran, where `/proc` says; else all of theirs, start-up and the
+    // world's start-up included.
     let ticks = sim.ticks_run.max(1) as f64;
     let world_cpu_us = sim.world.cpu_seconds / ticks * 1e6;
-    let cpu_per_robot_tick_us =
-        (st.cpu_seconds_all - sim.world.cpu_seconds).max(0.0) / f64::from(a.robots.max(1)) / ticks * 1e6;
+    let robots = f64::from(a.robots.max(1));
+    let cpu_per_robot_tick_us = match st.robots_cpu_per_second {
+        Some(c) => c / sim.ticks_per_second.max(1e-9) / robots * 1e6,
+        None => (st.cpu_seconds_all - sim.world.cpu_seconds).max(0.0) / robots / ticks * 1e6,
+    };
+    let in_ticks = |yes: bool| if yes { "" } else { " (start-up included: /proc could not say)" };
     println!(
-        "    per robot process: max RSS {:.1} MB, mean {:.1} MB; CPU {:.1} µs per process per tick",
+        "    per robot process: max RSS {:.1} MB, mean {:.1} MB; CPU {:.1} µs per process per tick{}",
         st.max_rss_kib as f64 / 1024.0,
         st.mean_rss_kib as f64 / 1024.0,
-        cpu_per_robot_tick_us
+        cpu_per_robot_tick_us,
+        in_ticks(st.robots_cpu_per_second.is_some())
     );
     println!("    the world-server: CPU {world_cpu_us:.0} µs per tick");
     let b = bare_lockstep(exe, a.robots, a.ticks)?;
     let bare = b.ticks_per_second;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
-    println!("    per echo process: CPU {:.1} µs per process per tick", b.echo_cpu_us);
+    println!("    per echo process: CPU {:.1} µs per process per tick{}", b.echo_cpu_us, in_ticks(b.echo_cpu_in_ticks));
     println!("    the bare world: CPU {:.0} µs per tick", b.world_cpu_us);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
     // Both CPU-bound on the same cores: ticks/s go as the inverse of the CPU a tick costs in all.
