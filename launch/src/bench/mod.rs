@@ -330,6 +330,12 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let n = f64::from(a.robots.max(1));
     let predicted = (n * b.echo_cpu_us + b.world_cpu_us) / (n * cpu_per_robot_tick_us + world_cpu_us).max(1e-9);
     let robot_over_echo = cpu_per_robot_tick_us / b.echo_cpu_us.max(1e-9);
+    // What the prediction assumes: both keep the cores as busy. Where the
+    // simulator keeps them less busy, its ticks wait on something else than
+    // CPU (the one world process's serial part).
+    let busy_sim = (n * cpu_per_robot_tick_us + world_cpu_us) * sim_tps / 1e6;
+    let busy_bare = (n * b.echo_cpu_us + b.world_cpu_us) * bare / 1e6;
+    println!("    cores kept busy by the processes: (a) {busy_sim:.2}, (b) {busy_bare:.2} of {cores}");
     let verdict = |ok: bool| if ok { "met" } else { "not met" };
     println!("goals, against this run's own ceilings:");
     println!(
@@ -400,6 +406,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "robots": a.robots, "ticks": a.ticks, "cores": cores,
             "simulator_processes_tps": sim_tps, "bare_lockstep_tps": bare, "ratio": sim_tps / bare,
             "cpu_sum_prediction": predicted, "robot_over_echo_cpu": robot_over_echo,
+            "cores_busy_simulator": busy_sim, "cores_busy_bare": busy_bare,
             "simulator_tasks_tps": tasks_tps, "simulator_mem_tps": mem_tps, "simulator_mem_threads_tps": mem_threads_tps,
             "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
