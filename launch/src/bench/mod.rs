@@ -148,6 +148,9 @@ pub struct Bare {
     pub echo_cpu_us: f64,
     /// Whether `echo_cpu_us` is of the ticks alone.
     pub echo_cpu_in_ticks: bool,
+    /// CPU time of an echo process outside the ticks (start-up and exit), ms,
+    /// where `echo_cpu_us` is of the ticks alone.
+    pub echo_startup_ms: Option<f64>,
     /// CPU time of the bare world (this process) per tick, µs, from the first
     /// sample to the last reply.
     pub world_cpu_us: f64,
@@ -246,8 +249,10 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<Bare, String> {
     drop(_tok);
     group.wait_all(Duration::from_secs(5));
     t.close();
-    let echo_cpu = echo_cpu_in_ticks.unwrap_or_else(|| runcmd::children_cpu_seconds() - cpu_before);
+    let echo_cpu_all = runcmd::children_cpu_seconds() - cpu_before;
+    let echo_cpu = echo_cpu_in_ticks.unwrap_or(echo_cpu_all);
     Ok(Bare {
+        echo_startup_ms: echo_cpu_in_ticks.map(|c| (echo_cpu_all - c) / n as f64 * 1e3),
         ticks_per_second: ticks as f64 / secs,
         echo_cpu_us: echo_cpu / n as f64 / ticks as f64 * 1e6,
         echo_cpu_in_ticks: echo_cpu_in_ticks.is_some(),
@@ -324,6 +329,9 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let bare = b.ticks_per_second;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
     println!("    per echo process: CPU {:.1} µs per process per tick{}", b.echo_cpu_us, in_ticks(b.echo_cpu_in_ticks));
+    if let Some(ms) = b.echo_startup_ms {
+        println!("    (and {ms:.1} ms of CPU a process outside the ticks: start-up and exit)");
+    }
     println!("    the bare world: CPU {:.0} µs per tick", b.world_cpu_us);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
     // Both CPU-bound on the same cores: ticks/s go as the inverse of the CPU a tick costs in all.
@@ -411,7 +419,7 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
             "simulator_processes_tls_tps": tls_tps, "simulator_processes_plain_best_tps": plain_best,
             "robot_max_rss_kib": st.max_rss_kib, "robot_mean_rss_kib": st.mean_rss_kib,
             "cpu_us_per_process_tick": cpu_per_robot_tick_us,
-            "bare_cpu_us_per_process_tick": b.echo_cpu_us,
+            "bare_cpu_us_per_process_tick": b.echo_cpu_us, "bare_startup_ms_per_process": b.echo_startup_ms,
             "world_cpu_us_per_tick": world_cpu_us, "bare_world_cpu_us_per_tick": b.world_cpu_us,
         });
         std::fs::write(p, serde_json::to_vec_pretty(&j).expect("json")).map_err(|e| e.to_string())?;
