@@ -266,6 +266,29 @@ fn forty_robot_processes_complete_under_every_modality_and_knowledge_spreads() {
 }
 
 #[test]
+fn the_robots_cpu_is_measured_while_the_ticks_run_apart_from_their_start_up() {
+    // What `ikt bench` builds its CPU-sum prediction on: the robot processes'
+    // CPU from samples of /proc taken while the ticks run (a half second apart).
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = tmp.path().join("cpu.toml");
+    std::fs::write(
+        &scen,
+        "name = \"cpu\"\nseed = 3\nticks = 40000\nstop_when_collected = false\nmodality = \"EU\"\n[robots]\nignorant = 2\nmulti = 1\n",
+    )
+    .unwrap();
+    let args = ikt_launch::runcmd::RunArgs::quiet(scen, tmp.path().join("out"), format!("cpu-{}", std::process::id()));
+    let (s, st) =
+        ikt_launch::runcmd::run_processes(&args, Path::new(IKT), &indicatif::ProgressBar::hidden()).expect("a run");
+    assert_eq!(s.ticks_run, 40000);
+    let busy = st.robots_cpu_per_second.expect("sampled while the ticks ran");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    assert!(busy > 0.0 && busy <= cores * 1.05, "{busy} cores busy with robots, of {cores}");
+    // Over the ticks alone: less than all the children's CPU, start-up and the world's included.
+    let ticks_seconds = s.ticks_run as f64 / s.ticks_per_second;
+    assert!(busy * ticks_seconds < st.cpu_seconds_all, "{busy} x {ticks_seconds} s against {} s", st.cpu_seconds_all);
+}
+
+#[test]
 fn bad_scenarios_name_the_key_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let bad = [
