@@ -144,12 +144,10 @@ pub struct Bare {
     /// Ticks per second.
     pub ticks_per_second: f64,
     /// CPU time of an echo process per tick, µs, from the first sample to the
-    /// last reply (start-up included where `/proc` cannot say: `echo_cpu_in_ticks`).
+    /// last reply (start-up included where `/proc` cannot say: `echo_startup_ms` is None).
     pub echo_cpu_us: f64,
-    /// Whether `echo_cpu_us` is of the ticks alone.
-    pub echo_cpu_in_ticks: bool,
-    /// CPU time of an echo process outside the ticks (start-up and exit), ms,
-    /// where `echo_cpu_us` is of the ticks alone.
+    /// CPU time of an echo process outside the ticks (start-up and exit), ms;
+    /// None where `/proc` could not say, and `echo_cpu_us` holds it too.
     pub echo_startup_ms: Option<f64>,
     /// CPU time of the bare world (this process) per tick, µs, from the first
     /// sample to the last reply.
@@ -255,7 +253,6 @@ pub fn bare_lockstep(exe: &Path, n: u16, ticks: u64) -> Result<Bare, String> {
         echo_startup_ms: echo_cpu_in_ticks.map(|c| (echo_cpu_all - c) / n as f64 * 1e3),
         ticks_per_second: ticks as f64 / secs,
         echo_cpu_us: echo_cpu / n as f64 / ticks as f64 * 1e6,
-        echo_cpu_in_ticks: echo_cpu_in_ticks.is_some(),
         world_cpu_us: world_cpu / ticks as f64 * 1e6,
     })
 }
@@ -311,10 +308,10 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     // world's start-up included.
     let ticks = sim.ticks_run.max(1) as f64;
     let world_cpu_us = sim.world.cpu_seconds / ticks * 1e6;
-    let robots = f64::from(a.robots.max(1));
+    let n = f64::from(a.robots.max(1));
     let cpu_per_robot_tick_us = match st.robots_cpu_per_second {
-        Some(c) => c / sim.ticks_per_second.max(1e-9) / robots * 1e6,
-        None => (st.cpu_seconds_all - sim.world.cpu_seconds).max(0.0) / robots / ticks * 1e6,
+        Some(c) => c / sim.ticks_per_second.max(1e-9) / n * 1e6,
+        None => (st.cpu_seconds_all - sim.world.cpu_seconds).max(0.0) / n / ticks * 1e6,
     };
     let in_ticks = |yes: bool| if yes { "" } else { " (start-up included: /proc could not say)" };
     println!(
@@ -328,14 +325,17 @@ fn bench(a: &BenchArgs, exe: &Path) -> Result<(), String> {
     let b = bare_lockstep(exe, a.robots, a.ticks)?;
     let bare = b.ticks_per_second;
     println!("(b) bare zenoh lockstep, {} processes             {:>9.0} ticks/s", a.robots, bare);
-    println!("    per echo process: CPU {:.1} µs per process per tick{}", b.echo_cpu_us, in_ticks(b.echo_cpu_in_ticks));
+    println!(
+        "    per echo process: CPU {:.1} µs per process per tick{}",
+        b.echo_cpu_us,
+        in_ticks(b.echo_startup_ms.is_some())
+    );
     if let Some(ms) = b.echo_startup_ms {
         println!("    (and {ms:.1} ms of CPU a process outside the ticks: start-up and exit)");
     }
     println!("    the bare world: CPU {:.0} µs per tick", b.world_cpu_us);
     println!("(a)/(b)                                            {:>9.2}", sim_tps / bare);
     // Both CPU-bound on the same cores: ticks/s go as the inverse of the CPU a tick costs in all.
-    let n = f64::from(a.robots.max(1));
     let predicted = (n * b.echo_cpu_us + b.world_cpu_us) / (n * cpu_per_robot_tick_us + world_cpu_us).max(1e-9);
     let robot_over_echo = cpu_per_robot_tick_us / b.echo_cpu_us.max(1e-9);
     // What the prediction assumes: both keep the cores as busy. Where the
